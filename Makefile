@@ -1,0 +1,25 @@
+# The README's two commands are `make demo` and `make test`.
+CARGO ?= cargo
+
+.PHONY: demo test lint fixtures bench build
+
+build:
+	$(CARGO) build --release --locked
+
+# Convert the bundled good fixtures with the embedded defaults (no arguments).
+demo: build
+	./target/release/tgm convert
+
+# Everything CI checks.
+test:
+	$(CARGO) test --locked
+	$(CARGO) fmt --check
+	$(CARGO) clippy --locked --all-targets -- -D warnings
+
+lint:
+	$(CARGO) fmt --check
+	$(CARGO) clippy --locked --all-targets -- -D warnings
+
+# Regenerate the committed fixtures (a test checks regeneration is byte-identical).
+fixtures:
+	$(CARGO) run --release --locked --example make_fixtures -- fixtures

@@ -1,0 +1,10 @@
+//! `tgm annotate`.
+
+use tgm::status::Outcome;
+
+#[derive(clap::Args)]
+pub struct Args {}
+
+pub fn run(_args: Args) -> anyhow::Result<Outcome> {
+    anyhow::bail!("`tgm annotate` is not built yet")
+}

@@ -1,0 +1,10 @@
+//! `tgm convert`.
+
+use tgm::status::Outcome;
+
+#[derive(clap::Args)]
+pub struct Args {}
+
+pub fn run(_args: Args) -> anyhow::Result<Outcome> {
+    anyhow::bail!("`tgm convert` is not built yet")
+}

@@ -1,0 +1,10 @@
+//! `tgm inspect`.
+
+use tgm::status::Outcome;
+
+#[derive(clap::Args)]
+pub struct Args {}
+
+pub fn run(_args: Args) -> anyhow::Result<Outcome> {
+    anyhow::bail!("`tgm inspect` is not built yet")
+}

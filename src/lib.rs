@@ -1,0 +1,24 @@
+//! `tgm`: turn recordings of robot-moderated small-group conversations into TGM graph datasets.
+//!
+//! Data flows one way, one module per stage of the contract (`SPEC.md`):
+//!
+//! ```text
+//! record ──▶ frames ──▶ turns ──▶ features ──▶ annotate ──▶ dataset
+//! (MCAP in,   (frame     (decision  (node, edge,  (labels,     (Parquet,
+//!  events out) grid)      points)    global)       pure fn)     manifest, CSV)
+//! ```
+//!
+//! [`session::SessionState`] ties the middle stages together: it is fed time-ordered
+//! [`record::Event`]s and emits one [`features::DecisionGraph`] per decision point, so a batch
+//! conversion is a replay of a log through it and the same code could run live on a robot.
+
+pub mod annotate;
+pub mod config;
+pub mod dataset;
+pub mod features;
+pub mod frames;
+pub mod record;
+pub mod session;
+pub mod simulate;
+pub mod status;
+pub mod turns;
