@@ -14,6 +14,7 @@
 
 pub mod annotate;
 pub mod config;
+pub mod convert;
 pub mod dataset;
 pub mod features;
 pub mod frames;

@@ -1,10 +1,231 @@
-//! `tgm convert`.
+//! `tgm convert INPUT... --out DATASET`: the main job.
+//!
+//! With no inputs at all it converts the bundled good fixtures into `tgm-demo-dataset/`
+//! (replacing an earlier demo output, which came from the same fixtures), so the README's first
+//! command needs no arguments.
 
+use anyhow::{Context, Result};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicU64, Ordering};
+use tgm::annotate::Rule;
+use tgm::config::{DecisionSource, PipelineConfig};
+use tgm::convert::{convert, find_inputs, ConvertOptions, ConvertReport, ProgressHooks};
+use tgm::dataset::manifest::InputStatus;
+use tgm::dataset::relabel::Threshold;
 use tgm::status::Outcome;
 
-#[derive(clap::Args)]
-pub struct Args {}
+/// Where the no-argument demo writes.
+const DEMO_OUTPUT: &str = "tgm-demo-dataset";
 
-pub fn run(_args: Args) -> anyhow::Result<Outcome> {
-    anyhow::bail!("`tgm convert` is not built yet")
+#[derive(clap::Args)]
+pub struct Args {
+    /// Recordings (.mcap) or folders to search recursively. None: the bundled fixtures.
+    inputs: Vec<PathBuf>,
+    /// The dataset folder to write.
+    #[arg(long, short)]
+    out: Option<PathBuf>,
+    /// Sessions converted at once (default: all cores).
+    #[arg(long, short)]
+    jobs: Option<usize>,
+    /// Replace an existing dataset.
+    #[arg(long)]
+    force: bool,
+    /// Leave out any session that lost data (by default it is kept and the loss reported).
+    #[arg(long)]
+    strict: bool,
+    /// The annotation rule.
+    #[arg(long, value_enum, default_value_t = Rule::BrainstormV1)]
+    rule: Rule,
+    /// Pitch threshold theta (default: the dataset's mean `pitch_mean`).
+    #[arg(long, allow_hyphen_values = true)]
+    pitch_threshold: Option<f64>,
+    /// Where decision points come from.
+    #[arg(long, value_enum, default_value_t = DecisionSource::Logged)]
+    decision_points: DecisionSource,
+    /// Frames per second of the frame grid.
+    #[arg(long, default_value_t = 10.0)]
+    frame_rate: f64,
+    /// Seconds after which a head pose counts as not tracked.
+    #[arg(long, default_value_t = 0.5)]
+    head_pose_staleness: f64,
+    /// Seconds of pause before a new speaker makes a speech-derived decision point.
+    #[arg(long, default_value_t = 1.0)]
+    min_pause: f64,
+    /// Print the summary as JSON (the manifest) on stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn run(args: Args) -> Result<Outcome> {
+    anyhow::ensure!(
+        args.frame_rate.is_finite() && args.frame_rate > 0.0,
+        "--frame-rate must be a positive number"
+    );
+    anyhow::ensure!(
+        args.head_pose_staleness.is_finite() && args.head_pose_staleness >= 0.0,
+        "--head-pose-staleness must be a non-negative number"
+    );
+    anyhow::ensure!(
+        args.min_pause.is_finite() && args.min_pause >= 0.0,
+        "--min-pause must be a non-negative number"
+    );
+    if let Some(theta) = args.pitch_threshold {
+        anyhow::ensure!(theta.is_finite(), "--pitch-threshold must be a finite number");
+    }
+    let demo = args.inputs.is_empty();
+    let input_paths = if demo {
+        bundled_fixtures()?
+    } else {
+        args.inputs.clone()
+    };
+    let out = match (&args.out, demo) {
+        (Some(out), _) => out.clone(),
+        (None, true) => PathBuf::from(DEMO_OUTPUT),
+        (None, false) => anyhow::bail!("--out DATASET is required when inputs are given"),
+    };
+    let inputs = find_inputs(&input_paths)?;
+    let options = ConvertOptions {
+        config: PipelineConfig {
+            frame_rate: args.frame_rate,
+            head_pose_staleness: args.head_pose_staleness,
+            decision_points: args.decision_points,
+            min_pause: args.min_pause,
+        },
+        rule: args.rule,
+        threshold: args
+            .pitch_threshold
+            .map_or(Threshold::DatasetMean, Threshold::Given),
+        jobs: args.jobs.unwrap_or_else(|| {
+            std::thread::available_parallelism().map_or(1, |n| n.get())
+        }),
+        strict: args.strict,
+        replace: args.force || (demo && args.out.is_none()),
+    };
+
+    let bar = progress_bar(inputs.len() as u64);
+    let messages = AtomicU64::new(0);
+    let on_messages = |count: u64| {
+        let total = messages.fetch_add(count, Ordering::Relaxed) + count;
+        bar.set_message(format!("{} messages", human_count(total)));
+    };
+    let on_session = |entry: &tgm::dataset::manifest::InputEntry| {
+        bar.inc(1);
+        if entry.status == InputStatus::Skipped {
+            bar.println(format!("skipped {}", entry.path));
+        }
+    };
+    let hooks = ProgressHooks {
+        messages: &on_messages,
+        session_done: &on_session,
+    };
+    let report = convert(&inputs, &out, &options, &hooks)
+        .with_context(|| format!("converting into {}", out.display()))?;
+    bar.finish_and_clear();
+
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report.manifest)?);
+    } else {
+        print_summary(&report, &out, messages.load(Ordering::Relaxed));
+    }
+    Ok(report.outcome)
+}
+
+/// The fixtures bundled with the source tree: the top-level recordings of `fixtures/` (the
+/// broken ones live in `fixtures/broken/` and are not part of the demo).
+fn bundled_fixtures() -> Result<Vec<PathBuf>> {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fixtures");
+    let mut files = Vec::new();
+    for entry in std::fs::read_dir(&dir)
+        .with_context(|| format!("the bundled fixtures {} are not there", dir.display()))?
+    {
+        let path = entry?.path();
+        if path.is_file() && path.extension().is_some_and(|ext| ext == "mcap") {
+            files.push(path);
+        }
+    }
+    Ok(files)
+}
+
+fn progress_bar(sessions: u64) -> ProgressBar {
+    let target = if std::io::stderr().is_terminal() {
+        ProgressDrawTarget::stderr()
+    } else {
+        ProgressDrawTarget::hidden()
+    };
+    let bar = ProgressBar::with_draw_target(Some(sessions), target);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{spinner} sessions {pos}/{len} [{bar:30}] {msg} ({per_sec}, eta {eta})",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar())
+        .progress_chars("=> "),
+    );
+    bar.enable_steady_tick(std::time::Duration::from_millis(200));
+    bar
+}
+
+fn human_count(count: u64) -> String {
+    match count {
+        0..=9_999 => count.to_string(),
+        10_000..=9_999_999 => format!("{:.1}k", count as f64 / 1e3),
+        _ => format!("{:.2}M", count as f64 / 1e6),
+    }
+}
+
+fn print_summary(report: &ConvertReport, out: &std::path::Path, messages: u64) {
+    let converted: Vec<_> = report.converted().collect();
+    let skipped: Vec<_> = report.skipped().collect();
+    println!(
+        "converted {} session(s), {} decision(s), {} message(s) into {}",
+        converted.len(),
+        report.decisions(),
+        messages,
+        out.display()
+    );
+    for input in &converted {
+        println!(
+            "  {}  session {}  {} people  {} decisions{}",
+            input.path,
+            input.session_id.as_deref().unwrap_or("?"),
+            input.group_size.unwrap_or(0),
+            input.decisions,
+            diagnostics_note(input)
+        );
+    }
+    if !skipped.is_empty() {
+        println!("skipped {} session(s):", skipped.len());
+        for input in &skipped {
+            println!(
+                "  {}: {}",
+                input.path,
+                input.skip_reason.as_deref().unwrap_or("unknown reason")
+            );
+        }
+    }
+    if let Some(labels) = &report.manifest.labels {
+        match labels.theta {
+            Some(theta) => println!(
+                "labels: rule {}, theta {theta} ({})",
+                labels.rule, labels.theta_source
+            ),
+            None => println!("labels: rule {}, no voiced node rows: no pitch is high", labels.rule),
+        }
+    }
+    for output in &report.manifest.outputs {
+        println!("  {}: {} rows", output.file, output.rows);
+    }
+}
+
+fn diagnostics_note(input: &tgm::dataset::manifest::InputEntry) -> String {
+    if input.diagnostics.is_empty() {
+        return String::new();
+    }
+    let kinds: Vec<String> = input
+        .diagnostics
+        .iter()
+        .map(|d| format!("{} x{}", d["kind"].as_str().unwrap_or("?"), d["count"]))
+        .collect();
+    format!("  diagnostics: {}", kinds.join(", "))
 }

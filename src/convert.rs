@@ -1,0 +1,328 @@
+//! Batch conversion: recordings in, one labelled dataset out (SPEC section 6).
+//!
+//! Each session is a replay of its log through a [`SessionState`], in parallel across sessions.
+//! Each worker writes its session's tables to a part folder inside the staging folder, so memory
+//! follows the sessions being converted, not the batch. Once every session is done, theta is taken
+//! over all of them (it is a dataset-wide mean), and the parts are merged in session-id order with
+//! their labels: the output depends on neither the number of jobs nor the order of the inputs.
+
+use crate::annotate::Rule;
+use crate::config::PipelineConfig;
+use crate::dataset::manifest::{hash_file, table_outputs, InputEntry, InputStatus, LabelsEntry};
+use crate::dataset::relabel::{label_session, pitch_means, Threshold};
+use crate::dataset::staging::Staging;
+use crate::dataset::writer::LabelInfo;
+use crate::dataset::{DatasetReader, DatasetWriter, Manifest, SessionGraphs};
+use crate::record::{Recording, Severity};
+use crate::session::SessionState;
+use crate::status::Outcome;
+use anyhow::{bail, Context, Result};
+use rayon::prelude::*;
+use std::collections::BTreeMap;
+use std::fs;
+use std::path::{Path, PathBuf};
+
+/// Everything that decides what a batch turns into, plus how to run it.
+#[derive(Debug, Clone)]
+pub struct ConvertOptions {
+    pub config: PipelineConfig,
+    pub rule: Rule,
+    pub threshold: Threshold,
+    /// Worker threads; sessions are the unit of parallelism.
+    pub jobs: usize,
+    /// Any data loss in a session leaves the session out.
+    pub strict: bool,
+    /// Replace an existing dataset at the destination.
+    pub replace: bool,
+}
+
+/// Callbacks for a progress display; called from worker threads.
+pub struct ProgressHooks<'a> {
+    /// Messages replayed since the last call.
+    pub messages: &'a (dyn Fn(u64) + Sync),
+    /// A session finished (converted or skipped).
+    pub session_done: &'a (dyn Fn(&InputEntry) + Sync),
+}
+
+/// Messages between two progress calls: rare enough to cost nothing, often enough for a display.
+const PROGRESS_EVERY: u64 = 50_000;
+
+/// What a batch produced.
+#[derive(Debug, Clone)]
+pub struct ConvertReport {
+    pub manifest: Manifest,
+    pub outcome: Outcome,
+}
+
+impl ConvertReport {
+    pub fn converted(&self) -> impl Iterator<Item = &InputEntry> {
+        self.manifest
+            .inputs
+            .iter()
+            .filter(|input| input.status == InputStatus::Converted)
+    }
+
+    pub fn skipped(&self) -> impl Iterator<Item = &InputEntry> {
+        self.manifest
+            .inputs
+            .iter()
+            .filter(|input| input.status == InputStatus::Skipped)
+    }
+
+    pub fn decisions(&self) -> u64 {
+        self.converted().map(|input| input.decisions).sum()
+    }
+}
+
+/// The `.mcap` files named by `paths`: files as given, folders searched recursively. Sorted by
+/// path, each file once, so the batch does not depend on the order the inputs were given in.
+pub fn find_inputs(paths: &[PathBuf]) -> Result<Vec<PathBuf>> {
+    let mut found = BTreeMap::new();
+    for path in paths {
+        let metadata =
+            fs::metadata(path).with_context(|| format!("input {}", path.display()))?;
+        if metadata.is_dir() {
+            collect_mcap_files(path, &mut found)?;
+        } else {
+            add_input(path, &mut found)?;
+        }
+    }
+    if found.is_empty() {
+        bail!("no .mcap recordings found in the inputs given");
+    }
+    let mut inputs: Vec<PathBuf> = found.into_values().collect();
+    inputs.sort();
+    Ok(inputs)
+}
+
+fn add_input(path: &Path, found: &mut BTreeMap<PathBuf, PathBuf>) -> Result<()> {
+    let canonical =
+        fs::canonicalize(path).with_context(|| format!("input {}", path.display()))?;
+    found.entry(canonical).or_insert_with(|| path.to_path_buf());
+    Ok(())
+}
+
+fn collect_mcap_files(dir: &Path, found: &mut BTreeMap<PathBuf, PathBuf>) -> Result<()> {
+    let mut entries: Vec<_> = fs::read_dir(dir)
+        .with_context(|| format!("reading folder {}", dir.display()))?
+        .collect::<std::io::Result<_>>()
+        .with_context(|| format!("reading folder {}", dir.display()))?;
+    entries.sort_by_key(|entry| entry.file_name());
+    for entry in entries {
+        let path = entry.path();
+        let file_type = entry
+            .file_type()
+            .with_context(|| format!("reading {}", path.display()))?;
+        if file_type.is_dir() {
+            collect_mcap_files(&path, found)?;
+        } else if path.extension().is_some_and(|ext| ext == "mcap") {
+            add_input(&path, found)?;
+        }
+    }
+    Ok(())
+}
+
+/// One session's result: its manifest entry, and where its unlabelled tables are.
+struct SessionPart {
+    entry: InputEntry,
+    part: Option<PathBuf>,
+    /// Skipped, or converted with messages skipped.
+    lost_data: bool,
+}
+
+/// Convert `inputs` (from [`find_inputs`]) into a dataset at `destination`.
+pub fn convert(
+    inputs: &[PathBuf],
+    destination: &Path,
+    options: &ConvertOptions,
+    progress: &ProgressHooks,
+) -> Result<ConvertReport> {
+    let staging = Staging::begin(destination, options.replace)?;
+    let parts_dir = staging.dir().join(".parts");
+    fs::create_dir(&parts_dir).with_context(|| format!("creating {}", parts_dir.display()))?;
+
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(options.jobs.max(1))
+        .build()?;
+    let parts: Vec<SessionPart> = pool.install(|| {
+        inputs
+            .par_iter()
+            .enumerate()
+            .map(|(ordinal, path)| {
+                let part = convert_session(path, &parts_dir.join(ordinal.to_string()), options, progress);
+                (progress.session_done)(&part.entry);
+                part
+            })
+            .collect()
+    });
+
+    let mut converted: Vec<&SessionPart> = parts.iter().filter(|p| p.part.is_some()).collect();
+    converted.sort_by(|a, b| a.entry.session_id.cmp(&b.entry.session_id));
+    for pair in converted.windows(2) {
+        if pair[0].entry.session_id == pair[1].entry.session_id {
+            bail!(
+                "{} and {} have the same session id {:?}; a dataset holds each session once",
+                pair[0].entry.path,
+                pair[1].entry.path,
+                pair[0].entry.session_id.as_deref().unwrap_or_default()
+            );
+        }
+    }
+
+    // Theta is a mean over the whole dataset, in dataset order, so it waits for every session.
+    let mut all_pitch_means = Vec::new();
+    for part in &converted {
+        if let Some(session) = read_part(part)? {
+            all_pitch_means.extend(pitch_means(&session.decisions));
+        }
+    }
+    let resolved = options.threshold.resolve(all_pitch_means);
+    let label_info = LabelInfo {
+        rule: options.rule.id().to_string(),
+        theta: resolved.theta,
+    };
+
+    let mut writer = DatasetWriter::create(staging.dir(), Some(&label_info))?;
+    for part in &converted {
+        let Some(mut session) = read_part(part)? else {
+            continue;
+        };
+        label_session(&mut session, options.rule, resolved.theta);
+        writer.append(&session)?;
+    }
+    let rows = writer.finish()?;
+    fs::remove_dir_all(&parts_dir)
+        .with_context(|| format!("removing {}", parts_dir.display()))?;
+
+    let mut manifest = Manifest::new("mcap", serde_json::to_value(&options.config)?)?;
+    manifest.labels = Some(LabelsEntry {
+        rule: options.rule.id().to_string(),
+        theta: resolved.theta.is_finite().then_some(resolved.theta),
+        theta_source: resolved.source.to_string(),
+    });
+    let lost = parts.iter().any(|part| part.lost_data);
+    manifest.inputs = parts.into_iter().map(|part| part.entry).collect();
+    manifest.outputs = table_outputs(staging.dir(), [rows.graphs, rows.nodes, rows.edges])?;
+    manifest.write(staging.dir())?;
+    staging.commit()?;
+
+    Ok(ConvertReport {
+        manifest,
+        outcome: if lost { Outcome::DataLoss } else { Outcome::Clean },
+    })
+}
+
+/// A converted session's tables; `None` for a session without decisions.
+fn read_part(part: &SessionPart) -> Result<Option<SessionGraphs>> {
+    let dir = part.part.as_deref().context("a skipped session has no part")?;
+    DatasetReader::open(dir)?.next_session()
+}
+
+/// Replay one recording through a session state and write its unlabelled tables to `part_dir`.
+/// Never fails: whatever goes wrong is the reason the session is skipped.
+fn convert_session(
+    path: &Path,
+    part_dir: &Path,
+    options: &ConvertOptions,
+    progress: &ProgressHooks,
+) -> SessionPart {
+    let mut entry = InputEntry {
+        path: path.display().to_string(),
+        size: 0,
+        blake3: String::new(),
+        session_id: None,
+        group_size: None,
+        decisions: 0,
+        status: InputStatus::Skipped,
+        skip_reason: None,
+        diagnostics: Vec::new(),
+    };
+    match replay_session(path, part_dir, options, progress, &mut entry) {
+        Ok(lost_data) => {
+            entry.status = InputStatus::Converted;
+            SessionPart {
+                entry,
+                part: Some(part_dir.to_path_buf()),
+                lost_data,
+            }
+        }
+        Err(reason) => {
+            tracing::warn!("{}: skipped: {reason:#}", path.display());
+            entry.skip_reason = Some(format!("{reason:#}"));
+            entry.decisions = 0;
+            SessionPart {
+                entry,
+                part: None,
+                lost_data: true,
+            }
+        }
+    }
+}
+
+/// Returns whether the session lost messages (it is converted all the same).
+fn replay_session(
+    path: &Path,
+    part_dir: &Path,
+    options: &ConvertOptions,
+    progress: &ProgressHooks,
+    entry: &mut InputEntry,
+) -> Result<bool> {
+    let (size, blake3) = hash_file(path)?;
+    entry.size = size;
+    entry.blake3 = blake3;
+    let mut recording = Recording::open(path).with_context(|| format!("opening {}", path.display()))?;
+    let info = recording.session().cloned();
+    if let Some(info) = &info {
+        entry.session_id = Some(info.session_id.clone());
+        entry.group_size = Some(info.group_size());
+    }
+    let mut decisions = Vec::new();
+    if let Some(info) = &info {
+        let mut state = SessionState::new(info.group_size(), &options.config);
+        let mut since_report = 0u64;
+        recording.replay(|event| {
+            state.push(&event, &mut decisions);
+            since_report += 1;
+            if since_report == PROGRESS_EVERY {
+                (progress.messages)(since_report);
+                since_report = 0;
+            }
+        });
+        (progress.messages)(since_report);
+        state.finish(&mut decisions);
+    }
+    let diagnostics = recording.diagnostics();
+    entry.diagnostics = diagnostics
+        .summaries()
+        .map(serde_json::to_value)
+        .collect::<std::result::Result<_, _>>()?;
+    entry.decisions = decisions.len() as u64;
+    let worst = diagnostics.worst();
+    let first_of = |severity: Severity| {
+        diagnostics
+            .summaries()
+            .find(|summary| summary.severity >= severity)
+            .map(|summary| summary.first.to_string())
+            .unwrap_or_default()
+    };
+    let Some(info) = info else {
+        bail!("no usable session facts: {}", first_of(Severity::Fatal));
+    };
+    if worst == Some(Severity::Fatal) {
+        bail!("{}", first_of(Severity::Fatal));
+    }
+    if options.strict && worst == Some(Severity::Loss) {
+        bail!("--strict: {}", first_of(Severity::Loss));
+    }
+    fs::create_dir(part_dir).with_context(|| format!("creating {}", part_dir.display()))?;
+    let mut writer = DatasetWriter::create(part_dir, None)?;
+    writer.append(&SessionGraphs {
+        session_id: info.session_id.clone(),
+        participants: info.participants.clone(),
+        timing_known: true,
+        decisions,
+        labels: Vec::new(),
+    })?;
+    writer.finish()?;
+    Ok(worst == Some(Severity::Loss))
+}

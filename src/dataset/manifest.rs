@@ -1,0 +1,154 @@
+//! `manifest.json`: how a dataset was made, and a content hash of every input and output.
+//!
+//! It holds no clock time and no absolute machine state, so the same inputs and configuration give
+//! a byte-identical manifest.
+
+use super::{EDGES_FILE, FORMAT_VERSION, GRAPHS_FILE, MANIFEST_FILE, NODES_FILE};
+use anyhow::{Context, Result};
+use serde::{Deserialize, Serialize};
+use std::fs::File;
+use std::io::Write;
+use std::path::Path;
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Manifest {
+    pub format_version: u32,
+    pub tool: Tool,
+    /// `mcap` for converted recordings, `legacy-csv` for an imported CSV tree.
+    pub source: String,
+    /// The resolved configuration the tables were made with.
+    pub configuration: serde_json::Value,
+    /// BLAKE3 of the configuration's canonical JSON.
+    pub configuration_hash: String,
+    /// How `y_who` / `y_what` were made; `None` for an unlabelled dataset.
+    pub labels: Option<LabelsEntry>,
+    pub inputs: Vec<InputEntry>,
+    pub outputs: Vec<OutputEntry>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Tool {
+    pub name: String,
+    pub version: String,
+}
+
+impl Tool {
+    pub fn this() -> Tool {
+        Tool {
+            name: "tgm".into(),
+            version: env!("CARGO_PKG_VERSION").into(),
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LabelsEntry {
+    pub rule: String,
+    /// `None` when the dataset has no voiced node rows to take a mean of: then no pitch is high.
+    pub theta: Option<f64>,
+    /// `dataset_mean` (mean of `pitch_mean` over the dataset's non-null node rows) or `given`.
+    pub theta_source: String,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum InputStatus {
+    Converted,
+    Skipped,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct InputEntry {
+    /// As given on the command line (or found under a folder given there).
+    pub path: String,
+    pub size: u64,
+    pub blake3: String,
+    pub session_id: Option<String>,
+    pub group_size: Option<usize>,
+    pub decisions: u64,
+    pub status: InputStatus,
+    /// Why a skipped input was left out.
+    pub skip_reason: Option<String>,
+    /// Per diagnostic kind: severity, count and first occurrence.
+    pub diagnostics: Vec<serde_json::Value>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OutputEntry {
+    pub file: String,
+    pub rows: u64,
+    pub size: u64,
+    pub blake3: String,
+}
+
+/// BLAKE3 of a file's contents, hex, streamed.
+pub fn hash_file(path: &Path) -> Result<(u64, String)> {
+    let mut hasher = blake3::Hasher::new();
+    let mut file = File::open(path).with_context(|| format!("opening {}", path.display()))?;
+    let size = std::io::copy(&mut file, &mut hasher)
+        .with_context(|| format!("reading {}", path.display()))?;
+    Ok((size, hasher.finalize().to_hex().to_string()))
+}
+
+/// BLAKE3 of a value's JSON text, hex.
+pub fn hash_json<T: Serialize>(value: &T) -> Result<String> {
+    Ok(blake3::hash(&serde_json::to_vec(value)?).to_hex().to_string())
+}
+
+/// Output entries for the three tables of a folder, with their row counts.
+pub fn table_outputs(dir: &Path, rows: [u64; 3]) -> Result<Vec<OutputEntry>> {
+    [GRAPHS_FILE, NODES_FILE, EDGES_FILE]
+        .into_iter()
+        .zip(rows)
+        .map(|(file, rows)| {
+            let (size, blake3) = hash_file(&dir.join(file))?;
+            Ok(OutputEntry {
+                file: file.to_string(),
+                rows,
+                size,
+                blake3,
+            })
+        })
+        .collect()
+}
+
+impl Manifest {
+    pub fn new(source: &str, configuration: serde_json::Value) -> Result<Manifest> {
+        Ok(Manifest {
+            format_version: FORMAT_VERSION,
+            tool: Tool::this(),
+            source: source.to_string(),
+            configuration_hash: hash_json(&configuration)?,
+            configuration,
+            labels: None,
+            inputs: Vec::new(),
+            outputs: Vec::new(),
+        })
+    }
+
+    pub fn read(dataset: &Path) -> Result<Manifest> {
+        let path = dataset.join(MANIFEST_FILE);
+        let text =
+            std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+        let manifest: Manifest =
+            serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
+        anyhow::ensure!(
+            manifest.format_version == FORMAT_VERSION,
+            "{}: format version {} (this tgm reads {FORMAT_VERSION})",
+            path.display(),
+            manifest.format_version
+        );
+        Ok(manifest)
+    }
+
+    /// Write into a (staging) folder, synced.
+    pub fn write(&self, dir: &Path) -> Result<()> {
+        let path = dir.join(MANIFEST_FILE);
+        let mut text = serde_json::to_string_pretty(self)?;
+        text.push('\n');
+        let mut file = File::create(&path).with_context(|| format!("creating {}", path.display()))?;
+        file.write_all(text.as_bytes())
+            .and_then(|()| file.sync_all())
+            .with_context(|| format!("writing {}", path.display()))
+    }
+}

@@ -1,0 +1,108 @@
+//! Applying an annotation rule to stored sessions, and relabelling a finished dataset in place.
+
+use super::manifest::{table_outputs, LabelsEntry};
+use super::staging::Staging;
+use super::writer::LabelInfo;
+use super::{DatasetReader, DatasetWriter, Manifest, SessionGraphs};
+use crate::annotate::{annotate, dataset_pitch_threshold, DecisionView, Rule};
+use crate::features::DecisionGraph;
+use anyhow::Result;
+use std::path::Path;
+
+/// How theta was chosen.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Threshold {
+    /// The mean of `pitch_mean` over every non-null node row of the dataset.
+    DatasetMean,
+    Given(f64),
+}
+
+impl Threshold {
+    /// Resolve against the dataset's node-row pitch means (in dataset order, so the sum is
+    /// reproducible). A dataset with no voiced node rows has no mean: theta is then +inf, so no
+    /// pitch counts as high — the same as a null pitch.
+    pub fn resolve(self, pitch_means: impl IntoIterator<Item = Option<f64>>) -> LabelsTheta {
+        match self {
+            Threshold::Given(theta) => LabelsTheta {
+                theta,
+                source: "given",
+            },
+            Threshold::DatasetMean => LabelsTheta {
+                theta: dataset_pitch_threshold(pitch_means).unwrap_or(f64::INFINITY),
+                source: "dataset_mean",
+            },
+        }
+    }
+}
+
+pub struct LabelsTheta {
+    pub theta: f64,
+    pub source: &'static str,
+}
+
+/// Every node row's `pitch_mean` of some decisions, in row order.
+pub fn pitch_means(decisions: &[DecisionGraph]) -> impl Iterator<Item = Option<f64>> + '_ {
+    decisions
+        .iter()
+        .flat_map(|decision| decision.nodes.iter().map(|node| node.pitch_mean))
+}
+
+/// Label every decision of a session (replacing earlier labels).
+pub fn label_session(session: &mut SessionGraphs, rule: Rule, theta: f64) {
+    session.labels = session
+        .decisions
+        .iter()
+        .map(|decision| {
+            let speech_share: Vec<f64> = decision.nodes.iter().map(|n| n.speech_share).collect();
+            let turn_speaking: Vec<f64> = decision.nodes.iter().map(|n| n.turn_speaking).collect();
+            let pitch_mean: Vec<Option<f64>> =
+                decision.nodes.iter().map(|n| n.pitch_mean).collect();
+            let view = DecisionView {
+                speech_share: &speech_share,
+                turn_speaking: &turn_speaking,
+                pitch_mean: &pitch_mean,
+                robot_what: decision.robot_action.map(|action| action.what),
+            };
+            annotate(rule, &view, theta)
+        })
+        .collect();
+}
+
+/// Relabel a finished dataset in place, crash-safe: the relabelled tables and manifest are
+/// written into a staging folder that replaces the dataset (see [`super::staging`]).
+pub fn relabel_dataset(dataset: &Path, rule: Rule, threshold: Threshold) -> Result<Manifest> {
+    let mut manifest = Manifest::read(dataset)?;
+
+    // Pass 1: theta over the whole dataset (one session in memory at a time).
+    let mut all_pitch_means = Vec::new();
+    let mut reader = DatasetReader::open(dataset)?;
+    while let Some(session) = reader.next_session()? {
+        all_pitch_means.extend(pitch_means(&session.decisions));
+    }
+    let resolved = threshold.resolve(all_pitch_means);
+
+    // Pass 2: write all three tables afresh into a staging copy; nodes and edges come out as
+    // they were (same rows, same writer), graphs with the new labels.
+    let staging = Staging::begin(dataset, true)?;
+    let label_info = LabelInfo {
+        rule: rule.id().to_string(),
+        theta: resolved.theta,
+    };
+    let mut writer = DatasetWriter::create(staging.dir(), Some(&label_info))?;
+    let mut reader = DatasetReader::open(dataset)?;
+    while let Some(mut session) = reader.next_session()? {
+        label_session(&mut session, rule, resolved.theta);
+        writer.append(&session)?;
+    }
+    let rows = writer.finish()?;
+
+    manifest.labels = Some(LabelsEntry {
+        rule: rule.id().to_string(),
+        theta: resolved.theta.is_finite().then_some(resolved.theta),
+        theta_source: resolved.source.to_string(),
+    });
+    manifest.outputs = table_outputs(staging.dir(), [rows.graphs, rows.nodes, rows.edges])?;
+    manifest.write(staging.dir())?;
+    staging.commit()?;
+    Ok(manifest)
+}
