@@ -178,10 +178,15 @@ pub fn session_batches(session: &SessionGraphs, first_graph_id: i64) -> Result<S
         }
         match decision.robot_action {
             Some(action) => {
-                robot_who.append_value(match action.who {
-                    Addressee::Participant(index) => to_i32(index, "node index")?,
-                    Addressee::Group => ROBOT_WHO_GROUP,
-                });
+                robot_who.append_option(
+                    action
+                        .who
+                        .map(|who| match who {
+                            Addressee::Participant(index) => to_i32(index, "node index"),
+                            Addressee::Group => Ok(ROBOT_WHO_GROUP),
+                        })
+                        .transpose()?,
+                );
                 robot_what.append_value(action.what.name());
             }
             None => {
@@ -352,23 +357,23 @@ pub fn graph_row(batch: &RecordBatch, row: usize) -> Result<GraphRow> {
     };
     let robot_who = optional_i32(columns.int32("robot_who")?, row);
     let robot_what_column = columns.utf8("robot_what")?;
-    let robot_action = match robot_who {
-        Some(who) if robot_what_column.is_valid(row) => {
-            let name = robot_what_column.value(row);
-            Some(LoggedAction {
-                who: if who == ROBOT_WHO_GROUP {
-                    Addressee::Group
-                } else {
-                    Addressee::Participant(
-                        usize::try_from(who)
-                            .map_err(|_| anyhow!("graph {graph_id}: robot_who {who}"))?,
-                    )
-                },
-                what: ActionKind::from_name(name)
-                    .with_context(|| format!("graph {graph_id}: robot_what {name:?}"))?,
-            })
-        }
-        _ => None,
+    let robot_action = if robot_what_column.is_valid(row) {
+        let name = robot_what_column.value(row);
+        let who = match robot_who {
+            None => None,
+            Some(ROBOT_WHO_GROUP) => Some(Addressee::Group),
+            Some(index) => Some(Addressee::Participant(
+                usize::try_from(index)
+                    .map_err(|_| anyhow!("graph {graph_id}: robot_who {index}"))?,
+            )),
+        };
+        Some(LoggedAction {
+            who,
+            what: ActionKind::from_name(name)
+                .with_context(|| format!("graph {graph_id}: robot_what {name:?}"))?,
+        })
+    } else {
+        None
     };
     let decision = DecisionGraph {
         decision_index: u32::try_from(columns.int32("decision_index")?.value(row))?,

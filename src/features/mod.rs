@@ -1,5 +1,11 @@
 //! Node, edge and global features of one decision's graph (SPEC section 4).
 
+pub mod facing;
+pub mod prosody;
+pub mod speech_share;
+pub mod stats;
+pub mod turn;
+
 use crate::record::{ActionKind, Addressee, DecisionReason, LogTime};
 
 /// Node feature names in the contract's order (legacy columns 0–12), then the extra `unevenness`.
@@ -53,7 +59,9 @@ pub struct DecisionGraph {
 /// The robot's logged action as the dataset keeps it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct LoggedAction {
-    pub who: Addressee,
+    /// `None` only for data imported from a layout that does not keep the addressee (the
+    /// authors' CSV keeps the action but not whom it addressed).
+    pub who: Option<Addressee>,
     pub what: ActionKind,
 }
 
