@@ -210,3 +210,418 @@ impl DecisionTracker {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    //! Tiny event sequences whose features are worked out by hand from SPEC sections 2–4.
+    //! Frames are 100 ms (the default 10 Hz); times are in milliseconds from the first event.
+
+    use super::*;
+    use crate::features::EdgeFeatures;
+    use crate::record::{ActionKind, Addressee, AudioFrame, HeadPose};
+
+    const MS: u64 = 1_000_000;
+    const IDENTITY: [f64; 4] = [0.0, 0.0, 0.0, 1.0];
+
+    fn event(ms: u64, kind: EventKind) -> Event {
+        Event {
+            log_time: ms * MS,
+            kind,
+        }
+    }
+
+    fn audio(
+        ms: u64,
+        participant: usize,
+        energy: f64,
+        pitch: Option<f64>,
+        speaking: bool,
+    ) -> Event {
+        event(
+            ms,
+            EventKind::Audio(AudioFrame {
+                participant,
+                energy,
+                pitch,
+                speaking,
+            }),
+        )
+    }
+
+    fn gaze(ms: u64, target: Option<usize>) -> Event {
+        event(ms, EventKind::RobotGaze { target })
+    }
+
+    fn heads(ms: u64, positions: &[(usize, [f64; 3])]) -> Event {
+        let poses = positions
+            .iter()
+            .map(|&(participant, position)| HeadPose {
+                participant,
+                position,
+                orientation: IDENTITY,
+            })
+            .collect();
+        event(ms, EventKind::HeadPoses(poses))
+    }
+
+    fn decision(ms: u64) -> Event {
+        event(
+            ms,
+            EventKind::DecisionPoint {
+                reason: DecisionReason::ParticipantTurn,
+            },
+        )
+    }
+
+    fn action(ms: u64, who: usize, what: ActionKind) -> Event {
+        event(
+            ms,
+            EventKind::RobotAction(RobotAction {
+                who: Addressee::Participant(who),
+                what,
+                utterance: None,
+            }),
+        )
+    }
+
+    fn topic(ms: u64) -> Event {
+        event(
+            ms,
+            EventKind::Topic {
+                index: 1,
+                question: "What would a robot do in your kitchen?".to_string(),
+            },
+        )
+    }
+
+    fn run(group_size: usize, config: &PipelineConfig, events: &[Event]) -> Vec<DecisionGraph> {
+        let mut state = SessionState::new(group_size, config);
+        let mut out = Vec::new();
+        for event in events {
+            state.push(event, &mut out);
+        }
+        state.finish(&mut out);
+        out
+    }
+
+    fn close(a: f64, b: f64) -> bool {
+        (a - b).abs() < 1e-12
+    }
+
+    fn assert_close(actual: f64, expected: f64, what: &str) {
+        assert!(close(actual, expected), "{what}: {actual} != {expected}");
+    }
+
+    fn column(
+        graph: &DecisionGraph,
+        feature: fn(&crate::features::NodeFeatures) -> f64,
+    ) -> Vec<f64> {
+        graph.nodes.iter().map(feature).collect()
+    }
+
+    /// A dyad over frames 0–2, with decisions at 250 ms (frame 2) and 300 ms (frame 3).
+    fn dyad_events() -> Vec<Event> {
+        vec![
+            // Frame 0: p0 speaks (−20 dB, 200 Hz), p1 listens; the robot looks at p1; heads 1 m
+            // apart on the x axis, both facing +x.
+            audio(0, 0, -20.0, Some(200.0), true),
+            audio(0, 1, -40.0, None, false),
+            gaze(0, Some(1)),
+            heads(0, &[(0, [0.0, 0.0, 0.0]), (1, [1.0, 0.0, 0.0])]),
+            // Frame 1: p0 speaks again (−30 dB, 100 Hz); the robot turns to p0.
+            audio(100, 0, -30.0, Some(100.0), true),
+            audio(100, 1, -40.0, Some(90.0), false),
+            gaze(150, Some(0)),
+            // Frame 2: p1 takes the floor; these messages precede the decision but belong to
+            // frame 2, hence to the next turn.
+            audio(200, 0, -50.0, None, false),
+            audio(200, 1, -10.0, Some(300.0), true),
+            decision(250),
+            action(260, 1, ActionKind::Opinion),
+            decision(300),
+        ]
+    }
+
+    #[test]
+    fn dyad_first_decision_by_hand() {
+        let mut state = SessionState::new(2, &PipelineConfig::default());
+        let mut out = Vec::new();
+        let events = dyad_events();
+        for event in &events[..10] {
+            state.push(event, &mut out);
+        }
+        assert!(out.is_empty(), "the decision waits for its action");
+        state.push(&events[10], &mut out);
+        assert_eq!(out.len(), 1, "the action completes the decision");
+        let graph = &out[0];
+        assert_eq!(graph.decision_index, 0);
+        assert_eq!(graph.log_time, 250 * MS);
+        assert_eq!(graph.reason, Some(DecisionReason::ParticipantTurn));
+        assert_eq!(
+            graph.robot_action,
+            Some(LoggedAction {
+                who: Some(Addressee::Participant(1)),
+                what: ActionKind::Opinion
+            })
+        );
+        // Turn = frames 0 and 1: N = 2, p0 the main speaker of both.
+        assert_eq!(graph.turn_frames, 2);
+        assert_eq!(graph.topic_index, 0);
+        // Topic (the whole session) so far: s = (2, 0) → sp = (1, 0), uneven = ±1/2,
+        // max uneven_g = 2(2−1)/2 = 1 → bal^i = 1/2 − 1/2 = 0, uneven_g = 1, bal_g = 0.
+        assert_eq!(column(graph, |n| n.speech_share), [1.0, 0.0]);
+        assert_eq!(column(graph, |n| n.unevenness), [0.5, -0.5]);
+        assert_eq!(column(graph, |n| n.balance), [0.0, 0.0]);
+        assert_eq!(graph.global.group_unevenness, 1.0);
+        assert_eq!(graph.global.group_balance, 0.0);
+        // Turn speaking 2/2 and 0/2; gaze on p1 in frame 0, on p0 in frame 1 → 1/2 each; at
+        // 250 ms the robot looks at p0; the gaze changed in frame 1 only → 1/2.
+        assert_eq!(column(graph, |n| n.turn_speaking), [1.0, 0.0]);
+        assert_eq!(column(graph, |n| n.turn_gazed), [0.5, 0.5]);
+        assert_eq!(column(graph, |n| n.gazed_now), [1.0, 0.0]);
+        assert_eq!(graph.global.gaze_change_share, 0.5);
+        // Energy p0: −20, −30 → mean −25, std 5; p1: −40, −40 → mean −40, std 0.
+        let p0 = &graph.nodes[0];
+        assert_close(p0.energy_mean.expect("audio"), -25.0, "p0 energy mean");
+        assert_close(p0.energy_std.expect("audio"), 5.0, "p0 energy std");
+        assert_eq!((p0.energy_min, p0.energy_max), (Some(-30.0), Some(-20.0)));
+        // Pitch p0: 200, 100 → mean 150, std 50. p1 never spoke with a pitch (its 90 Hz message
+        // was not speaking): no voiced frames → null.
+        assert_close(p0.pitch_mean.expect("voiced"), 150.0, "p0 pitch mean");
+        assert_close(p0.pitch_std.expect("voiced"), 50.0, "p0 pitch std");
+        assert_eq!((p0.pitch_min, p0.pitch_max), (Some(100.0), Some(200.0)));
+        let p1 = &graph.nodes[1];
+        assert_eq!((p1.energy_mean, p1.energy_std), (Some(-40.0), Some(0.0)));
+        assert_eq!(
+            (p1.pitch_mean, p1.pitch_std, p1.pitch_min, p1.pitch_max),
+            (None, None, None, None)
+        );
+        // Heads at t = 0 are 100 and 200 ms old at the ends of frames 0 and 1: tracked. p0 faces
+        // +x towards p1 at +x: cos 1; p1 faces +x away from p0: cos −1; 1 m apart.
+        let edge = |source, target, cosine: f64| EdgeFeatures {
+            source,
+            target,
+            facing_mean: Some(cosine),
+            facing_std: Some(0.0),
+            facing_min: Some(cosine),
+            facing_max: Some(cosine),
+            distance: Some(1.0),
+        };
+        assert_eq!(graph.edges, vec![edge(0, 1, 1.0), edge(1, 0, -1.0)]);
+    }
+
+    #[test]
+    fn dyad_second_decision_is_a_turn_of_one_frame() {
+        let out = run(2, &PipelineConfig::default(), &dyad_events());
+        assert_eq!(out.len(), 2);
+        let graph = &out[1];
+        assert_eq!((graph.decision_index, graph.robot_action), (1, None));
+        // Turn = frame 2 only: N = 1, p1 the main speaker (−10 dB speaking, p0 not speaking).
+        assert_eq!(graph.turn_frames, 1);
+        assert_eq!(column(graph, |n| n.turn_speaking), [0.0, 1.0]);
+        // s = (2, 1) → sp = (2/3, 1/3), uneven = ±1/6, bal^i = 1/2 − (1/6)/1 = 1/3 each,
+        // uneven_g = 1/3, bal_g = 1 − 1/3 = 2/3.
+        let shares = column(graph, |n| n.speech_share);
+        assert_close(shares[0], 2.0 / 3.0, "sp0");
+        assert_close(shares[1], 1.0 / 3.0, "sp1");
+        for balance in column(graph, |n| n.balance) {
+            assert_close(balance, 1.0 / 3.0, "bal^i");
+        }
+        assert_close(graph.global.group_balance, 2.0 / 3.0, "bal_g");
+        assert_close(graph.global.group_unevenness, 1.0 / 3.0, "uneven_g");
+        // Frame 2's gaze stays on p0 (no change): turn_gazed (1, 0), no gaze change.
+        assert_eq!(column(graph, |n| n.turn_gazed), [1.0, 0.0]);
+        assert_eq!(graph.global.gaze_change_share, 0.0);
+        // The frame-2 messages that arrived before the first decision are in this turn.
+        assert_eq!(graph.nodes[0].energy_mean, Some(-50.0));
+        assert_eq!(graph.nodes[0].pitch_mean, None);
+        assert_eq!(graph.nodes[1].pitch_mean, Some(300.0));
+        assert_eq!(graph.nodes[1].pitch_std, Some(0.0));
+        // Heads are 300 ms old at the end of frame 2: still tracked.
+        assert_eq!(graph.edges[0].distance, Some(1.0));
+    }
+
+    #[test]
+    fn nobody_has_spoken_in_the_topic_and_heads_never_tracked() {
+        // Frame 0: p0 speaks. A topic starts at 100 ms (frame 1); frames 1–2 are silent.
+        let events = [
+            audio(0, 0, -20.0, None, true),
+            topic(100),
+            audio(100, 1, -45.0, None, false),
+            audio(200, 2, -45.0, None, false),
+            decision(300),
+        ];
+        let out = run(3, &PipelineConfig::default(), &events);
+        assert_eq!(out.len(), 1);
+        let graph = &out[0];
+        assert_eq!(graph.topic_index, 1);
+        // Turn = frames 0–2, N = 3, p0 the main speaker of frame 0 only → 1/3.
+        assert_eq!(graph.turn_frames, 3);
+        let turn_speaking = column(graph, |n| n.turn_speaking);
+        assert_close(turn_speaking[0], 1.0 / 3.0, "turn speaking p0");
+        assert_eq!(&turn_speaking[1..], [0.0, 0.0]);
+        // The topic's frames 1–2 have no main speaker: every share and balance is 0.
+        for feature in [
+            column(graph, |n| n.speech_share),
+            column(graph, |n| n.balance),
+            column(graph, |n| n.unevenness),
+        ] {
+            assert_eq!(feature, [0.0; 3]);
+        }
+        assert_eq!(
+            (graph.global.group_balance, graph.global.group_unevenness),
+            (0.0, 0.0)
+        );
+        // Nobody looked at: all gaze features 0; no head ever tracked: six null edges in order.
+        assert_eq!(column(graph, |n| n.turn_gazed), [0.0; 3]);
+        assert_eq!(column(graph, |n| n.gazed_now), [0.0; 3]);
+        let pairs: Vec<(usize, usize)> = graph.edges.iter().map(|e| (e.source, e.target)).collect();
+        assert_eq!(pairs, [(0, 1), (1, 0), (0, 2), (2, 0), (1, 2), (2, 1)]);
+        assert!(graph.edges.iter().all(|e| e.values() == [None; 5]));
+    }
+
+    #[test]
+    fn gaze_change_on_the_first_frame_of_a_turn() {
+        let events = [
+            gaze(0, Some(0)),
+            decision(50),
+            gaze(120, Some(1)),
+            decision(150),
+            decision(250),
+            gaze(300, Some(0)),
+            decision(300),
+        ];
+        let out = run(2, &PipelineConfig::default(), &events);
+        assert_eq!(out.len(), 4);
+        // Decision 0 at frame 0: empty turn, every share 0; the robot already looks at p0.
+        assert_eq!(out[0].turn_frames, 0);
+        assert_eq!(column(&out[0], |n| n.turn_gazed), [0.0, 0.0]);
+        assert_eq!(out[0].global.gaze_change_share, 0.0);
+        assert_eq!(column(&out[0], |n| n.gazed_now), [1.0, 0.0]);
+        // Decision 1: turn = frame 0 (gaze p0, the first frame: no change); at 150 ms the
+        // latest gaze is p1 (120 ms).
+        assert_eq!(out[1].turn_frames, 1);
+        assert_eq!(column(&out[1], |n| n.turn_gazed), [1.0, 0.0]);
+        assert_eq!(out[1].global.gaze_change_share, 0.0);
+        assert_eq!(column(&out[1], |n| n.gazed_now), [0.0, 1.0]);
+        // Decision 2: turn = frame 1 alone, whose gaze moved p0 → p1: share 1/1.
+        assert_eq!(out[2].turn_frames, 1);
+        assert_eq!(column(&out[2], |n| n.turn_gazed), [0.0, 1.0]);
+        assert_eq!(out[2].global.gaze_change_share, 1.0);
+        // Decision 3 at 300 ms: the gaze message at exactly 300 ms is not before it → p1.
+        // Turn = frame 2, gaze p1 unchanged.
+        assert_eq!(column(&out[3], |n| n.gazed_now), [0.0, 1.0]);
+        assert_eq!(out[3].global.gaze_change_share, 0.0);
+        assert!(out.iter().all(|graph| graph.robot_action.is_none()));
+        let indices: Vec<u32> = out.iter().map(|g| g.decision_index).collect();
+        assert_eq!(indices, [0, 1, 2, 3]);
+    }
+
+    #[test]
+    fn ties_for_the_main_speaker() {
+        // Frame 0: both speak at −20 dB → p0 (lowest index). Frame 1: p1 louder (−10) → p1.
+        let events = [
+            audio(0, 0, -20.0, None, true),
+            audio(0, 1, -20.0, None, true),
+            audio(100, 0, -20.0, None, true),
+            audio(100, 1, -10.0, None, true),
+            decision(200),
+        ];
+        let out = run(2, &PipelineConfig::default(), &events);
+        let graph = &out[0];
+        // s = (1, 1): sp = 1/2 each, uneven 0, bal^i = 1/2, bal_g = 1.
+        assert_eq!(column(graph, |n| n.turn_speaking), [0.5, 0.5]);
+        assert_eq!(column(graph, |n| n.speech_share), [0.5, 0.5]);
+        assert_eq!(column(graph, |n| n.balance), [0.5, 0.5]);
+        assert_eq!(graph.global.group_balance, 1.0);
+    }
+
+    #[test]
+    fn stale_heads_leave_the_turn() {
+        // p0's only pose is at 0 ms; p1 is at (3, 4, 0) then, and at (6, 8, 0) from 450 ms. The
+        // turn is frames 0–9; frame k ends at (k+1)·100 ms, so p0 is tracked up to frame 4
+        // (exactly 500 ms old) and missing from frame 5 on. Distances: frames 0–3 at 5 m,
+        // frame 4 at 10 m → mean (4·5 + 10)/5 = 6 (were stale poses kept, frames 5–9 would add
+        // five 10 m frames: 8).
+        let events = [
+            heads(0, &[(0, [0.0, 0.0, 0.0]), (1, [3.0, 4.0, 0.0])]),
+            heads(450, &[(1, [6.0, 8.0, 0.0])]),
+            decision(1000),
+        ];
+        let out = run(2, &PipelineConfig::default(), &events);
+        let edge = &out[0].edges[0];
+        assert_close(edge.distance.expect("tracked"), 6.0, "distance");
+        // p0 faces +x and p1 is along (3, 4) in every tracked frame: cos = 3/5, std 0.
+        assert_close(edge.facing_mean.expect("tracked"), 0.6, "facing mean");
+        assert_close(edge.facing_std.expect("tracked"), 0.0, "facing std");
+        // p1 faces +x, p0 lies along (−3, −4): cos = −3/5.
+        assert_close(
+            out[0].edges[1].facing_min.expect("tracked"),
+            -0.6,
+            "reverse",
+        );
+    }
+
+    #[test]
+    fn speech_derived_decision_points() {
+        let config = PipelineConfig {
+            decision_points: DecisionSource::Speech,
+            min_pause: 0.3,
+            ..PipelineConfig::default()
+        };
+        let events = [
+            audio(0, 0, -40.0, None, false),
+            decision(50),
+            audio(100, 0, -40.0, None, false),
+            audio(200, 0, -40.0, None, false),
+            audio(300, 0, -20.0, None, true),
+            audio(400, 0, -20.0, None, true),
+            audio(500, 1, -20.0, None, true),
+            action(520, 0, ActionKind::Look),
+            audio(600, 1, -20.0, None, true),
+        ];
+        let out = run(2, &config, &events);
+        // The logged decision point is ignored. Frame 3: p0 after 3 silent frames (0.3 s ≥
+        // min_pause) → decision at 300 ms, turn frames 0–2 (nobody spoke). Frame 5: p1, never
+        // the main speaker before (5 frames) → decision at 500 ms, turn frames 3–4 (p0 only),
+        // topic so far s = (2, 0). The action at 520 ms is the second decision's.
+        assert_eq!(out.len(), 2);
+        assert_eq!((out[0].log_time, out[0].turn_frames), (300 * MS, 3));
+        assert_eq!(out[0].reason, None);
+        assert_eq!(out[0].robot_action, None);
+        assert_eq!(column(&out[0], |n| n.speech_share), [0.0, 0.0]);
+        assert_eq!((out[1].log_time, out[1].turn_frames), (500 * MS, 2));
+        assert_eq!(column(&out[1], |n| n.turn_speaking), [1.0, 0.0]);
+        assert_eq!(column(&out[1], |n| n.speech_share), [1.0, 0.0]);
+        assert_eq!(
+            out[1].robot_action.map(|action| action.what),
+            Some(ActionKind::Look)
+        );
+    }
+
+    #[test]
+    fn actions_without_a_waiting_decision_belong_to_none() {
+        let events = [
+            action(0, 0, ActionKind::Look),
+            decision(100),
+            action(150, 1, ActionKind::Ideas),
+            action(160, 0, ActionKind::Concerns),
+        ];
+        let out = run(2, &PipelineConfig::default(), &events);
+        assert_eq!(out.len(), 1);
+        assert_eq!(
+            out[0].robot_action.map(|action| action.what),
+            Some(ActionKind::Ideas)
+        );
+    }
+
+    #[test]
+    fn an_empty_session_has_no_decisions() {
+        assert!(run(3, &PipelineConfig::default(), &[]).is_empty());
+        let speech = PipelineConfig {
+            decision_points: DecisionSource::Speech,
+            ..PipelineConfig::default()
+        };
+        assert!(run(3, &speech, &[]).is_empty());
+    }
+}
