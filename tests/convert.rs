@@ -1,0 +1,403 @@
+//! `tgm convert` and `tgm annotate`, driven through the binary on the fixtures.
+
+mod common;
+
+use common::*;
+use std::fs;
+use std::path::Path;
+
+const GOOD: [&str; 3] = ["dyad.mcap", "triad.mcap", "group4.mcap"];
+const DATASET_FILES: [&str; 4] = [
+    "graphs.parquet",
+    "nodes.parquet",
+    "edges.parquet",
+    "manifest.json",
+];
+
+fn convert(inputs: &[&Path], out: &Path, extra: &[&str]) -> std::process::Output {
+    let mut args: Vec<std::ffi::OsString> = vec!["convert".into()];
+    args.extend(inputs.iter().map(|p| p.as_os_str().to_owned()));
+    args.push("--out".into());
+    args.push(out.as_os_str().to_owned());
+    args.extend(extra.iter().map(|s| s.into()));
+    run(args)
+}
+
+fn dataset_bytes(dir: &Path) -> Vec<Vec<u8>> {
+    DATASET_FILES
+        .iter()
+        .map(|f| fs::read(dir.join(f)).unwrap_or_else(|e| panic!("{}/{f}: {e}", dir.display())))
+        .collect()
+}
+
+/// The labelling rule of SPEC section 5, written out again here from the contract so the test
+/// does not trust the code under test.
+fn contract_rule(
+    speech_share: &[f64],
+    turn_speaking: &[f64],
+    pitch_mean: &[Option<f64>],
+    topic: bool,
+    theta: f64,
+) -> (i32, Option<i32>) {
+    let mut last = 0;
+    for (i, &value) in turn_speaking.iter().enumerate() {
+        if value > turn_speaking[last] {
+            last = i;
+        }
+    }
+    let mut who: Option<usize> = None;
+    for (i, &share) in speech_share.iter().enumerate() {
+        if i != last && who.is_none_or(|w| share < speech_share[w]) {
+            who = Some(i);
+        }
+    }
+    let who = who.expect("groups have at least two people");
+    let high = pitch_mean[last].is_some_and(|p| p > theta);
+    let size = speech_share.len() as f64;
+    let what = if speech_share[who] >= 0.9 / size {
+        if high {
+            0
+        } else {
+            1
+        }
+    } else if high {
+        2
+    } else {
+        3
+    };
+    (who as i32, (!topic).then_some(what))
+}
+
+/// Checks every graph's labels against the contract's rule, from the node table.
+fn assert_labels_follow_rule(dataset: &Path, theta: f64) {
+    let graphs = read_table(&dataset.join("graphs.parquet"));
+    let nodes = read_table(&dataset.join("nodes.parquet"));
+    let graph_ids = i64_column(&graphs, "graph_id");
+    let group_sizes = i32_column(&graphs, "group_size");
+    let y_who = i32_column(&graphs, "y_who");
+    let y_what = i32_column(&graphs, "y_what");
+    let robot_what = str_column(&graphs, "robot_what");
+    let node_graph = i64_column(&nodes, "graph_id");
+    let speech_share = f64_column(&nodes, "speech_share");
+    let turn_speaking = f64_column(&nodes, "turn_speaking");
+    let pitch_mean = f64_column(&nodes, "pitch_mean");
+    let mut row = 0;
+    for g in 0..graph_ids.len() {
+        let size = group_sizes[g].unwrap() as usize;
+        let range = row..row + size;
+        assert!(node_graph[range.clone()].iter().all(|id| *id == graph_ids[g]));
+        let shares: Vec<f64> = speech_share[range.clone()].iter().map(|v| v.unwrap()).collect();
+        let turn: Vec<f64> = turn_speaking[range.clone()].iter().map(|v| v.unwrap()).collect();
+        let topic = robot_what[g].as_deref() == Some("topic");
+        let expected = contract_rule(&shares, &turn, &pitch_mean[range], topic, theta);
+        assert_eq!((y_who[g].unwrap(), y_what[g]), expected, "graph {g}");
+        row += size;
+    }
+    assert_eq!(row, node_graph.len());
+}
+
+#[test]
+fn converts_the_good_fixtures_with_a_complete_manifest() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("dataset");
+    let inputs: Vec<_> = GOOD.iter().map(|f| fixture(f)).collect();
+    let refs: Vec<&Path> = inputs.iter().map(|p| p.as_path()).collect();
+    let output = convert(&refs, &out, &["--json"]);
+    assert_eq!(exit_code(&output), 0, "{}", stderr(&output));
+
+    let manifest = read_json(&out.join("manifest.json"));
+    assert_eq!(manifest["format_version"], 1);
+    assert_eq!(manifest["source"], "mcap");
+    assert_eq!(manifest["labels"]["rule"], "tgm-brainstorm-v1");
+    assert_eq!(manifest["labels"]["theta_source"], "dataset_mean");
+    let inputs = manifest["inputs"].as_array().unwrap();
+    assert_eq!(inputs.len(), 3);
+    let decisions: u64 = inputs.iter().map(|i| i["decisions"].as_u64().unwrap()).sum();
+    assert!(decisions > 0);
+    for input in inputs {
+        assert_eq!(input["status"], "converted");
+        let path = Path::new(input["path"].as_str().unwrap());
+        assert_eq!(input["size"].as_u64().unwrap(), fs::metadata(path).unwrap().len());
+        let hash = blake3::hash(&fs::read(path).unwrap()).to_hex().to_string();
+        assert_eq!(input["blake3"].as_str().unwrap(), hash);
+    }
+    // Outputs: row counts and hashes match the files.
+    let graphs = read_table(&out.join("graphs.parquet"));
+    let nodes = read_table(&out.join("nodes.parquet"));
+    let edges = read_table(&out.join("edges.parquet"));
+    assert_eq!(graphs.num_rows() as u64, decisions);
+    let sizes = i32_column(&graphs, "group_size");
+    let node_rows: i32 = sizes.iter().map(|s| s.unwrap()).sum();
+    let edge_rows: i32 = sizes.iter().map(|s| s.unwrap() * (s.unwrap() - 1)).sum();
+    assert_eq!(nodes.num_rows() as i32, node_rows);
+    assert_eq!(edges.num_rows() as i32, edge_rows);
+    for output in manifest["outputs"].as_array().unwrap() {
+        let file = out.join(output["file"].as_str().unwrap());
+        let hash = blake3::hash(&fs::read(&file).unwrap()).to_hex().to_string();
+        assert_eq!(output["blake3"].as_str().unwrap(), hash);
+    }
+    // Graph ids number the decisions 0..n; sessions are in session-id order.
+    let ids = i64_column(&graphs, "graph_id");
+    assert!(ids.iter().enumerate().all(|(i, id)| *id == Some(i as i64)));
+    let sessions = str_column(&graphs, "session_id");
+    assert!(sessions.windows(2).all(|w| w[0] <= w[1]));
+
+    // Theta is the mean of every non-null pitch_mean of the nodes table.
+    let pitches: Vec<f64> = f64_column(&nodes, "pitch_mean").into_iter().flatten().collect();
+    let theta = pitches.iter().sum::<f64>() / pitches.len() as f64;
+    let recorded = manifest["labels"]["theta"].as_f64().unwrap();
+    assert!((recorded - theta).abs() < 1e-9 * theta.abs().max(1.0));
+    assert_labels_follow_rule(&out, recorded);
+
+    // Parquet key-value metadata names the format version and the features.
+    let file = fs::File::open(out.join("nodes.parquet")).unwrap();
+    let reader = parquet::file::reader::SerializedFileReader::new(file).unwrap();
+    use parquet::file::reader::FileReader;
+    let metadata = reader.metadata().file_metadata().key_value_metadata().unwrap();
+    let get = |key: &str| {
+        metadata
+            .iter()
+            .find(|kv| kv.key == key)
+            .and_then(|kv| kv.value.clone())
+    };
+    assert_eq!(get("tgm.format_version").as_deref(), Some("1"));
+    assert!(get("tgm.features").unwrap().contains("speech_share"));
+}
+
+#[test]
+fn reruns_are_byte_identical_whatever_the_jobs_and_input_order() {
+    let dir = tempfile::tempdir().unwrap();
+    let inputs: Vec<_> = GOOD.iter().map(|f| fixture(f)).collect();
+    let forward: Vec<&Path> = inputs.iter().map(|p| p.as_path()).collect();
+    let mut backward = forward.clone();
+    backward.reverse();
+    let one = dir.path().join("one");
+    let two = dir.path().join("two");
+    let folder = dir.path().join("folder");
+    assert_eq!(exit_code(&convert(&forward, &one, &["--jobs", "1"])), 0);
+    assert_eq!(exit_code(&convert(&backward, &two, &["--jobs", "2"])), 0);
+    assert_eq!(dataset_bytes(&one), dataset_bytes(&two));
+    // A folder of the same files (found recursively) differs only in the paths the manifest names.
+    let copies = dir.path().join("copies");
+    fs::create_dir_all(copies.join("nested")).unwrap();
+    for (i, input) in inputs.iter().enumerate() {
+        let target = if i == 0 {
+            copies.join("nested").join(GOOD[i])
+        } else {
+            copies.join(GOOD[i])
+        };
+        fs::copy(input, target).unwrap();
+    }
+    assert_eq!(exit_code(&convert(&[&copies], &folder, &["--jobs", "2"])), 0);
+    assert_eq!(dataset_bytes(&one)[..3], dataset_bytes(&folder)[..3]);
+}
+
+#[test]
+fn a_mixed_batch_reports_and_leaves_out_broken_sessions() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("dataset");
+    let no_session = fixture("broken/no_session.mcap");
+    let nan = fixture("broken/nan_energy.mcap");
+    let dyad = fixture("dyad.mcap");
+    let output = convert(&[&dyad, &no_session, &nan], &out, &[]);
+    assert_eq!(exit_code(&output), 3, "{}", stderr(&output));
+    let manifest = read_json(&out.join("manifest.json"));
+    let inputs = manifest["inputs"].as_array().unwrap();
+    let entry = |name: &str| {
+        inputs
+            .iter()
+            .find(|i| i["path"].as_str().unwrap().ends_with(name))
+            .unwrap_or_else(|| panic!("{name} in the manifest"))
+            .clone()
+    };
+    let skipped = entry("no_session.mcap");
+    assert_eq!(skipped["status"], "skipped");
+    assert!(skipped["skip_reason"]
+        .as_str()
+        .unwrap()
+        .contains("missing_session_metadata"));
+    let lossy = entry("nan_energy.mcap");
+    assert_eq!(lossy["status"], "converted");
+    assert!(lossy["diagnostics"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|d| d["kind"] == "non_finite_number"));
+    assert_eq!(entry("dyad.mcap")["status"], "converted");
+    assert!(stdout(&output).contains("skipped 1 session"));
+
+    // --strict leaves out the lossy session too.
+    let strict = dir.path().join("strict");
+    let output = convert(&[&dyad, &nan], &strict, &["--strict"]);
+    assert_eq!(exit_code(&output), 3);
+    let manifest = read_json(&strict.join("manifest.json"));
+    let statuses: Vec<_> = manifest["inputs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|i| i["status"].as_str().unwrap().to_string())
+        .collect();
+    assert_eq!(statuses.iter().filter(|s| *s == "skipped").count(), 1);
+}
+
+#[test]
+fn an_existing_dataset_is_replaced_only_with_force() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("dataset");
+    let dyad = fixture("dyad.mcap");
+    let triad = fixture("triad.mcap");
+    assert_eq!(exit_code(&convert(&[&dyad], &out, &[])), 0);
+    let before = dataset_bytes(&out);
+    let refused = convert(&[&triad], &out, &[]);
+    assert_eq!(exit_code(&refused), 1);
+    assert!(stderr(&refused).contains("--force"), "{}", stderr(&refused));
+    assert_eq!(dataset_bytes(&out), before);
+    assert_eq!(exit_code(&convert(&[&triad], &out, &["--force"])), 0);
+    assert_ne!(dataset_bytes(&out), before);
+    // Nothing but the dataset is left beside it.
+    let names: Vec<_> = fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(names, vec!["dataset".to_string()]);
+}
+
+#[test]
+fn two_inputs_with_one_session_id_are_an_error_naming_both() {
+    let dir = tempfile::tempdir().unwrap();
+    let first = dir.path().join("first.mcap");
+    let second = dir.path().join("second.mcap");
+    fs::copy(fixture("dyad.mcap"), &first).unwrap();
+    fs::copy(fixture("dyad.mcap"), &second).unwrap();
+    let out = dir.path().join("dataset");
+    let output = convert(&[&first, &second], &out, &[]);
+    assert_eq!(exit_code(&output), 1);
+    let message = stderr(&output);
+    assert!(message.contains("first.mcap") && message.contains("second.mcap"), "{message}");
+    assert!(!out.exists());
+}
+
+#[test]
+fn annotate_relabels_in_place_and_keeps_the_features() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("dataset");
+    let inputs: Vec<_> = GOOD.iter().map(|f| fixture(f)).collect();
+    let refs: Vec<&Path> = inputs.iter().map(|p| p.as_path()).collect();
+    assert_eq!(exit_code(&convert(&refs, &out, &[])), 0);
+    let before = dataset_bytes(&out);
+
+    let output = run([
+        "annotate".as_ref(),
+        out.as_os_str(),
+        "--pitch-threshold".as_ref(),
+        "150".as_ref(),
+    ]);
+    assert_eq!(exit_code(&output), 0, "{}", stderr(&output));
+    let after = dataset_bytes(&out);
+    assert_eq!(before[1], after[1], "nodes unchanged");
+    assert_eq!(before[2], after[2], "edges unchanged");
+    let manifest = read_json(&out.join("manifest.json"));
+    assert_eq!(manifest["labels"]["theta"], 150.0);
+    assert_eq!(manifest["labels"]["theta_source"], "given");
+    assert_labels_follow_rule(&out, 150.0);
+    let graphs_hash = blake3::hash(&after[0]).to_hex().to_string();
+    assert!(manifest["outputs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|o| o["file"] == "graphs.parquet" && o["blake3"] == graphs_hash.as_str()));
+
+    // Back to the dataset mean: the original files again, byte for byte.
+    let output = run(["annotate".as_ref(), out.as_os_str()]);
+    assert_eq!(exit_code(&output), 0, "{}", stderr(&output));
+    assert_eq!(dataset_bytes(&out)[..3], before[..3]);
+}
+
+#[test]
+fn a_killed_run_leaves_the_old_dataset_or_none() {
+    let dir = tempfile::tempdir().unwrap();
+    // A batch large enough that the run is still going when it is killed.
+    let sessions = dir.path().join("sessions");
+    let output = run([
+        "simulate".as_ref(),
+        "--out".as_ref(),
+        sessions.as_os_str(),
+        "--groups".as_ref(),
+        "2,3,4,4".as_ref(),
+        "--minutes".as_ref(),
+        "4".as_ref(),
+        "--seed".as_ref(),
+        "7".as_ref(),
+    ]);
+    assert_eq!(exit_code(&output), 0, "{}", stderr(&output));
+    let out = dir.path().join("dataset");
+    assert_eq!(exit_code(&convert(&[&fixture("dyad.mcap")], &out, &[])), 0);
+    let old = dataset_bytes(&out);
+
+    let mut saw_old = false;
+    for delay_ms in [20u64, 60, 120, 250, 500, 900] {
+        let mut child = tgm()
+            .args(["convert".as_ref(), sessions.as_os_str(), "--out".as_ref()])
+            .arg(&out)
+            .args(["--force", "--jobs", "2", "-q"])
+            .spawn()
+            .unwrap();
+        std::thread::sleep(std::time::Duration::from_millis(delay_ms));
+        let _ = child.kill(); // SIGKILL
+        let _ = child.wait();
+        // Either the old dataset or a complete new one: every file hashes as the manifest says.
+        assert!(out.exists(), "after a kill at {delay_ms} ms the dataset is gone");
+        let now = dataset_bytes(&out);
+        if now == old {
+            saw_old = true;
+        } else {
+            let manifest = read_json(&out.join("manifest.json"));
+            for output in manifest["outputs"].as_array().unwrap() {
+                let bytes = fs::read(out.join(output["file"].as_str().unwrap())).unwrap();
+                assert_eq!(
+                    output["blake3"].as_str().unwrap(),
+                    blake3::hash(&bytes).to_hex().to_string()
+                );
+            }
+            // A finished new dataset: restore the old one for the next round.
+            fs::remove_dir_all(&out).unwrap();
+            assert_eq!(exit_code(&convert(&[&fixture("dyad.mcap")], &out, &[])), 0);
+        }
+    }
+    assert!(saw_old, "no kill landed mid-run; the batch is too small to test");
+    // The next run cleans up what the killed ones left.
+    assert_eq!(
+        exit_code(&convert(&[&fixture("dyad.mcap")], &out, &["--force"])),
+        0
+    );
+    let names: Vec<_> = fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    let mut names = names;
+    names.sort();
+    assert_eq!(names, vec!["dataset".to_string(), "sessions".to_string()]);
+}
+
+#[test]
+fn python_rebuilds_one_graph_from_the_three_tables() {
+    if !python_has("pyarrow") {
+        eprintln!("SKIPPED: python3 with pyarrow is not installed (.ci/run installs it)");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("dataset");
+    assert_eq!(exit_code(&convert(&[&fixture("triad.mcap")], &out, &[])), 0);
+    let script = repo().join("tests/python/rebuild_graph.py");
+    let output = std::process::Command::new("python3")
+        .arg(&script)
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        output.status.success(),
+        "{}\n{}",
+        String::from_utf8_lossy(&output.stdout),
+        String::from_utf8_lossy(&output.stderr)
+    );
+}
