@@ -45,6 +45,9 @@ pub enum DiagnosticKind {
     DuplicateTimestamp,
     /// A message whose log time is before the previous one on its channel.
     BackwardsTimestamp,
+    /// A message that came after later messages had already been passed on: its chunk is further
+    /// out of log-time order than the reader can reorder (no chunk index, beyond the window).
+    OutOfOrder,
     /// A message on a schema that is not part of the contract (ignored: rigs carry extra topics).
     UnknownSchema,
     /// A schema name in the `tgm.` namespace that the contract does not define.
@@ -62,8 +65,8 @@ impl DiagnosticKind {
             UnknownSchema => Severity::Notice,
             NotMcap | MissingSessionMetadata | BadRoster | NoTgmMessages => Severity::Fatal,
             Truncated | CorruptRecord | BadChunkCrc | UnknownParticipant | BadPayload
-            | NonFiniteNumber | DuplicateTimestamp | BackwardsTimestamp | SuspiciousSchema
-            | WrongEncoding => Severity::Loss,
+            | NonFiniteNumber | DuplicateTimestamp | BackwardsTimestamp | OutOfOrder
+            | SuspiciousSchema | WrongEncoding => Severity::Loss,
         }
     }
 
@@ -81,6 +84,7 @@ impl DiagnosticKind {
             NonFiniteNumber => "non_finite_number",
             DuplicateTimestamp => "duplicate_timestamp",
             BackwardsTimestamp => "backwards_timestamp",
+            OutOfOrder => "out_of_order",
             UnknownSchema => "unknown_schema",
             SuspiciousSchema => "suspicious_schema",
             WrongEncoding => "wrong_encoding",

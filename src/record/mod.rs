@@ -4,10 +4,22 @@
 //! unchanged. Participant ids are resolved against the session's roster here, once: everything
 //! downstream speaks in node indices (roster order = node order).
 
+pub mod channels;
+pub mod chunk;
+pub mod crc32;
+pub mod decode;
 pub mod diagnostics;
+pub mod framing;
+pub mod metadata;
+pub mod order;
+pub mod reader;
 pub mod schema;
+pub mod summary;
+pub mod wire;
 
+pub use channels::ChannelStats;
 pub use diagnostics::{Diagnostic, DiagnosticKind, Diagnostics, Severity};
+pub use reader::{Recording, ReplayStats};
 
 use serde::{Deserialize, Serialize};
 

@@ -1,0 +1,562 @@
+//! JSON payloads of the section-1 schemas, decoded with typed serde structs into [`EventKind`]s.
+//!
+//! Payload structs borrow their strings from the message bytes where JSON allows it, and follow
+//! the schemas in `schemas/`: every listed field is required (`null` only where allowed), unknown
+//! fields are rejected (`additionalProperties: false`), and the schemas' numeric bounds hold.
+//! serde_json rejects `NaN`/`Infinity` literals and numbers that overflow `f64`; those errors are
+//! told apart from other bad JSON by looking at the payload text, so they get their own kind.
+
+use super::schema;
+use super::{
+    ActionKind, Addressee, AudioFrame, DecisionReason, EventKind, HeadPose, RobotAction,
+    SessionInfo,
+};
+use serde::{Deserialize, Deserializer};
+use std::borrow::Cow;
+
+/// The section-1 schemas, as the reader routes them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum SchemaKind {
+    AudioFeatures,
+    HeadPoses,
+    RobotGaze,
+    DecisionPoint,
+    RobotAction,
+    Topic,
+}
+
+impl SchemaKind {
+    /// The contract's schema of a schema name, if it is one.
+    pub fn from_name(name: &str) -> Option<SchemaKind> {
+        Some(match name {
+            schema::AUDIO_FEATURES => SchemaKind::AudioFeatures,
+            schema::HEAD_POSES => SchemaKind::HeadPoses,
+            schema::ROBOT_GAZE => SchemaKind::RobotGaze,
+            schema::DECISION_POINT => SchemaKind::DecisionPoint,
+            schema::ROBOT_ACTION => SchemaKind::RobotAction,
+            schema::TOPIC => SchemaKind::Topic,
+            _ => return None,
+        })
+    }
+}
+
+/// Why a payload was not turned into an event.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum DecodeError {
+    /// Not JSON, a missing or unknown field, a wrong type, or a value outside the schema's bounds.
+    BadPayload(String),
+    /// `NaN`, `Infinity` or a number beyond the range of `f64`.
+    NonFinite(String),
+    /// A participant id that is not in the roster.
+    UnknownParticipant(String),
+}
+
+/// What one payload decodes to: the event, plus any head entries dropped because their
+/// participant is not in the roster (the rest of the tracker frame is still good).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Decoded {
+    pub kind: EventKind,
+    pub unknown_heads: Vec<String>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct AudioPayload<'a> {
+    #[serde(borrow)]
+    participant: Cow<'a, str>,
+    energy: f64,
+    #[serde(deserialize_with = "required_nullable")]
+    pitch: Option<f64>,
+    speaking: bool,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct HeadPosesPayload<'a> {
+    #[serde(borrow)]
+    heads: Vec<HeadPayload<'a>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct HeadPayload<'a> {
+    #[serde(borrow)]
+    participant: Cow<'a, str>,
+    position: Vector3,
+    orientation: Quaternion,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Vector3 {
+    x: f64,
+    y: f64,
+    z: f64,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Quaternion {
+    x: f64,
+    y: f64,
+    z: f64,
+    w: f64,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RobotGazePayload<'a> {
+    #[serde(borrow, deserialize_with = "required_nullable")]
+    target: Option<Cow<'a, str>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct DecisionPointPayload {
+    reason: DecisionReason,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RobotActionPayload<'a> {
+    #[serde(borrow)]
+    who: Cow<'a, str>,
+    what: ActionKind,
+    #[serde(deserialize_with = "required_nullable")]
+    utterance: Option<String>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct TopicPayload {
+    index: i64,
+    question: String,
+}
+
+/// A field that must be present but may be `null` (serde would otherwise treat a missing
+/// `Option` field as `None`).
+fn required_nullable<'de, D, T>(deserializer: D) -> Result<Option<T>, D::Error>
+where
+    D: Deserializer<'de>,
+    T: Deserialize<'de>,
+{
+    Option::<T>::deserialize(deserializer)
+}
+
+/// Decodes one payload of schema `kind`, resolving participant ids against `session`.
+pub fn decode(
+    kind: SchemaKind,
+    payload: &[u8],
+    session: &SessionInfo,
+) -> Result<Decoded, DecodeError> {
+    let plain = |kind| {
+        Ok(Decoded {
+            kind,
+            unknown_heads: Vec::new(),
+        })
+    };
+    match kind {
+        SchemaKind::AudioFeatures => plain(audio(parse(payload)?, session)?),
+        SchemaKind::HeadPoses => head_poses(parse(payload)?, session),
+        SchemaKind::RobotGaze => {
+            let gaze: RobotGazePayload = parse(payload)?;
+            let target = match gaze.target {
+                None => None,
+                Some(id) => Some(node(session, &id)?),
+            };
+            plain(EventKind::RobotGaze { target })
+        }
+        SchemaKind::DecisionPoint => {
+            let decision: DecisionPointPayload = parse(payload)?;
+            plain(EventKind::DecisionPoint {
+                reason: decision.reason,
+            })
+        }
+        SchemaKind::RobotAction => {
+            let action: RobotActionPayload = parse(payload)?;
+            let who = if action.who == "group" {
+                Addressee::Group
+            } else {
+                Addressee::Participant(node(session, &action.who)?)
+            };
+            plain(EventKind::RobotAction(RobotAction {
+                who,
+                what: action.what,
+                utterance: action.utterance,
+            }))
+        }
+        SchemaKind::Topic => {
+            let topic: TopicPayload = parse(payload)?;
+            if topic.index < 1 {
+                return Err(DecodeError::BadPayload(format!(
+                    "topic index {} is below the schema's minimum of 1",
+                    topic.index
+                )));
+            }
+            plain(EventKind::Topic {
+                index: topic.index,
+                question: topic.question,
+            })
+        }
+    }
+}
+
+fn audio(payload: AudioPayload, session: &SessionInfo) -> Result<EventKind, DecodeError> {
+    let energy = finite("energy", payload.energy)?;
+    let pitch = match payload.pitch {
+        None => None,
+        Some(pitch) => {
+            let pitch = finite("pitch", pitch)?;
+            if pitch <= 0.0 {
+                return Err(DecodeError::BadPayload(format!(
+                    "pitch {pitch} Hz is not positive (unvoiced frames have pitch null)"
+                )));
+            }
+            Some(pitch)
+        }
+    };
+    Ok(EventKind::Audio(AudioFrame {
+        participant: node(session, &payload.participant)?,
+        energy,
+        pitch,
+        speaking: payload.speaking,
+    }))
+}
+
+fn head_poses(payload: HeadPosesPayload, session: &SessionInfo) -> Result<Decoded, DecodeError> {
+    let mut heads: Vec<HeadPose> = Vec::with_capacity(payload.heads.len());
+    let mut unknown_heads = Vec::new();
+    for head in payload.heads {
+        let position = [
+            finite("position.x", head.position.x)?,
+            finite("position.y", head.position.y)?,
+            finite("position.z", head.position.z)?,
+        ];
+        let orientation = [
+            finite("orientation.x", head.orientation.x)?,
+            finite("orientation.y", head.orientation.y)?,
+            finite("orientation.z", head.orientation.z)?,
+            finite("orientation.w", head.orientation.w)?,
+        ];
+        if let Some(component) = orientation.iter().find(|c| !(-1.0..=1.0).contains(*c)) {
+            return Err(DecodeError::BadPayload(format!(
+                "orientation component {component} of {} is outside [-1, 1]",
+                head.participant
+            )));
+        }
+        let Some(participant) = session.node_index(&head.participant) else {
+            unknown_heads.push(head.participant.into_owned());
+            continue;
+        };
+        if heads.iter().any(|h| h.participant == participant) {
+            return Err(DecodeError::BadPayload(format!(
+                "participant {} appears twice in one tracker frame",
+                head.participant
+            )));
+        }
+        heads.push(HeadPose {
+            participant,
+            position,
+            orientation,
+        });
+    }
+    Ok(Decoded {
+        kind: EventKind::HeadPoses(heads),
+        unknown_heads,
+    })
+}
+
+fn node(session: &SessionInfo, participant: &str) -> Result<usize, DecodeError> {
+    session
+        .node_index(participant)
+        .ok_or_else(|| DecodeError::UnknownParticipant(participant.to_owned()))
+}
+
+/// serde_json cannot produce a non-finite `f64` from JSON text today; the check keeps that a
+/// property of this module rather than of a dependency's version.
+fn finite(field: &str, value: f64) -> Result<f64, DecodeError> {
+    if value.is_finite() {
+        Ok(value)
+    } else {
+        Err(DecodeError::NonFinite(format!("{field} is {value}")))
+    }
+}
+
+fn parse<'a, T: Deserialize<'a>>(payload: &'a [u8]) -> Result<T, DecodeError> {
+    serde_json::from_slice(payload).map_err(|error| classify(&error, payload))
+}
+
+/// Tells a non-finite number apart from other bad JSON.
+fn classify(error: &serde_json::Error, payload: &[u8]) -> DecodeError {
+    let message = error.to_string();
+    if error.is_syntax() {
+        if message.starts_with("number out of range") {
+            return DecodeError::NonFinite(format!("a number beyond the range of f64 ({message})"));
+        }
+        if let Some(token) = token_at(payload, error.line(), error.column()) {
+            let unsigned = token.trim_start_matches(['-', '+']).to_ascii_lowercase();
+            if matches!(unsigned.as_str(), "nan" | "infinity" | "inf") {
+                return DecodeError::NonFinite(format!("{token} is not a finite number"));
+            }
+        }
+    }
+    DecodeError::BadPayload(message)
+}
+
+/// The bare word around serde_json's (1-based line, 1-based byte column) error position.
+fn token_at(payload: &[u8], line: usize, column: usize) -> Option<String> {
+    let line_start = if line <= 1 {
+        0
+    } else {
+        let newline = payload
+            .iter()
+            .enumerate()
+            .filter(|(_, byte)| **byte == b'\n')
+            .nth(line - 2)?
+            .0;
+        newline + 1
+    };
+    let position = line_start + column.checked_sub(1)?;
+    if position >= payload.len() {
+        return None;
+    }
+    let is_word = |byte: &u8| byte.is_ascii_alphanumeric() || matches!(byte, b'-' | b'+' | b'.');
+    let start = payload[..position]
+        .iter()
+        .rposition(|byte| !is_word(byte))
+        .map_or(0, |p| p + 1);
+    let end = payload[position..]
+        .iter()
+        .position(|byte| !is_word(byte))
+        .map_or(payload.len(), |p| position + p);
+    String::from_utf8(payload[start..end].to_vec()).ok()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn session() -> SessionInfo {
+        SessionInfo {
+            session_id: "s".into(),
+            participants: vec!["p0".into(), "p1".into(), "p2".into()],
+            task: None,
+            site: None,
+        }
+    }
+
+    fn kind_of(kind: SchemaKind, payload: &str) -> Result<EventKind, DecodeError> {
+        decode(kind, payload.as_bytes(), &session()).map(|decoded| decoded.kind)
+    }
+
+    #[test]
+    fn audio_resolves_the_participant_to_its_node() {
+        let event = kind_of(
+            SchemaKind::AudioFeatures,
+            r#"{"participant": "p2", "energy": -32.5, "pitch": 182.0, "speaking": true}"#,
+        );
+        assert_eq!(
+            event,
+            Ok(EventKind::Audio(AudioFrame {
+                participant: 2,
+                energy: -32.5,
+                pitch: Some(182.0),
+                speaking: true
+            }))
+        );
+        let unvoiced = kind_of(
+            SchemaKind::AudioFeatures,
+            r#"{"participant":"p0","energy":-60,"pitch":null,"speaking":false}"#,
+        );
+        assert!(matches!(
+            unvoiced,
+            Ok(EventKind::Audio(AudioFrame {
+                pitch: None,
+                participant: 0,
+                ..
+            }))
+        ));
+    }
+
+    #[test]
+    fn escaped_participant_ids_still_resolve() {
+        let event = kind_of(
+            SchemaKind::AudioFeatures,
+            r#"{"participant":"p\u0031","energy":-30,"pitch":null,"speaking":false}"#,
+        );
+        assert!(matches!(
+            event,
+            Ok(EventKind::Audio(AudioFrame { participant: 1, .. }))
+        ));
+    }
+
+    #[test]
+    fn a_missing_nullable_field_is_a_bad_payload() {
+        let event = kind_of(
+            SchemaKind::AudioFeatures,
+            r#"{"participant":"p0","energy":-30,"speaking":false}"#,
+        );
+        assert!(matches!(event, Err(DecodeError::BadPayload(m)) if m.contains("pitch")));
+    }
+
+    #[test]
+    fn unknown_fields_and_wrong_types_are_bad_payloads() {
+        for payload in [
+            r#"{"participant":"p0","energy":-30,"pitch":null,"speaking":false,"x":1}"#,
+            r#"{"participant":"p0","energy":"loud","pitch":null,"speaking":false}"#,
+            r#"{"participant":"p0","energy":-30,"pitch":-5,"speaking":false}"#,
+            r#"not json"#,
+        ] {
+            assert!(
+                matches!(
+                    kind_of(SchemaKind::AudioFeatures, payload),
+                    Err(DecodeError::BadPayload(_))
+                ),
+                "{payload}"
+            );
+        }
+    }
+
+    #[test]
+    fn nan_infinity_and_overflow_are_non_finite() {
+        for energy in ["NaN", "-Infinity", "Infinity", "1e999", "-1e999"] {
+            let payload =
+                format!(r#"{{"participant":"p0","energy":{energy},"pitch":null,"speaking":true}}"#);
+            assert!(
+                matches!(
+                    kind_of(SchemaKind::AudioFeatures, &payload),
+                    Err(DecodeError::NonFinite(_))
+                ),
+                "{energy}"
+            );
+        }
+        let multi_line = "{\"heads\": [\n {\"participant\": \"p0\",\n  \"position\": {\"x\": NaN, \
+                          \"y\": 0, \"z\": 1}, \"orientation\": {\"x\":0,\"y\":0,\"z\":0,\"w\":1}}]}";
+        assert!(matches!(
+            kind_of(SchemaKind::HeadPoses, multi_line),
+            Err(DecodeError::NonFinite(_))
+        ));
+    }
+
+    #[test]
+    fn a_nan_inside_a_string_is_not_mistaken_for_a_number() {
+        let event = kind_of(SchemaKind::Topic, r#"{"index": 1, "question": "NaN"}"#);
+        assert_eq!(
+            event,
+            Ok(EventKind::Topic {
+                index: 1,
+                question: "NaN".into()
+            })
+        );
+        let broken = kind_of(SchemaKind::Topic, r#"{"index": 1, "question": NaNa}"#);
+        assert!(matches!(broken, Err(DecodeError::BadPayload(_))));
+    }
+
+    #[test]
+    fn unknown_participants_are_reported_by_id() {
+        assert_eq!(
+            kind_of(SchemaKind::RobotGaze, r#"{"target":"p9"}"#),
+            Err(DecodeError::UnknownParticipant("p9".into()))
+        );
+        assert_eq!(
+            kind_of(SchemaKind::RobotGaze, r#"{"target":null}"#),
+            Ok(EventKind::RobotGaze { target: None })
+        );
+    }
+
+    #[test]
+    fn head_poses_drop_only_the_unknown_heads() {
+        let payload = r#"{"heads":[
+            {"participant":"p1","position":{"x":1,"y":2,"z":1.2},"orientation":{"x":0,"y":0,"z":0.5,"w":0.8660254}},
+            {"participant":"stranger","position":{"x":0,"y":0,"z":0},"orientation":{"x":0,"y":0,"z":0,"w":1}}]}"#;
+        let decoded = decode(SchemaKind::HeadPoses, payload.as_bytes(), &session()).expect("ok");
+        assert_eq!(decoded.unknown_heads, ["stranger"]);
+        assert_eq!(
+            decoded.kind,
+            EventKind::HeadPoses(vec![HeadPose {
+                participant: 1,
+                position: [1.0, 2.0, 1.2],
+                orientation: [0.0, 0.0, 0.5, 0.8660254]
+            }])
+        );
+    }
+
+    #[test]
+    fn head_pose_bounds_and_duplicates_are_bad_payloads() {
+        let twice = r#"{"heads":[
+            {"participant":"p1","position":{"x":1,"y":2,"z":1},"orientation":{"x":0,"y":0,"z":0,"w":1}},
+            {"participant":"p1","position":{"x":1,"y":2,"z":1},"orientation":{"x":0,"y":0,"z":0,"w":1}}]}"#;
+        let out_of_range = r#"{"heads":[
+            {"participant":"p1","position":{"x":1,"y":2,"z":1},"orientation":{"x":0,"y":0,"z":0,"w":1.5}}]}"#;
+        for payload in [twice, out_of_range] {
+            assert!(matches!(
+                kind_of(SchemaKind::HeadPoses, payload),
+                Err(DecodeError::BadPayload(_))
+            ));
+        }
+    }
+
+    #[test]
+    fn robot_actions_know_the_group_and_the_action_names() {
+        assert_eq!(
+            kind_of(
+                SchemaKind::RobotAction,
+                r#"{"who":"group","what":"topic","utterance":"Next question?"}"#
+            ),
+            Ok(EventKind::RobotAction(RobotAction {
+                who: Addressee::Group,
+                what: ActionKind::Topic,
+                utterance: Some("Next question?".into())
+            }))
+        );
+        assert_eq!(
+            kind_of(
+                SchemaKind::RobotAction,
+                r#"{"who":"p0","what":"look","utterance":null}"#
+            ),
+            Ok(EventKind::RobotAction(RobotAction {
+                who: Addressee::Participant(0),
+                what: ActionKind::Look,
+                utterance: None
+            }))
+        );
+        assert!(matches!(
+            kind_of(
+                SchemaKind::RobotAction,
+                r#"{"who":"p0","what":"dance","utterance":null}"#
+            ),
+            Err(DecodeError::BadPayload(_))
+        ));
+    }
+
+    #[test]
+    fn decision_points_and_topics() {
+        assert_eq!(
+            kind_of(
+                SchemaKind::DecisionPoint,
+                r#"{"reason":"participant_turn"}"#
+            ),
+            Ok(EventKind::DecisionPoint {
+                reason: DecisionReason::ParticipantTurn
+            })
+        );
+        assert!(matches!(
+            kind_of(SchemaKind::DecisionPoint, r#"{"reason":"whim"}"#),
+            Err(DecodeError::BadPayload(_))
+        ));
+        assert!(matches!(
+            kind_of(SchemaKind::Topic, r#"{"index":0,"question":"q"}"#),
+            Err(DecodeError::BadPayload(_))
+        ));
+    }
+
+    #[test]
+    fn schema_names_route_exactly() {
+        assert_eq!(
+            SchemaKind::from_name("tgm.AudioFeatures"),
+            Some(SchemaKind::AudioFeatures)
+        );
+        assert_eq!(SchemaKind::from_name("tgm.audiofeatures"), None);
+        assert_eq!(SchemaKind::from_name("Example"), None);
+    }
+}

@@ -1,0 +1,124 @@
+//! The `tgm.session` metadata record: session facts and the roster (SPEC section 1,
+//! `schemas/tgm.session.json`).
+
+use super::SessionInfo;
+
+/// Why a `tgm.session` record cannot be used.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RosterProblem(pub String);
+
+/// Turns the key/value pairs of a `tgm.session` record into session facts.
+///
+/// The roster must be what the schema says: comma-separated ids with no spaces and no duplicates.
+/// Two more rules keep the later stages well defined: at least two participants (the balance
+/// features divide by |P| − 1), and no participant called `group`, which `tgm.RobotAction` uses
+/// for the whole group.
+pub fn session_info(entries: &[(&str, &str)]) -> Result<SessionInfo, RosterProblem> {
+    let value = |key: &str| -> Result<Option<&str>, RosterProblem> {
+        let mut values = entries.iter().filter(|(k, _)| *k == key).map(|(_, v)| *v);
+        let first = values.next();
+        if values.next().is_some() {
+            return Err(RosterProblem(format!("key `{key}` appears more than once")));
+        }
+        Ok(first)
+    };
+    let session_id =
+        value("session_id")?.ok_or_else(|| RosterProblem("no `session_id` key".into()))?;
+    if session_id.is_empty() {
+        return Err(RosterProblem("`session_id` is empty".into()));
+    }
+    let roster =
+        value("participants")?.ok_or_else(|| RosterProblem("no `participants` key".into()))?;
+    let participants = parse_roster(roster)?;
+    Ok(SessionInfo {
+        session_id: session_id.to_owned(),
+        participants,
+        task: value("task")?.map(str::to_owned),
+        site: value("site")?.map(str::to_owned),
+    })
+}
+
+fn parse_roster(roster: &str) -> Result<Vec<String>, RosterProblem> {
+    let mut participants: Vec<String> = Vec::new();
+    for id in roster.split(',') {
+        if id.is_empty() {
+            return Err(RosterProblem(format!(
+                "`participants` = {roster:?} has an empty id"
+            )));
+        }
+        if id.chars().any(char::is_whitespace) {
+            return Err(RosterProblem(format!(
+                "`participants` = {roster:?}: id {id:?} contains whitespace"
+            )));
+        }
+        if id == "group" {
+            return Err(RosterProblem(
+                "`group` cannot be a participant id: tgm.RobotAction uses it for the whole group"
+                    .into(),
+            ));
+        }
+        if participants.iter().any(|p| p == id) {
+            return Err(RosterProblem(format!(
+                "`participants` = {roster:?} lists {id:?} twice"
+            )));
+        }
+        participants.push(id.to_owned());
+    }
+    if participants.len() < 2 {
+        return Err(RosterProblem(format!(
+            "`participants` = {roster:?}: a group needs at least two participants"
+        )));
+    }
+    Ok(participants)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reads_a_full_record_in_seat_order() {
+        let info = session_info(&[
+            ("participants", "p2,p0,p1"),
+            ("session_id", "s1"),
+            ("task", "brainstorming"),
+            ("site", "simulated"),
+        ])
+        .expect("valid");
+        assert_eq!(info.participants, ["p2", "p0", "p1"]);
+        assert_eq!(info.node_index("p0"), Some(1));
+        assert_eq!(info.session_id, "s1");
+        assert_eq!(info.task.as_deref(), Some("brainstorming"));
+        assert_eq!(info.site.as_deref(), Some("simulated"));
+    }
+
+    #[test]
+    fn optional_keys_may_be_missing() {
+        let info = session_info(&[("session_id", "s"), ("participants", "a,b")]).expect("valid");
+        assert_eq!(info.task, None);
+        assert_eq!(info.site, None);
+    }
+
+    #[test]
+    fn rejects_broken_rosters() {
+        for roster in ["", "p0", "p0,,p1", "p0, p1", "p0,p1,p0", "p0,group"] {
+            assert!(
+                session_info(&[("session_id", "s"), ("participants", roster)]).is_err(),
+                "{roster:?} should be rejected"
+            );
+        }
+    }
+
+    #[test]
+    fn rejects_missing_or_repeated_keys() {
+        assert!(session_info(&[("participants", "a,b")]).is_err());
+        assert!(session_info(&[("session_id", "s")]).is_err());
+        assert!(session_info(&[("session_id", ""), ("participants", "a,b")]).is_err());
+        assert!(session_info(&[
+            ("session_id", "s"),
+            ("session_id", "t"),
+            ("participants", "a,b")
+        ])
+        .is_err());
+    }
+}

@@ -1,0 +1,335 @@
+//! Log-time ordering of events read in file order.
+//!
+//! MCAP allows messages (and whole chunks) in any log-time order, so events wait in a min-heap keyed
+//! by (log time, file position) until nothing still unread can come before them. That point, the
+//! *watermark*, comes from the summary's chunk indexes when they exist (the earliest
+//! `message_start_time` of the chunks not read yet: exact, and memory stays about one chunk), and
+//! otherwise from a window: events more than [`REORDER_WINDOW_NS`] older than the latest one read
+//! are passed on. Either way at most [`MAX_BUFFERED_EVENTS`] wait; beyond that the oldest go.
+//!
+//! An event that arrives after a later one has already been passed on cannot be placed; it is
+//! refused (the caller reports it) rather than passed on out of order. Ties keep file order.
+
+use super::{Event, LogTime};
+use std::cmp::{Ordering, Reverse};
+use std::collections::BinaryHeap;
+
+/// Without a chunk index: how far back (ns of log time) a message may come after a later one.
+/// Two minutes covers chunks of several MiB of contract messages written by several writers.
+pub const REORDER_WINDOW_NS: u64 = 120_000_000_000;
+
+/// The most events held back at once, whatever the file claims (~25 min of a group of four).
+pub const MAX_BUFFERED_EVENTS: usize = 1 << 20;
+
+/// Where the watermark comes from.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Watermark {
+    /// `(chunk offset, message_start_time)` of every indexed chunk, sorted by offset, with the
+    /// minimum start time over each suffix precomputed.
+    ChunkIndex {
+        offsets: Vec<u64>,
+        suffix_min: Vec<u64>,
+    },
+    /// No index: a fixed window behind the latest log time read.
+    Window(u64),
+}
+
+impl Watermark {
+    /// Builds the chunk-index watermark from `(offset, message_start_time)` pairs in file order.
+    pub fn from_chunks(chunks: impl IntoIterator<Item = (u64, u64)>) -> Watermark {
+        let (offsets, starts): (Vec<u64>, Vec<u64>) = chunks.into_iter().unzip();
+        let mut suffix_min = starts;
+        for i in (0..suffix_min.len().saturating_sub(1)).rev() {
+            suffix_min[i] = suffix_min[i].min(suffix_min[i + 1]);
+        }
+        Watermark::ChunkIndex {
+            offsets,
+            suffix_min,
+        }
+    }
+}
+
+struct Pending {
+    log_time: LogTime,
+    position: u64,
+    event: Event,
+}
+
+impl PartialEq for Pending {
+    fn eq(&self, other: &Self) -> bool {
+        self.cmp(other) == Ordering::Equal
+    }
+}
+
+impl Eq for Pending {}
+
+impl PartialOrd for Pending {
+    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+impl Ord for Pending {
+    fn cmp(&self, other: &Self) -> Ordering {
+        (self.log_time, self.position).cmp(&(other.log_time, other.position))
+    }
+}
+
+/// An event that could not be placed: something later was already passed on.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TooLate {
+    pub event: Event,
+    /// Log time of the latest event already passed on.
+    pub released_up_to: LogTime,
+}
+
+/// The reorder buffer.
+pub struct Reorder {
+    heap: BinaryHeap<Reverse<Pending>>,
+    watermark: Watermark,
+    latest_read: Option<LogTime>,
+    released_up_to: Option<LogTime>,
+    capacity: usize,
+}
+
+impl Reorder {
+    pub fn new(watermark: Watermark) -> Reorder {
+        Self::with_capacity(watermark, MAX_BUFFERED_EVENTS)
+    }
+
+    fn with_capacity(watermark: Watermark, capacity: usize) -> Reorder {
+        Reorder {
+            heap: BinaryHeap::new(),
+            watermark,
+            latest_read: None,
+            released_up_to: None,
+            capacity,
+        }
+    }
+
+    /// Adds an event read at file `position` (strictly increasing across calls) and passes on
+    /// whatever can no longer be preceded. `unread_from` is the file offset of the first record
+    /// not completely read yet (inside a chunk: that chunk's offset).
+    pub fn push(
+        &mut self,
+        event: Event,
+        position: u64,
+        unread_from: u64,
+        on_event: &mut impl FnMut(Event),
+    ) -> Result<(), TooLate> {
+        if let Some(released_up_to) = self.released_up_to {
+            if event.log_time < released_up_to {
+                return Err(TooLate {
+                    event,
+                    released_up_to,
+                });
+            }
+        }
+        self.latest_read = Some(
+            self.latest_read
+                .map_or(event.log_time, |t| t.max(event.log_time)),
+        );
+        self.heap.push(Reverse(Pending {
+            log_time: event.log_time,
+            position,
+            event,
+        }));
+        self.release(unread_from, on_event);
+        Ok(())
+    }
+
+    /// Passes on every event below the watermark, given that every record before file offset
+    /// `unread_from` has been read completely.
+    pub fn release(&mut self, unread_from: u64, on_event: &mut impl FnMut(Event)) {
+        let limit = match &self.watermark {
+            Watermark::ChunkIndex {
+                offsets,
+                suffix_min,
+            } => {
+                let unread = offsets.partition_point(|&offset| offset < unread_from);
+                suffix_min.get(unread).copied()
+            }
+            Watermark::Window(window) => Some(
+                self.latest_read
+                    .map_or(0, |latest| latest.saturating_sub(*window)),
+            ),
+        };
+        while let Some(Reverse(head)) = self.heap.peek() {
+            let below_watermark = limit.is_none_or(|limit| head.log_time < limit);
+            if !below_watermark && self.heap.len() <= self.capacity {
+                break;
+            }
+            self.pop(on_event);
+        }
+    }
+
+    /// Passes on everything still waiting (end of the file).
+    pub fn finish(&mut self, on_event: &mut impl FnMut(Event)) {
+        while !self.heap.is_empty() {
+            self.pop(on_event);
+        }
+    }
+
+    fn pop(&mut self, on_event: &mut impl FnMut(Event)) {
+        if let Some(Reverse(pending)) = self.heap.pop() {
+            self.released_up_to = Some(pending.log_time);
+            on_event(pending.event);
+        }
+    }
+
+    /// How many events are waiting.
+    pub fn len(&self) -> usize {
+        self.heap.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.heap.is_empty()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::record::{DecisionReason, EventKind};
+
+    fn event(log_time: LogTime) -> Event {
+        Event {
+            log_time,
+            kind: EventKind::DecisionPoint {
+                reason: DecisionReason::RobotTurn,
+            },
+        }
+    }
+
+    /// Pushes `(log_time, unread_from)` in order; returns (released times, refused times).
+    fn run(reorder: &mut Reorder, input: &[(LogTime, u64)]) -> (Vec<LogTime>, Vec<LogTime>) {
+        let mut released = Vec::new();
+        let mut refused = Vec::new();
+        for (position, &(time, next_offset)) in input.iter().enumerate() {
+            let mut sink = |e: Event| released.push(e.log_time);
+            if let Err(too_late) =
+                reorder.push(event(time), position as u64, next_offset, &mut sink)
+            {
+                refused.push(too_late.event.log_time);
+            }
+        }
+        reorder.finish(&mut |e: Event| released.push(e.log_time));
+        (released, refused)
+    }
+
+    #[test]
+    fn the_window_reorders_within_it_and_refuses_beyond_it() {
+        let mut reorder = Reorder::new(Watermark::Window(10));
+        // 5 comes after 8 (within the window): placed. 45 moves the watermark to 35, which
+        // releases 30; 15 then arrives too late.
+        let (released, refused) = run(
+            &mut reorder,
+            &[(1, 0), (8, 0), (5, 0), (30, 0), (45, 0), (15, 0), (46, 0)],
+        );
+        assert_eq!(released, [1, 5, 8, 30, 45, 46]);
+        assert_eq!(refused, [15]);
+    }
+
+    #[test]
+    fn the_window_holds_back_only_the_window() {
+        let mut reorder = Reorder::new(Watermark::Window(10));
+        let mut released = Vec::new();
+        for (position, time) in [0u64, 5, 11, 12, 30].into_iter().enumerate() {
+            reorder
+                .push(event(time), position as u64, 0, &mut |e| {
+                    released.push(e.log_time)
+                })
+                .expect("in order");
+        }
+        // Latest 30, watermark 20: 0, 5, 11, 12 are out; 30 waits.
+        assert_eq!(released, [0, 5, 11, 12]);
+        assert_eq!(reorder.len(), 1);
+    }
+
+    #[test]
+    fn the_chunk_index_orders_chunks_written_out_of_order() {
+        // Chunk A at offset 100 holds 50..60, chunk B at offset 200 holds 10..20.
+        let watermark = Watermark::from_chunks([(100, 50), (200, 10)]);
+        let mut reorder = Reorder::new(watermark);
+        let (released, refused) = run(
+            &mut reorder,
+            // While A and then B are read, nothing may go: B starts at 10.
+            &[(50, 100), (55, 100), (60, 100), (10, 200), (20, 200)],
+        );
+        assert_eq!(released, [10, 20, 50, 55, 60]);
+        assert!(refused.is_empty());
+    }
+
+    #[test]
+    fn the_chunk_index_releases_as_soon_as_no_unread_chunk_can_precede() {
+        let watermark = Watermark::from_chunks([(100, 0), (200, 10), (300, 20)]);
+        let mut reorder = Reorder::new(watermark);
+        let mut released = Vec::new();
+        for (position, (time, chunk)) in [(0, 100), (9, 100), (10, 200), (19, 200)]
+            .into_iter()
+            .enumerate()
+        {
+            reorder
+                .push(event(time), position as u64, chunk, &mut |e| {
+                    released.push(e.log_time)
+                })
+                .expect("in order");
+            if time == 9 {
+                // Chunk 100 done: only chunks starting at 10 and 20 are unread.
+                reorder.release(200, &mut |e| released.push(e.log_time));
+                assert_eq!(released, [0, 9]);
+            }
+        }
+        // Chunk 200 done: the last chunk starts at 20.
+        reorder.release(300, &mut |e| released.push(e.log_time));
+        assert_eq!(released, [0, 9, 10, 19]);
+        assert!(reorder.is_empty());
+    }
+
+    #[test]
+    fn ties_keep_file_order() {
+        let mut reorder = Reorder::new(Watermark::Window(100));
+        let mut released = Vec::new();
+        let kinds = [
+            EventKind::Topic {
+                index: 1,
+                question: "first".into(),
+            },
+            EventKind::Topic {
+                index: 2,
+                question: "second".into(),
+            },
+        ];
+        for (position, kind) in kinds.into_iter().enumerate() {
+            let event = Event { log_time: 7, kind };
+            reorder
+                .push(event, position as u64, 0, &mut |e| released.push(e))
+                .expect("in order");
+        }
+        reorder.finish(&mut |e| released.push(e));
+        let indexes: Vec<i64> = released
+            .iter()
+            .map(|e| match e.kind {
+                EventKind::Topic { index, .. } => index,
+                _ => -1,
+            })
+            .collect();
+        assert_eq!(indexes, [1, 2]);
+    }
+
+    #[test]
+    fn an_equal_log_time_after_release_is_still_placed() {
+        let mut reorder = Reorder::new(Watermark::Window(0));
+        let (released, refused) = run(&mut reorder, &[(5, 0), (6, 0), (6, 0)]);
+        assert_eq!(released, [5, 6, 6]);
+        assert!(refused.is_empty());
+    }
+
+    #[test]
+    fn the_capacity_bounds_memory_and_later_stragglers_are_refused() {
+        let mut reorder = Reorder::with_capacity(Watermark::Window(u64::MAX), 2);
+        let (released, refused) = run(&mut reorder, &[(10, 0), (20, 0), (30, 0), (5, 0)]);
+        assert_eq!(released, [10, 20, 30]);
+        assert_eq!(refused, [5]);
+    }
+}

@@ -1,0 +1,201 @@
+//! What the end of an MCAP file says about the rest: the footer, and from the summary section the
+//! chunk indexes (for log-time ordering and for resuming after damage) and the metadata indexes
+//! (to find `tgm.session` without a scan).
+//!
+//! The summary is trusted only as far as it checks out: its CRC must match, every offset must lie
+//! inside the file, and anything that does not fit is reported and ignored (the reader then falls
+//! back to a linear scan and a bounded reorder window).
+
+use super::crc32;
+use super::framing::{MAGIC_LEN, MAX_RECORD_BYTES};
+use super::wire::{self, op};
+use std::fs::File;
+use std::io::{Read, Seek, SeekFrom};
+
+/// Footer record (opcode, length, 20-byte body) plus the end magic.
+const FOOTER_AND_MAGIC_LEN: u64 = 1 + 8 + 20 + MAGIC_LEN;
+
+/// One chunk as the summary lists it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct IndexedChunk {
+    pub offset: u64,
+    pub length: u64,
+    pub message_start_time: u64,
+}
+
+/// One metadata record as the summary lists it.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct IndexedMetadata {
+    pub offset: u64,
+    pub length: u64,
+}
+
+/// What was learnt from the end of the file.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct SummaryFacts {
+    /// The file ends with a well-formed footer and the end magic.
+    pub has_footer: bool,
+    /// A summary section was present and usable.
+    pub has_summary: bool,
+    /// Chunks in file order. Empty when the summary lists none.
+    pub chunks: Vec<IndexedChunk>,
+    /// `tgm.session` metadata records listed by the summary, in file order.
+    pub session_metadata: Vec<IndexedMetadata>,
+    /// How many metadata index records the summary holds (any name). Zero means the writer did not
+    /// index metadata, so a scan is needed to know whether `tgm.session` exists.
+    pub metadata_indexes: usize,
+    /// Problems with the summary itself (it is then ignored), for a diagnostic.
+    pub problems: Vec<String>,
+}
+
+/// Reads the footer and the summary section, if any. Only I/O errors are `Err`.
+pub fn read(file: &mut File, file_len: u64, session_name: &str) -> std::io::Result<SummaryFacts> {
+    let mut facts = SummaryFacts::default();
+    if file_len < MAGIC_LEN + FOOTER_AND_MAGIC_LEN {
+        return Ok(facts);
+    }
+    let footer_offset = file_len - FOOTER_AND_MAGIC_LEN;
+    let mut tail = [0u8; FOOTER_AND_MAGIC_LEN as usize];
+    file.seek(SeekFrom::Start(footer_offset))?;
+    file.read_exact(&mut tail)?;
+    let (footer_record, magic) = tail.split_at(tail.len() - MAGIC_LEN as usize);
+    let framed_as_footer =
+        footer_record[0] == op::FOOTER && footer_record[1..9] == 20u64.to_le_bytes();
+    if magic != mcap::MAGIC || !framed_as_footer {
+        return Ok(facts);
+    }
+    let Ok(footer) = wire::footer(&footer_record[9..]) else {
+        return Ok(facts);
+    };
+    facts.has_footer = true;
+    if footer.summary_start == 0 {
+        return Ok(facts);
+    }
+    if footer.summary_start < MAGIC_LEN || footer.summary_start > footer_offset {
+        facts.problems.push(format!(
+            "the footer's summary start {} lies outside the file",
+            footer.summary_start
+        ));
+        return Ok(facts);
+    }
+    let summary_len = footer_offset - footer.summary_start;
+    if summary_len > MAX_RECORD_BYTES as u64 {
+        facts.problems.push(format!(
+            "the summary section is {summary_len} bytes, more than the {MAX_RECORD_BYTES}-byte limit"
+        ));
+        return Ok(facts);
+    }
+    let mut summary = vec![0u8; summary_len as usize];
+    file.seek(SeekFrom::Start(footer.summary_start))?;
+    file.read_exact(&mut summary)?;
+    if footer.summary_crc != 0 {
+        // The CRC covers the footer up to and including its summary_offset_start field.
+        let calculated = crc32::update(crc32::update(0, &summary), &footer_record[..9 + 16]);
+        if calculated != footer.summary_crc {
+            facts.problems.push(format!(
+                "summary section CRC mismatch (saved {:08x}, calculated {calculated:08x})",
+                footer.summary_crc
+            ));
+            return Ok(facts);
+        }
+    }
+    match parse_summary(&summary, footer.summary_start, session_name) {
+        Ok(parsed) => {
+            facts.has_summary = true;
+            facts.chunks = parsed.chunks;
+            facts.session_metadata = parsed.session_metadata;
+            facts.metadata_indexes = parsed.metadata_indexes;
+        }
+        Err(problem) => facts.problems.push(problem),
+    }
+    Ok(facts)
+}
+
+struct ParsedSummary {
+    chunks: Vec<IndexedChunk>,
+    session_metadata: Vec<IndexedMetadata>,
+    metadata_indexes: usize,
+}
+
+fn parse_summary(
+    summary: &[u8],
+    summary_start: u64,
+    session_name: &str,
+) -> Result<ParsedSummary, String> {
+    let mut parsed = ParsedSummary {
+        chunks: Vec::new(),
+        session_metadata: Vec::new(),
+        metadata_indexes: 0,
+    };
+    let in_data_section = |offset: u64, length: u64| {
+        offset >= MAGIC_LEN && offset.saturating_add(length) <= summary_start
+    };
+    for record in wire::Records::new(summary) {
+        let record = record.map_err(|error| format!("summary section: {error}"))?;
+        match record.opcode {
+            op::CHUNK_INDEX => {
+                let index = wire::chunk_index(record.body)
+                    .map_err(|error| format!("summary section: {error}"))?;
+                if !in_data_section(index.chunk_start_offset, index.chunk_length) {
+                    return Err(format!(
+                        "a chunk index points outside the data section (offset {}, length {})",
+                        index.chunk_start_offset, index.chunk_length
+                    ));
+                }
+                parsed.chunks.push(IndexedChunk {
+                    offset: index.chunk_start_offset,
+                    length: index.chunk_length,
+                    message_start_time: index.message_start_time,
+                });
+            }
+            op::METADATA_INDEX => {
+                let index = wire::metadata_index(record.body)
+                    .map_err(|error| format!("summary section: {error}"))?;
+                parsed.metadata_indexes += 1;
+                if index.name != session_name {
+                    continue;
+                }
+                if !in_data_section(index.offset, index.length) {
+                    return Err(format!(
+                        "the {session_name} metadata index points outside the data section \
+                         (offset {}, length {})",
+                        index.offset, index.length
+                    ));
+                }
+                parsed.session_metadata.push(IndexedMetadata {
+                    offset: index.offset,
+                    length: index.length,
+                });
+            }
+            _ => {}
+        }
+    }
+    parsed.chunks.sort_by_key(|chunk| chunk.offset);
+    parsed
+        .session_metadata
+        .sort_by_key(|metadata| metadata.offset);
+    Ok(parsed)
+}
+
+/// Reads one indexed record whole (bounded by the summary's own checks and [`MAX_RECORD_BYTES`])
+/// and returns its opcode and body.
+pub fn read_indexed_record(
+    file: &mut File,
+    offset: u64,
+    length: u64,
+) -> std::io::Result<Option<(u8, Vec<u8>)>> {
+    if !(9..=MAX_RECORD_BYTES as u64).contains(&length) {
+        return Ok(None);
+    }
+    let mut record = vec![0u8; length as usize];
+    file.seek(SeekFrom::Start(offset))?;
+    file.read_exact(&mut record)?;
+    let opcode = record[0];
+    let mut len_bytes = [0u8; 8];
+    len_bytes.copy_from_slice(&record[1..9]);
+    if u64::from_le_bytes(len_bytes) != length - 9 {
+        return Ok(None);
+    }
+    record.drain(..9);
+    Ok(Some((opcode, record)))
+}
