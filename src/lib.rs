@@ -21,5 +21,6 @@ pub mod frames;
 pub mod record;
 pub mod session;
 pub mod simulate;
+pub mod split;
 pub mod status;
 pub mod turns;

@@ -1,10 +1,60 @@
-//! `tgm export`.
+//! `tgm export legacy DATASET --out DIR --variant who|what`: the authors' per-session CSV tree.
 
+use anyhow::Result;
+use std::path::PathBuf;
+use tgm::dataset::legacy::export::export_legacy;
+use tgm::dataset::legacy::Variant;
 use tgm::status::Outcome;
 
 #[derive(clap::Subcommand)]
-pub enum Command {}
+pub enum Command {
+    /// The authors' CSV layout: one folder per session holding `state_action_pairs.csv`.
+    Legacy(LegacyArgs),
+}
 
-pub fn run(command: Command) -> anyhow::Result<Outcome> {
-    match command {}
+#[derive(clap::Args)]
+pub struct LegacyArgs {
+    /// The dataset folder (labelled: run `tgm annotate` first if it is not).
+    dataset: PathBuf,
+    /// The folder to write the session folders into.
+    #[arg(long, short)]
+    out: PathBuf,
+    /// `who`: every decision, action_type = the logged action 1..5; `what`: topic questions left
+    /// out, action_type = y_what.
+    #[arg(long, value_enum)]
+    variant: Variant,
+    /// Replace an existing output folder.
+    #[arg(long)]
+    force: bool,
+    /// Print the summary as JSON on stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn run(command: Command) -> Result<Outcome> {
+    match command {
+        Command::Legacy(args) => {
+            let report = export_legacy(&args.dataset, &args.out, args.variant, args.force)?;
+            if args.json {
+                println!("{}", serde_json::to_string_pretty(&report)?);
+            } else {
+                println!(
+                    "exported {} session(s), {} row(s) ({} variant{}) to {}",
+                    report.sessions,
+                    report.rows,
+                    report.variant.name(),
+                    if report.left_out_topic_questions > 0 {
+                        format!(
+                            ", {} topic question(s) left out",
+                            report.left_out_topic_questions
+                        )
+                    } else {
+                        String::new()
+                    },
+                    args.out.display()
+                );
+            }
+            Ok(Outcome::Clean)
+        }
+    }
 }

@@ -1,10 +1,52 @@
-//! `tgm import`.
+//! `tgm import legacy DIR --variant who|what --out DATASET`: read the authors' CSV tree.
 
+use anyhow::Result;
+use std::path::PathBuf;
+use tgm::dataset::legacy::import::import_legacy;
+use tgm::dataset::legacy::Variant;
 use tgm::status::Outcome;
 
 #[derive(clap::Subcommand)]
-pub enum Command {}
+pub enum Command {
+    /// The authors' CSV layout: the folder of session folders, or a parent holding only it.
+    Legacy(LegacyArgs),
+}
 
-pub fn run(command: Command) -> anyhow::Result<Outcome> {
-    match command {}
+#[derive(clap::Args)]
+pub struct LegacyArgs {
+    /// The tree: a folder of session folders (e.g. `csv/raw/annotated_data_brainstorming`), or a
+    /// folder holding just one such folder (e.g. `csv/` or `csv/raw/`).
+    input: PathBuf,
+    /// Which released variant the tree follows.
+    #[arg(long, value_enum)]
+    variant: Variant,
+    /// The dataset folder to write.
+    #[arg(long, short)]
+    out: PathBuf,
+    /// Replace an existing dataset.
+    #[arg(long)]
+    force: bool,
+    /// Print the manifest as JSON on stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn run(command: Command) -> Result<Outcome> {
+    match command {
+        Command::Legacy(args) => {
+            let manifest = import_legacy(&args.input, args.variant, &args.out, args.force)?;
+            if args.json {
+                println!("{}", serde_json::to_string_pretty(&manifest)?);
+            } else {
+                let decisions: u64 = manifest.inputs.iter().map(|input| input.decisions).sum();
+                println!(
+                    "imported {} session(s), {decisions} decision(s) ({} variant) into {}",
+                    manifest.inputs.len(),
+                    args.variant.name(),
+                    args.out.display()
+                );
+            }
+            Ok(Outcome::Clean)
+        }
+    }
 }

@@ -1,10 +1,110 @@
-//! `tgm split`.
+//! `tgm split DATASET --scheme … --seed S [--folds K] [--out FILE]`: sessions to splits, with
+//! normalisation statistics from the training sessions.
+//!
+//! The splits file goes next to the dataset (`DATASET.splits-<scheme>-<seed>.json`) unless `--out`
+//! says otherwise: not inside it, because the dataset folder is replaced whole by `tgm annotate`
+//! and its manifest lists exactly the files it holds.
 
+use anyhow::{Context, Result};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use tgm::split::{split_dataset, Scheme, SplitReport};
 use tgm::status::Outcome;
 
 #[derive(clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// The dataset folder.
+    dataset: PathBuf,
+    /// paper: groups of four held out, 10 % test, 1/6 of the rest validation; dyad, triad, mix:
+    /// the paper's Table I subsets with cross-validation; kfold: every session in K folds.
+    #[arg(long, value_enum)]
+    scheme: Scheme,
+    /// Seed of the session shuffle.
+    #[arg(long)]
+    seed: u64,
+    /// Folds (dyad, triad, mix: default 6; kfold: default 5).
+    #[arg(long)]
+    folds: Option<usize>,
+    /// The splits file to write (default: DATASET.splits-<scheme>-<seed>.json beside the dataset).
+    #[arg(long, short)]
+    out: Option<PathBuf>,
+    /// Print the split sizes as JSON on stdout.
+    #[arg(long)]
+    json: bool,
+}
 
-pub fn run(_args: Args) -> anyhow::Result<Outcome> {
-    anyhow::bail!("`tgm split` is not built yet")
+fn default_out(dataset: &Path, scheme: Scheme, seed: u64) -> Result<PathBuf> {
+    let name = dataset
+        .file_name()
+        .with_context(|| format!("{} has no folder name; pass --out", dataset.display()))?;
+    Ok(dataset.with_file_name(format!(
+        "{}.splits-{}-{seed}.json",
+        name.to_string_lossy(),
+        scheme.name()
+    )))
+}
+
+/// Write via a temporary file renamed into place, so a reader never sees half a file.
+fn write_atomically(path: &Path, text: &str) -> Result<()> {
+    let temporary = path.with_file_name(format!(
+        ".{}.tmp-{}",
+        path.file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default(),
+        std::process::id()
+    ));
+    let mut file = std::fs::File::create(&temporary)
+        .with_context(|| format!("creating {}", temporary.display()))?;
+    file.write_all(text.as_bytes())
+        .and_then(|()| file.sync_all())
+        .with_context(|| format!("writing {}", temporary.display()))?;
+    std::fs::rename(&temporary, path).with_context(|| format!("writing {}", path.display()))
+}
+
+fn print_sizes(report: &SplitReport, out: &Path) {
+    println!(
+        "{} scheme, seed {}: {} session(s) -> {}",
+        report.scheme.name(),
+        report.seed,
+        report.sessions.len(),
+        out.display()
+    );
+    for size in &report.sizes {
+        let by_size: Vec<String> = size
+            .sessions_by_group_size
+            .iter()
+            .map(|(group, count)| format!("{count}x{group}"))
+            .collect();
+        println!(
+            "  {:<17} {:>4} session(s) {:>7} decision(s)  ({})",
+            size.split.name(),
+            size.sessions,
+            size.decisions,
+            by_size.join(", ")
+        );
+    }
+}
+
+pub fn run(args: Args) -> Result<Outcome> {
+    let out = match &args.out {
+        Some(out) => out.clone(),
+        None => default_out(&args.dataset, args.scheme, args.seed)?,
+    };
+    let report = split_dataset(&args.dataset, args.scheme, args.seed, args.folds)?;
+    let mut text = serde_json::to_string_pretty(&report)?;
+    text.push('\n');
+    write_atomically(&out, &text)?;
+    if args.json {
+        let summary = serde_json::json!({
+            "splits_file": out.display().to_string(),
+            "scheme": report.scheme,
+            "seed": report.seed,
+            "folds": report.folds,
+            "sizes": report.sizes,
+        });
+        println!("{}", serde_json::to_string_pretty(&summary)?);
+    } else {
+        print_sizes(&report, &out);
+    }
+    Ok(Outcome::Clean)
 }

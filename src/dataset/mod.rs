@@ -13,6 +13,7 @@
 //! dataset. Writing always goes to a staging folder beside the destination that is renamed into
 //! place ([`staging`]), so a finished dataset is never half-overwritten.
 
+pub mod legacy;
 pub mod manifest;
 pub mod reader;
 pub mod relabel;

@@ -1,0 +1,528 @@
+//! Reading the authors' CSV tree into a dataset in the project's layout.
+//!
+//! Where the tree is: the folder given, if it holds session folders (folders with a file whose
+//! name contains `state_action_pairs` and not `norm`, as the authors' loader picks them);
+//! otherwise, while a folder holds exactly one subfolder and no session folder, that subfolder
+//! (so `released/…/csv/`, `…/csv/raw/` and `…/csv/raw/<name>/` all work). A folder with
+//! several such files is refused as ambiguous; other folders and plain files are ignored with a
+//! warning (the loader ignores them too).
+//!
+//! What each decision becomes:
+//! - session id = the folder name, `%XX` escapes decoded (see [`super::folder_name`]); sessions
+//!   are written in session-id order like every dataset;
+//! - consecutive rows with the same (episode, decision) are one decision: its action from the first
+//!   row, its values from the last (the loader's rule), so multi-row trees import too;
+//! - `timing_known` is false (no log times, turn lengths or decision reasons in the layout);
+//! - `topic_index` = episode + 1, or episode at a topic question, and `decision_index` = the
+//!   decision's position in the full session, counting topic questions that a `what` tree left out
+//!   (each episode's first `d` positions; an episode missing altogether is taken to have held one
+//!   decision). The exporter's numbering (see [`super`]) gives back exactly the numbers read;
+//! - `who` variant: `y_who` = `action_target`, the logged action = `action_type` 1..5 (0: unknown),
+//!   `y_what` null until `tgm annotate`; `what` variant: `y_who` = `action_target`, `y_what` =
+//!   `action_type` 0..3, no logged action (the layout does not keep it). The addressee of the logged
+//!   action is never in the layout;
+//! - node, edge and global values are kept exactly as read, as f64, in their columns — including
+//!   the released column 0 (not the paper's balance) and column 4 (constant −1), whose meanings
+//!   SPEC section 4 describes. A 0 cannot be told from a null written as 0, so prosody and
+//!   facing values are never null after an import;
+//! - `unevenness` and `group_unevenness`, which the layout lacks, are derived from the speech
+//!   shares (column 1): uneven^i = sp_i − 1/|P| and uneven_g = Σ|uneven^i|, both 0 when every
+//!   share is 0 (SPEC section 4).
+
+use super::{
+    edge_marker, node_marker, row_width, session_id_from_folder, Variant, CSV_NAME_MARK,
+    EDGE_VALUES, GLOBAL_MARKER, GLOBAL_VALUES, LEADING_COLUMNS, NODE_VALUES,
+};
+use crate::annotate::Labels;
+use crate::dataset::manifest::{hash_file, table_outputs, InputEntry, InputStatus, LabelsEntry};
+use crate::dataset::staging::Staging;
+use crate::dataset::{DatasetWriter, Manifest, SessionGraphs};
+use crate::features::{
+    edge_order, DecisionGraph, EdgeFeatures, GlobalFeatures, LoggedAction, NodeFeatures,
+};
+use crate::record::ActionKind;
+use anyhow::{anyhow, bail, Context, Result};
+use std::fs;
+use std::path::{Path, PathBuf};
+
+/// `source` of the manifest of an imported dataset.
+pub const SOURCE: &str = "legacy-csv";
+/// Groups larger than this are refused before any row is measured (a guard against a corrupt
+/// size column making huge rows).
+const MAX_GROUP_SIZE: usize = 1000;
+/// Folders descended at most to find the session folders.
+const MAX_DESCENT: usize = 4;
+
+/// One session folder found in the tree.
+#[derive(Debug, Clone)]
+pub struct SessionFile {
+    pub session_id: String,
+    pub csv: PathBuf,
+}
+
+/// Import the tree at `input` into the dataset `out` (replacing it only with `replace`).
+pub fn import_legacy(
+    input: &Path,
+    variant: Variant,
+    out: &Path,
+    replace: bool,
+) -> Result<Manifest> {
+    let sessions = find_sessions(input)?;
+    let mut manifest = Manifest::new(SOURCE, serde_json::json!({ "variant": variant.name() }))?;
+    let staging = Staging::begin(out, replace)?;
+    let mut writer = DatasetWriter::create(staging.dir(), None)?;
+    for session_file in &sessions {
+        let text = fs::read_to_string(&session_file.csv)
+            .with_context(|| format!("reading {}", session_file.csv.display()))?;
+        let session = parse_session(&session_file.session_id, &text, variant)
+            .with_context(|| format!("{}", session_file.csv.display()))?;
+        writer.append(&session)?;
+        let (size, blake3) = hash_file(&session_file.csv)?;
+        manifest.inputs.push(InputEntry {
+            path: session_file.csv.display().to_string(),
+            size,
+            blake3,
+            session_id: Some(session.session_id.clone()),
+            group_size: Some(session.group_size()),
+            decisions: session.decisions.len() as u64,
+            status: InputStatus::Converted,
+            skip_reason: None,
+            diagnostics: Vec::new(),
+        });
+    }
+    let rows = writer.finish()?;
+    manifest.labels = Some(LabelsEntry {
+        rule: format!("{SOURCE}-{}", variant.name()),
+        theta: None,
+        theta_source: "imported".to_string(),
+    });
+    manifest.outputs = table_outputs(staging.dir(), [rows.graphs, rows.nodes, rows.edges])?;
+    manifest.write(staging.dir())?;
+    staging.commit()?;
+    Ok(manifest)
+}
+
+/// The CSV file of a session folder, if it is one.
+fn session_csv(folder: &Path) -> Result<Option<PathBuf>> {
+    let mut found = Vec::new();
+    for entry in fs::read_dir(folder).with_context(|| format!("listing {}", folder.display()))? {
+        let entry = entry.with_context(|| format!("listing {}", folder.display()))?;
+        let name = entry.file_name().to_string_lossy().into_owned();
+        if name.contains(CSV_NAME_MARK) && !name.contains("norm") && entry.path().is_file() {
+            found.push(entry.path());
+        }
+    }
+    found.sort();
+    match found.len() {
+        0 => Ok(None),
+        1 => Ok(found.pop()),
+        _ => bail!(
+            "{}: more than one {CSV_NAME_MARK} file ({}); the authors' loader would take an \
+             arbitrary one",
+            folder.display(),
+            found
+                .iter()
+                .map(|p| p.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+    }
+}
+
+fn subfolders(folder: &Path) -> Result<Vec<PathBuf>> {
+    let mut folders = Vec::new();
+    for entry in fs::read_dir(folder).with_context(|| format!("listing {}", folder.display()))? {
+        let path = entry
+            .with_context(|| format!("listing {}", folder.display()))?
+            .path();
+        if path.is_dir() {
+            folders.push(path);
+        }
+    }
+    folders.sort();
+    Ok(folders)
+}
+
+/// The session folders of the tree at `input`, in session-id order.
+pub fn find_sessions(input: &Path) -> Result<Vec<SessionFile>> {
+    let mut root = input.to_path_buf();
+    for _ in 0..=MAX_DESCENT {
+        let folders = subfolders(&root)?;
+        let mut sessions = Vec::new();
+        let mut others = Vec::new();
+        for folder in &folders {
+            match session_csv(folder)? {
+                Some(csv) => {
+                    let name = folder
+                        .file_name()
+                        .map(|n| n.to_string_lossy().into_owned())
+                        .unwrap_or_default();
+                    sessions.push(SessionFile {
+                        session_id: session_id_from_folder(&name),
+                        csv,
+                    });
+                }
+                None => others.push(folder),
+            }
+        }
+        if !sessions.is_empty() {
+            for other in others {
+                tracing::warn!(
+                    "{}: no {CSV_NAME_MARK} file, not a session folder; ignored",
+                    other.display()
+                );
+            }
+            sessions.sort_by(|a, b| a.session_id.cmp(&b.session_id));
+            for pair in sessions.windows(2) {
+                if pair[0].session_id == pair[1].session_id {
+                    bail!(
+                        "{} and {} are the same session id {:?}",
+                        pair[0].csv.display(),
+                        pair[1].csv.display(),
+                        pair[0].session_id
+                    );
+                }
+            }
+            return Ok(sessions);
+        }
+        match folders.as_slice() {
+            [only] => root = only.clone(),
+            _ => break,
+        }
+    }
+    bail!(
+        "{}: no session folders (folders holding a {CSV_NAME_MARK} file) found",
+        input.display()
+    )
+}
+
+/// One decision as read: its action from the first row, its values from the last.
+struct ParsedDecision {
+    episode: u64,
+    index: u64,
+    action_type: i64,
+    action_target: i64,
+    /// Line of the first row (1-based), for errors.
+    line: usize,
+    nodes: Vec<[f64; NODE_VALUES]>,
+    edges: Vec<[f64; EDGE_VALUES]>,
+    globals: [f64; GLOBAL_VALUES],
+}
+
+/// One CSV row's cells, with errors that name line and column (both 1-based).
+struct Row<'a> {
+    cells: Vec<&'a str>,
+    line: usize,
+}
+
+impl Row<'_> {
+    fn integer(&self, column: usize, name: &str) -> Result<i64> {
+        let cell = self.cells.get(column).copied().unwrap_or("");
+        cell.trim().parse::<i64>().map_err(|_| {
+            anyhow!(
+                "line {}, column {}: {name} {cell:?} is not an integer",
+                self.line,
+                column + 1
+            )
+        })
+    }
+
+    fn value(&self, column: usize) -> Result<f64> {
+        let cell = self.cells.get(column).copied().unwrap_or("");
+        match cell.trim().parse::<f64>() {
+            Ok(value) if value.is_finite() => Ok(value),
+            _ => bail!(
+                "line {}, column {}: {cell:?} is not a finite number",
+                self.line,
+                column + 1
+            ),
+        }
+    }
+
+    fn marker(&self, column: usize, expected: &str) -> Result<()> {
+        let cell = self.cells.get(column).copied().unwrap_or("");
+        if cell.trim() != expected {
+            bail!(
+                "line {}, column {}: expected the marker {expected:?}, found {cell:?}",
+                self.line,
+                column + 1
+            );
+        }
+        Ok(())
+    }
+
+    fn values<const N: usize>(&self, first: usize) -> Result<[f64; N]> {
+        let mut values = [0.0; N];
+        for (offset, slot) in values.iter_mut().enumerate() {
+            *slot = self.value(first + offset)?;
+        }
+        Ok(values)
+    }
+}
+
+fn parse_row(row: &Row, group_size: usize) -> Result<ParsedDecision> {
+    let expected = row_width(group_size);
+    if row.cells.len() != expected {
+        bail!(
+            "line {}: {} columns, a group of {group_size} has {expected}",
+            row.line,
+            row.cells.len()
+        );
+    }
+    let non_negative = |column: usize, name: &str| -> Result<u64> {
+        let value = row.integer(column, name)?;
+        u64::try_from(value).map_err(|_| {
+            anyhow!(
+                "line {}, column {}: {name} {value} is negative",
+                row.line,
+                column + 1
+            )
+        })
+    };
+    let episode = non_negative(0, "episode")?;
+    let index = non_negative(1, "decision index")?;
+    let mut column = LEADING_COLUMNS;
+    let mut nodes = Vec::with_capacity(group_size);
+    for node in 0..group_size {
+        row.marker(column, &node_marker(node))?;
+        nodes.push(row.values::<NODE_VALUES>(column + 1)?);
+        column += 1 + NODE_VALUES;
+    }
+    let mut edges = Vec::with_capacity(group_size * group_size.saturating_sub(1));
+    for (source, target) in edge_order(group_size) {
+        row.marker(column, &edge_marker(source, target))?;
+        edges.push(row.values::<EDGE_VALUES>(column + 1)?);
+        column += 1 + EDGE_VALUES;
+    }
+    row.marker(column, GLOBAL_MARKER)?;
+    let globals = row.values::<GLOBAL_VALUES>(column + 1)?;
+    Ok(ParsedDecision {
+        episode,
+        index,
+        action_type: row.integer(3, "action_type")?,
+        action_target: row.integer(4, "action_target")?,
+        line: row.line,
+        nodes,
+        edges,
+        globals,
+    })
+}
+
+/// Parse one session's CSV text (errors name line and column; the caller adds the file).
+pub fn parse_session(session_id: &str, text: &str, variant: Variant) -> Result<SessionGraphs> {
+    let mut group_size: Option<usize> = None;
+    let mut parsed: Vec<ParsedDecision> = Vec::new();
+    for (line_index, line) in text.lines().enumerate() {
+        // pandas skips blank lines, and so does the authors' loader.
+        if line.trim().is_empty() {
+            continue;
+        }
+        let row = Row {
+            cells: line.split(',').collect(),
+            line: line_index + 1,
+        };
+        let size_here = row.integer(2, "group size")?;
+        let size_here = usize::try_from(size_here)
+            .ok()
+            .filter(|size| (2..=MAX_GROUP_SIZE).contains(size))
+            .ok_or_else(|| {
+                anyhow!(
+                    "line {}, column 3: group size {size_here} (2 to {MAX_GROUP_SIZE} supported)",
+                    row.line
+                )
+            })?;
+        match group_size {
+            None => group_size = Some(size_here),
+            Some(size) if size != size_here => bail!(
+                "line {}, column 3: group size {size_here}, earlier rows say {size}",
+                row.line
+            ),
+            Some(_) => {}
+        }
+        let decision = parse_row(&row, size_here)?;
+        match parsed.last_mut() {
+            Some(last) if (last.episode, last.index) == (decision.episode, decision.index) => {
+                // Same decision again: its values come from its last row.
+                last.nodes = decision.nodes;
+                last.edges = decision.edges;
+                last.globals = decision.globals;
+            }
+            _ => parsed.push(decision),
+        }
+    }
+    let group_size = group_size.ok_or_else(|| anyhow!("no rows"))?;
+    let positions = session_positions(&parsed)?;
+    let mut session = SessionGraphs {
+        session_id: session_id.to_string(),
+        participants: (0..group_size).map(|node| format!("p{node}")).collect(),
+        timing_known: false,
+        decisions: Vec::with_capacity(parsed.len()),
+        labels: Vec::with_capacity(parsed.len()),
+    };
+    for (decision, position) in parsed.iter().zip(positions) {
+        let (labels, logged) = labels_of(decision, group_size, variant)?;
+        let opens_topic = logged.is_some_and(|action| action.what == ActionKind::Topic);
+        let topic_index = decision.episode + u64::from(!opens_topic);
+        session.decisions.push(DecisionGraph {
+            decision_index: u32::try_from(position)
+                .map_err(|_| anyhow!("line {}: decision position {position}", decision.line))?,
+            log_time: 0,
+            reason: None,
+            turn_frames: 0,
+            topic_index: u32::try_from(topic_index)
+                .map_err(|_| anyhow!("line {}: episode {}", decision.line, decision.episode))?,
+            nodes: decision
+                .nodes
+                .iter()
+                .map(|v| node_features(v, group_size))
+                .collect(),
+            edges: edge_order(group_size)
+                .into_iter()
+                .zip(&decision.edges)
+                .map(|((source, target), values)| edge_features(source, target, values))
+                .collect(),
+            global: GlobalFeatures {
+                gaze_change_share: decision.globals[0],
+                group_balance: decision.globals[1],
+                group_unevenness: 0.0,
+            },
+            robot_action: logged,
+        });
+        session.labels.push(labels);
+    }
+    for decision in &mut session.decisions {
+        if decision.nodes.iter().all(|node| node.speech_share == 0.0) {
+            for node in &mut decision.nodes {
+                node.unevenness = 0.0;
+            }
+        }
+        decision.global.group_unevenness = decision
+            .nodes
+            .iter()
+            .map(|node| node.unevenness.abs())
+            .sum();
+    }
+    Ok(session)
+}
+
+/// Each decision's position in the full session (see the module documentation).
+fn session_positions(parsed: &[ParsedDecision]) -> Result<Vec<u64>> {
+    let mut positions = Vec::with_capacity(parsed.len());
+    let mut current: Option<(u64, u64)> = None; // (episode, its first position)
+    let mut next_free = 0u64;
+    for decision in parsed {
+        let offset = match current {
+            None => decision.episode,
+            Some((episode, offset)) if decision.episode == episode => offset,
+            Some((episode, _)) if decision.episode > episode => {
+                next_free + (decision.episode - episode - 1)
+            }
+            Some((episode, _)) => bail!(
+                "line {}, column 1: episode {} after episode {episode}; rows must be in order",
+                decision.line,
+                decision.episode
+            ),
+        };
+        let position = offset + decision.index;
+        if position < next_free {
+            bail!(
+                "line {}, column 2: decision {} of episode {} comes after a later one; rows \
+                 must be in order",
+                decision.line,
+                decision.index,
+                decision.episode
+            );
+        }
+        current = Some((decision.episode, offset));
+        next_free = position + 1;
+        positions.push(position);
+    }
+    Ok(positions)
+}
+
+fn labels_of(
+    decision: &ParsedDecision,
+    group_size: usize,
+    variant: Variant,
+) -> Result<(Labels, Option<LoggedAction>)> {
+    let who = usize::try_from(decision.action_target)
+        .ok()
+        .filter(|&who| who < group_size)
+        .ok_or_else(|| {
+            anyhow!(
+                "line {}, column 5: action_target {} is not a node of a group of {group_size}",
+                decision.line,
+                decision.action_target
+            )
+        })?;
+    let who = u32::try_from(who)?;
+    match variant {
+        Variant::Who => {
+            let logged = match decision.action_type {
+                0 => None,
+                number => Some(LoggedAction {
+                    who: None,
+                    what: ActionKind::from_number(number).ok_or_else(|| {
+                        anyhow!(
+                            "line {}, column 4: action_type {number} is not a logged action \
+                             (1 look … 5 topic question, 0 unknown)",
+                            decision.line
+                        )
+                    })?,
+                }),
+            };
+            Ok((Labels { who, what: None }, logged))
+        }
+        Variant::What => {
+            let what = u32::try_from(decision.action_type)
+                .ok()
+                .filter(|&what| what <= 3)
+                .ok_or_else(|| {
+                    anyhow!(
+                        "line {}, column 4: action_type {} is not a `what` label (0..3)",
+                        decision.line,
+                        decision.action_type
+                    )
+                })?;
+            Ok((
+                Labels {
+                    who,
+                    what: Some(what),
+                },
+                None,
+            ))
+        }
+    }
+}
+
+fn node_features(values: &[f64; NODE_VALUES], group_size: usize) -> NodeFeatures {
+    NodeFeatures {
+        balance: values[0],
+        speech_share: values[1],
+        turn_speaking: values[2],
+        turn_gazed: values[3],
+        gazed_now: values[4],
+        energy_mean: Some(values[5]),
+        energy_std: Some(values[6]),
+        energy_min: Some(values[7]),
+        energy_max: Some(values[8]),
+        pitch_mean: Some(values[9]),
+        pitch_std: Some(values[10]),
+        pitch_min: Some(values[11]),
+        pitch_max: Some(values[12]),
+        // Zeroed below when nobody has spoken in the topic.
+        unevenness: values[1] - 1.0 / group_size as f64,
+    }
+}
+
+fn edge_features(source: usize, target: usize, values: &[f64; EDGE_VALUES]) -> EdgeFeatures {
+    EdgeFeatures {
+        source,
+        target,
+        facing_mean: Some(values[0]),
+        facing_std: Some(values[1]),
+        facing_min: Some(values[2]),
+        facing_max: Some(values[3]),
+        distance: Some(values[4]),
+    }
+}
