@@ -1,10 +1,499 @@
-//! `tgm inspect`.
+//! `tgm inspect FILE... [--json]`: describe recordings — session, participants, duration, each
+//! channel (topic, schema, count, rate, first/last time, largest gap), decision points, topics,
+//! robot actions, then the diagnostics.
+//!
+//! Text goes to stdout; `--json` writes one JSON object per file and line (JSON Lines), so a
+//! script can stream it. Exit code: 0 when every file is clean, 3 when any file has a loss or
+//! fatal diagnostic, 1 when a file cannot be opened at all (the others are still inspected).
+//!
+//! A valid MCAP file that is not a TGM recording (no `tgm.session` metadata and no channel of the
+//! contract's schemas, e.g. the MCAP conformance files) is described with one line saying so and
+//! its generic channel facts. Its missing session and contract messages do not count against the
+//! exit code: inspect's job is describing, and those only matter to `convert`. Any other problem
+//! in it (damage, truncation) does.
 
+use anyhow::Result;
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::io::{BufWriter, Write};
+use std::path::PathBuf;
+use tgm::record::diagnostics::DiagnosticSummary;
+use tgm::record::{
+    ActionKind, Addressee, ChannelStats, DiagnosticKind, Event, EventKind, LogTime, Recording,
+    ReplayStats, SessionInfo, Severity,
+};
 use tgm::status::Outcome;
 
-#[derive(clap::Args)]
-pub struct Args {}
+/// Topic questions listed per file; a file with more gets a count of the rest.
+const MAX_LISTED_TOPICS: usize = 1000;
 
-pub fn run(_args: Args) -> anyhow::Result<Outcome> {
-    anyhow::bail!("`tgm inspect` is not built yet")
+#[derive(clap::Args)]
+pub struct Args {
+    /// MCAP recordings to describe.
+    #[arg(required = true)]
+    files: Vec<PathBuf>,
+    /// One JSON object per file, one per line (JSON Lines), instead of text.
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn run(args: Args) -> Result<Outcome> {
+    let stdout = std::io::stdout();
+    let mut out = BufWriter::new(stdout.lock());
+    let mut outcome = Outcome::Clean;
+    let mut unopened = Vec::new();
+    for path in &args.files {
+        match Recording::open(path) {
+            Ok(mut recording) => {
+                let report = FileReport::of(&mut recording);
+                outcome = outcome.and(report.outcome);
+                if args.json {
+                    serde_json::to_writer(&mut out, &report)?;
+                    writeln!(out)?;
+                } else {
+                    write_text(&mut out, &report)?;
+                }
+            }
+            Err(error) => {
+                let message = format!("cannot open {}: {error}", path.display());
+                if args.json {
+                    let failed = serde_json::json!({
+                        "file": path.display().to_string(),
+                        "error": message,
+                    });
+                    serde_json::to_writer(&mut out, &failed)?;
+                    writeln!(out)?;
+                } else {
+                    writeln!(out, "{}: {message}\n", path.display())?;
+                }
+                unopened.push(message);
+            }
+        }
+        out.flush()?;
+    }
+    if !unopened.is_empty() {
+        anyhow::bail!(
+            "{} of {} files could not be opened: {}",
+            unopened.len(),
+            args.files.len(),
+            unopened.join("; ")
+        );
+    }
+    Ok(outcome)
+}
+
+/// Everything `inspect` says about one file.
+#[derive(Serialize)]
+struct FileReport {
+    file: String,
+    /// Whether this is a TGM recording at all (session metadata or contract channels).
+    tgm: bool,
+    session: Option<SessionInfo>,
+    /// First and last log time (ns) of the session's events, or of any message when none was used.
+    start_log_time: Option<LogTime>,
+    end_log_time: Option<LogTime>,
+    duration_s: Option<f64>,
+    messages_read: u64,
+    messages_used: u64,
+    channels: Vec<ChannelReport>,
+    decision_points: u64,
+    decision_reasons: BTreeMap<String, u64>,
+    topics: Vec<TopicReport>,
+    topics_not_listed: u64,
+    robot_actions: u64,
+    robot_actions_by_kind: BTreeMap<&'static str, u64>,
+    robot_actions_to_group: u64,
+    diagnostics: Vec<DiagnosticSummary>,
+    #[serde(serialize_with = "outcome_name")]
+    outcome: Outcome,
+}
+
+#[derive(Serialize)]
+struct ChannelReport {
+    channel_id: u16,
+    topic: String,
+    schema: Option<String>,
+    message_encoding: String,
+    contract: bool,
+    messages: u64,
+    used: u64,
+    rate_hz: Option<f64>,
+    first_log_time: Option<LogTime>,
+    last_log_time: Option<LogTime>,
+    largest_gap_s: Option<f64>,
+    largest_gap_after_log_time: Option<LogTime>,
+}
+
+#[derive(Serialize)]
+struct TopicReport {
+    index: i64,
+    question: String,
+    log_time: LogTime,
+}
+
+fn outcome_name<S: serde::Serializer>(outcome: &Outcome, serializer: S) -> Result<S::Ok, S::Error> {
+    serializer.serialize_str(match outcome {
+        Outcome::Clean => "clean",
+        Outcome::DataLoss => "data_loss",
+    })
+}
+
+/// What the events of one replay add up to.
+#[derive(Default)]
+struct EventTally {
+    decision_points: u64,
+    decision_reasons: BTreeMap<String, u64>,
+    topics: Vec<TopicReport>,
+    topics_not_listed: u64,
+    robot_actions: u64,
+    robot_actions_by_kind: BTreeMap<&'static str, u64>,
+    robot_actions_to_group: u64,
+}
+
+impl EventTally {
+    fn new() -> EventTally {
+        EventTally {
+            robot_actions_by_kind: ActionKind::ALL
+                .iter()
+                .map(|kind| (kind.name(), 0))
+                .collect(),
+            ..EventTally::default()
+        }
+    }
+
+    fn add(&mut self, event: Event) {
+        match event.kind {
+            EventKind::DecisionPoint { reason } => {
+                self.decision_points += 1;
+                let name = serde_json::to_value(reason)
+                    .ok()
+                    .and_then(|value| value.as_str().map(str::to_owned))
+                    .unwrap_or_default();
+                *self.decision_reasons.entry(name).or_default() += 1;
+            }
+            EventKind::Topic { index, question } => {
+                if self.topics.len() < MAX_LISTED_TOPICS {
+                    self.topics.push(TopicReport {
+                        index,
+                        question,
+                        log_time: event.log_time,
+                    });
+                } else {
+                    self.topics_not_listed += 1;
+                }
+            }
+            EventKind::RobotAction(action) => {
+                self.robot_actions += 1;
+                *self
+                    .robot_actions_by_kind
+                    .entry(action.what.name())
+                    .or_default() += 1;
+                if action.who == Addressee::Group {
+                    self.robot_actions_to_group += 1;
+                }
+            }
+            EventKind::Audio(_) | EventKind::HeadPoses(_) | EventKind::RobotGaze { .. } => {}
+        }
+    }
+}
+
+impl FileReport {
+    fn of(recording: &mut Recording) -> FileReport {
+        let mut tally = EventTally::new();
+        let stats = recording.replay(|event| tally.add(event));
+        let diagnostics = recording.diagnostics();
+        let session = recording.session().cloned();
+        let tgm = session.is_some()
+            || diagnostics.count(DiagnosticKind::BadRoster) > 0
+            || stats.channels.iter().any(|channel| channel.contract);
+        let counts_against = |summary: &&DiagnosticSummary| {
+            summary.severity >= Severity::Loss
+                && (tgm
+                    || !matches!(
+                        summary.kind,
+                        DiagnosticKind::MissingSessionMetadata | DiagnosticKind::NoTgmMessages
+                    ))
+        };
+        let outcome = if diagnostics.summaries().any(|s| counts_against(&s)) {
+            Outcome::DataLoss
+        } else {
+            Outcome::Clean
+        };
+        let (start_log_time, end_log_time) = time_span(&stats);
+        FileReport {
+            file: recording.path().display().to_string(),
+            tgm,
+            session,
+            start_log_time,
+            end_log_time,
+            duration_s: start_log_time
+                .zip(end_log_time)
+                .map(|(start, end)| seconds(end - start)),
+            messages_read: stats.messages_read,
+            messages_used: stats.messages_used,
+            channels: stats.channels.iter().map(channel_report).collect(),
+            decision_points: tally.decision_points,
+            decision_reasons: tally.decision_reasons,
+            topics: tally.topics,
+            topics_not_listed: tally.topics_not_listed,
+            robot_actions: tally.robot_actions,
+            robot_actions_by_kind: tally.robot_actions_by_kind,
+            robot_actions_to_group: tally.robot_actions_to_group,
+            diagnostics: diagnostics.summaries().cloned().collect(),
+            outcome,
+        }
+    }
+}
+
+fn time_span(stats: &ReplayStats) -> (Option<LogTime>, Option<LogTime>) {
+    if stats.first_event_time.is_some() {
+        return (stats.first_event_time, stats.last_event_time);
+    }
+    let first = stats.channels.iter().filter_map(|c| c.first_log_time).min();
+    let last = stats.channels.iter().filter_map(|c| c.last_log_time).max();
+    (first, last)
+}
+
+fn channel_report(channel: &ChannelStats) -> ChannelReport {
+    ChannelReport {
+        channel_id: channel.channel_id,
+        topic: channel.topic.clone(),
+        schema: channel.schema_name.clone(),
+        message_encoding: channel.message_encoding.clone(),
+        contract: channel.contract,
+        messages: channel.messages,
+        used: channel.used,
+        rate_hz: channel.rate_hz(),
+        first_log_time: channel.first_log_time,
+        last_log_time: channel.last_log_time,
+        largest_gap_s: channel.largest_gap.map(|gap| seconds(gap.length_ns)),
+        largest_gap_after_log_time: channel.largest_gap.map(|gap| gap.after_log_time),
+    }
+}
+
+fn seconds(nanoseconds: u64) -> f64 {
+    nanoseconds as f64 * 1e-9
+}
+
+/// Seconds after the report's start, for times printed next to each other.
+fn relative(report: &FileReport, log_time: LogTime) -> String {
+    match report.start_log_time {
+        Some(start) if log_time >= start => format!("{:.3} s", seconds(log_time - start)),
+        Some(start) => format!("-{:.3} s", seconds(start - log_time)),
+        None => format!("{log_time} ns"),
+    }
+}
+
+fn write_text(out: &mut impl Write, report: &FileReport) -> std::io::Result<()> {
+    match (&report.session, report.tgm) {
+        (Some(session), _) => {
+            let mut extra = Vec::new();
+            if let Some(task) = &session.task {
+                extra.push(format!("task {task}"));
+            }
+            if let Some(site) = &session.site {
+                extra.push(format!("site {site}"));
+            }
+            let extra = if extra.is_empty() {
+                String::new()
+            } else {
+                format!(" ({})", extra.join(", "))
+            };
+            writeln!(
+                out,
+                "{}: TGM session {}{extra}",
+                report.file, session.session_id
+            )?;
+            writeln!(
+                out,
+                "  participants     {}: {}",
+                session.group_size(),
+                session.participants.join(", ")
+            )?;
+        }
+        (None, true) => writeln!(
+            out,
+            "{}: TGM recording without usable session facts (see the diagnostics)",
+            report.file
+        )?,
+        (None, false) if has(report, DiagnosticKind::NotMcap) => writeln!(
+            out,
+            "{}: not an MCAP file ({})",
+            report.file,
+            first_detail(report, DiagnosticKind::NotMcap)
+        )?,
+        (None, false) => writeln!(
+            out,
+            "{}: not a TGM recording (no tgm.session metadata and no channel with a schema of \
+             the contract); generic channel facts follow",
+            report.file
+        )?,
+    }
+    if let (Some(start), Some(end), Some(duration)) = (
+        report.start_log_time,
+        report.end_log_time,
+        report.duration_s,
+    ) {
+        writeln!(
+            out,
+            "  duration         {duration:.3} s (log time {start} to {end}; times below are \
+             relative to the start)"
+        )?;
+    }
+    writeln!(
+        out,
+        "  messages         {} read, {} used",
+        report.messages_read, report.messages_used
+    )?;
+    write_channels(out, report)?;
+    match (&report.session, report.tgm) {
+        (Some(_), _) => write_decisions(out, report)?,
+        (None, true) => writeln!(
+            out,
+            "  decision points, topics, robot actions: not decoded without usable session facts"
+        )?,
+        (None, false) => {}
+    }
+    write_diagnostics(out, report)?;
+    writeln!(out)
+}
+
+fn write_channels(out: &mut impl Write, report: &FileReport) -> std::io::Result<()> {
+    if report.channels.is_empty() {
+        return writeln!(out, "  channels         none");
+    }
+    writeln!(out, "  channels         {}", report.channels.len())?;
+    let topic_width = report
+        .channels
+        .iter()
+        .map(|c| c.topic.len())
+        .max()
+        .unwrap_or(0);
+    let schema_name = |c: &ChannelReport| c.schema.clone().unwrap_or_else(|| "(no schema)".into());
+    let schema_width = report
+        .channels
+        .iter()
+        .map(|c| schema_name(c).len())
+        .max()
+        .unwrap_or(0);
+    for channel in &report.channels {
+        let rate = channel.rate_hz.map_or("-".to_owned(), |rate| {
+            if rate < 1.0 {
+                format!("{rate:.3} Hz")
+            } else {
+                format!("{rate:.1} Hz")
+            }
+        });
+        let span = match (channel.first_log_time, channel.last_log_time) {
+            (Some(first), Some(last)) => {
+                format!("{} to {}", relative(report, first), relative(report, last))
+            }
+            _ => "no messages".to_owned(),
+        };
+        let gap = match (channel.largest_gap_s, channel.largest_gap_after_log_time) {
+            (Some(gap), Some(after)) => {
+                format!("largest gap {gap:.3} s after {}", relative(report, after))
+            }
+            _ => "no gap".to_owned(),
+        };
+        let used = if channel.contract {
+            format!(" ({} used)", channel.used)
+        } else {
+            String::new()
+        };
+        writeln!(
+            out,
+            "    {:topic_width$}  {:schema_width$}  {:>8} msgs{used}  {rate:>9}  {span}  {gap}",
+            channel.topic,
+            schema_name(channel),
+            channel.messages,
+        )?;
+    }
+    Ok(())
+}
+
+fn write_decisions(out: &mut impl Write, report: &FileReport) -> std::io::Result<()> {
+    let reasons: Vec<String> = report
+        .decision_reasons
+        .iter()
+        .map(|(reason, count)| format!("{reason} {count}"))
+        .collect();
+    let reasons = if reasons.is_empty() {
+        String::new()
+    } else {
+        format!(" ({})", reasons.join(", "))
+    };
+    writeln!(
+        out,
+        "  decision points  {}{reasons}",
+        report.decision_points
+    )?;
+    let listed = report.topics.len() as u64;
+    writeln!(
+        out,
+        "  topics           {}",
+        listed + report.topics_not_listed
+    )?;
+    for topic in &report.topics {
+        writeln!(
+            out,
+            "    #{} at {}: {}",
+            topic.index,
+            relative(report, topic.log_time),
+            topic.question
+        )?;
+    }
+    if report.topics_not_listed > 0 {
+        writeln!(out, "    … and {} more", report.topics_not_listed)?;
+    }
+    let kinds: Vec<String> = report
+        .robot_actions_by_kind
+        .iter()
+        .map(|(kind, count)| format!("{kind} {count}"))
+        .collect();
+    writeln!(
+        out,
+        "  robot actions    {}: {} ({} to the group)",
+        report.robot_actions,
+        kinds.join(", "),
+        report.robot_actions_to_group
+    )
+}
+
+fn write_diagnostics(out: &mut impl Write, report: &FileReport) -> std::io::Result<()> {
+    if report.diagnostics.is_empty() {
+        return writeln!(out, "  diagnostics      none");
+    }
+    writeln!(out, "  diagnostics      {}", report.diagnostics.len())?;
+    for summary in &report.diagnostics {
+        let severity = match summary.severity {
+            Severity::Notice => "notice",
+            Severity::Loss => "loss",
+            Severity::Fatal => "fatal",
+        };
+        let first = &summary.first;
+        let topic = first.topic.as_deref().unwrap_or("-");
+        let time = first
+            .log_time
+            .map_or("-".to_owned(), |t| format!("{t} ({})", relative(report, t)));
+        writeln!(
+            out,
+            "    {} ({severity}) x{}; first: file {}, topic {topic}, log time {time}: {}",
+            summary.kind, summary.count, first.file, first.detail
+        )?;
+    }
+    Ok(())
+}
+
+fn has(report: &FileReport, kind: DiagnosticKind) -> bool {
+    report.diagnostics.iter().any(|s| s.kind == kind)
+}
+
+fn first_detail(report: &FileReport, kind: DiagnosticKind) -> String {
+    report
+        .diagnostics
+        .iter()
+        .find(|s| s.kind == kind)
+        .map(|s| s.first.detail.clone())
+        .unwrap_or_default()
 }

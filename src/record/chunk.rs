@@ -10,7 +10,7 @@
 //! passed on (truncation removes bytes, it does not alter them; the CRC cannot be checked).
 
 use super::crc32;
-use super::framing::MAX_RECORD_BYTES;
+use super::framing::{describe, MAX_RECORD_BYTES};
 use super::wire::{self, op};
 use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use mcap::McapError;
@@ -177,8 +177,9 @@ fn compressed(
             }
             Some(Err(error)) if complete => {
                 return Err(ChunkProblem::Corrupt(format!(
-                    "{} chunk: {error}",
-                    chunk.compression
+                    "{} chunk: {}",
+                    chunk.compression,
+                    describe(&error)
                 )))
             }
             Some(Err(_)) => break,

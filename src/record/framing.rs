@@ -33,8 +33,10 @@ pub enum FrameError {
         /// Bytes of that record present in the file; 0 = the cut is exactly at a record boundary.
         present: u64,
     },
-    /// The record at `offset` could not be framed (absurd length, bad magic, bad data CRC, …).
+    /// The record at `offset` could not be framed (absurd length, bad magic, …).
     Corrupt { offset: u64, detail: String },
+    /// The data section's CRC (checked at its end) does not match.
+    DataCrc { detail: String },
     /// Reading the file failed.
     Io { offset: u64, error: std::io::Error },
 }
@@ -154,6 +156,9 @@ impl Framer {
                 offset: self.next_offset,
                 detail: "the footer is not followed by the MCAP end magic".into(),
             },
+            McapError::BadDataCrc { .. } => FrameError::DataCrc {
+                detail: error.to_string(),
+            },
             McapError::RecordTooLarge { opcode, len } => FrameError::Corrupt {
                 offset: self.next_offset,
                 detail: format!(
@@ -163,8 +168,16 @@ impl Framer {
             },
             other => FrameError::Corrupt {
                 offset: self.next_offset,
-                detail: other.to_string(),
+                detail: describe(&other),
             },
         }
+    }
+}
+
+/// An mcap error with its cause (the crate's I/O variant alone says only "I/O error").
+pub fn describe(error: &McapError) -> String {
+    match std::error::Error::source(error) {
+        Some(source) => format!("{error}: {source}"),
+        None => error.to_string(),
     }
 }

@@ -98,10 +98,13 @@ impl Recording {
         } else {
             file.read_exact(&mut magic)?;
             if magic != mcap::MAGIC {
-                recording.report(
-                    DiagnosticKind::NotMcap,
-                    "the file does not start with the MCAP magic".into(),
-                );
+                let detail = if magic == *b"version " && is_lfs_pointer(&mut file)? {
+                    "the file is a Git LFS pointer, not the recording itself (fetch it with \
+                     `git lfs pull`)"
+                } else {
+                    "the file does not start with the MCAP magic"
+                };
+                recording.report(DiagnosticKind::NotMcap, detail.into());
             } else {
                 recording.is_mcap = true;
                 recording.facts = summary::read(&mut file, file_len, SESSION_METADATA)?;
@@ -252,6 +255,15 @@ impl Recording {
         }
         Ok(Some(session))
     }
+}
+
+/// Whether a file that starts with `version ` is a Git LFS pointer (the text format is fixed:
+/// `version https://git-lfs.github.com/spec/v1`).
+fn is_lfs_pointer(file: &mut File) -> std::io::Result<bool> {
+    const REST: &[u8] = b"https://git-lfs.github.com/spec/";
+    let mut rest = Vec::with_capacity(REST.len());
+    file.take(REST.len() as u64).read_to_end(&mut rest)?;
+    Ok(rest == REST)
 }
 
 /// Scans top-level records up to the first `tgm.session` metadata record. Damage stops the scan
@@ -409,6 +421,24 @@ impl<'a> Pass<'a> {
                 ),
             ),
             FrameError::Corrupt { offset, detail } => (offset, detail),
+            FrameError::DataCrc { detail } => {
+                // Only news when nothing else was found damaged: a bad chunk breaks it too.
+                let damage_known = [DiagnosticKind::BadChunkCrc, DiagnosticKind::CorruptRecord]
+                    .iter()
+                    .any(|&kind| self.report.diagnostics.count(kind) > 0);
+                if !damage_known {
+                    self.report.emit(
+                        DiagnosticKind::CorruptRecord,
+                        None,
+                        None,
+                        format!(
+                            "{detail}: every chunk checked out, so a record outside the chunks \
+                             is damaged"
+                        ),
+                    );
+                }
+                return None;
+            }
             FrameError::Io { offset, error } => (offset, format!("read error: {error}")),
         };
         let resume_at = facts
@@ -675,7 +705,8 @@ impl<'a> Pass<'a> {
             report.emit(kind, Some(topic), Some(log_time), detail);
         };
         if kind != SchemaKind::AudioFeatures {
-            if let Err((diagnostic, detail)) = check_step(channel.stream.step(log_time), "channel")
+            if let Err((diagnostic, detail)) =
+                check_step(channel.stream.step(log_time), "this channel")
             {
                 skip(report, diagnostic, detail);
                 return;
