@@ -526,3 +526,142 @@ fn edge_features(source: usize, target: usize, values: &[f64; EDGE_VALUES]) -> E
         distance: Some(values[4]),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A dyad row: speech shares `share0`/`share1`, every other value a distinct small number.
+    fn dyad_row(
+        episode: u64,
+        index: u64,
+        action_type: i64,
+        target: i64,
+        shares: (f64, f64),
+    ) -> String {
+        let node = |share: f64, base: f64| {
+            let mut values = vec![base, share];
+            values.extend((2..13).map(|k| base + k as f64));
+            values
+                .iter()
+                .map(|v| v.to_string())
+                .collect::<Vec<_>>()
+                .join(",")
+        };
+        format!(
+            "{episode},{index},2,{action_type},{target},P0,{},P1,{},E0->1,1,2,3,4,5,E1->0,6,7,8,9,10,GGA,0.5,0.25",
+            node(shares.0, 100.0),
+            node(shares.1, 200.0)
+        )
+    }
+
+    #[test]
+    fn a_who_row_becomes_a_decision() {
+        let text = [
+            dyad_row(0, 0, 5, 1, (0.0, 0.0)),
+            dyad_row(0, 1, 1, 0, (0.25, 0.75)),
+            dyad_row(1, 0, 5, 1, (0.25, 0.75)),
+        ]
+        .join("\n");
+        let session = parse_session("s", &text, Variant::Who).unwrap();
+        assert_eq!(session.participants, ["p0", "p1"]);
+        assert!(!session.timing_known);
+        let positions: Vec<u32> = session.decisions.iter().map(|d| d.decision_index).collect();
+        assert_eq!(positions, [0, 1, 2]);
+        // Topic index counts the topics started before: a topic question is still in the old one.
+        let topics: Vec<u32> = session.decisions.iter().map(|d| d.topic_index).collect();
+        assert_eq!(topics, [0, 1, 1]);
+        let second = &session.decisions[1];
+        assert_eq!(second.nodes[0].balance, 100.0);
+        assert_eq!(second.nodes[1].pitch_max, Some(212.0));
+        assert_eq!(second.edges[1].source, 1);
+        assert_eq!(second.edges[1].facing_mean, Some(6.0));
+        assert_eq!(second.global.gaze_change_share, 0.5);
+        assert_eq!(second.global.group_balance, 0.25);
+        // uneven = 0.25 - 1/2 = -0.25 and 0.75 - 1/2 = 0.25; uneven_g = 0.5.
+        assert_eq!(second.nodes[0].unevenness, -0.25);
+        assert_eq!(second.nodes[1].unevenness, 0.25);
+        assert_eq!(second.global.group_unevenness, 0.5);
+        // Nobody has spoken yet: all 0.
+        assert_eq!(session.decisions[0].nodes[0].unevenness, 0.0);
+        assert_eq!(session.decisions[0].global.group_unevenness, 0.0);
+        assert_eq!(second.robot_action.map(|a| a.what), Some(ActionKind::Look));
+        assert_eq!(session.labels[1], Labels { who: 0, what: None });
+    }
+
+    #[test]
+    fn a_what_tree_keeps_the_gaps_of_its_topic_questions() {
+        // Episode 0 lost its topic question (position 0), episode 1 is missing altogether (one
+        // decision assumed), episode 2 lost its topic question too.
+        let text = [
+            dyad_row(0, 1, 3, 0, (0.5, 0.5)),
+            dyad_row(0, 2, 2, 1, (0.5, 0.5)),
+            dyad_row(2, 1, 0, 0, (0.5, 0.5)),
+        ]
+        .join("\n");
+        let session = parse_session("s", &text, Variant::What).unwrap();
+        let positions: Vec<u32> = session.decisions.iter().map(|d| d.decision_index).collect();
+        // 0: [tq] 1 2 | 1: [tq] → 3 | 2: [tq] 4, then decision 1 at 5.
+        assert_eq!(positions, [1, 2, 5]);
+        let topics: Vec<u32> = session.decisions.iter().map(|d| d.topic_index).collect();
+        assert_eq!(topics, [1, 1, 3]);
+        assert_eq!(
+            super::super::legacy_numbering(&session.decisions),
+            [(0, 1), (0, 2), (2, 1)]
+        );
+        assert_eq!(
+            session.labels[0],
+            Labels {
+                who: 0,
+                what: Some(3)
+            }
+        );
+        assert!(session.decisions.iter().all(|d| d.robot_action.is_none()));
+    }
+
+    #[test]
+    fn repeated_rows_of_a_decision_take_the_last_values() {
+        let first = dyad_row(0, 0, 5, 1, (0.0, 0.0));
+        let last = dyad_row(0, 0, 2, 0, (0.25, 0.75));
+        let session = parse_session("s", &format!("{first}\n{last}\n\n"), Variant::Who).unwrap();
+        assert_eq!(session.decisions.len(), 1);
+        assert_eq!(session.decisions[0].nodes[1].speech_share, 0.75);
+        // The action is the first row's.
+        assert_eq!(
+            session.decisions[0].robot_action.map(|a| a.what),
+            Some(ActionKind::Topic)
+        );
+        assert_eq!(session.labels[0].who, 1);
+    }
+
+    #[test]
+    fn bad_rows_name_line_and_column() {
+        let error =
+            |text: &str, variant| format!("{:#}", parse_session("s", text, variant).unwrap_err());
+        let good = dyad_row(0, 0, 1, 0, (0.5, 0.5));
+        assert!(error(&good.replacen(",2,1,0,", ",2,1,2,", 1), Variant::Who)
+            .contains("line 1, column 5: action_target 2"));
+        assert!(error(&good.replacen(",2,1,0,", ",2,7,0,", 1), Variant::Who)
+            .contains("line 1, column 4: action_type 7"));
+        assert!(
+            error(&good.replacen(",2,1,0,", ",2,4,0,", 1), Variant::What)
+                .contains("line 1, column 4")
+        );
+        assert!(error(&format!("{good},1"), Variant::Who).contains("line 1: 49 columns"));
+        assert!(error(&good.replace("GGA", "GG"), Variant::Who).contains("column 46"));
+        assert!(
+            error(&good.replace(",E0->1,1,", ",E0->1,inf,"), Variant::Who)
+                .contains("column 35: \"inf\" is not a finite number")
+        );
+        let backwards = [dyad_row(1, 0, 1, 0, (0.5, 0.5)), good.clone()].join("\n");
+        assert!(
+            error(&backwards, Variant::Who).contains("line 2, column 1: episode 0 after episode 1")
+        );
+        let repeated = [good.clone(), dyad_row(0, 1, 1, 0, (0.5, 0.5)), good.clone()].join("\n");
+        assert!(error(&repeated, Variant::Who).contains("line 3, column 2"));
+        let triad_row = good.replacen(",2,", ",3,", 1);
+        assert!(error(&[good.clone(), triad_row].join("\n"), Variant::Who)
+            .contains("line 2, column 3: group size 3"));
+        assert!(error("", Variant::Who).contains("no rows"));
+    }
+}
