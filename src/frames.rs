@@ -21,7 +21,8 @@ pub struct CompletedFrame<'a> {
     /// `speaking[i]`: more than half of i's audio messages in the frame said `speaking`.
     pub speaking: &'a [bool],
     /// The speaking participant with the highest mean energy (ties: lowest index); none if
-    /// nobody speaks.
+    /// nobody speaks. The mean is over all of the participant's audio messages in the frame,
+    /// speaking or not, as `speaking_i` already says whether they speak.
     pub speaker: Option<usize>,
     /// The robot's gaze target at the frame's end (latest `RobotGaze` before it).
     pub gaze: Option<usize>,
@@ -30,7 +31,8 @@ pub struct CompletedFrame<'a> {
     /// The robot's gaze target at the frame's start, i.e. the previous frame's `gaze`.
     pub gaze_before: Option<usize>,
     /// `heads[i]`: i's latest head pose before the frame's end, if not older than the staleness
-    /// limit.
+    /// limit. A `tgm.HeadPoses` message without i is no entry for i: i's previous pose stays
+    /// until it is stale.
     pub heads: &'a [Option<HeadPose>],
     /// `prosody[i]`: i's audio messages in the frame.
     pub prosody: &'a [Prosody],

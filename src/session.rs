@@ -11,6 +11,7 @@
 //! - Logged decisions: the decision's gaze "at the decision" is the latest `RobotGaze` strictly
 //!   before its log time; a `tgm.Topic` counts for decisions after it and resets the topic's
 //!   speech counts from its own frame on.
+//! - With speech-derived decision points, the logged `tgm.DecisionPoint` messages are ignored.
 //! - Speech-derived decisions are only known when their frame completes; their log time is the
 //!   frame's start, so their gaze "at the decision" is the previous frame's gaze, and actions and
 //!   topics in their frame (at or after its start) are applied after the decision is made.
