@@ -241,8 +241,12 @@ mod tests {
         );
         assert_eq!(format_value(1e16), "1e+16");
         assert_eq!(format_value(34.798606872558594), "34.798606872558594");
-        // An exact tie between two 17-digit candidates: Python keeps the even digit.
-        assert_eq!(format_value(23.6315460205078125), "23.631546020507812");
+        // The float32 23.6315460205078125 lies exactly between two 17-digit candidates: Python
+        // keeps the even digit.
+        assert_eq!(
+            format_value(f64::from(23.631_546_f32)),
+            "23.631546020507812"
+        );
         assert_eq!(format_value(100.0), "100.0");
         assert_eq!(format_value(0.0001), "0.0001");
         assert_eq!(format_value(-2.5e-7), "-2.5e-07");
