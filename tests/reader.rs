@@ -239,7 +239,7 @@ fn every_schema_decodes_to_its_event_in_log_time_order() {
         .message(
             HEADS,
             T0 + 20,
-            r#"{"heads":[{"participant":"p1","position":{"x":1.0,"y":-0.5,"z":1.2},"orientation":{"x":0,"y":0,"z":0.7071068,"w":0.7071068}}]}"#,
+            r#"{"heads":[{"participant":"p1","position":{"x":1.0,"y":-0.5,"z":1.2},"orientation":{"x":0,"y":0,"z":0.6,"w":0.8}}]}"#,
         )
         .message(DECISION, T0 + 60, r#"{"reason":"participant_turn"}"#)
         .message(
@@ -263,7 +263,7 @@ fn every_schema_decodes_to_its_event_in_log_time_order() {
             kind: EventKind::HeadPoses(vec![HeadPose {
                 participant: 1,
                 position: [1.0, -0.5, 1.2],
-                orientation: [0.0, 0.0, 0.7071068, 0.7071068],
+                orientation: [0.0, 0.0, 0.6, 0.8],
             }]),
         },
         gaze_event(T0 + 50, Some(1)),
@@ -763,7 +763,7 @@ fn a_session_written_by_python_mcap_reads_back_as_its_events() {
                 kind: EventKind::Audio(AudioFrame {
                     participant: node,
                     energy: -20.0 - frame as f64,
-                    pitch: (node == 0).then(|| 100.0 + frame as f64),
+                    pitch: (node == 0).then_some(100.0 + frame as f64),
                     speaking: node == 0,
                 }),
             });
