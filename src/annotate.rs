@@ -19,8 +19,9 @@ pub enum Rule {
     #[serde(rename = "tgm-brainstorm-v1")]
     BrainstormV1,
     /// The paper's wording: `who` = the lowest speech share among those who did not speak in the
-    /// last turn (`turn_speaking == 0`); if everyone spoke, the same choice as
-    /// `tgm-brainstorm-v1` (everyone but the last turn's main speaker).
+    /// last turn (`turn_speaking == 0`); if everyone spoke, the condition cannot hold and is
+    /// dropped: the lowest speech share of everyone. This is the reading SPEC section 5 measures
+    /// at 78 % of the released `who` labels (2675 of 3424).
     #[value(name = "paper-literal")]
     #[serde(rename = "paper-literal")]
     PaperLiteral,
@@ -107,7 +108,7 @@ pub fn annotate(rule: Rule, decision: &DecisionView, theta: f64) -> Labels {
                     .get(node)
                     .is_some_and(|&speaking| speaking == 0.0)
             });
-            first_argmin(shares, silent).or_else(brainstorm_who)
+            first_argmin(shares, silent).or_else(|| first_argmin(shares, 0..group_size))
         }
     }
     // A group of one has nobody but the last speaker to address.
@@ -325,14 +326,22 @@ mod tests {
                 what: Some(0)
             }
         );
-        // Everyone spoke: fall back to the brainstorm choice (node 1).
-        let everyone = [0.5, 0.2, 0.3];
+        // Everyone spoke: the lowest share of everyone, even the last speaker (node 0 with 0.1;
+        // the brainstorm rule skips the last speaker and takes node 2 with 0.4).
+        let shares = [0.1, 0.5, 0.4];
+        let everyone = [0.6, 0.2, 0.2];
         let fallback = annotate(
             Rule::PaperLiteral,
             &view(&shares, &everyone, &pitch, None),
             1.0,
         );
-        assert_eq!(fallback.who, 1);
+        assert_eq!(fallback.who, 0);
+        let brainstorm = annotate(
+            Rule::BrainstormV1,
+            &view(&shares, &everyone, &pitch, None),
+            1.0,
+        );
+        assert_eq!(brainstorm.who, 2);
     }
 
     #[test]

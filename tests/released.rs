@@ -233,5 +233,13 @@ fn report_dataset_mean_theta_and_paper_literal() {
             matched < folder.decisions.len(),
             "the rules differ on this data"
         );
+        if name == WHO_FOLDER {
+            // SPEC section 5: the paper's literal wording matches only 78 % of the released labels.
+            let share = matched as f64 / folder.decisions.len() as f64;
+            assert!(
+                (0.775..0.785).contains(&share),
+                "paper-literal share {share}"
+            );
+        }
     }
 }
