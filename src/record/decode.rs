@@ -283,7 +283,10 @@ fn finite(field: &str, value: f64) -> Result<f64, DecodeError> {
 }
 
 fn parse<'a, T: Deserialize<'a>>(payload: &'a [u8]) -> Result<T, DecodeError> {
-    serde_json::from_slice(payload).map_err(|error| classify(&error, payload))
+    // One UTF-8 check of the whole payload is cheaper than serde_json's check of every string.
+    let text = std::str::from_utf8(payload)
+        .map_err(|error| DecodeError::BadPayload(format!("the payload is not UTF-8: {error}")))?;
+    serde_json::from_str(text).map_err(|error| classify(&error, payload))
 }
 
 /// Tells a non-finite number apart from other bad JSON.

@@ -1,7 +1,7 @@
 //! Log-time ordering of events read in file order.
 //!
-//! MCAP allows messages (and whole chunks) in any log-time order, so events wait in a min-heap keyed
-//! by (log time, file position) until nothing still unread can come before them. That point, the
+//! MCAP allows messages (and whole chunks) in any log-time order, so events wait, ordered by
+//! (log time, file position), until nothing still unread can come before them. That point, the
 //! *watermark*, comes from the summary's chunk indexes when they exist (the earliest
 //! `message_start_time` of the chunks not read yet: exact, and memory stays about one chunk), and
 //! otherwise from a window: events more than [`REORDER_WINDOW_NS`] older than the latest one read
@@ -9,17 +9,22 @@
 //!
 //! An event that arrives after a later one has already been passed on cannot be placed; it is
 //! refused (the caller reports it) rather than passed on out of order. Ties keep file order.
+//!
+//! Most files are written nearly in log-time order, so waiting events are kept as a run in arrival
+//! order (appending is O(1)) plus a min-heap for the few that arrive earlier than the run's end;
+//! the next event out is the smaller of the two fronts.
 
 use super::{Event, LogTime};
 use std::cmp::{Ordering, Reverse};
-use std::collections::BinaryHeap;
+use std::collections::{BinaryHeap, VecDeque};
 
 /// Without a chunk index: how far back (ns of log time) a message may come after a later one.
 /// Two minutes covers chunks of several MiB of contract messages written by several writers.
 pub const REORDER_WINDOW_NS: u64 = 120_000_000_000;
 
-/// The most events held back at once, whatever the file claims (~25 min of a group of four).
-pub const MAX_BUFFERED_EVENTS: usize = 1 << 20;
+/// The most events held back at once, whatever the file claims: about ten minutes of a group of
+/// four (440 events/s), some 25 MB.
+pub const MAX_BUFFERED_EVENTS: usize = 1 << 18;
 
 /// Where the watermark comes from.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -85,7 +90,10 @@ pub struct TooLate {
 
 /// The reorder buffer.
 pub struct Reorder {
-    heap: BinaryHeap<Reverse<Pending>>,
+    /// Events that arrived in order, oldest first.
+    run: VecDeque<Pending>,
+    /// Events that arrived earlier than the run's last one.
+    stragglers: BinaryHeap<Reverse<Pending>>,
     watermark: Watermark,
     latest_read: Option<LogTime>,
     released_up_to: Option<LogTime>,
@@ -99,7 +107,8 @@ impl Reorder {
 
     fn with_capacity(watermark: Watermark, capacity: usize) -> Reorder {
         Reorder {
-            heap: BinaryHeap::new(),
+            run: VecDeque::new(),
+            stragglers: BinaryHeap::new(),
             watermark,
             latest_read: None,
             released_up_to: None,
@@ -129,11 +138,15 @@ impl Reorder {
             self.latest_read
                 .map_or(event.log_time, |t| t.max(event.log_time)),
         );
-        self.heap.push(Reverse(Pending {
+        let pending = Pending {
             log_time: event.log_time,
             position,
             event,
-        }));
+        };
+        match self.run.back() {
+            Some(last) if pending < *last => self.stragglers.push(Reverse(pending)),
+            _ => self.run.push_back(pending),
+        }
         self.release(unread_from, on_event);
         Ok(())
     }
@@ -154,9 +167,9 @@ impl Reorder {
                     .map_or(0, |latest| latest.saturating_sub(*window)),
             ),
         };
-        while let Some(Reverse(head)) = self.heap.peek() {
-            let below_watermark = limit.is_none_or(|limit| head.log_time < limit);
-            if !below_watermark && self.heap.len() <= self.capacity {
+        while let Some(next) = self.next_log_time() {
+            let below_watermark = limit.is_none_or(|limit| next < limit);
+            if !below_watermark && self.len() <= self.capacity {
                 break;
             }
             self.pop(on_event);
@@ -165,13 +178,35 @@ impl Reorder {
 
     /// Passes on everything still waiting (end of the file).
     pub fn finish(&mut self, on_event: &mut impl FnMut(Event)) {
-        while !self.heap.is_empty() {
+        while !self.is_empty() {
             self.pop(on_event);
         }
     }
 
+    fn run_first(&self) -> bool {
+        match (self.run.front(), self.stragglers.peek()) {
+            (Some(run), Some(Reverse(straggler))) => run < straggler,
+            (run, _) => run.is_some(),
+        }
+    }
+
+    fn next_log_time(&self) -> Option<LogTime> {
+        if self.run_first() {
+            self.run.front().map(|pending| pending.log_time)
+        } else {
+            self.stragglers
+                .peek()
+                .map(|Reverse(pending)| pending.log_time)
+        }
+    }
+
     fn pop(&mut self, on_event: &mut impl FnMut(Event)) {
-        if let Some(Reverse(pending)) = self.heap.pop() {
+        let next = if self.run_first() {
+            self.run.pop_front()
+        } else {
+            self.stragglers.pop().map(|Reverse(pending)| pending)
+        };
+        if let Some(pending) = next {
             self.released_up_to = Some(pending.log_time);
             on_event(pending.event);
         }
@@ -179,11 +214,11 @@ impl Reorder {
 
     /// How many events are waiting.
     pub fn len(&self) -> usize {
-        self.heap.len()
+        self.run.len() + self.stragglers.len()
     }
 
     pub fn is_empty(&self) -> bool {
-        self.heap.is_empty()
+        self.run.is_empty() && self.stragglers.is_empty()
     }
 }
 
@@ -315,6 +350,53 @@ mod tests {
             })
             .collect();
         assert_eq!(indexes, [1, 2]);
+    }
+
+    #[test]
+    fn stragglers_merge_with_the_run_in_log_time_then_file_order() {
+        let mut reorder = Reorder::new(Watermark::Window(u64::MAX));
+        let mut released = Vec::new();
+        // (log time, question) in file order; 3, 2 and the second 5 arrive late.
+        let input = [
+            (1, "a"),
+            (5, "b"),
+            (3, "c"),
+            (7, "d"),
+            (5, "e"),
+            (2, "f"),
+            (8, "g"),
+        ];
+        for (position, (log_time, question)) in input.into_iter().enumerate() {
+            let event = Event {
+                log_time,
+                kind: EventKind::Topic {
+                    index: 1,
+                    question: question.into(),
+                },
+            };
+            reorder
+                .push(event, position as u64, 0, &mut |e| released.push(e))
+                .expect("nothing released yet");
+        }
+        assert_eq!(reorder.len(), 7);
+        reorder.finish(&mut |e| released.push(e));
+        let order: Vec<(LogTime, String)> = released
+            .into_iter()
+            .map(|e| match e.kind {
+                EventKind::Topic { question, .. } => (e.log_time, question),
+                _ => (e.log_time, String::new()),
+            })
+            .collect();
+        let expected = [
+            (1, "a"),
+            (2, "f"),
+            (3, "c"),
+            (5, "b"),
+            (5, "e"),
+            (7, "d"),
+            (8, "g"),
+        ];
+        assert_eq!(order, expected.map(|(t, q)| (t, q.to_owned())).to_vec());
     }
 
     #[test]

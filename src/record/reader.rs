@@ -706,7 +706,7 @@ impl<'a> Pass<'a> {
         };
         if kind != SchemaKind::AudioFeatures {
             if let Err((diagnostic, detail)) =
-                check_step(channel.stream.step(log_time), "this channel")
+                check_step(channel.stream.step(log_time), format_args!("this channel"))
             {
                 skip(report, diagnostic, detail);
                 return;
@@ -728,8 +728,8 @@ impl<'a> Pass<'a> {
                 .participants
                 .get(frame.participant)
                 .map_or("?", String::as_str);
-            let stream_name = format!("participant {participant} on this channel");
-            if let Err((diagnostic, detail)) = check_step(stream.step(log_time), &stream_name) {
+            let stream_name = format_args!("participant {participant} on this channel");
+            if let Err((diagnostic, detail)) = check_step(stream.step(log_time), stream_name) {
                 skip(report, diagnostic, detail);
                 return;
             }
@@ -858,7 +858,8 @@ fn decide_route(
     Route::Contract(kind)
 }
 
-fn check_step(step: Step, stream: &str) -> Result<(), (DiagnosticKind, String)> {
+/// `stream` names the stream for the report; it is only formatted when there is one.
+fn check_step(step: Step, stream: std::fmt::Arguments) -> Result<(), (DiagnosticKind, String)> {
     match step {
         Step::Forward => Ok(()),
         Step::Duplicate => Err((
