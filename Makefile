@@ -23,3 +23,8 @@ lint:
 # Regenerate the committed fixtures (a test checks regeneration is byte-identical).
 fixtures:
 	$(CARGO) run --release --locked --example make_fixtures -- fixtures
+
+# Benchmarks (issue 7): builds the release binary, simulates a cached corpus, writes BENCHMARKS.md.
+# `make bench BENCH_ARGS=--quick` for a short trial run (report under target/bench/).
+bench:
+	python3 bench/bench.py $(BENCH_ARGS)

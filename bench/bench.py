@@ -1,0 +1,627 @@
+#!/usr/bin/env python3
+"""`make bench`: measure `tgm convert` against the bare MCAP scan and write BENCHMARKS.md.
+
+What it does (issue 7):
+
+1. builds the release binary and the `bare_scan` example (`cargo build --release --locked`);
+2. generates its corpora with `tgm simulate`, cached under `target/bench-corpus/`, keyed by the
+   simulate arguments, `tgm --version` and a hash of the simulator's source and schemas;
+3. measures, as medians of several runs (min and max kept), on the main corpus (12 sessions of
+   20 minutes, 2-4 people): the bare scan, `tgm convert --jobs 1` and `--jobs 2`, run in interleaved
+   rounds so that drifting machine load hits all three alike;
+4. peak memory (max RSS, from `/usr/bin/time -v`) converting one 10-, one 40- and one 160-minute
+   group-of-four session; how time grows with session length (10-160 min) and group size (2, 3, 4,
+   6 people);
+5. writes the tables, the machine, date and commit and a pass/miss column per target into
+   BENCHMARKS.md between the `bench:begin`/`bench:end` markers (the prose around them is kept),
+   and every raw timing into `target/bench/results.json`.
+
+`--quick` uses fewer runs and shorter sessions for trying the harness out; its report goes to
+`target/bench/BENCHMARKS.quick.md` unless `--out` says otherwise, so quick numbers never pose as
+the benchmark. Standard library only.
+"""
+
+import argparse
+import datetime
+import hashlib
+import json
+import os
+import pathlib
+import platform
+import re
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+TARGET = ROOT / "target"
+TGM = TARGET / "release" / "tgm"
+BARE_SCAN = TARGET / "release" / "examples" / "bare_scan"
+CORPUS_ROOT = TARGET / "bench-corpus"
+BEGIN_MARKER = "<!-- bench:begin (written by bench/bench.py; edits inside are overwritten) -->"
+END_MARKER = "<!-- bench:end -->"
+
+# The issue's targets.
+MAX_CONVERT_TO_SCAN = 2.0
+MIN_PARALLEL_EFFICIENCY = 0.85
+MAX_PEAK_MB = 100.0
+MAX_MEMORY_GROWTH = 1.2
+# "Linear in session length": the longest session must convert at no less than this share of the
+# messages/s of the reference length (20 min). A fixed start-up cost only favours long sessions,
+# so this is a one-sided test; growth like L^1.2 over 20 -> 160 min would score 0.66.
+MIN_LENGTH_THROUGHPUT_RATIO = 0.9
+
+PROFILES = {
+    "full": {
+        "runs": 5,
+        "reader_runs": 3,
+        "memory_runs": 3,
+        "main_groups": [2, 3, 4] * 4,
+        "main_minutes": 20,
+        "lengths": [10, 20, 40, 80, 160],
+        "reference_length": 20,
+        "memory_lengths": [10, 40, 160],
+        "sizes": [2, 3, 4, 6],
+        "size_minutes": 20,
+    },
+    "quick": {
+        "runs": 3,
+        "reader_runs": 1,
+        "memory_runs": 1,
+        "main_groups": [2, 3, 4],
+        "main_minutes": 2,
+        "lengths": [1, 2, 4, 8, 16],
+        "reference_length": 2,
+        "memory_lengths": [1, 4, 16],
+        "sizes": [2, 3, 4, 6],
+        "size_minutes": 2,
+    },
+}
+MAIN_SEED = 1
+LENGTH_SEED = 1001
+SIZE_SEED = 2001
+
+
+class BenchError(Exception):
+    """A step of the benchmark could not run; the message says which and why."""
+
+
+# ---------------------------------------------------------------------------------------------
+# Running and timing commands
+
+
+def run_timed(command, cwd=None):
+    """Runs `command` once; returns wall seconds, user+sys CPU seconds, max RSS (KiB), exit code,
+    stdout and stderr. Wall time is taken around the child alone; CPU and RSS come from wait4."""
+    with tempfile.TemporaryFile() as out, tempfile.TemporaryFile() as err:
+        started = time.perf_counter()
+        process = subprocess.Popen(command, stdout=out, stderr=err, cwd=cwd)
+        _, status, usage = os.wait4(process.pid, 0)
+        wall = time.perf_counter() - started
+        # wait4 reaped the child; tell Popen so that it does not try again.
+        process.returncode = os.waitstatus_to_exitcode(status)
+        out.seek(0)
+        err.seek(0)
+        return {
+            "wall_s": wall,
+            "cpu_s": usage.ru_utime + usage.ru_stime,
+            "max_rss_kib": usage.ru_maxrss,
+            "exit_code": process.returncode,
+            "stdout": out.read().decode(errors="replace"),
+            "stderr": err.read().decode(errors="replace"),
+        }
+
+
+def checked(result, what):
+    if result["exit_code"] != 0:
+        tail = "\n".join(result["stderr"].strip().splitlines()[-5:])
+        raise BenchError(f"{what} exited with {result['exit_code']}:\n{tail}")
+    return result
+
+
+def summary(values):
+    return {
+        "median": statistics.median(values),
+        "min": min(values),
+        "max": max(values),
+        "runs": len(values),
+        "values": values,
+    }
+
+
+class Converter:
+    """Runs `tgm convert` into a scratch dataset folder that is removed before every run, so no
+    run pays for deleting the previous one's output."""
+
+    def __init__(self, scratch):
+        self.out = scratch / "dataset"
+
+    def command(self, files, jobs):
+        return [str(TGM), "-q", "convert", *map(str, files), "--out", str(self.out),
+                "--jobs", str(jobs), "--force"]
+
+    def run(self, files, jobs, wrapper=()):
+        shutil.rmtree(self.out, ignore_errors=True)
+        command = [*wrapper, *self.command(files, jobs)]
+        return checked(run_timed(command), f"tgm convert --jobs {jobs} ({len(files)} files)")
+
+    def decisions(self):
+        """Decisions converted by the last run, from its manifest (None if it does not say)."""
+        try:
+            manifest = json.loads((self.out / "manifest.json").read_text())
+            return sum(int(entry["decisions"]) for entry in manifest["inputs"])
+        except (OSError, ValueError, KeyError, TypeError):
+            return None
+
+
+def bare_scan(files, reader="linear"):
+    result = checked(run_timed([str(BARE_SCAN), "--reader", reader, *map(str, files)]),
+                     f"bare_scan --reader {reader}")
+    result["report"] = json.loads(result["stdout"])
+    return result
+
+
+# ---------------------------------------------------------------------------------------------
+# Build and corpus
+
+
+def build(skip):
+    if skip:
+        print("skipping the build (--no-build)", flush=True)
+    else:
+        print("cargo build --release --locked --bins --example bare_scan", flush=True)
+        subprocess.run(["cargo", "build", "--release", "--locked", "--bins",
+                        "--example", "bare_scan"], cwd=ROOT, check=True)
+    for binary in (TGM, BARE_SCAN):
+        if not binary.exists():
+            raise BenchError(f"{binary} is missing; build it or drop --no-build")
+
+
+def simulator_fingerprint():
+    """The corpus depends on the simulator and on the binary's version string; the version alone
+    does not change while the simulator is being developed, so its sources are hashed too."""
+    digest = hashlib.sha256()
+    version = subprocess.run([str(TGM), "--version"], capture_output=True, text=True, check=True)
+    digest.update(version.stdout.encode())
+    for folder in ("src/simulate", "schemas"):
+        for path in sorted((ROOT / folder).rglob("*")):
+            if path.is_file():
+                digest.update(str(path.relative_to(ROOT)).encode())
+                digest.update(path.read_bytes())
+    return version.stdout.strip(), digest.hexdigest()
+
+
+def corpus(name, groups, minutes, seed, fingerprint):
+    """The .mcap files of `tgm simulate --groups G --minutes M --seed S`, generated once per key."""
+    arguments = ["--groups", ",".join(map(str, groups)), "--minutes", str(minutes),
+                 "--seed", str(seed)]
+    key = hashlib.sha256(json.dumps([arguments, fingerprint]).encode()).hexdigest()[:16]
+    folder = CORPUS_ROOT / f"{name}-{key}"
+    listing = folder / "simulate.json"
+    if not listing.exists():
+        print(f"simulating {name}: tgm simulate {' '.join(arguments)}", flush=True)
+        staging = folder.with_name(folder.name + ".partial")
+        shutil.rmtree(staging, ignore_errors=True)
+        staging.mkdir(parents=True)
+        result = checked(run_timed([str(TGM), "-q", "simulate", "--out", str(staging),
+                                    *arguments, "--json"]), f"tgm simulate {name}")
+        (staging / "simulate.json").write_text(result["stdout"])
+        shutil.rmtree(folder, ignore_errors=True)
+        staging.rename(folder)
+        # A corpus of an older simulator is never used again; keep the disk from filling up.
+        for stale in CORPUS_ROOT.glob(f"{name}-*"):
+            if stale != folder and stale.is_dir():
+                shutil.rmtree(stale, ignore_errors=True)
+    sessions = json.loads(listing.read_text())
+    files = sorted(folder.glob("*.mcap"))
+    if len(files) != len(groups):
+        raise BenchError(f"{folder}: {len(files)} .mcap files, expected {len(groups)}")
+    simulated = sum(sum(session["messages"].values()) for session in sessions)
+    return {"folder": folder, "files": files, "simulated_messages": simulated,
+            "file_bytes": sum(path.stat().st_size for path in files)}
+
+
+# ---------------------------------------------------------------------------------------------
+# Measurements
+
+
+def measure_main(profile, main, converter):
+    """Bare scan and convert --jobs 1/2 on the main corpus, in interleaved rounds after a warm-up
+    round (page cache, first-touch allocations)."""
+    files = main["files"]
+    rounds = {"scan": [], "jobs1": [], "jobs2": []}
+    print(f"main corpus: warm-up + {profile['runs']} interleaved rounds", flush=True)
+    bare_scan(files)
+    converter.run(files, 1)
+    converter.run(files, 2)
+    for number in range(profile["runs"]):
+        rounds["scan"].append(bare_scan(files))
+        rounds["jobs1"].append(converter.run(files, 1))
+        rounds["jobs2"].append(converter.run(files, 2))
+        print(f"  round {number + 1}: scan {rounds['scan'][-1]['wall_s']:.3f} s, "
+              f"jobs1 {rounds['jobs1'][-1]['wall_s']:.3f} s, "
+              f"jobs2 {rounds['jobs2'][-1]['wall_s']:.3f} s", flush=True)
+    decisions = converter.decisions()
+    report = rounds["scan"][0]["report"]
+    result = {
+        "messages": report["messages"],
+        "payload_bytes": report["payload_bytes"],
+        "file_bytes": report["file_bytes"],
+        "simulated_messages": main["simulated_messages"],
+        "decisions": decisions,
+        "sessions": len(files),
+    }
+    for name, runs in rounds.items():
+        result[name] = {
+            "wall_s": summary([run["wall_s"] for run in runs]),
+            "cpu_s": summary([run["cpu_s"] for run in runs]),
+            "max_rss_kib": summary([run["max_rss_kib"] for run in runs]),
+        }
+    return result
+
+
+def measure_readers(profile, main):
+    """The three mcap readers on the main corpus, for the choice of the bare scan's reader."""
+    files = main["files"]
+    result = {}
+    for reader in ("linear", "stream", "indexed"):
+        print(f"reader comparison: {reader}", flush=True)
+        bare_scan(files, reader)
+        runs = [bare_scan(files, reader) for _ in range(profile["reader_runs"])]
+        result[reader] = {
+            "wall_s": summary([run["wall_s"] for run in runs]),
+            "messages": runs[0]["report"]["messages"],
+            "checks_chunk_crcs": runs[0]["report"]["checks_chunk_crcs"],
+        }
+    return result
+
+
+def peak_memory(files, jobs, converter, runs):
+    """Max RSS in KiB of converting `files`, from /usr/bin/time -v when it exists (else wait4's
+    ru_maxrss, which is the same kernel figure)."""
+    time_binary = "/usr/bin/time" if os.access("/usr/bin/time", os.X_OK) else None
+    values = []
+    for _ in range(runs):
+        if time_binary:
+            result = converter.run(files, jobs, wrapper=(time_binary, "-v"))
+            match = re.search(r"Maximum resident set size \(kbytes\): (\d+)", result["stderr"])
+            if not match:
+                raise BenchError("/usr/bin/time -v printed no maximum resident set size")
+            values.append(int(match.group(1)))
+        else:
+            values.append(converter.run(files, jobs)["max_rss_kib"])
+    return {"source": "/usr/bin/time -v" if time_binary else "wait4 ru_maxrss",
+            "max_rss_kib": summary(values)}
+
+
+def measure_series(label, sessions, profile, converter):
+    """Bare scan and convert --jobs 1 of each session on its own."""
+    rows = []
+    for key, session in sessions:
+        files = session["files"]
+        print(f"{label} {key}: warm-up + {profile['runs']} rounds", flush=True)
+        bare_scan(files)
+        converter.run(files, 1)
+        scans, converts = [], []
+        for _ in range(profile["runs"]):
+            scans.append(bare_scan(files))
+            converts.append(converter.run(files, 1))
+        report = scans[0]["report"]
+        rows.append({
+            "key": key,
+            "messages": report["messages"],
+            "payload_bytes": report["payload_bytes"],
+            "file_bytes": report["file_bytes"],
+            "decisions": converter.decisions(),
+            "scan_s": summary([run["wall_s"] for run in scans]),
+            "convert_s": summary([run["wall_s"] for run in converts]),
+            "convert_rss_kib": summary([run["max_rss_kib"] for run in converts]),
+        })
+    return rows
+
+
+def linear_fit(xs, ys):
+    """Least squares y = a + b x; returns a, b and R^2."""
+    mean_x, mean_y = statistics.fmean(xs), statistics.fmean(ys)
+    sxx = sum((x - mean_x) ** 2 for x in xs)
+    sxy = sum((x - mean_x) * (y - mean_y) for x, y in zip(xs, ys))
+    slope = sxy / sxx
+    intercept = mean_y - slope * mean_x
+    total = sum((y - mean_y) ** 2 for y in ys)
+    residual = sum((y - intercept - slope * x) ** 2 for x, y in zip(xs, ys))
+    return intercept, slope, (1 - residual / total) if total else 1.0
+
+
+# ---------------------------------------------------------------------------------------------
+# Report
+
+
+def machine():
+    cpu_model = "unknown"
+    try:
+        for line in pathlib.Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu_model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    memory = "unknown"
+    try:
+        for line in pathlib.Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemTotal"):
+                memory = f"{int(line.split()[1]) / 1024 / 1024:.1f} GiB"
+    except (OSError, ValueError):
+        pass
+
+    def output(command):
+        try:
+            return subprocess.run(command, capture_output=True, text=True, cwd=ROOT).stdout.strip()
+        except OSError:
+            return "unknown"
+
+    commit = output(["git", "rev-parse", "--short", "HEAD"])
+    if output(["git", "status", "--porcelain", "--untracked-files=no"]):
+        commit += " (working tree has uncommitted changes)"
+    return {
+        "nproc": len(os.sched_getaffinity(0)),
+        "cpu": cpu_model,
+        "memory": memory,
+        "kernel": platform.release(),
+        "rustc": output(["rustc", "--version"]),
+        "commit": commit,
+        "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+    }
+
+
+def seconds(stat):
+    return f"{stat['median']:.3f} s ({stat['min']:.3f}–{stat['max']:.3f})"
+
+
+def rate(count, stat, scale=1.0):
+    return count / scale / stat["median"]
+
+
+def mb(kib):
+    return kib * 1024 / 1e6
+
+
+def verdict(ok):
+    return "pass" if ok else "**miss**"
+
+
+def render(results):
+    profile = results["profile"]
+    info = results["machine"]
+    main = results["main"]
+    lines = [
+        BEGIN_MARKER,
+        "",
+        f"Measured {info['date']} at commit `{info['commit']}` with profile `{profile['name']}` "
+        f"({profile['runs']} runs per figure after a warm-up run; medians, min–max in brackets).",
+        "",
+        f"Machine: {info['nproc']} CPUs ({info['cpu']}), {info['memory']} RAM, Linux "
+        f"{info['kernel']}, {info['rustc']}; load average {results['load_before']} before, "
+        f"{results['load_after']} after.",
+        "",
+        f"Main corpus: {main['sessions']} sessions of {profile['main_minutes']} min "
+        f"(groups {','.join(map(str, profile['main_groups']))}), {main['messages']:,} messages, "
+        f"{main['file_bytes'] / 1e6:.1f} MB of files, {main['payload_bytes'] / 1e6:.1f} MB of "
+        f"payloads, {main['decisions'] if main['decisions'] is not None else '?'} decisions. "
+        "MB = 10^6 bytes.",
+        "",
+        "### Throughput (main corpus)",
+        "",
+        "| run | wall time | CPU time | messages/s | MB/s compressed | MB/s uncompressed | max RSS |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    names = {"scan": "bare scan (mcap `LinearReader`, CRCs checked)",
+             "jobs1": "`tgm convert --jobs 1`", "jobs2": "`tgm convert --jobs 2`"}
+    for key, name in names.items():
+        wall = main[key]["wall_s"]
+        lines.append(
+            f"| {name} | {seconds(wall)} | {main[key]['cpu_s']['median']:.3f} s | "
+            f"{rate(main['messages'], wall) / 1e6:.2f} M | {rate(main['file_bytes'], wall, 1e6):.1f} | "
+            f"{rate(main['payload_bytes'], wall, 1e6):.1f} | "
+            f"{mb(main[key]['max_rss_kib']['median']):.1f} MB |")
+    if main["simulated_messages"] != main["messages"]:
+        lines += ["", f"**Warning:** the simulator reported {main['simulated_messages']:,} messages, "
+                  f"the bare scan counted {main['messages']:,}."]
+
+    t_scan = main["scan"]["wall_s"]["median"]
+    t1 = main["jobs1"]["wall_s"]["median"]
+    t2 = main["jobs2"]["wall_s"]["median"]
+    ratio = t1 / t_scan
+    efficiency = t1 / (2 * t2)
+    memory = results["memory"]
+    peaks = {row["minutes"]: mb(row["max_rss_kib"]["median"]) for row in memory}
+    shortest, longest = min(peaks), max(peaks)
+    growth = peaks[longest] / peaks[shortest]
+    lengths = results["lengths"]
+    reference = next(row for row in lengths if row["key"] == profile["reference_length"])
+    last = max(lengths, key=lambda row: row["key"])
+    throughput_ratio = (rate(last["messages"], last["convert_s"])
+                        / rate(reference["messages"], reference["convert_s"]))
+
+    lines += [
+        "",
+        "### Targets",
+        "",
+        "| target | measured | result |",
+        "|---|---|---|",
+        f"| convert `--jobs 1` within {MAX_CONVERT_TO_SCAN:g}× the bare scan | "
+        f"{t1:.3f} s / {t_scan:.3f} s = {ratio:.2f}× | {verdict(ratio <= MAX_CONVERT_TO_SCAN)} |",
+        f"| parallel efficiency with 2 jobs ≥ {MIN_PARALLEL_EFFICIENCY:.0%} (t1 / (2·t2)) | "
+        f"{t1:.3f} / (2 × {t2:.3f}) = {efficiency:.0%} | "
+        f"{verdict(efficiency >= MIN_PARALLEL_EFFICIENCY)} |",
+    ]
+    for minutes in sorted(peaks):
+        lines.append(f"| peak memory < {MAX_PEAK_MB:g} MB, {minutes}-min group of four | "
+                     f"{peaks[minutes]:.1f} MB | {verdict(peaks[minutes] < MAX_PEAK_MB)} |")
+    lines += [
+        f"| {longest}-min peak within {MAX_MEMORY_GROWTH:g}× the {shortest}-min | "
+        f"{peaks[longest]:.1f} / {peaks[shortest]:.1f} MB = {growth:.2f}× | "
+        f"{verdict(growth <= MAX_MEMORY_GROWTH)} |",
+        f"| time linear in session length: messages/s at {last['key']} min ≥ "
+        f"{MIN_LENGTH_THROUGHPUT_RATIO:.0%} of {reference['key']} min | "
+        f"{throughput_ratio:.0%} | {verdict(throughput_ratio >= MIN_LENGTH_THROUGHPUT_RATIO)} |",
+        "",
+        f"Peak memory is the maximum resident set size reported by `{memory[0]['source']}` for "
+        f"`tgm convert --jobs 1` of one session ({profile['memory_runs']} runs; median, min–max "
+        "in the table below).",
+        "",
+        "### Peak memory (one group-of-four session, `--jobs 1`)",
+        "",
+        "| session | messages | max RSS | bare scan max RSS |",
+        "|---|---|---|---|",
+    ]
+    for row in memory:
+        rss = row["max_rss_kib"]
+        lines.append(f"| {row['minutes']} min | {row['messages']:,} | {mb(rss['median']):.1f} MB "
+                     f"({mb(rss['min']):.1f}–{mb(rss['max']):.1f}) | "
+                     f"{mb(row['scan_rss_kib']):.1f} MB |")
+
+    xs = [row["key"] for row in lengths]
+    ys = [row["convert_s"]["median"] for row in lengths]
+    intercept, slope, r_squared = linear_fit(xs, ys)
+    lines += [
+        "",
+        "### Growth with session length (group of four, `--jobs 1`)",
+        "",
+        "| minutes | messages | bare scan | convert | convert / scan | messages/s | ms per minute |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for row in lengths:
+        convert = row["convert_s"]
+        lines.append(
+            f"| {row['key']} | {row['messages']:,} | {seconds(row['scan_s'])} | {seconds(convert)} | "
+            f"{convert['median'] / row['scan_s']['median']:.2f}× | "
+            f"{rate(row['messages'], convert) / 1e6:.2f} M | "
+            f"{1000 * convert['median'] / row['key']:.1f} |")
+    lines += [
+        "",
+        f"Least-squares fit: convert time = {intercept:.3f} s + {1000 * slope:.1f} ms × minutes, "
+        f"R² = {r_squared:.4f}.",
+        "",
+        f"### Growth with group size ({profile['size_minutes']}-min sessions, `--jobs 1`)",
+        "",
+        "| people | messages | decisions | bare scan | convert | convert / scan | messages/s "
+        "| µs per message | ms per decision |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for row in results["sizes"]:
+        convert = row["convert_s"]
+        per_decision = (f"{1000 * convert['median'] / row['decisions']:.2f}"
+                        if row["decisions"] else "?")
+        lines.append(
+            f"| {row['key']} | {row['messages']:,} | {row['decisions'] or '?'} | "
+            f"{seconds(row['scan_s'])} | {seconds(convert)} | "
+            f"{convert['median'] / row['scan_s']['median']:.2f}× | "
+            f"{rate(row['messages'], convert) / 1e6:.2f} M | "
+            f"{1e6 * convert['median'] / row['messages']:.3f} | {per_decision} |")
+
+    readers = results["readers"]
+    lines += [
+        "",
+        "### mcap 0.26 readers on the main corpus (bare scan, no decoding)",
+        "",
+        "| reader | checks chunk CRCs | wall time | messages/s |",
+        "|---|---|---|---|",
+    ]
+    for name, row in readers.items():
+        lines.append(f"| `{name}` | {'yes' if row['checks_chunk_crcs'] else 'no'} | "
+                     f"{seconds(row['wall_s'])} | {rate(row['messages'], row['wall_s']) / 1e6:.2f} M |")
+    lines += ["", END_MARKER]
+    return "\n".join(lines) + "\n"
+
+
+DEFAULT_DOCUMENT = """# Benchmarks
+
+Produced by `make bench` (`bench/bench.py`); see the notes below the generated section.
+
+{section}
+"""
+
+
+def write_report(path, section):
+    """Replaces the generated section of `path`, keeping the hand-written text around it."""
+    if path.exists():
+        text = path.read_text()
+        begin = text.find(BEGIN_MARKER)
+        end = text.find(END_MARKER)
+        if begin >= 0 and end > begin:
+            text = text[:begin] + section.rstrip("\n") + text[end + len(END_MARKER):]
+        else:
+            text = text.rstrip("\n") + "\n\n" + section
+    else:
+        text = DEFAULT_DOCUMENT.format(section=section.rstrip("\n"))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(text)
+
+
+# ---------------------------------------------------------------------------------------------
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="fewer runs, shorter sessions")
+    parser.add_argument("--runs", type=int, help="runs per figure (default 5, quick 3)")
+    parser.add_argument("--no-build", action="store_true", help="use the existing release build")
+    parser.add_argument("--out", type=pathlib.Path,
+                        help="report file (default BENCHMARKS.md, quick: target/bench/...)")
+    args = parser.parse_args()
+
+    name = "quick" if args.quick else "full"
+    profile = dict(PROFILES[name], name=name)
+    if args.runs:
+        profile["runs"] = max(1, args.runs)
+    out = args.out or (TARGET / "bench" / "BENCHMARKS.quick.md" if args.quick
+                       else ROOT / "BENCHMARKS.md")
+    try:
+        build(args.no_build)
+        version, source_hash = simulator_fingerprint()
+        fingerprint = [version, source_hash]
+        load_before = " ".join(pathlib.Path("/proc/loadavg").read_text().split()[:3])
+        main_corpus = corpus("main", profile["main_groups"], profile["main_minutes"], MAIN_SEED,
+                             fingerprint)
+        length_corpora = [(minutes, corpus(f"length-g4-m{minutes}", [4], minutes, LENGTH_SEED,
+                                           fingerprint)) for minutes in profile["lengths"]]
+        size_corpora = [(size, corpus(f"size-g{size}", [size], profile["size_minutes"], SIZE_SEED,
+                                      fingerprint)) for size in profile["sizes"]]
+        with tempfile.TemporaryDirectory(prefix="tgm-bench-") as scratch:
+            converter = Converter(pathlib.Path(scratch))
+            results = {"profile": profile, "tgm_version": version}
+            results["main"] = measure_main(profile, main_corpus, converter)
+            results["readers"] = measure_readers(profile, main_corpus)
+            by_length = dict(length_corpora)
+            results["memory"] = []
+            for minutes in profile["memory_lengths"]:
+                files = by_length[minutes]["files"]
+                print(f"peak memory: {minutes}-min group of four", flush=True)
+                row = peak_memory(files, 1, converter, profile["memory_runs"])
+                row["minutes"] = minutes
+                scan = bare_scan(files)
+                row["messages"] = scan["report"]["messages"]
+                row["scan_rss_kib"] = scan["max_rss_kib"]
+                results["memory"].append(row)
+            results["lengths"] = measure_series("length", length_corpora, profile, converter)
+            results["sizes"] = measure_series("group size", size_corpora, profile, converter)
+        results["load_before"] = load_before
+        results["load_after"] = " ".join(pathlib.Path("/proc/loadavg").read_text().split()[:3])
+        results["machine"] = machine()
+    except (BenchError, subprocess.CalledProcessError) as error:
+        sys.exit(f"bench: {error}")
+
+    raw = TARGET / "bench" / ("results.quick.json" if args.quick else "results.json")
+    raw.parent.mkdir(parents=True, exist_ok=True)
+    raw.write_text(json.dumps(results, indent=1, default=str))
+    section = render(results)
+    write_report(out, section)
+    print(section)
+    print(f"wrote {out} and {raw}")
+
+
+if __name__ == "__main__":
+    main()
