@@ -40,7 +40,7 @@ impl Persona {
         let talkativeness = (0.8 * rng.normal()).exp();
         Persona {
             talkativeness,
-            turn_median: 3.2 * talkativeness.sqrt(),
+            turn_median: 5.0 * talkativeness.sqrt(),
             backchannel_rate: rng.range(0.03, 0.12),
         }
     }

@@ -131,16 +131,30 @@ fn truncated() -> Result<Vec<u8>> {
     Ok(bytes)
 }
 
-/// Whether the mcap crate, validating chunk CRCs, reports a CRC mismatch for `bytes` (read up to
-/// the end of the damaged chunk).
+/// Whether the mcap crate, checking each chunk's CRC before it parses the chunk's records, reports
+/// a CRC mismatch for `bytes` (read up to the end of the damaged chunk). Checking first matters:
+/// parsing a damaged chunk's records can meet an absurd record length.
 fn reports_bad_crc(bytes: &[u8]) -> bool {
-    let options = mcap::read::Options::IgnoreEndMagic | mcap::read::Options::ValidateChunkCrcs;
-    let Ok(stream) = mcap::MessageStream::new_with_options(bytes, options) else {
-        return false;
-    };
-    for message in stream {
-        match message {
-            Ok(_) => {}
+    use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
+    let mut reader = LinearReader::new_with_options(
+        LinearReaderOptions::default()
+            .with_prevalidate_chunk_crcs(true)
+            .with_record_length_limit(bytes.len())
+            .with_skip_end_magic(true),
+    );
+    let mut rest = bytes;
+    while let Some(event) = reader.next_event() {
+        match event {
+            Ok(LinearReadEvent::ReadRequest(need)) => {
+                let length = need.min(rest.len());
+                reader.insert(length).copy_from_slice(&rest[..length]);
+                reader.notify_read(length);
+                rest = &rest[length..];
+                if length == 0 {
+                    return false;
+                }
+            }
+            Ok(LinearReadEvent::Record { .. }) => {}
             Err(mcap::McapError::BadChunkCrc { .. }) => return true,
             Err(_) => return false,
         }

@@ -34,7 +34,7 @@ impl Voice {
             pitch_range: rng.range(1.5, 3.5),
             level: rng.range(-26.0, -19.0),
             noise_floor,
-            vad_threshold: noise_floor + 20.0,
+            vad_threshold: noise_floor + 25.0,
         }
     }
 }
@@ -43,8 +43,8 @@ impl Voice {
 const ROBOT_LEVEL: f64 = -20.0;
 /// Frames above the threshold before the detector switches on (30 ms).
 const VAD_ATTACK: u32 = 3;
-/// Frames the detector stays on after the energy fell below the threshold (250 ms).
-const VAD_HANGOVER: u32 = 25;
+/// Frames the detector stays on after the energy fell below the threshold (200 ms).
+const VAD_HANGOVER: u32 = 20;
 /// Frame length, seconds.
 pub const AUDIO_FRAME: f64 = 0.01;
 
@@ -127,7 +127,7 @@ impl Microphones {
                             0.0
                         } else {
                             // Headset microphones reject a neighbour's voice by ~25–30 dB.
-                            22.0 + 6.0 * distance(seats[i], seats[j]) + rng.gaussian(0.0, 1.5)
+                            24.0 + 6.0 * distance(seats[i], seats[j]) + rng.gaussian(0.0, 1.5)
                         }
                     })
                     .collect()
