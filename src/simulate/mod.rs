@@ -358,3 +358,48 @@ pub(crate) fn write_atomically<T>(
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::record::EventKind;
+
+    #[test]
+    fn events_are_time_ordered_replayable_and_at_the_stream_rates() {
+        let simulation = Simulation::new(&SimulationConfig::new(3, 1.0, 21)).unwrap();
+        let events: Vec<_> = simulation.events().collect();
+        assert!(events.windows(2).all(|w| w[0].log_time <= w[1].log_time));
+        assert_eq!(events, simulation.events().collect::<Vec<_>>());
+        let start = simulation.start_time();
+        assert_eq!(events[0].log_time, start);
+        let audio = events
+            .iter()
+            .filter(|e| matches!(e.kind, EventKind::Audio(_)))
+            .count();
+        let heads = events
+            .iter()
+            .filter(|e| matches!(e.kind, EventKind::HeadPoses(_)))
+            .count();
+        let gaze = events
+            .iter()
+            .filter(|e| matches!(e.kind, EventKind::RobotGaze { .. }))
+            .count();
+        // 60 s: 100 Hz × 3 participants, 30 Hz, 10 Hz.
+        assert_eq!((audio, heads, gaze), (18_000, 1_800, 600));
+
+        let truth = simulation.ground_truth();
+        assert!(!truth.is_empty());
+        assert!(truth.windows(2).all(|w| w[0].start <= w[1].start));
+        let end = start + 60_000_000_000;
+        assert!(truth
+            .iter()
+            .all(|i| start <= i.start && i.start < i.end && i.end <= end && i.participant < 3));
+    }
+
+    #[test]
+    fn a_configuration_without_people_or_time_is_refused() {
+        assert!(Simulation::new(&SimulationConfig::new(0, 1.0, 1)).is_err());
+        assert!(Simulation::new(&SimulationConfig::new(2, 0.0, 1)).is_err());
+        assert!(Simulation::new(&SimulationConfig::new(2, f64::NAN, 1)).is_err());
+    }
+}
