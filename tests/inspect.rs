@@ -327,3 +327,46 @@ fn damage_costs_only_the_damaged_part() {
         assert!(duration > 14.0, "{name}: {duration} s");
     }
 }
+
+/// Python's streaming reader on a cut file: the messages it yields before the end of the file, and
+/// the log time of the last one.
+const PYTHON_READ_UNTIL_CUT: &str = r#"
+import json, sys
+from mcap.stream_reader import StreamReader
+from mcap.records import Message
+count, last = 0, None
+try:
+    with open(sys.argv[1], "rb") as f:
+        for record in StreamReader(f, skip_magic=False).records:
+            if isinstance(record, Message):
+                count, last = count + 1, record.log_time
+except Exception as error:
+    print(type(error).__name__, file=sys.stderr)
+print(json.dumps({"count": count, "last": last}))
+"#;
+
+#[test]
+fn cut_files_keep_exactly_what_an_independent_reader_reads_before_the_cut() {
+    for name in ["truncated", "cut_at_record"] {
+        let path = fixture(&format!("broken/{name}.mcap"));
+        let python = Command::new("python3")
+            .args(["-c", PYTHON_READ_UNTIL_CUT])
+            .arg(&path)
+            .output();
+        let python: Value = match python {
+            Ok(output) if output.status.success() => {
+                serde_json::from_slice(&output.stdout).expect("python prints JSON")
+            }
+            other => {
+                eprintln!("skipped: python3 with mcap is not available ({other:?})");
+                return;
+            }
+        };
+        let report = &json_lines(&tgm(&["inspect", "--json"], &[&path]))[0];
+        assert_eq!(report["messages_read"], python["count"], "{name}");
+        assert_eq!(report["messages_used"], python["count"], "{name}");
+        let truncated = &report["diagnostics"][0];
+        assert_eq!(truncated["kind"], "truncated", "{name}");
+        assert_eq!(truncated["first"]["log_time"], python["last"], "{name}");
+    }
+}
