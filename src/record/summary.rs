@@ -19,7 +19,6 @@ const FOOTER_AND_MAGIC_LEN: u64 = 1 + 8 + 20 + MAGIC_LEN;
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct IndexedChunk {
     pub offset: u64,
-    pub length: u64,
     pub message_start_time: u64,
 }
 
@@ -144,7 +143,6 @@ fn parse_summary(
                 }
                 parsed.chunks.push(IndexedChunk {
                     offset: index.chunk_start_offset,
-                    length: index.chunk_length,
                     message_start_time: index.message_start_time,
                 });
             }
