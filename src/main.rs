@@ -42,6 +42,14 @@ enum Command {
 }
 
 fn main() -> ExitCode {
+    // Output piped into `head` and the like should end the process quietly, as it does for other
+    // Unix tools, rather than make `println!` panic on a closed pipe.
+    #[cfg(unix)]
+    // SAFETY: called first thing in main, before any other thread exists; restores the default
+    // action of one signal.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
         Err(error) => {
