@@ -13,6 +13,7 @@ pub mod framing;
 pub mod metadata;
 pub mod order;
 pub mod reader;
+mod replay;
 pub mod schema;
 pub mod summary;
 pub mod wire;

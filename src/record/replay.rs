@@ -1,0 +1,642 @@
+//! The state of one replay of a recording: channel registry, per-channel checks, decoding,
+//! ordering and the diagnostics of everything that goes wrong on the way (the table is in
+//! `reader`).
+
+use super::channels::{ChannelStats, Monotonic, Step};
+use super::chunk::{self, ChunkProblem, Extent};
+use super::decode::{self, DecodeError, SchemaKind};
+use super::framing::{FrameError, Framer, MAX_RECORD_BYTES};
+use super::order::{Reorder, Watermark};
+use super::schema;
+use super::summary::SummaryFacts;
+use super::wire::{self, op};
+use super::{Diagnostic, DiagnosticKind, Diagnostics, Event, EventKind, LogTime, SessionInfo};
+use std::collections::{BTreeMap, HashMap};
+use std::fs::File;
+use std::ops::ControlFlow;
+
+/// Builds diagnostics for one file.
+struct Reporter {
+    file: String,
+    diagnostics: Diagnostics,
+}
+
+impl Reporter {
+    fn emit(
+        &mut self,
+        kind: DiagnosticKind,
+        topic: Option<&str>,
+        log_time: Option<LogTime>,
+        detail: String,
+    ) {
+        self.diagnostics.report(Diagnostic {
+            kind,
+            file: self.file.clone(),
+            topic: topic.map(str::to_owned),
+            log_time,
+            detail,
+        });
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Eq)]
+struct SchemaEntry {
+    name: String,
+    encoding: String,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Route {
+    Contract(SchemaKind),
+    Ignored,
+}
+
+struct ChannelState {
+    schema_id: u16,
+    /// Decided at the channel's first message, when its schema is known.
+    route: Option<Route>,
+    stats: ChannelStats,
+    stream: Monotonic,
+    /// Audio channels: one stream per node.
+    participants: Vec<Monotonic>,
+}
+
+/// The state of one replay.
+pub(super) struct Pass<'a> {
+    session: Option<&'a SessionInfo>,
+    report: Reporter,
+    schemas: HashMap<u16, SchemaEntry>,
+    channels: BTreeMap<u16, ChannelState>,
+    reorder: Reorder,
+    messages_read: u64,
+    /// Log time of the latest message read, in file order (for the truncation report).
+    last_message_time: Option<LogTime>,
+    data_end_seen: bool,
+}
+
+impl<'a> Pass<'a> {
+    pub(super) fn new(
+        file: &str,
+        session: Option<&'a SessionInfo>,
+        watermark: Watermark,
+    ) -> Pass<'a> {
+        Pass {
+            session,
+            report: Reporter {
+                file: file.to_owned(),
+                diagnostics: Diagnostics::new(),
+            },
+            schemas: HashMap::new(),
+            channels: BTreeMap::new(),
+            reorder: Reorder::new(watermark),
+            messages_read: 0,
+            last_message_time: None,
+            data_end_seen: false,
+        }
+    }
+
+    /// The file could not be opened for the replay.
+    pub(super) fn unreadable(&mut self, error: &std::io::Error) {
+        self.report.emit(
+            DiagnosticKind::CorruptRecord,
+            None,
+            None,
+            format!("the file could not be opened again to read it: {error}"),
+        );
+    }
+
+    pub(super) fn read_file(
+        &mut self,
+        file: File,
+        facts: &SummaryFacts,
+        on_event: &mut impl FnMut(Event),
+    ) {
+        let mut framer = match Framer::from_start(file, true) {
+            Ok(framer) => framer,
+            Err(error) => {
+                self.report.emit(
+                    DiagnosticKind::CorruptRecord,
+                    None,
+                    None,
+                    format!("read error at the start of the file: {error}"),
+                );
+                return;
+            }
+        };
+        loop {
+            let outcome = framer.for_each_record(|opcode, body, offset| {
+                self.top_level(opcode, body, offset, on_event);
+                ControlFlow::Continue(())
+            });
+            let Err(error) = outcome else { return };
+            let Some(resume_at) = self.frame_error(error, facts, &mut framer, on_event) else {
+                return;
+            };
+            framer = match Framer::from_offset(framer.into_file(), resume_at) {
+                Ok(framer) => framer,
+                Err(error) => {
+                    self.report.emit(
+                        DiagnosticKind::CorruptRecord,
+                        None,
+                        None,
+                        format!("read error resuming at offset {resume_at}: {error}"),
+                    );
+                    return;
+                }
+            };
+        }
+    }
+
+    /// Reports why the framing stopped; returns where to resume, if anywhere.
+    fn frame_error(
+        &mut self,
+        error: FrameError,
+        facts: &SummaryFacts,
+        framer: &mut Framer,
+        on_event: &mut impl FnMut(Event),
+    ) -> Option<u64> {
+        let (failed_at, detail) = match error {
+            FrameError::UnexpectedEnd { offset, present } if !facts.has_footer => {
+                self.truncated(offset, present, framer, on_event);
+                return None;
+            }
+            FrameError::UnexpectedEnd { offset, .. } => (
+                offset,
+                format!(
+                    "the record at offset {offset} runs past the end of the file, although the \
+                     file ends with a valid footer (a damaged length)"
+                ),
+            ),
+            FrameError::Corrupt { offset, detail } => (offset, detail),
+            FrameError::DataCrc { detail } => {
+                // Only news when nothing else was found damaged: a bad chunk breaks it too.
+                let damage_known = [DiagnosticKind::BadChunkCrc, DiagnosticKind::CorruptRecord]
+                    .iter()
+                    .any(|&kind| self.report.diagnostics.count(kind) > 0);
+                if !damage_known {
+                    self.report.emit(
+                        DiagnosticKind::CorruptRecord,
+                        None,
+                        None,
+                        format!(
+                            "{detail}: every chunk checked out, so a record outside the chunks \
+                             is damaged"
+                        ),
+                    );
+                }
+                return None;
+            }
+            FrameError::Io { offset, error } => (offset, format!("read error: {error}")),
+        };
+        let resume_at = facts
+            .chunks
+            .iter()
+            .map(|chunk| chunk.offset)
+            .find(|&offset| offset > failed_at);
+        let consequence = match resume_at {
+            Some(next) => format!("reading resumes at the next indexed chunk, at offset {next}"),
+            None => "the rest of the file could not be read".into(),
+        };
+        self.report.emit(
+            DiagnosticKind::CorruptRecord,
+            None,
+            self.last_message_time,
+            format!("at offset {failed_at}: {detail}; {consequence}"),
+        );
+        resume_at
+    }
+
+    /// The file ends `present` bytes into the record at `offset`: salvage what is complete.
+    fn truncated(
+        &mut self,
+        offset: u64,
+        present: u64,
+        framer: &mut Framer,
+        on_event: &mut impl FnMut(Event),
+    ) {
+        let read_before = self.messages_read;
+        let mut what = String::from("a record");
+        if (10..=9 + MAX_RECORD_BYTES as u64).contains(&present) {
+            if let Ok(bytes) = framer.read_at(offset, present as usize) {
+                let mut len = [0u8; 8];
+                len.copy_from_slice(&bytes[1..9]);
+                what = format!("a record with opcode {:#04x}", bytes[0]);
+                if bytes[0] == op::CHUNK && !self.data_end_seen {
+                    what = "a chunk".into();
+                    let extent = Extent::Cut {
+                        declared_len: u64::from_le_bytes(len),
+                    };
+                    self.chunk(&bytes[9..], offset, extent, on_event);
+                }
+            }
+        }
+        let salvaged = self.messages_read - read_before;
+        let detail = if present == 0 {
+            format!(
+                "the file ends at offset {offset}, right after a complete record, without the \
+                 rest of the file (data end, summary, footer, end magic)"
+            )
+        } else if salvaged > 0 {
+            format!(
+                "the file ends {present} bytes into {what} at offset {offset}; the {salvaged} \
+                 complete messages before the cut were used (the chunk's CRC cannot be checked)"
+            )
+        } else {
+            format!("the file ends {present} bytes into {what} at offset {offset}")
+        };
+        self.report.emit(
+            DiagnosticKind::Truncated,
+            None,
+            self.last_message_time,
+            format!("{detail}; the last message read has the log time given here"),
+        );
+    }
+
+    fn top_level(
+        &mut self,
+        opcode: u8,
+        body: &[u8],
+        offset: u64,
+        on_event: &mut impl FnMut(Event),
+    ) {
+        // The summary section repeats schemas and channels; the data section has them all.
+        if self.data_end_seen {
+            return;
+        }
+        let end = offset + 9 + body.len() as u64;
+        match opcode {
+            op::SCHEMA => self.schema(body, offset),
+            op::CHANNEL => self.channel(body, offset),
+            op::MESSAGE => self.message(body, offset, end, on_event),
+            op::CHUNK => {
+                self.chunk(body, offset, Extent::Complete, on_event);
+                self.reorder.release(end, on_event);
+            }
+            op::DATA_END => self.data_end_seen = true,
+            _ => {}
+        }
+    }
+
+    fn chunk(
+        &mut self,
+        body: &[u8],
+        offset: u64,
+        extent: Extent,
+        on_event: &mut impl FnMut(Event),
+    ) {
+        let read_before = self.messages_read;
+        let result = chunk::for_each_record(body, extent, |opcode, inner| match opcode {
+            op::SCHEMA => self.schema(inner, offset),
+            op::CHANNEL => self.channel(inner, offset),
+            // Inside a chunk, nothing before the chunk's own offset is still unread.
+            op::MESSAGE => self.message(inner, offset, offset, on_event),
+            _ => {}
+        });
+        let span = chunk::span(body);
+        let log_time = span.map(|span| span.message_start_time);
+        let range = span.map_or(String::new(), |span| {
+            format!(
+                " (log times {}–{})",
+                span.message_start_time, span.message_end_time
+            )
+        });
+        match result {
+            Ok(()) => {}
+            Err(ChunkProblem::BadCrc { saved, calculated }) => self.report.emit(
+                DiagnosticKind::BadChunkCrc,
+                None,
+                log_time,
+                format!(
+                    "the chunk at offset {offset}{range} fails its CRC (saved {saved:08x}, \
+                     calculated {calculated:08x}); all its messages were skipped"
+                ),
+            ),
+            Err(ChunkProblem::Corrupt(detail)) => {
+                let read = self.messages_read - read_before;
+                let consequence = if read == 0 {
+                    "all its messages were skipped".to_owned()
+                } else {
+                    format!("{read} messages before the damage were read, the rest skipped")
+                };
+                self.report.emit(
+                    DiagnosticKind::CorruptRecord,
+                    None,
+                    log_time,
+                    format!("the chunk at offset {offset}{range}: {detail}; {consequence}"),
+                );
+            }
+        }
+    }
+
+    fn schema(&mut self, body: &[u8], offset: u64) {
+        let record = match wire::schema(body) {
+            Ok(record) => record,
+            Err(error) => {
+                let detail = format!("schema record in the record at offset {offset}: {error}");
+                self.report
+                    .emit(DiagnosticKind::CorruptRecord, None, None, detail);
+                return;
+            }
+        };
+        let entry = SchemaEntry {
+            name: record.name.to_owned(),
+            encoding: record.encoding.to_owned(),
+        };
+        match self.schemas.get(&record.id) {
+            None => {
+                self.schemas.insert(record.id, entry);
+            }
+            Some(known) if *known == entry => {}
+            Some(known) => {
+                let detail = format!(
+                    "schema id {} is defined as {:?} and again as {:?}; the first is kept",
+                    record.id, known.name, entry.name
+                );
+                self.report
+                    .emit(DiagnosticKind::CorruptRecord, None, None, detail);
+            }
+        }
+    }
+
+    fn channel(&mut self, body: &[u8], offset: u64) {
+        let record = match wire::channel(body) {
+            Ok(record) => record,
+            Err(error) => {
+                let detail = format!("channel record in the record at offset {offset}: {error}");
+                self.report
+                    .emit(DiagnosticKind::CorruptRecord, None, None, detail);
+                return;
+            }
+        };
+        if let Some(known) = self.channels.get(&record.id) {
+            let same = known.schema_id == record.schema_id
+                && known.stats.topic == record.topic
+                && known.stats.message_encoding == record.message_encoding;
+            if !same {
+                let detail = format!(
+                    "channel id {} is defined again differently (topic {:?}); the first \
+                     definition is kept",
+                    record.id, record.topic
+                );
+                self.report.emit(
+                    DiagnosticKind::CorruptRecord,
+                    Some(&known.stats.topic),
+                    None,
+                    detail,
+                );
+            }
+            return;
+        }
+        let mut stats = ChannelStats::new(record.id, record.topic, record.message_encoding);
+        stats.schema_name = self
+            .schemas
+            .get(&record.schema_id)
+            .map(|schema| schema.name.clone());
+        let group_size = self.session.map_or(0, SessionInfo::group_size);
+        self.channels.insert(
+            record.id,
+            ChannelState {
+                schema_id: record.schema_id,
+                route: None,
+                stats,
+                stream: Monotonic::default(),
+                participants: vec![Monotonic::default(); group_size],
+            },
+        );
+    }
+
+    fn message(
+        &mut self,
+        body: &[u8],
+        offset: u64,
+        unread_from: u64,
+        on_event: &mut impl FnMut(Event),
+    ) {
+        let record = match wire::message(body) {
+            Ok(record) => record,
+            Err(error) => {
+                let detail = format!("message in the record at offset {offset}: {error}");
+                self.report
+                    .emit(DiagnosticKind::CorruptRecord, None, None, detail);
+                return;
+            }
+        };
+        self.messages_read += 1;
+        let position = self.messages_read;
+        let log_time = record.log_time;
+        self.last_message_time = Some(log_time);
+        let Some(channel) = self.channels.get_mut(&record.channel_id) else {
+            let detail = format!(
+                "a message on channel id {}, which no channel record defines, was skipped",
+                record.channel_id
+            );
+            self.report
+                .emit(DiagnosticKind::CorruptRecord, None, Some(log_time), detail);
+            return;
+        };
+        channel.stats.observe(log_time);
+        let route = match channel.route {
+            Some(route) => route,
+            None => {
+                let route = decide_route(channel, &self.schemas, &mut self.report, log_time);
+                channel.route = Some(route);
+                route
+            }
+        };
+        let (Route::Contract(kind), Some(session)) = (route, self.session) else {
+            return;
+        };
+        let report = &mut self.report;
+        let topic = channel.stats.topic.as_str();
+        let skip = |report: &mut Reporter, kind: DiagnosticKind, detail: String| {
+            report.emit(kind, Some(topic), Some(log_time), detail);
+        };
+        if kind != SchemaKind::AudioFeatures {
+            if let Err((diagnostic, detail)) =
+                check_step(channel.stream.step(log_time), format_args!("this channel"))
+            {
+                skip(report, diagnostic, detail);
+                return;
+            }
+        }
+        let decoded = match decode::decode(kind, record.data, session) {
+            Ok(decoded) => decoded,
+            Err(error) => {
+                let (diagnostic, detail) = decode_diagnostic(error, session);
+                skip(report, diagnostic, detail);
+                return;
+            }
+        };
+        if let EventKind::Audio(frame) = &decoded.kind {
+            let Some(stream) = channel.participants.get_mut(frame.participant) else {
+                return;
+            };
+            let participant = session
+                .participants
+                .get(frame.participant)
+                .map_or("?", String::as_str);
+            let stream_name = format_args!("participant {participant} on this channel");
+            if let Err((diagnostic, detail)) = check_step(stream.step(log_time), stream_name) {
+                skip(report, diagnostic, detail);
+                return;
+            }
+            stream.accept(log_time);
+        } else {
+            channel.stream.accept(log_time);
+        }
+        for participant in &decoded.unknown_heads {
+            skip(
+                report,
+                DiagnosticKind::UnknownParticipant,
+                format!(
+                    "head of {participant:?}, who is not in the roster ({}), dropped from the \
+                     tracker frame",
+                    session.participants.join(", ")
+                ),
+            );
+        }
+        let event = Event {
+            log_time,
+            kind: decoded.kind,
+        };
+        match self.reorder.push(event, position, unread_from, on_event) {
+            Ok(()) => channel.stats.used += 1,
+            Err(too_late) => skip(
+                report,
+                DiagnosticKind::OutOfOrder,
+                format!(
+                    "the message came after events up to log time {} had been passed on \
+                     (chunks too far out of log-time order to reorder); skipped",
+                    too_late.released_up_to
+                ),
+            ),
+        }
+    }
+
+    /// Passes on what still waits; returns the channels, the messages read and the diagnostics.
+    pub(super) fn finish(
+        mut self,
+        is_mcap: bool,
+        on_event: &mut impl FnMut(Event),
+    ) -> (Vec<ChannelStats>, u64, Diagnostics) {
+        self.reorder.finish(on_event);
+        let contract_messages = self
+            .channels
+            .values()
+            .any(|channel| channel.stats.contract && channel.stats.messages > 0);
+        if is_mcap && !contract_messages {
+            self.report.emit(
+                DiagnosticKind::NoTgmMessages,
+                None,
+                None,
+                "no messages on a schema of the contract (tgm.AudioFeatures, tgm.HeadPoses, …)"
+                    .into(),
+            );
+        }
+        let channels = self
+            .channels
+            .into_values()
+            .map(|channel| channel.stats)
+            .collect();
+        (channels, self.messages_read, self.report.diagnostics)
+    }
+}
+
+/// Decides, at a channel's first message, whether its messages are decoded.
+fn decide_route(
+    channel: &mut ChannelState,
+    schemas: &HashMap<u16, SchemaEntry>,
+    report: &mut Reporter,
+    log_time: LogTime,
+) -> Route {
+    let topic = channel.stats.topic.clone();
+    let mut emit = |kind, detail| report.emit(kind, Some(&topic), Some(log_time), detail);
+    if channel.schema_id == 0 {
+        emit(
+            DiagnosticKind::UnknownSchema,
+            "the channel has no schema; its messages are ignored".into(),
+        );
+        return Route::Ignored;
+    }
+    let Some(schema) = schemas.get(&channel.schema_id) else {
+        emit(
+            DiagnosticKind::CorruptRecord,
+            format!(
+                "the channel refers to schema id {}, which no schema record defines; its \
+                 messages were skipped",
+                channel.schema_id
+            ),
+        );
+        return Route::Ignored;
+    };
+    channel.stats.schema_name = Some(schema.name.clone());
+    let Some(kind) = SchemaKind::from_name(&schema.name) else {
+        if schema::looks_like_ours(&schema.name) {
+            emit(
+                DiagnosticKind::SuspiciousSchema,
+                format!(
+                    "schema {:?} is in the tgm. namespace but not part of the contract (a typo, \
+                     or a newer contract?); its messages were skipped",
+                    schema.name
+                ),
+            );
+        } else {
+            emit(
+                DiagnosticKind::UnknownSchema,
+                format!(
+                    "schema {:?} is not part of the contract; its messages are ignored",
+                    schema.name
+                ),
+            );
+        }
+        return Route::Ignored;
+    };
+    channel.stats.contract = true;
+    if schema.encoding != "jsonschema" || channel.stats.message_encoding != "json" {
+        emit(
+            DiagnosticKind::WrongEncoding,
+            format!(
+                "schema {} comes with schema encoding {:?} and message encoding {:?}; the \
+                 contract requires \"jsonschema\" and \"json\"; its messages were skipped",
+                schema.name, schema.encoding, channel.stats.message_encoding
+            ),
+        );
+        return Route::Ignored;
+    }
+    Route::Contract(kind)
+}
+
+/// `stream` names the stream for the report; it is only formatted when there is one.
+fn check_step(step: Step, stream: std::fmt::Arguments) -> Result<(), (DiagnosticKind, String)> {
+    match step {
+        Step::Forward => Ok(()),
+        Step::Duplicate => Err((
+            DiagnosticKind::DuplicateTimestamp,
+            format!("same log time as the previous message of {stream}; skipped"),
+        )),
+        Step::Backwards { latest } => Err((
+            DiagnosticKind::BackwardsTimestamp,
+            format!("log time is before the latest message of {stream} ({latest}); skipped"),
+        )),
+    }
+}
+
+fn decode_diagnostic(error: DecodeError, session: &SessionInfo) -> (DiagnosticKind, String) {
+    match error {
+        DecodeError::BadPayload(detail) => (
+            DiagnosticKind::BadPayload,
+            format!("{detail}; message skipped"),
+        ),
+        DecodeError::NonFinite(detail) => (
+            DiagnosticKind::NonFiniteNumber,
+            format!("{detail}; message skipped"),
+        ),
+        DecodeError::UnknownParticipant(participant) => (
+            DiagnosticKind::UnknownParticipant,
+            format!(
+                "participant {participant:?} is not in the roster ({}); message skipped",
+                session.participants.join(", ")
+            ),
+        ),
+    }
+}
