@@ -79,8 +79,7 @@ impl ConvertReport {
 pub fn find_inputs(paths: &[PathBuf]) -> Result<Vec<PathBuf>> {
     let mut found = BTreeMap::new();
     for path in paths {
-        let metadata =
-            fs::metadata(path).with_context(|| format!("input {}", path.display()))?;
+        let metadata = fs::metadata(path).with_context(|| format!("input {}", path.display()))?;
         if metadata.is_dir() {
             collect_mcap_files(path, &mut found)?;
         } else {
@@ -96,8 +95,7 @@ pub fn find_inputs(paths: &[PathBuf]) -> Result<Vec<PathBuf>> {
 }
 
 fn add_input(path: &Path, found: &mut BTreeMap<PathBuf, PathBuf>) -> Result<()> {
-    let canonical =
-        fs::canonicalize(path).with_context(|| format!("input {}", path.display()))?;
+    let canonical = fs::canonicalize(path).with_context(|| format!("input {}", path.display()))?;
     found.entry(canonical).or_insert_with(|| path.to_path_buf());
     Ok(())
 }
@@ -149,7 +147,12 @@ pub fn convert(
             .par_iter()
             .enumerate()
             .map(|(ordinal, path)| {
-                let part = convert_session(path, &parts_dir.join(ordinal.to_string()), options, progress);
+                let part = convert_session(
+                    path,
+                    &parts_dir.join(ordinal.to_string()),
+                    options,
+                    progress,
+                );
                 (progress.session_done)(&part.entry);
                 part
             })
@@ -191,8 +194,7 @@ pub fn convert(
         writer.append(&session)?;
     }
     let rows = writer.finish()?;
-    fs::remove_dir_all(&parts_dir)
-        .with_context(|| format!("removing {}", parts_dir.display()))?;
+    fs::remove_dir_all(&parts_dir).with_context(|| format!("removing {}", parts_dir.display()))?;
 
     let mut manifest = Manifest::new("mcap", serde_json::to_value(&options.config)?)?;
     manifest.labels = Some(LabelsEntry {
@@ -208,13 +210,20 @@ pub fn convert(
 
     Ok(ConvertReport {
         manifest,
-        outcome: if lost { Outcome::DataLoss } else { Outcome::Clean },
+        outcome: if lost {
+            Outcome::DataLoss
+        } else {
+            Outcome::Clean
+        },
     })
 }
 
 /// A converted session's tables; `None` for a session without decisions.
 fn read_part(part: &SessionPart) -> Result<Option<SessionGraphs>> {
-    let dir = part.part.as_deref().context("a skipped session has no part")?;
+    let dir = part
+        .part
+        .as_deref()
+        .context("a skipped session has no part")?;
     DatasetReader::open(dir)?.next_session()
 }
 
@@ -270,7 +279,8 @@ fn replay_session(
     let (size, blake3) = hash_file(path)?;
     entry.size = size;
     entry.blake3 = blake3;
-    let mut recording = Recording::open(path).with_context(|| format!("opening {}", path.display()))?;
+    let mut recording =
+        Recording::open(path).with_context(|| format!("opening {}", path.display()))?;
     let info = recording.session().cloned();
     if let Some(info) = &info {
         entry.session_id = Some(info.session_id.clone());

@@ -36,6 +36,10 @@ pub struct CompletedFrame<'a> {
     pub heads: &'a [Option<HeadPose>],
     /// `prosody[i]`: i's audio messages in the frame.
     pub prosody: &'a [Prosody],
+    /// How many identical consecutive frames this one stands for, from `index` on: 1, except
+    /// for a silent stretch (no audio, no fresh head, the gaze unchanged), which is handed out
+    /// once for all its frames so that a long gap in a recording costs nothing.
+    pub repeat: u64,
 }
 
 /// The robot's gaze target over time, enough to answer "latest `RobotGaze` strictly before t"
@@ -150,12 +154,33 @@ impl FrameGrid {
     /// frame being filled is `index` (unless it already was later).
     pub fn advance_to(&mut self, index: u64, mut on_frame: impl FnMut(&CompletedFrame)) {
         while self.current < index {
-            self.complete_current(&mut on_frame);
+            let remaining = index - self.current;
+            let repeat = if self.is_silent() { remaining } else { 1 };
+            self.complete_frames(repeat, &mut on_frame);
         }
+    }
+
+    /// Whether the frame being filled, and so every frame after it until the next event, is
+    /// the same empty frame: no audio in it, no head pose fresh at its end, and the robot's gaze
+    /// as in the previous frame. (Frames only get later, so a stale pose stays stale.)
+    fn is_silent(&self) -> bool {
+        let end = self
+            .frame_start(self.current)
+            .saturating_add(self.frame_length);
+        self.audio.iter().all(|audio| audio.messages == 0)
+            && self.latest_heads.iter().all(|latest| {
+                latest.is_none_or(|(time, _)| end.saturating_sub(time) > self.staleness)
+            })
+            && self.previous_frame_gaze == Some(self.gaze.current())
     }
 
     /// Complete the frame being filled (at the end of the recording, the last frame is final).
     pub fn complete_current(&mut self, on_frame: &mut impl FnMut(&CompletedFrame)) {
+        self.complete_frames(1, on_frame);
+    }
+
+    /// Complete the frame being filled as the first of `repeat` identical frames.
+    fn complete_frames(&mut self, repeat: u64, on_frame: &mut impl FnMut(&CompletedFrame)) {
         let start = self.frame_start(self.current);
         let end = start.saturating_add(self.frame_length);
         let mut speaker: Option<(usize, f64)> = None;
@@ -189,12 +214,13 @@ impl FrameGrid {
             gaze_before,
             heads: &self.heads,
             prosody: &self.prosody,
+            repeat,
         };
         on_frame(&frame);
         self.previous_frame_gaze = Some(gaze);
         self.audio.fill(FrameAudio::default());
         self.prosody.fill(Prosody::default());
-        self.current += 1;
+        self.current = self.current.saturating_add(repeat);
     }
 
     /// Add one audio message to the frame being filled. Returns false (and ignores it) for a
@@ -254,6 +280,7 @@ mod tests {
         gaze_changed: bool,
         gaze_before: Option<usize>,
         tracked: Vec<bool>,
+        repeat: u64,
     }
 
     fn collect(grid: &mut FrameGrid, up_to: u64) -> Vec<Seen> {
@@ -267,6 +294,7 @@ mod tests {
                 gaze_changed: frame.gaze_changed,
                 gaze_before: frame.gaze_before,
                 tracked: frame.heads.iter().map(Option::is_some).collect(),
+                repeat: frame.repeat,
             })
         });
         seen
@@ -335,9 +363,35 @@ mod tests {
         grid.frame_of(0);
         grid.add_audio(&audio(0, -20.0, false));
         let seen = collect(&mut grid, 3);
-        assert_eq!(seen.len(), 3);
         assert!(seen.iter().all(|frame| frame.speaker.is_none()));
-        assert_eq!(seen.iter().map(|f| f.index).collect::<Vec<_>>(), [0, 1, 2]);
+        // Frame 0 has audio; frames 1 and 2 have nothing at all: one silent stretch of two.
+        assert_eq!(
+            seen.iter().map(|f| (f.index, f.repeat)).collect::<Vec<_>>(),
+            [(0, 1), (1, 2)]
+        );
+    }
+
+    #[test]
+    fn a_gap_of_years_is_one_silent_stretch() {
+        // Heads at 0 ms go stale after 500 ms (frame 5 ends at 600 ms); gaze on node 1 from the
+        // start. The next event is ten years later: frames 0..=4 one by one (a fresh head), then
+        // one stretch for the rest, whose frames all keep the gaze on node 1.
+        let mut grid = FrameGrid::new(2, &PipelineConfig::default());
+        grid.frame_of(0);
+        grid.set_gaze(0, Some(1));
+        grid.set_heads(0, &[head(0)]);
+        let ten_years = 10 * 365 * 24 * 3600 * 1_000 * MS;
+        let last = grid.frame_of(ten_years);
+        assert_eq!(last, ten_years / (100 * MS));
+        let seen = collect(&mut grid, last);
+        let repeats: Vec<u64> = seen.iter().map(|f| f.repeat).collect();
+        assert_eq!(repeats[..5], [1, 1, 1, 1, 1]);
+        assert_eq!(seen.len(), 6);
+        assert_eq!(repeats.iter().sum::<u64>(), last);
+        assert_eq!(seen[5].index, 5);
+        assert_eq!(seen[5].tracked, vec![false, false]);
+        assert_eq!(seen[5].gaze, Some(1));
+        assert!(!seen[5].gaze_changed);
     }
 
     #[test]

@@ -309,6 +309,31 @@ mod tests {
         (a - b).abs() < 1e-12
     }
 
+    #[test]
+    fn an_hour_of_silence_is_one_long_turn() {
+        // p0 speaks in frame 0 only; the robot looks at p1 from 0 ms; the next event is a
+        // decision one hour later, at frame 36 000. The turn is frames 0..36 000: N = 36 000,
+        // p0 the main speaker in 1 of them, the gaze on p1 in all of them.
+        let hour_ms = 3_600_000;
+        let graphs = run(
+            2,
+            &PipelineConfig::default(),
+            &[
+                gaze(0, Some(1)),
+                audio(0, 0, -20.0, Some(150.0), true),
+                decision(hour_ms),
+            ],
+        );
+        assert_eq!(graphs.len(), 1);
+        let graph = &graphs[0];
+        assert_eq!(graph.turn_frames, 36_000);
+        assert!(close(graph.nodes[0].turn_speaking, 1.0 / 36_000.0));
+        assert!(close(graph.nodes[1].turn_gazed, 1.0));
+        assert!(close(graph.nodes[0].turn_gazed, 0.0));
+        assert!(close(graph.global.gaze_change_share, 0.0));
+        assert!(close(graph.nodes[0].speech_share, 1.0));
+    }
+
     fn assert_close(actual: f64, expected: f64, what: &str) {
         assert!(close(actual, expected), "{what}: {actual} != {expected}");
     }

@@ -85,9 +85,17 @@ fn assert_labels_follow_rule(dataset: &Path, theta: f64) {
     for g in 0..graph_ids.len() {
         let size = group_sizes[g].unwrap() as usize;
         let range = row..row + size;
-        assert!(node_graph[range.clone()].iter().all(|id| *id == graph_ids[g]));
-        let shares: Vec<f64> = speech_share[range.clone()].iter().map(|v| v.unwrap()).collect();
-        let turn: Vec<f64> = turn_speaking[range.clone()].iter().map(|v| v.unwrap()).collect();
+        assert!(node_graph[range.clone()]
+            .iter()
+            .all(|id| *id == graph_ids[g]));
+        let shares: Vec<f64> = speech_share[range.clone()]
+            .iter()
+            .map(|v| v.unwrap())
+            .collect();
+        let turn: Vec<f64> = turn_speaking[range.clone()]
+            .iter()
+            .map(|v| v.unwrap())
+            .collect();
         let topic = robot_what[g].as_deref() == Some("topic");
         let expected = contract_rule(&shares, &turn, &pitch_mean[range], topic, theta);
         assert_eq!((y_who[g].unwrap(), y_what[g]), expected, "graph {g}");
@@ -112,12 +120,18 @@ fn converts_the_good_fixtures_with_a_complete_manifest() {
     assert_eq!(manifest["labels"]["theta_source"], "dataset_mean");
     let inputs = manifest["inputs"].as_array().unwrap();
     assert_eq!(inputs.len(), 3);
-    let decisions: u64 = inputs.iter().map(|i| i["decisions"].as_u64().unwrap()).sum();
+    let decisions: u64 = inputs
+        .iter()
+        .map(|i| i["decisions"].as_u64().unwrap())
+        .sum();
     assert!(decisions > 0);
     for input in inputs {
         assert_eq!(input["status"], "converted");
         let path = Path::new(input["path"].as_str().unwrap());
-        assert_eq!(input["size"].as_u64().unwrap(), fs::metadata(path).unwrap().len());
+        assert_eq!(
+            input["size"].as_u64().unwrap(),
+            fs::metadata(path).unwrap().len()
+        );
         let hash = blake3::hash(&fs::read(path).unwrap()).to_hex().to_string();
         assert_eq!(input["blake3"].as_str().unwrap(), hash);
     }
@@ -143,7 +157,10 @@ fn converts_the_good_fixtures_with_a_complete_manifest() {
     assert!(sessions.windows(2).all(|w| w[0] <= w[1]));
 
     // Theta is the mean of every non-null pitch_mean of the nodes table.
-    let pitches: Vec<f64> = f64_column(&nodes, "pitch_mean").into_iter().flatten().collect();
+    let pitches: Vec<f64> = f64_column(&nodes, "pitch_mean")
+        .into_iter()
+        .flatten()
+        .collect();
     let theta = pitches.iter().sum::<f64>() / pitches.len() as f64;
     let recorded = manifest["labels"]["theta"].as_f64().unwrap();
     assert!((recorded - theta).abs() < 1e-9 * theta.abs().max(1.0));
@@ -153,7 +170,11 @@ fn converts_the_good_fixtures_with_a_complete_manifest() {
     let file = fs::File::open(out.join("nodes.parquet")).unwrap();
     let reader = parquet::file::reader::SerializedFileReader::new(file).unwrap();
     use parquet::file::reader::FileReader;
-    let metadata = reader.metadata().file_metadata().key_value_metadata().unwrap();
+    let metadata = reader
+        .metadata()
+        .file_metadata()
+        .key_value_metadata()
+        .unwrap();
     let get = |key: &str| {
         metadata
             .iter()
@@ -188,7 +209,10 @@ fn reruns_are_byte_identical_whatever_the_jobs_and_input_order() {
         };
         fs::copy(input, target).unwrap();
     }
-    assert_eq!(exit_code(&convert(&[&copies], &folder, &["--jobs", "2"])), 0);
+    assert_eq!(
+        exit_code(&convert(&[&copies], &folder, &["--jobs", "2"])),
+        0
+    );
     assert_eq!(dataset_bytes(&one)[..3], dataset_bytes(&folder)[..3]);
 }
 
@@ -273,7 +297,10 @@ fn two_inputs_with_one_session_id_are_an_error_naming_both() {
     let output = convert(&[&first, &second], &out, &[]);
     assert_eq!(exit_code(&output), 1);
     let message = stderr(&output);
-    assert!(message.contains("first.mcap") && message.contains("second.mcap"), "{message}");
+    assert!(
+        message.contains("first.mcap") && message.contains("second.mcap"),
+        "{message}"
+    );
     assert!(!out.exists());
 }
 
@@ -346,7 +373,10 @@ fn a_killed_run_leaves_the_old_dataset_or_none() {
         let _ = child.kill(); // SIGKILL
         let _ = child.wait();
         // Either the old dataset or a complete new one: every file hashes as the manifest says.
-        assert!(out.exists(), "after a kill at {delay_ms} ms the dataset is gone");
+        assert!(
+            out.exists(),
+            "after a kill at {delay_ms} ms the dataset is gone"
+        );
         let now = dataset_bytes(&out);
         if now == old {
             saw_old = true;
@@ -364,7 +394,10 @@ fn a_killed_run_leaves_the_old_dataset_or_none() {
             assert_eq!(exit_code(&convert(&[&fixture("dyad.mcap")], &out, &[])), 0);
         }
     }
-    assert!(saw_old, "no kill landed mid-run; the batch is too small to test");
+    assert!(
+        saw_old,
+        "no kill landed mid-run; the batch is too small to test"
+    );
     // The next run cleans up what the killed ones left.
     assert_eq!(
         exit_code(&convert(&[&fixture("dyad.mcap")], &out, &["--force"])),

@@ -23,7 +23,10 @@ pub struct Args {
 
 pub fn run(args: Args) -> Result<Outcome> {
     if let Some(theta) = args.pitch_threshold {
-        anyhow::ensure!(theta.is_finite(), "--pitch-threshold must be a finite number");
+        anyhow::ensure!(
+            theta.is_finite(),
+            "--pitch-threshold must be a finite number"
+        );
     }
     let threshold = args
         .pitch_threshold

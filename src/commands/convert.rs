@@ -72,7 +72,10 @@ pub fn run(args: Args) -> Result<Outcome> {
         "--min-pause must be a non-negative number"
     );
     if let Some(theta) = args.pitch_threshold {
-        anyhow::ensure!(theta.is_finite(), "--pitch-threshold must be a finite number");
+        anyhow::ensure!(
+            theta.is_finite(),
+            "--pitch-threshold must be a finite number"
+        );
     }
     let demo = args.inputs.is_empty();
     let input_paths = if demo {
@@ -97,9 +100,9 @@ pub fn run(args: Args) -> Result<Outcome> {
         threshold: args
             .pitch_threshold
             .map_or(Threshold::DatasetMean, Threshold::Given),
-        jobs: args.jobs.unwrap_or_else(|| {
-            std::thread::available_parallelism().map_or(1, |n| n.get())
-        }),
+        jobs: args
+            .jobs
+            .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
         strict: args.strict,
         replace: args.force || (demo && args.out.is_none()),
     };
@@ -210,7 +213,10 @@ fn print_summary(report: &ConvertReport, out: &std::path::Path, messages: u64) {
                 "labels: rule {}, theta {theta} ({})",
                 labels.rule, labels.theta_source
             ),
-            None => println!("labels: rule {}, no voiced node rows: no pitch is high", labels.rule),
+            None => println!(
+                "labels: rule {}, no voiced node rows: no pitch is high",
+                labels.rule
+            ),
         }
     }
     for output in &report.manifest.outputs {

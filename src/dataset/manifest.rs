@@ -92,7 +92,9 @@ pub fn hash_file(path: &Path) -> Result<(u64, String)> {
 
 /// BLAKE3 of a value's JSON text, hex.
 pub fn hash_json<T: Serialize>(value: &T) -> Result<String> {
-    Ok(blake3::hash(&serde_json::to_vec(value)?).to_hex().to_string())
+    Ok(blake3::hash(&serde_json::to_vec(value)?)
+        .to_hex()
+        .to_string())
 }
 
 /// Output entries for the three tables of a folder, with their row counts.
@@ -128,8 +130,8 @@ impl Manifest {
 
     pub fn read(dataset: &Path) -> Result<Manifest> {
         let path = dataset.join(MANIFEST_FILE);
-        let text =
-            std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+        let text = std::fs::read_to_string(&path)
+            .with_context(|| format!("reading {}", path.display()))?;
         let manifest: Manifest =
             serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
         anyhow::ensure!(
@@ -146,7 +148,8 @@ impl Manifest {
         let path = dir.join(MANIFEST_FILE);
         let mut text = serde_json::to_string_pretty(self)?;
         text.push('\n');
-        let mut file = File::create(&path).with_context(|| format!("creating {}", path.display()))?;
+        let mut file =
+            File::create(&path).with_context(|| format!("creating {}", path.display()))?;
         file.write_all(text.as_bytes())
             .and_then(|()| file.sync_all())
             .with_context(|| format!("writing {}", path.display()))

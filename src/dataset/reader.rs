@@ -159,7 +159,6 @@ impl DatasetReader {
         }
         Ok(session)
     }
-
 }
 
 fn inconsistent(dir: &Path, graph_id: i64, table: &str) -> String {

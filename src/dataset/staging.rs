@@ -45,7 +45,10 @@ fn recover(destination: &Path) -> Result<()> {
     } else {
         parent
     };
-    let Some(name) = destination.file_name().map(|n| n.to_string_lossy().into_owned()) else {
+    let Some(name) = destination
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+    else {
         return Ok(());
     };
     let Ok(entries) = fs::read_dir(parent) else {

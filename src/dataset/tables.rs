@@ -88,7 +88,8 @@ pub struct SessionBatches {
 }
 
 fn to_i32(value: usize, what: &str) -> Result<i32> {
-    i32::try_from(value).map_err(|_| anyhow!("{what} {value} does not fit the dataset's Int32 column"))
+    i32::try_from(value)
+        .map_err(|_| anyhow!("{what} {value} does not fit the dataset's Int32 column"))
 }
 
 pub fn session_batches(session: &SessionGraphs, first_graph_id: i64) -> Result<SessionBatches> {
@@ -123,15 +124,17 @@ pub fn session_batches(session: &SessionGraphs, first_graph_id: i64) -> Result<S
     let mut node_graph_id = Int64Builder::new();
     let mut node_index = Int32Builder::new();
     let mut participant_id = StringBuilder::new();
-    let mut node_features: Vec<Float64Builder> =
-        (0..NODE_FEATURES.len()).map(|_| Float64Builder::new()).collect();
+    let mut node_features: Vec<Float64Builder> = (0..NODE_FEATURES.len())
+        .map(|_| Float64Builder::new())
+        .collect();
     let mut unevenness = Float64Builder::new();
 
     let mut edge_graph_id = Int64Builder::new();
     let mut edge_source = Int32Builder::new();
     let mut edge_target = Int32Builder::new();
-    let mut edge_features: Vec<Float64Builder> =
-        (0..EDGE_FEATURES.len()).map(|_| Float64Builder::new()).collect();
+    let mut edge_features: Vec<Float64Builder> = (0..EDGE_FEATURES.len())
+        .map(|_| Float64Builder::new())
+        .collect();
 
     let expected_edges = edge_order(group_size);
     for (position, decision) in decisions.iter().enumerate() {
@@ -144,8 +147,11 @@ pub fn session_batches(session: &SessionGraphs, first_graph_id: i64) -> Result<S
                 decision.nodes.len()
             );
         }
-        let edge_pairs: Vec<(usize, usize)> =
-            decision.edges.iter().map(|e| (e.source, e.target)).collect();
+        let edge_pairs: Vec<(usize, usize)> = decision
+            .edges
+            .iter()
+            .map(|e| (e.source, e.target))
+            .collect();
         if edge_pairs != expected_edges {
             bail!(
                 "session {} decision {}: edges are not the contract's ordered pairs",

@@ -71,15 +71,18 @@ impl TurnAccumulator {
 
     /// Fold in one completed frame of the turn.
     pub fn add_frame(&mut self, frame: &CompletedFrame) {
-        self.frames += 1;
+        // Counts saturate rather than wrap: only a silent stretch of over 13 years (at 10 Hz)
+        // could reach the limit, and then a share near the truth beats a panic.
+        let repeat = u32::try_from(frame.repeat).unwrap_or(u32::MAX);
+        self.frames = self.frames.saturating_add(repeat);
         if let Some(count) = frame
             .speaker
             .and_then(|node| self.main_speaker_frames.get_mut(node))
         {
-            *count += 1;
+            *count = count.saturating_add(repeat);
         }
         if let Some(count) = frame.gaze.and_then(|node| self.gazed_frames.get_mut(node)) {
-            *count += 1;
+            *count = count.saturating_add(repeat);
         }
         self.gaze_changes += u32::from(frame.gaze_changed);
         for (turn, in_frame) in self.prosody.iter_mut().zip(frame.prosody) {

@@ -244,6 +244,14 @@ fn head_poses(payload: HeadPosesPayload, session: &SessionInfo) -> Result<Decode
                 head.participant
             )));
         }
+        // A zero quaternion is no rotation at all (a tracker's placeholder for "unknown"): it
+        // has no facing direction, so it must not pass as a tracked head.
+        if orientation.iter().map(|c| c * c).sum::<f64>() < 1e-12 {
+            return Err(DecodeError::BadPayload(format!(
+                "orientation of {} is the zero quaternion",
+                head.participant
+            )));
+        }
         let Some(participant) = session.node_index(&head.participant) else {
             unknown_heads.push(head.participant.into_owned());
             continue;
@@ -391,6 +399,16 @@ mod tests {
             event,
             Ok(EventKind::Audio(AudioFrame { participant: 1, .. }))
         ));
+    }
+
+    #[test]
+    fn a_zero_quaternion_is_a_bad_payload() {
+        let event = kind_of(
+            SchemaKind::HeadPoses,
+            r#"{"heads":[{"participant":"p0","position":{"x":0,"y":0,"z":1.2},
+                "orientation":{"x":0,"y":0,"z":0,"w":0}}]}"#,
+        );
+        assert!(matches!(event, Err(DecodeError::BadPayload(m)) if m.contains("zero quaternion")));
     }
 
     #[test]

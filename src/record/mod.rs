@@ -60,10 +60,17 @@ pub enum EventKind {
     Audio(AudioFrame),
     HeadPoses(Vec<HeadPose>),
     /// The robot's current gaze target; `None` = no participant.
-    RobotGaze { target: Option<usize> },
-    DecisionPoint { reason: DecisionReason },
+    RobotGaze {
+        target: Option<usize>,
+    },
+    DecisionPoint {
+        reason: DecisionReason,
+    },
     RobotAction(RobotAction),
-    Topic { index: i64, question: String },
+    Topic {
+        index: i64,
+        question: String,
+    },
 }
 
 /// One participant's audio features for one audio frame (`tgm.AudioFeatures`).
@@ -151,7 +158,9 @@ impl ActionKind {
     }
 
     pub fn from_number(number: i64) -> Option<ActionKind> {
-        ActionKind::ALL.into_iter().find(|a| i64::from(a.number()) == number)
+        ActionKind::ALL
+            .into_iter()
+            .find(|a| i64::from(a.number()) == number)
     }
 }
 

@@ -11,17 +11,29 @@ pub const SESSION_METADATA: &str = "tgm.session";
 
 /// Every section-1 schema with its JSON Schema text.
 pub const SCHEMAS: [(&str, &str); 6] = [
-    (AUDIO_FEATURES, include_str!("../../schemas/tgm.AudioFeatures.json")),
+    (
+        AUDIO_FEATURES,
+        include_str!("../../schemas/tgm.AudioFeatures.json"),
+    ),
     (HEAD_POSES, include_str!("../../schemas/tgm.HeadPoses.json")),
     (ROBOT_GAZE, include_str!("../../schemas/tgm.RobotGaze.json")),
-    (DECISION_POINT, include_str!("../../schemas/tgm.DecisionPoint.json")),
-    (ROBOT_ACTION, include_str!("../../schemas/tgm.RobotAction.json")),
+    (
+        DECISION_POINT,
+        include_str!("../../schemas/tgm.DecisionPoint.json"),
+    ),
+    (
+        ROBOT_ACTION,
+        include_str!("../../schemas/tgm.RobotAction.json"),
+    ),
     (TOPIC, include_str!("../../schemas/tgm.Topic.json")),
 ];
 
 /// The JSON Schema text of a section-1 schema name.
 pub fn schema_text(name: &str) -> Option<&'static str> {
-    SCHEMAS.iter().find(|(n, _)| *n == name).map(|(_, text)| *text)
+    SCHEMAS
+        .iter()
+        .find(|(n, _)| *n == name)
+        .map(|(_, text)| *text)
 }
 
 /// A schema name that is not ours but looks as if it meant to be (`tgm.` prefix): a typo or a
