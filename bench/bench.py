@@ -38,8 +38,13 @@ import time
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 TARGET = ROOT / "target"
-TGM = TARGET / "release" / "tgm"
-BARE_SCAN = TARGET / "release" / "examples" / "bare_scan"
+BUILT_TGM = TARGET / "release" / "tgm"
+BUILT_BARE_SCAN = TARGET / "release" / "examples" / "bare_scan"
+# The binaries measured: copies taken right after the build, because the shared target directory's
+# `target/release/tgm` is replaced by whoever builds next while the benchmark runs.
+BIN_DIR = TARGET / "bench" / "bin"
+TGM = BIN_DIR / "tgm"
+BARE_SCAN = BIN_DIR / "bare_scan"
 CORPUS_ROOT = TARGET / "bench-corpus"
 BEGIN_MARKER = "<!-- bench:begin (written by bench/bench.py; edits inside are overwritten) -->"
 END_MARKER = "<!-- bench:end -->"
@@ -118,7 +123,11 @@ def run_timed(command, cwd=None):
 def checked(result, what):
     if result["exit_code"] != 0:
         tail = "\n".join(result["stderr"].strip().splitlines()[-5:])
-        raise BenchError(f"{what} exited with {result['exit_code']}:\n{tail}")
+        hint = ""
+        if result["exit_code"] == 2:
+            # Seen here: a concurrent build left a target/release/tgm that did not match the tree.
+            hint = "\n(a usage error: is target/release/tgm a build of this tree? rebuild and rerun)"
+        raise BenchError(f"{what} exited with {result['exit_code']}:\n{tail}{hint}")
     return result
 
 
@@ -170,14 +179,19 @@ def bare_scan(files, reader="linear"):
 
 def build(skip):
     if skip:
-        print("skipping the build (--no-build)", flush=True)
+        if TGM.exists() and BARE_SCAN.exists():
+            print(f"--no-build: measuring the copies already in {BIN_DIR}", flush=True)
+            return
+        print("--no-build: copying the existing release build", flush=True)
     else:
         print("cargo build --release --locked --bins --example bare_scan", flush=True)
         subprocess.run(["cargo", "build", "--release", "--locked", "--bins",
                         "--example", "bare_scan"], cwd=ROOT, check=True)
-    for binary in (TGM, BARE_SCAN):
-        if not binary.exists():
-            raise BenchError(f"{binary} is missing; build it or drop --no-build")
+    BIN_DIR.mkdir(parents=True, exist_ok=True)
+    for built, copy in ((BUILT_TGM, TGM), (BUILT_BARE_SCAN, BARE_SCAN)):
+        if not built.exists():
+            raise BenchError(f"{built} is missing; build it or drop --no-build")
+        shutil.copy2(built, copy)
 
 
 def simulator_fingerprint():
@@ -406,6 +420,16 @@ def render(results):
         f"{info['kernel']}, {info['rustc']}; load average {results['load_before']} before, "
         f"{results['load_after']} after.",
         "",
+    ]
+    # The load after includes the benchmark's own processes; the one before is other work.
+    busiest = float(results["load_before"].split()[0])
+    if busiest >= 0.5 * info["nproc"]:
+        lines += [
+            f"**The machine was busy when this started (1-minute load {busiest:.2f} on {info['nproc']} "
+            "CPUs): wall times are inflated and the two-job speed-up is understated.**",
+            "",
+        ]
+    lines += [
         f"Main corpus: {main['sessions']} sessions of {profile['main_minutes']} min "
         f"(groups {','.join(map(str, profile['main_groups']))}), {main['messages']:,} messages, "
         f"{main['file_bytes'] / 1e6:.1f} MB of files, {main['payload_bytes'] / 1e6:.1f} MB of "
@@ -568,10 +592,21 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer runs, shorter sessions")
     parser.add_argument("--runs", type=int, help="runs per figure (default 5, quick 3)")
-    parser.add_argument("--no-build", action="store_true", help="use the existing release build")
+    parser.add_argument("--no-build", action="store_true",
+                        help="no cargo build: measure target/bench/bin/ (or copy target/release/)")
     parser.add_argument("--out", type=pathlib.Path,
                         help="report file (default BENCHMARKS.md, quick: target/bench/...)")
+    parser.add_argument("--from-results", type=pathlib.Path,
+                        help="measure nothing: render the report from a results.json")
     args = parser.parse_args()
+
+    if args.from_results:
+        results = json.loads(args.from_results.read_text())
+        out = args.out or (TARGET / "bench" / "BENCHMARKS.quick.md"
+                           if results["profile"]["name"] == "quick" else ROOT / "BENCHMARKS.md")
+        write_report(out, render(results))
+        print(f"wrote {out}")
+        return
 
     name = "quick" if args.quick else "full"
     profile = dict(PROFILES[name], name=name)
