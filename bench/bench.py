@@ -337,6 +337,27 @@ def measure_series(label, sessions, profile, converter):
     return rows
 
 
+def instruction_counts(files, converter):
+    """Instructions executed (valgrind callgrind) by the bare scan and by `convert --jobs 1` of
+    `files`: unlike times, these do not depend on what else the machine is doing."""
+    if not shutil.which("valgrind"):
+        return None
+    counts = {}
+    for name, command in (("scan", [str(BARE_SCAN), *map(str, files)]),
+                          ("convert", converter.command(files, 1))):
+        print(f"callgrind: {name}", flush=True)
+        shutil.rmtree(converter.out, ignore_errors=True)
+        with tempfile.TemporaryDirectory() as scratch:
+            result = checked(run_timed(["valgrind", "--tool=callgrind",
+                                        f"--callgrind-out-file={scratch}/callgrind.out",
+                                        *command]), f"callgrind {name}")
+        match = re.search(r"Collected : (\d+)", result["stderr"])
+        if not match:
+            raise BenchError(f"callgrind {name}: no instruction count in its output")
+        counts[name] = int(match.group(1))
+    return counts
+
+
 def linear_fit(xs, ys):
     """Least squares y = a + b x; returns a, b and R^2."""
     mean_x, mean_y = statistics.fmean(xs), statistics.fmean(ys)
@@ -546,6 +567,21 @@ def render(results):
             f"{rate(row['messages'], convert) / 1e6:.2f} M | "
             f"{1e6 * convert['median'] / row['messages']:.3f} | {per_decision} |")
 
+    counts = results.get("instructions")
+    if counts:
+        lines += [
+            "",
+            f"### Instructions (valgrind callgrind, one {results['instructions_session']} session)",
+            "",
+            "Independent of the machine's load, unlike the times above.",
+            "",
+            "| run | instructions | ratio |",
+            "|---|---|---|",
+            f"| bare scan | {counts['scan'] / 1e6:,.0f} M | 1 |",
+            f"| `tgm convert --jobs 1` | {counts['convert'] / 1e6:,.0f} M | "
+            f"{counts['convert'] / counts['scan']:.2f}× |",
+        ]
+
     readers = results["readers"]
     lines += [
         "",
@@ -643,6 +679,9 @@ def main():
                 results["memory"].append(row)
             results["lengths"] = measure_series("length", length_corpora, profile, converter)
             results["sizes"] = measure_series("group size", size_corpora, profile, converter)
+            profiled = dict(size_corpora)[4]
+            results["instructions"] = instruction_counts(profiled["files"], converter)
+            results["instructions_session"] = f"{profile['size_minutes']}-min group of four"
         results["load_before"] = load_before
         results["load_after"] = " ".join(pathlib.Path("/proc/loadavg").read_text().split()[:3])
         results["machine"] = machine()
