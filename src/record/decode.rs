@@ -5,6 +5,10 @@
 //! fields are rejected (`additionalProperties: false`), and the schemas' numeric bounds hold.
 //! serde_json rejects `NaN`/`Infinity` literals and numbers that overflow `f64`; those errors are
 //! told apart from other bad JSON by looking at the payload text, so they get their own kind.
+//! Audio and head-pose payloads in the canonical layout are read by [`fast`] instead of serde_json;
+//! both build the same payload structs, which then go through the same checks.
+
+mod fast;
 
 use super::schema;
 use super::{
@@ -156,8 +160,22 @@ pub fn decode(
         })
     };
     match kind {
-        SchemaKind::AudioFeatures => plain(audio(parse(payload)?, session)?),
-        SchemaKind::HeadPoses => head_poses(parse(payload)?, session),
+        // The two high-rate schemas try the canonical layout first: serde_json dominated the
+        // conversion's profile (issue 7), and the checks below run on either parser's result.
+        SchemaKind::AudioFeatures => {
+            let parsed = match fast::audio(payload) {
+                Some(parsed) => parsed,
+                None => parse(payload)?,
+            };
+            plain(audio(parsed, session)?)
+        }
+        SchemaKind::HeadPoses => {
+            let parsed = match fast::head_poses(payload) {
+                Some(parsed) => parsed,
+                None => parse(payload)?,
+            };
+            head_poses(parsed, session)
+        }
         SchemaKind::RobotGaze => {
             let gaze: RobotGazePayload = parse(payload)?;
             let target = match gaze.target {
