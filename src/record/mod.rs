@@ -44,7 +44,12 @@ impl SessionInfo {
 
     /// Node index of a participant id, if it is in the roster.
     pub fn node_index(&self, participant: &str) -> Option<usize> {
-        self.participants.iter().position(|p| p == participant)
+        // Ids are a few bytes and this runs for every audio frame and head: comparing byte by
+        // byte in line is cheaper than a call to memcmp for each roster entry.
+        let wanted = participant.as_bytes();
+        self.participants
+            .iter()
+            .position(|p| p.len() == wanted.len() && p.bytes().zip(wanted).all(|(a, b)| a == *b))
     }
 }
 

@@ -91,13 +91,12 @@ impl<'a> Cursor<'a> {
         Cursor { bytes, position: 0 }
     }
 
-    fn peek(&self) -> Option<u8> {
-        self.bytes.get(self.position).copied()
-    }
-
-    fn literal(&mut self, expected: &[u8]) -> Option<()> {
-        let end = self.position.checked_add(expected.len())?;
-        if self.bytes.get(self.position..end)? == expected {
+    /// The literal's length is a constant, so the comparison compiles to a few loads.
+    #[inline(always)]
+    fn literal<const LENGTH: usize>(&mut self, expected: &[u8; LENGTH]) -> Option<()> {
+        let end = self.position.checked_add(LENGTH)?;
+        let found: &[u8; LENGTH] = self.bytes.get(self.position..end)?.try_into().ok()?;
+        if found == expected {
             self.position = end;
             Some(())
         } else {
@@ -111,6 +110,7 @@ impl<'a> Cursor<'a> {
 
     /// The rest of a string whose opening quote was matched, and its closing quote. Only
     /// printable ASCII without escapes is taken: it is valid UTF-8 and means what it spells.
+    #[inline(always)]
     fn string(&mut self) -> Option<&'a str> {
         let rest = self.bytes.get(self.position..)?;
         let length = rest.iter().position(|byte| *byte == b'"')?;
@@ -133,65 +133,72 @@ impl<'a> Cursor<'a> {
         }
     }
 
-    fn eat(&mut self, accepted: impl Fn(u8) -> bool) -> bool {
-        match self.peek() {
-            Some(byte) if accepted(byte) => {
-                self.position += 1;
-                true
-            }
-            _ => false,
-        }
-    }
-
-    /// How many ASCII digits were skipped, accumulated into `value` (which only means something
-    /// while fewer than 20 digits were taken).
-    fn digits(&mut self, value: &mut u64) -> usize {
-        let start = self.position;
-        while let Some(digit) = self.peek().filter(u8::is_ascii_digit) {
-            *value = value.wrapping_mul(10).wrapping_add(u64::from(digit - b'0'));
-            self.position += 1;
-        }
-        self.position - start
-    }
-
     /// A finite number in JSON's grammar, `-?(0|[1-9][0-9]*)(\.[0-9]+)?([eE][+-]?[0-9]+)?`.
     /// The caller's next literal rejects whatever follows a valid prefix (`01`, `1.2.3`).
+    #[inline(always)]
     fn number(&mut self) -> Option<f64> {
-        let start = self.position;
-        let negative = self.eat(|byte| byte == b'-');
-        let mut significand = 0;
+        let rest = self.bytes.get(self.position..)?;
+        // A NUL past the end is neither digit nor sign, so it ends every part of the token.
+        let at = |index: usize| rest.get(index).copied().unwrap_or(0);
+        let mut length = 0;
+        let negative = at(length) == b'-';
+        length += usize::from(negative);
+        let mut significand: u64 = 0;
         let mut significand_digits = 0;
-        if !self.eat(|byte| byte == b'0') {
-            self.peek().filter(|byte| (b'1'..=b'9').contains(byte))?;
-            significand_digits += self.digits(&mut significand);
+        match at(length) {
+            b'0' => length += 1,
+            b'1'..=b'9' => {
+                while let digit @ b'0'..=b'9' = at(length) {
+                    significand = significand
+                        .wrapping_mul(10)
+                        .wrapping_add(u64::from(digit - b'0'));
+                    significand_digits += 1;
+                    length += 1;
+                }
+            }
+            _ => return None,
         }
-        let mut fraction_digits = 0;
-        if self.eat(|byte| byte == b'.') {
-            fraction_digits = self.digits(&mut significand);
+        let mut fraction_digits: i64 = 0;
+        if at(length) == b'.' {
+            length += 1;
+            while let digit @ b'0'..=b'9' = at(length) {
+                significand = significand
+                    .wrapping_mul(10)
+                    .wrapping_add(u64::from(digit - b'0'));
+                fraction_digits += 1;
+                length += 1;
+            }
             if fraction_digits == 0 {
                 return None;
             }
-            significand_digits += fraction_digits;
         }
-        let mut exponent = 0;
+        let mut exponent: i64 = 0;
         let mut exponent_digits = 0;
-        let mut exponent_negative = false;
-        if self.eat(|byte| matches!(byte, b'e' | b'E')) {
-            exponent_negative = self.eat(|byte| byte == b'-');
-            if !exponent_negative {
-                self.eat(|byte| byte == b'+');
+        if matches!(at(length), b'e' | b'E') {
+            length += 1;
+            let exponent_negative = at(length) == b'-';
+            length += usize::from(matches!(at(length), b'-' | b'+'));
+            while let digit @ b'0'..=b'9' = at(length) {
+                exponent = exponent
+                    .wrapping_mul(10)
+                    .wrapping_add(i64::from(digit - b'0'));
+                exponent_digits += 1;
+                length += 1;
             }
-            exponent_digits = self.digits(&mut exponent);
             if exponent_digits == 0 {
                 return None;
             }
+            if exponent_negative {
+                exponent = -exponent;
+            }
         }
-        if significand_digits <= 15 && exponent_digits <= 4 {
+        let token = rest.get(..length)?;
+        self.position += length;
+        if significand_digits + fraction_digits <= 15 && exponent_digits <= 4 {
             // Clinger's fast path: a significand below 10^15 and a power of ten up to 10^22
             // are exact in f64, so one IEEE multiplication or division rounds correctly, to
             // the same bits `str::parse` (and serde_json with `float_roundtrip`) give.
-            let exponent = exponent as i64 * if exponent_negative { -1 } else { 1 };
-            let scale = exponent - fraction_digits as i64;
+            let scale = exponent - fraction_digits;
             if let Some(power) = POWERS_OF_TEN.get(scale.unsigned_abs() as usize) {
                 let magnitude = significand as f64;
                 let value = if scale < 0 {
@@ -202,9 +209,9 @@ impl<'a> Cursor<'a> {
                 return Some(if negative { -value } else { value });
             }
         }
-        let token = std::str::from_utf8(self.bytes.get(start..self.position)?).ok()?;
         // Overflow to infinity is serde_json's "number out of range", diagnosed over there.
-        token
+        std::str::from_utf8(token)
+            .ok()?
             .parse::<f64>()
             .ok()
             .filter(|value: &f64| value.is_finite())
