@@ -4,7 +4,7 @@ use super::manifest::{table_outputs, LabelsEntry};
 use super::staging::Staging;
 use super::writer::LabelInfo;
 use super::{DatasetReader, DatasetWriter, Manifest, SessionGraphs};
-use crate::annotate::{annotate, dataset_pitch_threshold, DecisionView, Rule};
+use crate::annotate::{annotate_graph, dataset_pitch_threshold, Rule};
 use crate::features::DecisionGraph;
 use anyhow::Result;
 use std::path::Path;
@@ -18,7 +18,7 @@ pub enum Threshold {
 }
 
 impl Threshold {
-    /// Resolve against the dataset's node-row pitch means (in dataset order, so the sum is
+    /// Resolve against the dataset's node-row pitch means (in dataset order, so the result is
     /// reproducible). A dataset with no voiced node rows has no mean: theta is then +inf, so no
     /// pitch counts as high — the same as a null pitch.
     pub fn resolve(self, pitch_means: impl IntoIterator<Item = Option<f64>>) -> LabelsTheta {
@@ -52,19 +52,7 @@ pub fn label_session(session: &mut SessionGraphs, rule: Rule, theta: f64) {
     session.labels = session
         .decisions
         .iter()
-        .map(|decision| {
-            let speech_share: Vec<f64> = decision.nodes.iter().map(|n| n.speech_share).collect();
-            let turn_speaking: Vec<f64> = decision.nodes.iter().map(|n| n.turn_speaking).collect();
-            let pitch_mean: Vec<Option<f64>> =
-                decision.nodes.iter().map(|n| n.pitch_mean).collect();
-            let view = DecisionView {
-                speech_share: &speech_share,
-                turn_speaking: &turn_speaking,
-                pitch_mean: &pitch_mean,
-                robot_what: decision.robot_action.map(|action| action.what),
-            };
-            annotate(rule, &view, theta)
-        })
+        .map(|decision| annotate_graph(rule, decision, theta))
         .collect();
 }
 
