@@ -150,15 +150,33 @@ pub fn annotate_graph(rule: Rule, graph: &DecisionGraph, theta: f64) -> Labels {
 /// The default theta: the mean of `pitch_mean` over every non-null node row of the dataset
 /// being annotated; `None` if there is none.
 pub fn dataset_pitch_threshold(pitch_means: impl IntoIterator<Item = Option<f64>>) -> Option<f64> {
-    // A running mean rather than a plain sum, so a large dataset's total cannot lose the digits
-    // that decide borderline labels.
-    let mut count = 0u64;
-    let mut mean = 0.0;
-    for pitch in pitch_means.into_iter().flatten() {
-        count += 1;
-        mean += (pitch - mean) / count as f64;
+    let mut mean = PitchMean::default();
+    mean.extend(pitch_means);
+    mean.value()
+}
+
+/// The running mean behind [`dataset_pitch_threshold`], for datasets read a piece at a time.
+/// A running mean rather than a plain sum, so a large dataset's total cannot lose the digits
+/// that decide borderline labels.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct PitchMean {
+    count: u64,
+    mean: f64,
+}
+
+impl PitchMean {
+    /// Take in more node rows' `pitch_mean`, in dataset order (nulls are skipped).
+    pub fn extend(&mut self, pitch_means: impl IntoIterator<Item = Option<f64>>) {
+        for pitch in pitch_means.into_iter().flatten() {
+            self.count += 1;
+            self.mean += (pitch - self.mean) / self.count as f64;
+        }
     }
-    (count > 0).then_some(mean)
+
+    /// The mean so far; `None` before any non-null value.
+    pub fn value(&self) -> Option<f64> {
+        (self.count > 0).then_some(self.mean)
+    }
 }
 
 #[cfg(test)]

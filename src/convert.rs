@@ -6,14 +6,15 @@
 //! over all of them (it is a dataset-wide mean), and the parts are merged in session-id order with
 //! their labels: the output depends on neither the number of jobs nor the order of the inputs.
 
+use crate::annotate::PitchMean;
 use crate::annotate::Rule;
 use crate::config::PipelineConfig;
 use crate::dataset::manifest::{hash_file, table_outputs, InputEntry, InputStatus, LabelsEntry};
-use crate::dataset::relabel::{label_session, pitch_means, Threshold};
+use crate::dataset::relabel::{label_session, pitch_means, Threshold, CHUNK_DECISIONS};
 use crate::dataset::staging::Staging;
 use crate::dataset::writer::LabelInfo;
 use crate::dataset::{DatasetReader, DatasetWriter, Manifest, SessionGraphs};
-use crate::record::{Recording, Severity};
+use crate::record::{Diagnostics, Recording, Severity};
 use crate::session::SessionState;
 use crate::status::Outcome;
 use anyhow::{bail, Context, Result};
@@ -173,13 +174,14 @@ pub fn convert(
     }
 
     // Theta is a mean over the whole dataset, in dataset order, so it waits for every session.
-    let mut all_pitch_means = Vec::new();
+    let mut pitch_mean = PitchMean::default();
     for part in &converted {
-        if let Some(session) = read_part(part)? {
-            all_pitch_means.extend(pitch_means(&session.decisions));
+        let mut reader = open_part(part)?;
+        while let Some(chunk) = reader.next_chunk(CHUNK_DECISIONS)? {
+            pitch_mean.extend(pitch_means(&chunk.decisions));
         }
     }
-    let resolved = options.threshold.resolve(all_pitch_means);
+    let resolved = options.threshold.resolve(&pitch_mean);
     let label_info = LabelInfo {
         rule: options.rule.id().to_string(),
         theta: resolved.theta,
@@ -187,11 +189,11 @@ pub fn convert(
 
     let mut writer = DatasetWriter::create(staging.dir(), Some(&label_info))?;
     for part in &converted {
-        let Some(mut session) = read_part(part)? else {
-            continue;
-        };
-        label_session(&mut session, options.rule, resolved.theta);
-        writer.append(&session)?;
+        let mut reader = open_part(part)?;
+        while let Some(mut chunk) = reader.next_chunk(CHUNK_DECISIONS)? {
+            label_session(&mut chunk, options.rule, resolved.theta);
+            writer.append(&chunk)?;
+        }
     }
     let rows = writer.finish()?;
     fs::remove_dir_all(&parts_dir).with_context(|| format!("removing {}", parts_dir.display()))?;
@@ -218,13 +220,13 @@ pub fn convert(
     })
 }
 
-/// A converted session's tables; `None` for a session without decisions.
-fn read_part(part: &SessionPart) -> Result<Option<SessionGraphs>> {
+/// A converted session's unlabelled tables.
+fn open_part(part: &SessionPart) -> Result<DatasetReader> {
     let dir = part
         .part
         .as_deref()
         .context("a skipped session has no part")?;
-    DatasetReader::open(dir)?.next_session()
+    DatasetReader::open(dir)
 }
 
 /// Replay one recording through a session state and write its unlabelled tables to `part_dir`.
@@ -286,28 +288,74 @@ fn replay_session(
         entry.session_id = Some(info.session_id.clone());
         entry.group_size = Some(info.group_size());
     }
-    let mut decisions = Vec::new();
-    if let Some(info) = &info {
-        let mut state = SessionState::new(info.group_size(), &options.config);
-        let mut since_report = 0u64;
-        recording.replay(|event| {
-            state.push(&event, &mut decisions);
-            since_report += 1;
-            if since_report == PROGRESS_EVERY {
-                (progress.messages)(since_report);
-                since_report = 0;
-            }
-        });
-        (progress.messages)(since_report);
-        state.finish(&mut decisions);
+    let Some(info) = info else {
+        return Err(skip_reason(recording.diagnostics(), entry, options));
+    };
+    // Decisions go to the part as they come, a chunk at a time, so memory does not grow with
+    // the session's length. A session that turns out to be skipped loses its part folder.
+    fs::create_dir(part_dir).with_context(|| format!("creating {}", part_dir.display()))?;
+    let mut writer = DatasetWriter::create(part_dir, None)?;
+    let mut chunk = SessionGraphs {
+        session_id: info.session_id.clone(),
+        participants: info.participants.clone(),
+        timing_known: true,
+        decisions: Vec::new(),
+        labels: Vec::new(),
+    };
+    let mut decisions = 0u64;
+    let mut write_error = None;
+    let mut flush = |chunk: &mut SessionGraphs, decisions: &mut u64| {
+        *decisions += chunk.decisions.len() as u64;
+        if write_error.is_none() {
+            write_error = writer.append(chunk).err();
+        }
+        chunk.decisions.clear();
+    };
+    let mut state = SessionState::new(info.group_size(), &options.config);
+    let mut since_report = 0u64;
+    recording.replay(|event| {
+        state.push(&event, &mut chunk.decisions);
+        if chunk.decisions.len() >= CHUNK_DECISIONS {
+            flush(&mut chunk, &mut decisions);
+        }
+        since_report += 1;
+        if since_report == PROGRESS_EVERY {
+            (progress.messages)(since_report);
+            since_report = 0;
+        }
+    });
+    (progress.messages)(since_report);
+    state.finish(&mut chunk.decisions);
+    flush(&mut chunk, &mut decisions);
+    if let Some(error) = write_error {
+        return Err(error);
     }
+    writer.finish()?;
+    entry.decisions = decisions;
     let diagnostics = recording.diagnostics();
-    entry.diagnostics = diagnostics
+    let worst = diagnostics.worst();
+    if worst == Some(Severity::Fatal) || (options.strict && worst == Some(Severity::Loss)) {
+        fs::remove_dir_all(part_dir).with_context(|| format!("removing {}", part_dir.display()))?;
+        return Err(skip_reason(diagnostics, entry, options));
+    }
+    entry.diagnostics = diagnostic_entries(diagnostics)?;
+    Ok(worst == Some(Severity::Loss))
+}
+
+fn diagnostic_entries(diagnostics: &Diagnostics) -> Result<Vec<serde_json::Value>> {
+    Ok(diagnostics
         .summaries()
         .map(serde_json::to_value)
-        .collect::<std::result::Result<_, _>>()?;
-    entry.decisions = decisions.len() as u64;
-    let worst = diagnostics.worst();
+        .collect::<std::result::Result<_, _>>()?)
+}
+
+/// Why a session is left out, with its diagnostics recorded in its manifest entry.
+fn skip_reason(
+    diagnostics: &Diagnostics,
+    entry: &mut InputEntry,
+    options: &ConvertOptions,
+) -> anyhow::Error {
+    entry.diagnostics = diagnostic_entries(diagnostics).unwrap_or_default();
     let first_of = |severity: Severity| {
         diagnostics
             .summaries()
@@ -315,24 +363,11 @@ fn replay_session(
             .map(|summary| summary.first.to_string())
             .unwrap_or_default()
     };
-    let Some(info) = info else {
-        bail!("no usable session facts: {}", first_of(Severity::Fatal));
-    };
-    if worst == Some(Severity::Fatal) {
-        bail!("{}", first_of(Severity::Fatal));
+    match diagnostics.worst() {
+        Some(Severity::Fatal) => anyhow::anyhow!("{}", first_of(Severity::Fatal)),
+        Some(Severity::Loss) if options.strict => {
+            anyhow::anyhow!("--strict: {}", first_of(Severity::Loss))
+        }
+        _ => anyhow::anyhow!("no usable session facts"),
     }
-    if options.strict && worst == Some(Severity::Loss) {
-        bail!("--strict: {}", first_of(Severity::Loss));
-    }
-    fs::create_dir(part_dir).with_context(|| format!("creating {}", part_dir.display()))?;
-    let mut writer = DatasetWriter::create(part_dir, None)?;
-    writer.append(&SessionGraphs {
-        session_id: info.session_id.clone(),
-        participants: info.participants.clone(),
-        timing_known: true,
-        decisions,
-        labels: Vec::new(),
-    })?;
-    writer.finish()?;
-    Ok(worst == Some(Severity::Loss))
 }

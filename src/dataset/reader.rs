@@ -79,8 +79,21 @@ impl DatasetReader {
 
     /// The next session, or `None` at the end of the dataset.
     pub fn next_session(&mut self) -> Result<Option<SessionGraphs>> {
+        self.next_chunk(usize::MAX)
+    }
+
+    /// The next run of at most `max_decisions` decisions of one session (the rest of the session
+    /// comes with the next call), or `None` at the end of the dataset: for work that goes a
+    /// decision at a time, so that memory does not grow with a session's length.
+    pub fn next_chunk(&mut self, max_decisions: usize) -> Result<Option<SessionGraphs>> {
         let mut session: Option<SessionGraphs> = None;
         loop {
+            if session
+                .as_ref()
+                .is_some_and(|current| current.decisions.len() >= max_decisions)
+            {
+                break;
+            }
             let Some((batch, row)) = self.graphs.current()? else {
                 break;
             };

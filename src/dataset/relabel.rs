@@ -4,10 +4,14 @@ use super::manifest::{table_outputs, LabelsEntry};
 use super::staging::Staging;
 use super::writer::LabelInfo;
 use super::{DatasetReader, DatasetWriter, Manifest, SessionGraphs};
-use crate::annotate::{annotate_graph, dataset_pitch_threshold, Rule};
+use crate::annotate::{annotate_graph, PitchMean, Rule};
 use crate::features::DecisionGraph;
 use anyhow::Result;
 use std::path::Path;
+
+/// Decisions read, labelled and written at a time: labels depend on one decision and theta only,
+/// so sessions go through in pieces and memory does not follow a session's length.
+pub const CHUNK_DECISIONS: usize = 256;
 
 /// How theta was chosen.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -18,17 +22,17 @@ pub enum Threshold {
 }
 
 impl Threshold {
-    /// Resolve against the dataset's node-row pitch means (in dataset order, so the result is
-    /// reproducible). A dataset with no voiced node rows has no mean: theta is then +inf, so no
-    /// pitch counts as high — the same as a null pitch.
-    pub fn resolve(self, pitch_means: impl IntoIterator<Item = Option<f64>>) -> LabelsTheta {
+    /// Resolve against the running mean of the dataset's node-row pitch means (taken in dataset
+    /// order, so the result is reproducible). A dataset with no voiced node rows has no mean:
+    /// theta is then +inf, so no pitch counts as high — the same as a null pitch.
+    pub fn resolve(self, pitch_mean: &PitchMean) -> LabelsTheta {
         match self {
             Threshold::Given(theta) => LabelsTheta {
                 theta,
                 source: "given",
             },
             Threshold::DatasetMean => LabelsTheta {
-                theta: dataset_pitch_threshold(pitch_means).unwrap_or(f64::INFINITY),
+                theta: pitch_mean.value().unwrap_or(f64::INFINITY),
                 source: "dataset_mean",
             },
         }
@@ -62,12 +66,12 @@ pub fn relabel_dataset(dataset: &Path, rule: Rule, threshold: Threshold) -> Resu
     let mut manifest = Manifest::read(dataset)?;
 
     // Pass 1: theta over the whole dataset (one session in memory at a time).
-    let mut all_pitch_means = Vec::new();
+    let mut pitch_mean = PitchMean::default();
     let mut reader = DatasetReader::open(dataset)?;
-    while let Some(session) = reader.next_session()? {
-        all_pitch_means.extend(pitch_means(&session.decisions));
+    while let Some(session) = reader.next_chunk(CHUNK_DECISIONS)? {
+        pitch_mean.extend(pitch_means(&session.decisions));
     }
-    let resolved = threshold.resolve(all_pitch_means);
+    let resolved = threshold.resolve(&pitch_mean);
 
     // Pass 2: write all three tables afresh into a staging copy; nodes and edges come out as
     // they were (same rows, same writer), graphs with the new labels.
@@ -78,7 +82,7 @@ pub fn relabel_dataset(dataset: &Path, rule: Rule, threshold: Threshold) -> Resu
     };
     let mut writer = DatasetWriter::create(staging.dir(), Some(&label_info))?;
     let mut reader = DatasetReader::open(dataset)?;
-    while let Some(mut session) = reader.next_session()? {
+    while let Some(mut session) = reader.next_chunk(CHUNK_DECISIONS)? {
         label_session(&mut session, rule, resolved.theta);
         writer.append(&session)?;
     }

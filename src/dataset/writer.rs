@@ -4,18 +4,21 @@ use super::tables::{edges_schema, graphs_schema, nodes_schema, session_batches};
 use super::{SessionGraphs, EDGES_FILE, FORMAT_VERSION, GRAPHS_FILE, NODES_FILE};
 use crate::features::{EDGE_FEATURES, GLOBAL_FEATURES, NODE_FEATURES};
 use anyhow::{Context, Result};
-use arrow::datatypes::SchemaRef;
+use arrow::datatypes::{DataType, SchemaRef};
 use parquet::arrow::ArrowWriter;
 use parquet::basic::{Compression, ZstdLevel};
 use parquet::file::metadata::KeyValue;
 use parquet::file::properties::WriterProperties;
+use parquet::schema::types::ColumnPath;
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
-/// Rows per row group: small enough that the writer's buffer stays a few MB, large enough for
-/// good compression and fast scans.
+/// Rows per row group, and its encoded size: whichever comes first closes the row group, so
+/// the writer's buffer stays a few MB however many decisions a session or batch has, while row
+/// groups stay large enough for good compression and fast scans.
 const ROW_GROUP_ROWS: usize = 65_536;
+const ROW_GROUP_BYTES: usize = 4 * 1024 * 1024;
 
 /// What the labels in `graphs.parquet` were made with, kept in its key-value metadata.
 #[derive(Debug, Clone, PartialEq)]
@@ -33,9 +36,20 @@ struct TableWriter {
 impl TableWriter {
     fn create(path: PathBuf, schema: SchemaRef, metadata: Vec<KeyValue>) -> Result<Self> {
         let file = File::create(&path).with_context(|| format!("creating {}", path.display()))?;
-        let properties = WriterProperties::builder()
+        let mut properties = WriterProperties::builder()
             .set_compression(Compression::ZSTD(ZstdLevel::try_new(3)?))
             .set_max_row_group_row_count(Some(ROW_GROUP_ROWS))
+            .set_max_row_group_bytes(Some(ROW_GROUP_BYTES))
+            // Feature values are nearly all distinct: a dictionary would only cost memory and
+            // time. Ids and names repeat, so those columns keep theirs.
+            .set_dictionary_enabled(false);
+        for field in schema.fields() {
+            if field.data_type() == &DataType::Utf8 {
+                properties = properties
+                    .set_column_dictionary_enabled(ColumnPath::from(field.name().as_str()), true);
+            }
+        }
+        let properties = properties
             .set_created_by(format!("tgm {}", env!("CARGO_PKG_VERSION")))
             .set_key_value_metadata(Some(metadata))
             .build();
