@@ -71,6 +71,7 @@ PROFILES = {
         "memory_lengths": [10, 40, 160],
         "sizes": [2, 3, 4, 6],
         "size_minutes": 20,
+        "instruction_lengths": [20, 80],
     },
     "quick": {
         "runs": 3,
@@ -83,6 +84,7 @@ PROFILES = {
         "memory_lengths": [1, 4, 16],
         "sizes": [2, 3, 4, 6],
         "size_minutes": 2,
+        "instruction_lengths": [2, 8],
     },
 }
 MAIN_SEED = 1
@@ -337,14 +339,16 @@ def measure_series(label, sessions, profile, converter):
     return rows
 
 
-def instruction_counts(files, converter):
-    """Instructions executed (valgrind callgrind) by the bare scan and by `convert --jobs 1` of
-    `files`: unlike times, these do not depend on what else the machine is doing."""
+def instruction_counts(short, long, converter):
+    """Instructions executed (valgrind callgrind) by the bare scan and by `convert --jobs 1` of the
+    `short` session, and by `convert --jobs 1` of the `long` one: unlike times, these do not depend
+    on what else the machine is doing."""
     if not shutil.which("valgrind"):
         return None
     counts = {}
-    for name, command in (("scan", [str(BARE_SCAN), *map(str, files)]),
-                          ("convert", converter.command(files, 1))):
+    for name, command in (("scan", [str(BARE_SCAN), *map(str, short)]),
+                          ("convert", converter.command(short, 1)),
+                          ("convert_long", converter.command(long, 1))):
         print(f"callgrind: {name}", flush=True)
         shutil.rmtree(converter.out, ignore_errors=True)
         with tempfile.TemporaryDirectory() as scratch:
@@ -512,6 +516,25 @@ def render(results):
         f"| time linear in session length: messages/s at {last['key']} min ≥ "
         f"{MIN_LENGTH_THROUGHPUT_RATIO:.0%} of {reference['key']} min | "
         f"{throughput_ratio:.0%} | {verdict(throughput_ratio >= MIN_LENGTH_THROUGHPUT_RATIO)} |",
+    ]
+    counts = results.get("instructions")
+    if counts:
+        short, long = results["instruction_lengths"]
+        messages = {row["key"]: row["messages"] for row in lengths}
+        per_message_short = counts["convert"] / messages[short]
+        per_message_long = counts["convert_long"] / messages[long]
+        instruction_ratio = per_message_short / per_message_long
+        lines += [
+            f"| time linear in session length, in instructions (load-independent): messages per "
+            f"instruction at {long} min ≥ {MIN_LENGTH_THROUGHPUT_RATIO:.0%} of {short} min | "
+            f"{instruction_ratio:.1%} | {verdict(instruction_ratio >= MIN_LENGTH_THROUGHPUT_RATIO)} |",
+            f"| convert within {MAX_CONVERT_TO_SCAN:g}× the bare scan, in instructions "
+            f"(load-independent, one {short}-min group-of-four session) | "
+            f"{counts['convert'] / 1e6:,.0f} M / {counts['scan'] / 1e6:,.0f} M = "
+            f"{counts['convert'] / counts['scan']:.2f}× | "
+            f"{verdict(counts['convert'] / counts['scan'] <= MAX_CONVERT_TO_SCAN)} |",
+        ]
+    lines += [
         "",
         f"Peak memory is the maximum resident set size reported by `{memory[0]['source']}` for "
         f"`tgm convert --jobs 1` of one session ({profile['memory_runs']} runs; median, min–max "
@@ -567,19 +590,24 @@ def render(results):
             f"{rate(row['messages'], convert) / 1e6:.2f} M | "
             f"{1e6 * convert['median'] / row['messages']:.3f} | {per_decision} |")
 
-    counts = results.get("instructions")
     if counts:
+        short, long = results["instruction_lengths"]
+        messages = {row["key"]: row["messages"] for row in lengths}
         lines += [
             "",
-            f"### Instructions (valgrind callgrind, one {results['instructions_session']} session)",
+            "### Instructions (valgrind callgrind; group-of-four sessions of the length series)",
             "",
             "Independent of the machine's load, unlike the times above.",
             "",
-            "| run | instructions | ratio |",
-            "|---|---|---|",
-            f"| bare scan | {counts['scan'] / 1e6:,.0f} M | 1 |",
-            f"| `tgm convert --jobs 1` | {counts['convert'] / 1e6:,.0f} M | "
+            "| run | instructions | per message | ratio to the bare scan |",
+            "|---|---|---|---|",
+            f"| bare scan, {short} min | {counts['scan'] / 1e6:,.0f} M | "
+            f"{counts['scan'] / messages[short]:,.0f} | 1 |",
+            f"| `tgm convert --jobs 1`, {short} min | {counts['convert'] / 1e6:,.0f} M | "
+            f"{counts['convert'] / messages[short]:,.0f} | "
             f"{counts['convert'] / counts['scan']:.2f}× |",
+            f"| `tgm convert --jobs 1`, {long} min | {counts['convert_long'] / 1e6:,.0f} M | "
+            f"{counts['convert_long'] / messages[long]:,.0f} | |",
         ]
 
     readers = results["readers"]
@@ -679,9 +707,11 @@ def main():
                 results["memory"].append(row)
             results["lengths"] = measure_series("length", length_corpora, profile, converter)
             results["sizes"] = measure_series("group size", size_corpora, profile, converter)
-            profiled = dict(size_corpora)[4]
-            results["instructions"] = instruction_counts(profiled["files"], converter)
-            results["instructions_session"] = f"{profile['size_minutes']}-min group of four"
+            short, long = profile["instruction_lengths"]
+            by_length = dict(length_corpora)
+            results["instructions"] = instruction_counts(by_length[short]["files"],
+                                                         by_length[long]["files"], converter)
+            results["instruction_lengths"] = [short, long]
         results["load_before"] = load_before
         results["load_after"] = " ".join(pathlib.Path("/proc/loadavg").read_text().split()[:3])
         results["machine"] = machine()
