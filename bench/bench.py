@@ -402,7 +402,9 @@ def machine():
             return "unknown"
 
     commit = output(["git", "rev-parse", "--short", "HEAD"])
-    if output(["git", "status", "--porcelain", "--untracked-files=no"]):
+    # The report this run rewrites does not count as a change to what was measured.
+    if output(["git", "status", "--porcelain", "--untracked-files=no", "--", ".",
+               ":(exclude)BENCHMARKS.md"]):
         commit += " (working tree has uncommitted changes)"
     return {
         "nproc": len(os.sched_getaffinity(0)),
@@ -531,7 +533,7 @@ def render(results):
             f"| convert within {MAX_CONVERT_TO_SCAN:g}× the bare scan, in instructions "
             f"(load-independent, one {short}-min group-of-four session) | "
             f"{counts['convert'] / 1e6:,.0f} M / {counts['scan'] / 1e6:,.0f} M = "
-            f"{counts['convert'] / counts['scan']:.2f}× | "
+            f"{counts['convert'] / counts['scan']:.3f}× | "
             f"{verdict(counts['convert'] / counts['scan'] <= MAX_CONVERT_TO_SCAN)} |",
         ]
     lines += [
