@@ -25,6 +25,19 @@ fn tgm_ok(args: &[&str]) {
     assert_eq!(exit_code(&output), 0, "tgm {args:?}: {}", stderr(&output));
 }
 
+/// `tgm import legacy FROM --variant V --out TO` or `tgm export legacy …`, which must succeed.
+fn legacy(verb: &str, from: &Path, variant: &str, to: &Path) {
+    tgm_ok(&[
+        verb,
+        "legacy",
+        path_str(from),
+        "--variant",
+        variant,
+        "--out",
+        path_str(to),
+    ]);
+}
+
 fn path_str(path: &Path) -> &str {
     path.to_str().expect("test paths are UTF-8")
 }
@@ -106,24 +119,8 @@ fn released_who_tree_round_trips_every_value() {
     let exported = work.path().join("who-csv");
     // The parent `csv/` folder: the importer descends to the one folder of sessions.
     let csv_root = released_dir().join("brainstorming_data_who_2-3/csv");
-    tgm_ok(&[
-        "import",
-        "legacy",
-        path_str(&csv_root),
-        "--variant",
-        "who",
-        "--out",
-        path_str(&dataset),
-    ]);
-    tgm_ok(&[
-        "export",
-        "legacy",
-        path_str(&dataset),
-        "--variant",
-        "who",
-        "--out",
-        path_str(&exported),
-    ]);
+    legacy("import", &csv_root, "who", &dataset);
+    legacy("export", &dataset, "who", &exported);
     assert_trees_equal(&released_dir().join(WHO_TREE), &exported);
     // Stronger than the contract asks: the text is the same too (Python's float repr).
     assert_eq!(
@@ -158,24 +155,8 @@ fn released_what_tree_round_trips_every_value() {
     let dataset = work.path().join("what");
     let exported = work.path().join("what-csv");
     let tree = released_dir().join(WHAT_TREE);
-    tgm_ok(&[
-        "import",
-        "legacy",
-        path_str(&tree),
-        "--variant",
-        "what",
-        "--out",
-        path_str(&dataset),
-    ]);
-    tgm_ok(&[
-        "export",
-        "legacy",
-        path_str(&dataset),
-        "--variant",
-        "what",
-        "--out",
-        path_str(&exported),
-    ]);
+    legacy("import", &tree, "what", &dataset);
+    legacy("export", &dataset, "what", &exported);
     assert_trees_equal(&tree, &exported);
 }
 
@@ -202,15 +183,7 @@ fn annotating_the_imported_what_tree_reproduces_its_labels() {
     let work = tempfile::tempdir().expect("tempdir");
     let dataset = work.path().join("what");
     let tree = released_dir().join(WHAT_TREE);
-    tgm_ok(&[
-        "import",
-        "legacy",
-        path_str(&tree),
-        "--variant",
-        "what",
-        "--out",
-        path_str(&dataset),
-    ]);
+    legacy("import", &tree, "what", &dataset);
     tgm_ok(&[
         "annotate",
         path_str(&dataset),
@@ -245,15 +218,7 @@ fn the_who_tree_annotated_and_exported_as_what_is_the_released_what_tree() {
     let dataset = work.path().join("who");
     let exported = work.path().join("what-csv");
     let tree = released_dir().join(WHO_TREE);
-    tgm_ok(&[
-        "import",
-        "legacy",
-        path_str(&tree),
-        "--variant",
-        "who",
-        "--out",
-        path_str(&dataset),
-    ]);
+    legacy("import", &tree, "who", &dataset);
     // Before annotation the who import has no y_what: exporting `what` refuses.
     let refused = run([
         "export",
@@ -276,15 +241,7 @@ fn the_who_tree_annotated_and_exported_as_what_is_the_released_what_tree() {
         "--pitch-threshold",
         RELEASED_THETA,
     ]);
-    tgm_ok(&[
-        "export",
-        "legacy",
-        path_str(&dataset),
-        "--variant",
-        "what",
-        "--out",
-        path_str(&exported),
-    ]);
+    legacy("export", &dataset, "what", &exported);
     assert_trees_equal(&released_dir().join(WHAT_TREE), &exported);
 }
 
@@ -595,15 +552,7 @@ fn session_ids_become_safe_folder_names_and_come_back() {
     let ids = ["..", "../escape", "A b", "a/b"];
     hand_made_dataset(&dataset, &ids);
     let tree = work.path().join("tree");
-    tgm_ok(&[
-        "export",
-        "legacy",
-        path_str(&dataset),
-        "--variant",
-        "who",
-        "--out",
-        path_str(&tree),
-    ]);
+    legacy("export", &dataset, "who", &tree);
     // Every session is a direct child folder of the tree; nothing escaped it.
     let mut names: Vec<String> = fs::read_dir(&tree)
         .expect("tree")
@@ -623,15 +572,7 @@ fn session_ids_become_safe_folder_names_and_come_back() {
     assert!(!work.path().join("escape").exists());
     // Importing the tree gives the original ids back.
     let imported = work.path().join("imported");
-    tgm_ok(&[
-        "import",
-        "legacy",
-        path_str(&tree),
-        "--variant",
-        "who",
-        "--out",
-        path_str(&imported),
-    ]);
+    legacy("import", &tree, "who", &imported);
     let graphs = read_table(&imported.join("graphs.parquet"));
     let mut back: Vec<String> = str_column(&graphs, "session_id")
         .into_iter()

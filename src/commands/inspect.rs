@@ -294,11 +294,7 @@ fn write_text(out: &mut impl Write, report: &FileReport) -> std::io::Result<()> 
             if let Some(site) = &session.site {
                 extra.push(format!("site {site}"));
             }
-            let extra = if extra.is_empty() {
-                String::new()
-            } else {
-                format!(" ({})", extra.join(", "))
-            };
+            let extra = parenthesized(&extra);
             writeln!(
                 out,
                 "{}: TGM session {}{extra}",
@@ -412,17 +408,22 @@ fn write_channels(out: &mut impl Write, report: &FileReport) -> std::io::Result<
     Ok(())
 }
 
+/// ` (a, b)` after a heading, or nothing when there is nothing to list.
+fn parenthesized(items: &[String]) -> String {
+    if items.is_empty() {
+        String::new()
+    } else {
+        format!(" ({})", items.join(", "))
+    }
+}
+
 fn write_decisions(out: &mut impl Write, report: &FileReport) -> std::io::Result<()> {
     let reasons: Vec<String> = report
         .decision_reasons
         .iter()
         .map(|(reason, count)| format!("{reason} {count}"))
         .collect();
-    let reasons = if reasons.is_empty() {
-        String::new()
-    } else {
-        format!(" ({})", reasons.join(", "))
-    };
+    let reasons = parenthesized(&reasons);
     writeln!(
         out,
         "  decision points  {}{reasons}",

@@ -328,13 +328,18 @@ impl<'a> Pass<'a> {
         }
     }
 
+    /// A record that could not be parsed: reported, and skipped by the caller.
+    fn unparsable(&mut self, what: &str, offset: u64, error: impl std::fmt::Display) {
+        let detail = format!("{what} in the record at offset {offset}: {error}");
+        self.report
+            .emit(DiagnosticKind::CorruptRecord, None, None, detail);
+    }
+
     fn schema(&mut self, body: &[u8], offset: u64) {
         let record = match wire::schema(body) {
             Ok(record) => record,
             Err(error) => {
-                let detail = format!("schema record in the record at offset {offset}: {error}");
-                self.report
-                    .emit(DiagnosticKind::CorruptRecord, None, None, detail);
+                self.unparsable("schema record", offset, error);
                 return;
             }
         };
@@ -362,9 +367,7 @@ impl<'a> Pass<'a> {
         let record = match wire::channel(body) {
             Ok(record) => record,
             Err(error) => {
-                let detail = format!("channel record in the record at offset {offset}: {error}");
-                self.report
-                    .emit(DiagnosticKind::CorruptRecord, None, None, detail);
+                self.unparsable("channel record", offset, error);
                 return;
             }
         };
@@ -415,9 +418,7 @@ impl<'a> Pass<'a> {
         let record = match wire::message(body) {
             Ok(record) => record,
             Err(error) => {
-                let detail = format!("message in the record at offset {offset}: {error}");
-                self.report
-                    .emit(DiagnosticKind::CorruptRecord, None, None, detail);
+                self.unparsable("message", offset, error);
                 return;
             }
         };
