@@ -10,9 +10,11 @@ use crate::annotate::PitchMean;
 use crate::annotate::Rule;
 use crate::config::PipelineConfig;
 use crate::dataset::manifest::{hash_file, table_outputs, InputEntry, InputStatus, LabelsEntry};
-use crate::dataset::relabel::{label_session, pitch_means, Threshold, CHUNK_DECISIONS};
+use crate::dataset::relabel::{
+    label_session, pitch_means, LabelsTheta, Threshold, CHUNK_DECISIONS,
+};
 use crate::dataset::staging::Staging;
-use crate::dataset::writer::LabelInfo;
+use crate::dataset::writer::{LabelInfo, TableRows};
 use crate::dataset::{DatasetReader, DatasetWriter, Manifest, SessionGraphs};
 use crate::record::{Diagnostics, Recording, Severity};
 use crate::session::SessionState;
@@ -129,6 +131,36 @@ struct SessionPart {
     lost_data: bool,
 }
 
+/// Labels the parts' decisions and writes them, in session-id order, as the dataset's tables.
+fn merge_parts(
+    converted: &[&SessionPart],
+    dir: &Path,
+    options: &ConvertOptions,
+) -> Result<(LabelsTheta, TableRows)> {
+    // Theta is a mean over the whole dataset, in dataset order, so it waits for every session.
+    let mut pitch_mean = PitchMean::default();
+    for part in converted {
+        let mut reader = open_part(part)?;
+        while let Some(chunk) = reader.next_chunk(CHUNK_DECISIONS)? {
+            pitch_mean.extend(pitch_means(&chunk.decisions));
+        }
+    }
+    let resolved = options.threshold.resolve(&pitch_mean);
+    let label_info = LabelInfo {
+        rule: options.rule.id().to_string(),
+        theta: resolved.theta,
+    };
+    let mut writer = DatasetWriter::create(dir, Some(&label_info))?;
+    for part in converted {
+        let mut reader = open_part(part)?;
+        while let Some(mut chunk) = reader.next_chunk(CHUNK_DECISIONS)? {
+            label_session(&mut chunk, options.rule, resolved.theta);
+            writer.append(&chunk)?;
+        }
+    }
+    Ok((resolved, writer.finish()?))
+}
+
 /// Convert `inputs` (from [`find_inputs`]) into a dataset at `destination`.
 pub fn convert(
     inputs: &[PathBuf],
@@ -173,29 +205,10 @@ pub fn convert(
         }
     }
 
-    // Theta is a mean over the whole dataset, in dataset order, so it waits for every session.
-    let mut pitch_mean = PitchMean::default();
-    for part in &converted {
-        let mut reader = open_part(part)?;
-        while let Some(chunk) = reader.next_chunk(CHUNK_DECISIONS)? {
-            pitch_mean.extend(pitch_means(&chunk.decisions));
-        }
-    }
-    let resolved = options.threshold.resolve(&pitch_mean);
-    let label_info = LabelInfo {
-        rule: options.rule.id().to_string(),
-        theta: resolved.theta,
-    };
-
-    let mut writer = DatasetWriter::create(staging.dir(), Some(&label_info))?;
-    for part in &converted {
-        let mut reader = open_part(part)?;
-        while let Some(mut chunk) = reader.next_chunk(CHUNK_DECISIONS)? {
-            label_session(&mut chunk, options.rule, resolved.theta);
-            writer.append(&chunk)?;
-        }
-    }
-    let rows = writer.finish()?;
+    // On the pool too: with one job the merge then reuses the memory its worker thread's
+    // allocator arena kept from the replay, instead of growing the main thread's arena as well
+    // (measured: the resident peak converting a 40-minute session fell from 20.8 to 18.1 MB).
+    let (resolved, rows) = pool.install(|| merge_parts(&converted, staging.dir(), options))?;
     fs::remove_dir_all(&parts_dir).with_context(|| format!("removing {}", parts_dir.display()))?;
 
     let mut manifest = Manifest::new("mcap", serde_json::to_value(&options.config)?)?;
@@ -294,7 +307,7 @@ fn replay_session(
     // Decisions go to the part as they come, a chunk at a time, so memory does not grow with
     // the session's length. A session that turns out to be skipped loses its part folder.
     fs::create_dir(part_dir).with_context(|| format!("creating {}", part_dir.display()))?;
-    let mut writer = DatasetWriter::create(part_dir, None)?;
+    let mut writer = DatasetWriter::create_scratch(part_dir)?;
     let mut chunk = SessionGraphs {
         session_id: info.session_id.clone(),
         participants: info.participants.clone(),

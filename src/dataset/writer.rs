@@ -4,6 +4,7 @@ use super::tables::{edges_schema, graphs_schema, nodes_schema, session_batches};
 use super::{SessionGraphs, EDGES_FILE, FORMAT_VERSION, GRAPHS_FILE, NODES_FILE};
 use crate::features::{EDGE_FEATURES, GLOBAL_FEATURES, NODE_FEATURES};
 use anyhow::{Context, Result};
+use arrow::array::RecordBatch;
 use arrow::datatypes::{DataType, SchemaRef};
 use parquet::arrow::ArrowWriter;
 use parquet::basic::{Compression, ZstdLevel};
@@ -14,11 +15,13 @@ use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
-/// Rows per row group, and its encoded size: whichever comes first closes the row group, so
-/// the writer's buffer stays a few MB however many decisions a session or batch has, while row
-/// groups stay large enough for good compression and fast scans.
-const ROW_GROUP_ROWS: usize = 65_536;
-const ROW_GROUP_BYTES: usize = 4 * 1024 * 1024;
+/// Decisions per row group, the same in all three tables: row group k of `graphs`, `nodes` and
+/// `edges` holds the same decisions, so a reader can take the tables in step a row group at a
+/// time. It also bounds what a writer holds before it flushes (256 decisions of a group of six
+/// are about 1,500 node rows and 7,700 edge rows, well under a megabyte), so memory does not grow
+/// with a session's length or the batch's size. A cap on encoded bytes (tried first) bounded
+/// memory only far above what a short session needs, so a longer session still took more.
+pub const ROW_GROUP_DECISIONS: usize = 256;
 
 /// What the labels in `graphs.parquet` were made with, kept in its key-value metadata.
 #[derive(Debug, Clone, PartialEq)]
@@ -34,12 +37,17 @@ struct TableWriter {
 }
 
 impl TableWriter {
-    fn create(path: PathBuf, schema: SchemaRef, metadata: Vec<KeyValue>) -> Result<Self> {
+    fn create(
+        path: PathBuf,
+        schema: SchemaRef,
+        metadata: Vec<KeyValue>,
+        compression: Compression,
+    ) -> Result<Self> {
         let file = File::create(&path).with_context(|| format!("creating {}", path.display()))?;
         let mut properties = WriterProperties::builder()
-            .set_compression(Compression::ZSTD(ZstdLevel::try_new(3)?))
-            .set_max_row_group_row_count(Some(ROW_GROUP_ROWS))
-            .set_max_row_group_bytes(Some(ROW_GROUP_BYTES))
+            .set_compression(compression)
+            // Row groups are closed by `DatasetWriter` (ROW_GROUP_DECISIONS), not by size.
+            .set_max_row_group_row_count(None)
             // Feature values are nearly all distinct: a dictionary would only cost memory and
             // time. Ids and names repeat, so those columns keep theirs.
             .set_dictionary_enabled(false);
@@ -62,10 +70,16 @@ impl TableWriter {
         })
     }
 
-    fn write(&mut self, batch: &arrow::array::RecordBatch) -> Result<()> {
+    fn write(&mut self, batch: &RecordBatch) -> Result<()> {
         self.rows += batch.num_rows() as u64;
         self.writer
             .write(batch)
+            .with_context(|| format!("writing {}", self.path.display()))
+    }
+
+    fn close_row_group(&mut self) -> Result<()> {
+        self.writer
+            .flush()
             .with_context(|| format!("writing {}", self.path.display()))
     }
 
@@ -119,36 +133,76 @@ pub struct DatasetWriter {
     nodes: TableWriter,
     edges: TableWriter,
     next_graph_id: i64,
+    /// Decisions in the row group being written.
+    in_row_group: usize,
 }
 
 impl DatasetWriter {
+    /// A dataset: zstd-compressed tables.
     pub fn create(dir: &Path, labels: Option<&LabelInfo>) -> Result<Self> {
+        Self::create_with(dir, labels, Compression::ZSTD(ZstdLevel::try_new(3)?))
+    }
+
+    /// A scratch copy that is read once and deleted (convert's per-session parts): stored
+    /// uncompressed, since compressing it costs time and reading it back costs a decompression
+    /// context per column (about 100 KB each, 40 columns) for no saving that matters.
+    pub fn create_scratch(dir: &Path) -> Result<Self> {
+        Self::create_with(dir, None, Compression::UNCOMPRESSED)
+    }
+
+    fn create_with(
+        dir: &Path,
+        labels: Option<&LabelInfo>,
+        compression: Compression,
+    ) -> Result<Self> {
         Ok(DatasetWriter {
             graphs: TableWriter::create(
                 dir.join(GRAPHS_FILE),
                 graphs_schema(),
                 metadata("graphs", &GLOBAL_FEATURES, labels),
+                compression,
             )?,
             nodes: TableWriter::create(
                 dir.join(NODES_FILE),
                 nodes_schema(),
                 metadata("nodes", &NODE_FEATURES, None),
+                compression,
             )?,
             edges: TableWriter::create(
                 dir.join(EDGES_FILE),
                 edges_schema(),
                 metadata("edges", &EDGE_FEATURES, None),
+                compression,
             )?,
             next_graph_id: 0,
+            in_row_group: 0,
         })
     }
 
-    /// Append one session; its decisions get the next graph ids.
+    /// Append one session (or a run of its decisions); its decisions get the next graph ids.
     pub fn append(&mut self, session: &SessionGraphs) -> Result<()> {
         let batches = session_batches(session, self.next_graph_id)?;
-        self.graphs.write(&batches.graphs)?;
-        self.nodes.write(&batches.nodes)?;
-        self.edges.write(&batches.edges)?;
+        // Cut the batches where row groups end; each decision's node and edge rows are
+        // contiguous and in decision order, so slices of the three tables line up.
+        let (mut decision, mut node_row, mut edge_row) = (0, 0, 0);
+        while decision < session.decisions.len() {
+            let take =
+                (ROW_GROUP_DECISIONS - self.in_row_group).min(session.decisions.len() - decision);
+            let piece = &session.decisions[decision..decision + take];
+            let nodes: usize = piece.iter().map(|graph| graph.nodes.len()).sum();
+            let edges: usize = piece.iter().map(|graph| graph.edges.len()).sum();
+            self.graphs.write(&batches.graphs.slice(decision, take))?;
+            self.nodes.write(&batches.nodes.slice(node_row, nodes))?;
+            self.edges.write(&batches.edges.slice(edge_row, edges))?;
+            (decision, node_row, edge_row) = (decision + take, node_row + nodes, edge_row + edges);
+            self.in_row_group += take;
+            if self.in_row_group == ROW_GROUP_DECISIONS {
+                self.graphs.close_row_group()?;
+                self.nodes.close_row_group()?;
+                self.edges.close_row_group()?;
+                self.in_row_group = 0;
+            }
+        }
         self.next_graph_id += session.decisions.len() as i64;
         Ok(())
     }
@@ -159,5 +213,74 @@ impl DatasetWriter {
             nodes: self.nodes.finish()?,
             edges: self.edges.finish()?,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::features::{edge_order, DecisionGraph, EdgeFeatures, GlobalFeatures, NodeFeatures};
+    use parquet::file::reader::{FileReader, SerializedFileReader};
+
+    fn session(id: &str, group_size: usize, decisions: usize) -> SessionGraphs {
+        let graph = |decision_index| DecisionGraph {
+            decision_index,
+            log_time: 0,
+            reason: None,
+            turn_frames: 1,
+            topic_index: 0,
+            nodes: vec![NodeFeatures::default(); group_size],
+            edges: edge_order(group_size)
+                .into_iter()
+                .map(|(source, target)| EdgeFeatures {
+                    source,
+                    target,
+                    ..EdgeFeatures::default()
+                })
+                .collect(),
+            global: GlobalFeatures::default(),
+            robot_action: None,
+        };
+        SessionGraphs {
+            session_id: id.into(),
+            participants: (0..group_size).map(|p| format!("p{p}")).collect(),
+            timing_known: true,
+            decisions: (0..decisions as u32).map(graph).collect(),
+            labels: Vec::new(),
+        }
+    }
+
+    fn row_groups(path: &Path) -> Vec<i64> {
+        let reader = SerializedFileReader::new(File::open(path).unwrap()).unwrap();
+        let metadata = reader.metadata();
+        metadata
+            .row_groups()
+            .iter()
+            .map(|group| group.num_rows())
+            .collect()
+    }
+
+    #[test]
+    fn row_groups_hold_the_same_decisions_in_every_table() {
+        // 100 decisions of a dyad, 300 of a triad, then 200 of a dyad, appended as they would
+        // come from the merge: 600 decisions in all, cut at 256 and 512.
+        let dir = tempfile::tempdir().unwrap();
+        let mut writer = DatasetWriter::create(dir.path(), None).unwrap();
+        for (id, group_size, decisions) in [("a", 2, 100), ("b", 3, 300), ("c", 2, 200)] {
+            writer.append(&session(id, group_size, decisions)).unwrap();
+        }
+        let rows = writer.finish().unwrap();
+        assert_eq!(rows.graphs, 600);
+        // Row group 1: a's 100 decisions and b's first 156; 2: b's other 144 and c's first 112;
+        // 3: c's last 88.
+        assert_eq!(row_groups(&dir.path().join(GRAPHS_FILE)), [256, 256, 88]);
+        assert_eq!(
+            row_groups(&dir.path().join(NODES_FILE)),
+            [100 * 2 + 156 * 3, 144 * 3 + 112 * 2, 88 * 2]
+        );
+        assert_eq!(
+            row_groups(&dir.path().join(EDGES_FILE)),
+            [100 * 2 + 156 * 6, 144 * 6 + 112 * 2, 88 * 2]
+        );
     }
 }
