@@ -1,20 +1,21 @@
 //! One MCAP chunk: integrity check, bounded decompression, and the records inside.
 //!
-//! A complete chunk is checked (CRC, size fields) before any of its records is passed on, so a bad
-//! chunk never contributes a message. Uncompressed chunks are checked and framed here; compressed
-//! ones go through a fresh mcap sans-io `LinearReader` per chunk with `prevalidate_chunk_crcs`
-//! and a `record_length_limit` equal to the chunk's own (bounded) size, which turns the crate's
-//! known failure modes on damaged lengths into errors.
+//! A complete chunk is checked (sizes, CRC) before any of its records is passed on, so a bad
+//! chunk never contributes a message. Decompression is one call into a buffer kept from chunk to
+//! chunk, never larger than the chunk's own `uncompressed_size` (itself capped at the record
+//! limit). mcap's `LinearReader` did this job before; it zero-fills its buffer for every chunk and
+//! streams zstd through a window that it then copies out, which cost as many instructions as all
+//! of `tgm`'s features (BENCHMARKS.md), and it lends records one at a time, so the reorder buffer
+//! could not learn whether a chunk's messages are in log-time order before the first one arrived.
 //!
-//! A chunk cut short by the end of the file is *salvaged*: the complete records before the cut are
-//! passed on (truncation removes bytes, it does not alter them; the CRC cannot be checked).
+//! A chunk cut short by the end of the file is *salvaged* when it is uncompressed: the complete
+//! records before the cut are passed on (truncation removes bytes, it does not alter them; the CRC
+//! cannot be checked). A compressed chunk cut short is lost whole, since its compressed stream
+//! stops mid-frame (Python's `mcap` reader loses it too).
 
-use super::crc32;
-use super::framing::{describe, MAX_RECORD_BYTES};
+use super::framing::MAX_RECORD_BYTES;
 use super::wire::{self, op};
-use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
-use mcap::McapError;
-use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::io::Read;
 
 /// Why a chunk's records were not (all) passed on.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -45,68 +46,65 @@ pub fn span(body: &[u8]) -> Option<ChunkSpan> {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Extent {
     Complete,
-    /// The file ends inside the chunk record, whose length field said `declared_len`.
-    Cut {
-        declared_len: u64,
-    },
+    /// The file ends inside the chunk record.
+    Cut,
 }
 
-/// Calls `on_record(opcode, body)` for every record inside the chunk whose record body (or, when
-/// cut, the part of it in the file) is `body`.
-pub fn for_each_record(
-    body: &[u8],
-    extent: Extent,
-    mut on_record: impl FnMut(u8, &[u8]),
-) -> Result<(), ChunkProblem> {
-    // The mcap crate has panicked on damaged input before (issue 3); a panic that slips through
-    // its limits costs this chunk, not the process.
-    catch_unwind(AssertUnwindSafe(|| decode(body, extent, &mut on_record))).unwrap_or_else(|_| {
-        Err(ChunkProblem::Corrupt(
-            "the MCAP library panicked while decoding this chunk".into(),
-        ))
-    })
+/// Decompresses chunks, reusing its buffer and zstd context from one chunk to the next.
+#[derive(Default)]
+pub struct ChunkDecoder {
+    buffer: Vec<u8>,
+    zstd: Option<zstd::bulk::Decompressor<'static>>,
 }
 
-fn decode(
-    body: &[u8],
-    extent: Extent,
-    on_record: &mut impl FnMut(u8, &[u8]),
-) -> Result<(), ChunkProblem> {
-    let complete = extent == Extent::Complete;
-    let chunk = if complete {
-        wire::chunk(body)
-    } else {
-        wire::partial_chunk(body)
-    }
-    .map_err(|error| ChunkProblem::Corrupt(error.to_string()))?;
-    if chunk.uncompressed_size > MAX_RECORD_BYTES as u64 {
-        return Err(ChunkProblem::Corrupt(format!(
-            "chunk claims {} bytes uncompressed, more than the {MAX_RECORD_BYTES}-byte limit",
-            chunk.uncompressed_size
-        )));
-    }
-    if chunk.compression.is_empty() {
-        uncompressed(&chunk, complete, on_record)
-    } else {
-        compressed(&chunk, body, extent, on_record)
-    }
-}
-
-fn uncompressed(
-    chunk: &wire::ChunkRecord,
-    complete: bool,
-    on_record: &mut impl FnMut(u8, &[u8]),
-) -> Result<(), ChunkProblem> {
-    if complete {
-        if chunk.records.len() as u64 != chunk.uncompressed_size {
+impl ChunkDecoder {
+    /// The records of the chunk whose record body (or, when cut, the part of it in the file) is
+    /// `body`, as one run of `opcode, u64 length, body` records: checked against the chunk's
+    /// sizes and CRC when the chunk is complete.
+    pub fn records<'a>(
+        &'a mut self,
+        body: &'a [u8],
+        extent: Extent,
+    ) -> Result<&'a [u8], ChunkProblem> {
+        let complete = extent == Extent::Complete;
+        let chunk = if complete {
+            wire::chunk(body)
+        } else {
+            wire::partial_chunk(body)
+        }
+        .map_err(|error| ChunkProblem::Corrupt(error.to_string()))?;
+        if chunk.uncompressed_size > MAX_RECORD_BYTES as u64 {
             return Err(ChunkProblem::Corrupt(format!(
-                "uncompressed chunk holds {} bytes of records but claims {}",
-                chunk.records.len(),
+                "chunk claims {} bytes uncompressed, more than the {MAX_RECORD_BYTES}-byte limit",
                 chunk.uncompressed_size
             )));
         }
+        let size = chunk.uncompressed_size as usize;
+        let records = match (chunk.compression, extent) {
+            ("", Extent::Cut) => return Ok(chunk.records),
+            ("", Extent::Complete) => chunk.records,
+            (_, Extent::Cut) => return Ok(&[]),
+            ("zstd", Extent::Complete) => self.zstd(chunk.records, size)?,
+            ("lz4", Extent::Complete) => self.lz4(chunk.records, size)?,
+            (other, Extent::Complete) => {
+                return Err(ChunkProblem::Corrupt(format!(
+                    "the chunk's compression {other:?} is not one MCAP defines (zstd, lz4)"
+                )))
+            }
+        };
+        if records.len() != size {
+            let what = if chunk.compression.is_empty() {
+                "holds".to_owned()
+            } else {
+                format!("decompresses ({}) to", chunk.compression)
+            };
+            return Err(ChunkProblem::Corrupt(format!(
+                "the chunk {what} {} bytes of records but claims {size}",
+                records.len(),
+            )));
+        }
         if chunk.uncompressed_crc != 0 {
-            let calculated = crc32::update(0, chunk.records);
+            let calculated = crc32fast::hash(records);
             if calculated != chunk.uncompressed_crc {
                 return Err(ChunkProblem::BadCrc {
                     saved: chunk.uncompressed_crc,
@@ -114,87 +112,162 @@ fn uncompressed(
                 });
             }
         }
+        Ok(records)
     }
-    for record in wire::Records::new(chunk.records) {
-        match record {
-            Ok(record) => {
-                if complete && record.opcode == 0 {
-                    return Err(ChunkProblem::Corrupt(format!(
-                        "record with the reserved opcode 0x00 at offset {} inside the chunk",
-                        record.offset
-                    )));
-                }
-                on_record(record.opcode, record.body);
-            }
-            Err(error) if complete => return Err(ChunkProblem::Corrupt(error.to_string())),
-            // The record the file was cut in.
-            Err(_) => break,
-        }
+
+    fn zstd(&mut self, compressed: &[u8], size: usize) -> Result<&[u8], ChunkProblem> {
+        let corrupt = |error: std::io::Error| ChunkProblem::Corrupt(format!("zstd chunk: {error}"));
+        let decompressor = match &mut self.zstd {
+            Some(decompressor) => decompressor,
+            None => self
+                .zstd
+                .insert(zstd::bulk::Decompressor::new().map_err(corrupt)?),
+        };
+        self.buffer.clear();
+        // The output goes into the spare capacity (no zero-filling), and never beyond it: a
+        // chunk that decompresses to more than it claims fails here.
+        self.buffer.reserve_exact(size);
+        decompressor
+            .decompress_to_buffer(compressed, &mut self.buffer)
+            .map_err(corrupt)?;
+        Ok(&self.buffer)
     }
-    Ok(())
+
+    fn lz4(&mut self, compressed: &[u8], size: usize) -> Result<&[u8], ChunkProblem> {
+        let corrupt = |error: std::io::Error| ChunkProblem::Corrupt(format!("lz4 chunk: {error}"));
+        self.buffer.clear();
+        self.buffer.reserve_exact(size);
+        // One byte more than claimed is enough to tell that the chunk holds too much.
+        lz4::Decoder::new(compressed)
+            .map_err(corrupt)?
+            .take(size as u64 + 1)
+            .read_to_end(&mut self.buffer)
+            .map_err(corrupt)?;
+        Ok(&self.buffer)
+    }
 }
 
-fn compressed(
-    chunk: &wire::ChunkRecord,
-    body: &[u8],
-    extent: Extent,
-    on_record: &mut impl FnMut(u8, &[u8]),
-) -> Result<(), ChunkProblem> {
-    let complete = extent == Extent::Complete;
-    let limit = (chunk.uncompressed_size as usize).max(chunk.records.len());
-    let options = LinearReaderOptions::default()
-        .with_skip_start_magic(true)
-        // The stream fed to this reader is the one chunk record, not a file: the real file's end
-        // magic is checked by the framing.
-        .with_skip_end_magic(true)
-        .with_prevalidate_chunk_crcs(complete)
-        .with_record_length_limit(limit);
-    let mut reader = LinearReader::new_with_options(options);
-    // A cut chunk keeps the length it was written with, so the reader decodes what is there and
-    // then meets the end of its input.
-    let declared_len = match extent {
-        Extent::Complete => body.len() as u64,
-        Extent::Cut { declared_len } => declared_len,
-    };
-    let buffer = reader.insert(9 + body.len());
-    buffer[0] = op::CHUNK;
-    buffer[1..9].copy_from_slice(&declared_len.to_le_bytes());
-    buffer[9..].copy_from_slice(body);
-    reader.notify_read(9 + body.len());
-    let mut at_end = false;
-    let mut inner_bytes: u64 = 0;
-    loop {
-        match reader.next_event() {
-            None => break,
-            Some(Ok(LinearReadEvent::Record { opcode, data })) => {
-                inner_bytes += 9 + data.len() as u64;
-                on_record(opcode, data);
-                continue;
-            }
-            Some(Ok(LinearReadEvent::ReadRequest(_))) => {}
-            Some(Err(McapError::BadChunkCrc { saved, calculated })) => {
-                return Err(ChunkProblem::BadCrc { saved, calculated })
-            }
-            Some(Err(error)) if complete => {
-                return Err(ChunkProblem::Corrupt(format!(
-                    "{} chunk: {}",
-                    chunk.compression,
-                    describe(&error)
-                )))
-            }
-            Some(Err(_)) => break,
+/// Whether the messages in a run of records come in log-time order (ties allowed), read from the
+/// records' headers alone; a run whose framing breaks off counts as not in order.
+pub fn messages_in_log_time_order(records: &[u8]) -> bool {
+    let mut latest = 0u64;
+    for record in wire::Records::new(records) {
+        let Ok(record) = record else { return false };
+        if record.opcode != op::MESSAGE {
+            continue;
         }
-        if at_end {
-            break;
+        // channel id (2 bytes), sequence (4), then the log time.
+        let Some(log_time) = record.body.get(6..14) else {
+            return false;
+        };
+        let log_time = u64::from_le_bytes(log_time.try_into().expect("8 bytes"));
+        if log_time < latest {
+            return false;
         }
-        at_end = true;
-        reader.notify_read(0);
+        latest = log_time;
     }
-    if complete && inner_bytes != chunk.uncompressed_size {
-        return Err(ChunkProblem::Corrupt(format!(
-            "{} chunk: its records fill {inner_bytes} of the {} bytes its header claims",
-            chunk.compression, chunk.uncompressed_size
-        )));
+    true
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn record(opcode: u8, body: &[u8]) -> Vec<u8> {
+        let mut bytes = vec![opcode];
+        bytes.extend_from_slice(&(body.len() as u64).to_le_bytes());
+        bytes.extend_from_slice(body);
+        bytes
     }
-    Ok(())
+
+    fn message(log_time: u64) -> Vec<u8> {
+        let mut body = Vec::new();
+        body.extend_from_slice(&1u16.to_le_bytes());
+        body.extend_from_slice(&0u32.to_le_bytes());
+        body.extend_from_slice(&log_time.to_le_bytes());
+        body.extend_from_slice(&log_time.to_le_bytes());
+        body.extend_from_slice(b"{}");
+        record(op::MESSAGE, &body)
+    }
+
+    fn chunk_body(compression: &str, records: &[u8], stored: &[u8], crc: u32) -> Vec<u8> {
+        let mut body = Vec::new();
+        body.extend_from_slice(&0u64.to_le_bytes());
+        body.extend_from_slice(&0u64.to_le_bytes());
+        body.extend_from_slice(&(records.len() as u64).to_le_bytes());
+        body.extend_from_slice(&crc.to_le_bytes());
+        body.extend_from_slice(&(compression.len() as u32).to_le_bytes());
+        body.extend_from_slice(compression.as_bytes());
+        body.extend_from_slice(&(stored.len() as u64).to_le_bytes());
+        body.extend_from_slice(stored);
+        body
+    }
+
+    fn records() -> Vec<u8> {
+        [message(5), record(0x07, b"x"), message(5), message(9)].concat()
+    }
+
+    #[test]
+    fn zstd_lz4_and_uncompressed_chunks_give_back_their_records() {
+        let records = records();
+        let crc = crc32fast::hash(&records);
+        let zstd = zstd::bulk::compress(&records, 3).unwrap();
+        let mut lz4 = lz4::EncoderBuilder::new().build(Vec::new()).unwrap();
+        std::io::Write::write_all(&mut lz4, &records).unwrap();
+        let (lz4, result) = lz4.finish();
+        result.unwrap();
+        let mut decoder = ChunkDecoder::default();
+        for (compression, stored) in [("zstd", zstd), ("lz4", lz4), ("", records.clone())] {
+            let body = chunk_body(compression, &records, &stored, crc);
+            let got = decoder.records(&body, Extent::Complete).unwrap();
+            assert_eq!(got, &records[..], "{compression:?}");
+        }
+    }
+
+    #[test]
+    fn a_wrong_crc_or_size_gives_nothing() {
+        let records = records();
+        let zstd = zstd::bulk::compress(&records, 3).unwrap();
+        let mut decoder = ChunkDecoder::default();
+        let body = chunk_body("zstd", &records, &zstd, 1);
+        assert!(matches!(
+            decoder.records(&body, Extent::Complete),
+            Err(ChunkProblem::BadCrc { saved: 1, .. })
+        ));
+        // A header that claims one byte less than the records: zstd refuses to overflow.
+        let short = chunk_body("zstd", &records[1..], &zstd, 0);
+        assert!(matches!(
+            decoder.records(&short, Extent::Complete),
+            Err(ChunkProblem::Corrupt(_))
+        ));
+        let unknown = chunk_body("brotli", &records, &records, 0);
+        let Err(ChunkProblem::Corrupt(detail)) = decoder.records(&unknown, Extent::Complete) else {
+            panic!("an unknown compression must be refused");
+        };
+        assert!(detail.contains("brotli"), "{detail}");
+    }
+
+    #[test]
+    fn a_cut_chunk_keeps_its_records_only_when_uncompressed() {
+        let records = records();
+        let zstd = zstd::bulk::compress(&records, 3).unwrap();
+        let mut decoder = ChunkDecoder::default();
+        let plain = chunk_body("", &records, &records, 0);
+        let cut = &plain[..plain.len() - 3];
+        let salvaged = decoder.records(cut, Extent::Cut).unwrap();
+        assert_eq!(salvaged, &records[..records.len() - 3]);
+        let packed = chunk_body("zstd", &records, &zstd, 0);
+        let cut = &packed[..packed.len() - 3];
+        assert_eq!(decoder.records(cut, Extent::Cut).unwrap(), &[] as &[u8]);
+    }
+
+    #[test]
+    fn log_time_order_is_read_from_the_message_headers() {
+        assert!(messages_in_log_time_order(&records()));
+        assert!(messages_in_log_time_order(&[]));
+        let backwards = [message(5), message(4)].concat();
+        assert!(!messages_in_log_time_order(&backwards));
+        let broken = [message(5), vec![op::MESSAGE, 200, 0, 0]].concat();
+        assert!(!messages_in_log_time_order(&broken));
+    }
 }

@@ -6,7 +6,6 @@
 
 pub mod channels;
 pub mod chunk;
-pub mod crc32;
 pub mod decode;
 pub mod diagnostics;
 pub mod framing;

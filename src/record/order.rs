@@ -13,6 +13,12 @@
 //! Most files are written nearly in log-time order, so waiting events are kept as a run in arrival
 //! order (appending is O(1)) plus a min-heap for the few that arrive earlier than the run's end;
 //! the next event out is the smaller of the two fronts.
+//!
+//! The common case waits for nothing: when the reader knows that the rest of the chunk being read
+//! is in log-time order ([`Unread::after_chunk_in_order`]) and the chunk index shows that no later
+//! chunk starts earlier, an event that finds nothing waiting goes straight on. That skips the
+//! buffer for nearly every message of a well-written file (it was 9 % of `tgm convert`'s
+//! instructions, BENCHMARKS.md).
 
 use super::{Event, LogTime};
 use std::cmp::{Ordering, Reverse};
@@ -51,6 +57,49 @@ impl Watermark {
             offsets,
             suffix_min,
         }
+    }
+}
+
+/// What may still come after the event being pushed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Unread {
+    /// File offset of the first record not read at all.
+    from: u64,
+    /// The rest of the chunk being read is in log-time order: nothing in it comes before the
+    /// event being pushed.
+    rest_of_chunk_in_order: bool,
+}
+
+impl Unread {
+    /// Everything from file offset `from` on (inside a chunk: that chunk's offset).
+    pub fn at(from: u64) -> Unread {
+        Unread {
+            from,
+            rest_of_chunk_in_order: false,
+        }
+    }
+
+    /// The rest of a chunk whose messages are in log-time order, then everything from
+    /// `chunk_end` (the offset just past the chunk record) on.
+    pub fn after_chunk_in_order(chunk_end: u64) -> Unread {
+        Unread {
+            from: chunk_end,
+            rest_of_chunk_in_order: true,
+        }
+    }
+}
+
+/// Which log times may be passed on: at most `up_to`, and before `before`.
+#[derive(Debug, Clone, Copy)]
+struct Bound {
+    up_to: Option<LogTime>,
+    before: Option<LogTime>,
+}
+
+impl Bound {
+    fn admits(self, log_time: LogTime) -> bool {
+        self.up_to.is_none_or(|up_to| log_time <= up_to)
+            && self.before.is_none_or(|before| log_time < before)
     }
 }
 
@@ -98,6 +147,9 @@ pub struct Reorder {
     latest_read: Option<LogTime>,
     released_up_to: Option<LogTime>,
     capacity: usize,
+    /// The last chunk-index lookup, `(unread_from, up_to)`: every message of a chunk asks the
+    /// same question.
+    last_lookup: Option<(u64, LogTime)>,
 }
 
 impl Reorder {
@@ -113,17 +165,17 @@ impl Reorder {
             latest_read: None,
             released_up_to: None,
             capacity,
+            last_lookup: None,
         }
     }
 
     /// Adds an event read at file `position` (strictly increasing across calls) and passes on
-    /// whatever can no longer be preceded. `unread_from` is the file offset of the first record
-    /// not completely read yet (inside a chunk: that chunk's offset).
+    /// whatever can no longer be preceded, given what is still `unread`.
     pub fn push(
         &mut self,
         event: Event,
         position: u64,
-        unread_from: u64,
+        unread: Unread,
         on_event: &mut impl FnMut(Event),
     ) -> Result<(), TooLate> {
         if let Some(released_up_to) = self.released_up_to {
@@ -138,6 +190,19 @@ impl Reorder {
             self.latest_read
                 .map_or(event.log_time, |t| t.max(event.log_time)),
         );
+        let mut bound = self.bound(unread.from);
+        if unread.rest_of_chunk_in_order {
+            bound.up_to = Some(
+                bound
+                    .up_to
+                    .map_or(event.log_time, |t| t.min(event.log_time)),
+            );
+        }
+        if self.is_empty() && bound.admits(event.log_time) {
+            self.released_up_to = Some(event.log_time);
+            on_event(event);
+            return Ok(());
+        }
         let pending = Pending {
             log_time: event.log_time,
             position,
@@ -147,29 +212,53 @@ impl Reorder {
             Some(last) if pending < *last => self.stragglers.push(Reverse(pending)),
             _ => self.run.push_back(pending),
         }
-        self.release(unread_from, on_event);
+        self.release_to(bound, on_event);
         Ok(())
     }
 
-    /// Passes on every event below the watermark, given that every record before file offset
-    /// `unread_from` has been read completely.
+    /// Passes on every event that nothing unread can precede, given that every record before
+    /// file offset `unread_from` has been read completely.
     pub fn release(&mut self, unread_from: u64, on_event: &mut impl FnMut(Event)) {
-        let limit = match &self.watermark {
+        let bound = self.bound(unread_from);
+        self.release_to(bound, on_event);
+    }
+
+    /// What may go while everything from file offset `unread_from` on is unread.
+    fn bound(&mut self, unread_from: u64) -> Bound {
+        match &self.watermark {
+            // An unread event has a larger position than any waiting one, so a waiting event at
+            // the earliest unread log time still comes first: the bound is inclusive.
             Watermark::ChunkIndex {
                 offsets,
                 suffix_min,
             } => {
-                let unread = offsets.partition_point(|&offset| offset < unread_from);
-                suffix_min.get(unread).copied()
+                let up_to = match self.last_lookup {
+                    Some((from, up_to)) if from == unread_from => up_to,
+                    _ => {
+                        let unread = offsets.partition_point(|&offset| offset < unread_from);
+                        let up_to = suffix_min.get(unread).copied().unwrap_or(u64::MAX);
+                        self.last_lookup = Some((unread_from, up_to));
+                        up_to
+                    }
+                };
+                Bound {
+                    up_to: Some(up_to),
+                    before: None,
+                }
             }
-            Watermark::Window(window) => Some(
-                self.latest_read
-                    .map_or(0, |latest| latest.saturating_sub(*window)),
-            ),
-        };
+            Watermark::Window(window) => Bound {
+                up_to: None,
+                before: Some(
+                    self.latest_read
+                        .map_or(0, |latest| latest.saturating_sub(*window)),
+                ),
+            },
+        }
+    }
+
+    fn release_to(&mut self, bound: Bound, on_event: &mut impl FnMut(Event)) {
         while let Some(next) = self.next_log_time() {
-            let below_watermark = limit.is_none_or(|limit| next < limit);
-            if !below_watermark && self.len() <= self.capacity {
+            if !bound.admits(next) && self.len() <= self.capacity {
                 break;
             }
             self.pop(on_event);
@@ -242,9 +331,12 @@ mod tests {
         let mut refused = Vec::new();
         for (position, &(time, next_offset)) in input.iter().enumerate() {
             let mut sink = |e: Event| released.push(e.log_time);
-            if let Err(too_late) =
-                reorder.push(event(time), position as u64, next_offset, &mut sink)
-            {
+            if let Err(too_late) = reorder.push(
+                event(time),
+                position as u64,
+                Unread::at(next_offset),
+                &mut sink,
+            ) {
                 refused.push(too_late.event.log_time);
             }
         }
@@ -271,7 +363,7 @@ mod tests {
         let mut released = Vec::new();
         for (position, time) in [0u64, 5, 11, 12, 30].into_iter().enumerate() {
             reorder
-                .push(event(time), position as u64, 0, &mut |e| {
+                .push(event(time), position as u64, Unread::at(0), &mut |e| {
                     released.push(e.log_time)
                 })
                 .expect("in order");
@@ -305,7 +397,7 @@ mod tests {
             .enumerate()
         {
             reorder
-                .push(event(time), position as u64, chunk, &mut |e| {
+                .push(event(time), position as u64, Unread::at(chunk), &mut |e| {
                     released.push(e.log_time)
                 })
                 .expect("in order");
@@ -319,6 +411,91 @@ mod tests {
         reorder.release(300, &mut |e| released.push(e.log_time));
         assert_eq!(released, [0, 9, 10, 19]);
         assert!(reorder.is_empty());
+    }
+
+    /// Pushes `(log_time, chunk end)` as messages of chunks known to be in log-time order;
+    /// returns the released times and the most events that waited at once.
+    fn run_in_order_chunks(
+        reorder: &mut Reorder,
+        input: &[(LogTime, u64)],
+    ) -> (Vec<LogTime>, usize) {
+        let mut released = Vec::new();
+        let mut most_waiting = 0;
+        let mut chunk_end = None;
+        for (position, &(time, end)) in input.iter().enumerate() {
+            if chunk_end.is_some_and(|previous| previous != end) {
+                reorder.release(chunk_end.unwrap(), &mut |e| released.push(e.log_time));
+            }
+            chunk_end = Some(end);
+            let unread = Unread::after_chunk_in_order(end);
+            reorder
+                .push(event(time), position as u64, unread, &mut |e| {
+                    released.push(e.log_time)
+                })
+                .expect("in order");
+            most_waiting = most_waiting.max(reorder.len());
+        }
+        reorder.finish(&mut |e| released.push(e.log_time));
+        (released, most_waiting)
+    }
+
+    #[test]
+    fn chunks_in_order_pass_straight_through() {
+        // Chunks at 100, 200, 300 (ending at 200, 300, 400) starting at 0, 10 and 10: the second
+        // chunk ends on the third's start time, a tie kept in file order.
+        let watermark = Watermark::from_chunks([(100, 0), (200, 10), (300, 10)]);
+        let mut reorder = Reorder::new(watermark);
+        let input = [
+            (0, 200),
+            (4, 200),
+            (9, 200),
+            (10, 300),
+            (10, 300),
+            (10, 400),
+            (12, 400),
+        ];
+        let (released, most_waiting) = run_in_order_chunks(&mut reorder, &input);
+        assert_eq!(released, [0, 4, 9, 10, 10, 10, 12]);
+        assert_eq!(most_waiting, 0, "nothing had to wait");
+    }
+
+    #[test]
+    fn a_chunk_in_order_still_waits_for_a_later_chunk_that_starts_earlier() {
+        // Chunk A at offset 100 holds 50..60 in order, chunk B at offset 200 holds 10..20.
+        let watermark = Watermark::from_chunks([(100, 50), (200, 10)]);
+        let mut reorder = Reorder::new(watermark);
+        let input = [(50, 200), (55, 200), (60, 200), (10, 300), (20, 300)];
+        let (released, most_waiting) = run_in_order_chunks(&mut reorder, &input);
+        assert_eq!(released, [10, 20, 50, 55, 60]);
+        assert_eq!(
+            most_waiting, 3,
+            "A's three events wait for B; B's go at once"
+        );
+    }
+
+    #[test]
+    fn events_left_waiting_by_an_earlier_chunk_merge_with_a_chunk_in_order() {
+        // Chunk A (offset 100, start 5) holds 5, 8, 7: not in order, so 8 and 7 wait. When A
+        // ends, B (offset 200) starts at 7: A's 7 goes (a tie, but earlier in the file), 8
+        // waits. B is in order: its 7 goes before A's 8, its 9 after.
+        let watermark = Watermark::from_chunks([(100, 5), (200, 7)]);
+        let mut reorder = Reorder::new(watermark);
+        let mut released = Vec::new();
+        let mut sink = |e: Event| released.push(e.log_time);
+        for (position, time) in [5, 8, 7].into_iter().enumerate() {
+            reorder
+                .push(event(time), position as u64, Unread::at(100), &mut sink)
+                .expect("in order");
+        }
+        reorder.release(200, &mut sink);
+        for (position, time) in [(3, 7), (4, 9)] {
+            let unread = Unread::after_chunk_in_order(300);
+            reorder
+                .push(event(time), position, unread, &mut sink)
+                .expect("in order");
+        }
+        reorder.finish(&mut sink);
+        assert_eq!(released, [5, 7, 7, 8, 9]);
     }
 
     #[test]
@@ -338,7 +515,9 @@ mod tests {
         for (position, kind) in kinds.into_iter().enumerate() {
             let event = Event { log_time: 7, kind };
             reorder
-                .push(event, position as u64, 0, &mut |e| released.push(e))
+                .push(event, position as u64, Unread::at(0), &mut |e| {
+                    released.push(e)
+                })
                 .expect("in order");
         }
         reorder.finish(&mut |e| released.push(e));
@@ -375,7 +554,9 @@ mod tests {
                 },
             };
             reorder
-                .push(event, position as u64, 0, &mut |e| released.push(e))
+                .push(event, position as u64, Unread::at(0), &mut |e| {
+                    released.push(e)
+                })
                 .expect("nothing released yet");
         }
         assert_eq!(reorder.len(), 7);

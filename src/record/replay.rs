@@ -3,10 +3,10 @@
 //! `reader`).
 
 use super::channels::{ChannelStats, Monotonic, Step};
-use super::chunk::{self, ChunkProblem, Extent};
+use super::chunk::{self, ChunkDecoder, ChunkProblem, Extent};
 use super::decode::{self, DecodeError, SchemaKind};
 use super::framing::{FrameError, Framer, MAX_RECORD_BYTES};
-use super::order::{Reorder, Watermark};
+use super::order::{Reorder, Unread, Watermark};
 use super::schema;
 use super::summary::SummaryFacts;
 use super::wire::{self, op};
@@ -68,6 +68,7 @@ pub(super) struct Pass<'a> {
     schemas: HashMap<u16, SchemaEntry>,
     channels: BTreeMap<u16, ChannelState>,
     reorder: Reorder,
+    chunks: ChunkDecoder,
     messages_read: u64,
     /// Log time of the latest message read, in file order (for the truncation report).
     last_message_time: Option<LogTime>,
@@ -89,6 +90,7 @@ impl<'a> Pass<'a> {
             schemas: HashMap::new(),
             channels: BTreeMap::new(),
             reorder: Reorder::new(watermark),
+            chunks: ChunkDecoder::default(),
             messages_read: 0,
             last_message_time: None,
             data_end_seen: false,
@@ -218,15 +220,10 @@ impl<'a> Pass<'a> {
         let mut what = String::from("a record");
         if (10..=9 + MAX_RECORD_BYTES as u64).contains(&present) {
             if let Ok(bytes) = framer.read_at(offset, present as usize) {
-                let mut len = [0u8; 8];
-                len.copy_from_slice(&bytes[1..9]);
                 what = format!("a record with opcode {:#04x}", bytes[0]);
                 if bytes[0] == op::CHUNK && !self.data_end_seen {
                     what = "a chunk".into();
-                    let extent = Extent::Cut {
-                        declared_len: u64::from_le_bytes(len),
-                    };
-                    self.chunk(&bytes[9..], offset, extent, on_event);
+                    self.chunk(&bytes[9..], offset, Extent::Cut, on_event);
                 }
             }
         }
@@ -267,7 +264,7 @@ impl<'a> Pass<'a> {
         match opcode {
             op::SCHEMA => self.schema(body, offset),
             op::CHANNEL => self.channel(body, offset),
-            op::MESSAGE => self.message(body, offset, end, on_event),
+            op::MESSAGE => self.message(body, offset, Unread::at(end), on_event),
             op::CHUNK => {
                 self.chunk(body, offset, Extent::Complete, on_event);
                 self.reorder.release(end, on_event);
@@ -285,13 +282,38 @@ impl<'a> Pass<'a> {
         on_event: &mut impl FnMut(Event),
     ) {
         let read_before = self.messages_read;
-        let result = chunk::for_each_record(body, extent, |opcode, inner| match opcode {
-            op::SCHEMA => self.schema(inner, offset),
-            op::CHANNEL => self.channel(inner, offset),
-            // Inside a chunk, nothing before the chunk's own offset is still unread.
-            op::MESSAGE => self.message(inner, offset, offset, on_event),
-            _ => {}
+        // Taken out for the chunk, so that its records can be lent while `self` handles them.
+        let mut decoder = std::mem::take(&mut self.chunks);
+        let result = decoder.records(body, extent).and_then(|records| {
+            let complete = extent == Extent::Complete;
+            let unread = if complete && chunk::messages_in_log_time_order(records) {
+                Unread::after_chunk_in_order(offset + 9 + body.len() as u64)
+            } else {
+                // Inside a chunk, nothing before the chunk's own offset is still unread.
+                Unread::at(offset)
+            };
+            for record in wire::Records::new(records) {
+                match record {
+                    Ok(record) if complete && record.opcode == 0 => {
+                        return Err(ChunkProblem::Corrupt(format!(
+                            "record with the reserved opcode 0x00 at offset {} inside the chunk",
+                            record.offset
+                        )))
+                    }
+                    Ok(record) => match record.opcode {
+                        op::SCHEMA => self.schema(record.body, offset),
+                        op::CHANNEL => self.channel(record.body, offset),
+                        op::MESSAGE => self.message(record.body, offset, unread, on_event),
+                        _ => {}
+                    },
+                    Err(error) if complete => return Err(ChunkProblem::Corrupt(error.to_string())),
+                    // The record the file was cut in.
+                    Err(_) => break,
+                }
+            }
+            Ok(())
         });
+        self.chunks = decoder;
         let span = chunk::span(body);
         let log_time = span.map(|span| span.message_start_time);
         let range = span.map_or(String::new(), |span| {
@@ -412,7 +434,7 @@ impl<'a> Pass<'a> {
         &mut self,
         body: &[u8],
         offset: u64,
-        unread_from: u64,
+        unread: Unread,
         on_event: &mut impl FnMut(Event),
     ) {
         let record = match wire::message(body) {
@@ -500,7 +522,7 @@ impl<'a> Pass<'a> {
             log_time,
             kind: decoded.kind,
         };
-        match self.reorder.push(event, position, unread_from, on_event) {
+        match self.reorder.push(event, position, unread, on_event) {
             Ok(()) => channel.stats.used += 1,
             Err(too_late) => skip(
                 report,

@@ -6,7 +6,6 @@
 //! inside the file, and anything that does not fit is reported and ignored (the reader then falls
 //! back to a linear scan and a bounded reorder window).
 
-use super::crc32;
 use super::framing::{MAGIC_LEN, MAX_RECORD_BYTES};
 use super::wire::{self, op};
 use std::fs::File;
@@ -89,7 +88,10 @@ pub fn read(file: &mut File, file_len: u64, session_name: &str) -> std::io::Resu
     file.read_exact(&mut summary)?;
     if footer.summary_crc != 0 {
         // The CRC covers the footer up to and including its summary_offset_start field.
-        let calculated = crc32::update(crc32::update(0, &summary), &footer_record[..9 + 16]);
+        let mut crc = crc32fast::Hasher::new();
+        crc.update(&summary);
+        crc.update(&footer_record[..9 + 16]);
+        let calculated = crc.finalize();
         if calculated != footer.summary_crc {
             facts.problems.push(format!(
                 "summary section CRC mismatch (saved {:08x}, calculated {calculated:08x})",

@@ -95,10 +95,6 @@ impl<'a> Fields<'a> {
         }
         Ok(entries)
     }
-
-    fn rest(self) -> &'a [u8] {
-        self.data
-    }
 }
 
 /// MCAP Schema record (its data is not needed: routing is by name).
@@ -152,15 +148,18 @@ pub struct MessageRecord<'a> {
 }
 
 pub fn message(body: &[u8]) -> Result<MessageRecord<'_>> {
-    let mut fields = Fields::new(body, "Message");
-    let channel_id = fields.u16()?;
-    let _sequence = fields.u32()?;
-    let log_time = fields.u64()?;
-    let _publish_time = fields.u64()?;
+    // channel id (2 bytes), sequence (4), log time (8), publish time (8), then the payload. Read
+    // in place: this runs for every message.
+    let Some(header) = body.get(..22) else {
+        return Err(WireError(format!(
+            "Message record is too short: {} bytes, its header alone takes 22",
+            body.len()
+        )));
+    };
     Ok(MessageRecord {
-        channel_id,
-        log_time,
-        data: fields.rest(),
+        channel_id: u16::from_le_bytes([header[0], header[1]]),
+        log_time: u64::from_le_bytes(header[6..14].try_into().expect("8 bytes")),
+        data: &body[22..],
     })
 }
 
@@ -314,37 +313,35 @@ impl<'a> Iterator for Records<'a> {
         if self.failed || self.offset >= self.data.len() {
             return None;
         }
-        let mut fields = Fields::new(&self.data[self.offset..], "record");
-        let framed = (|| -> Result<(u8, &'a [u8], usize)> {
-            let opcode = fields.array::<1>()?[0];
-            let len = fields.u64()?;
-            let len = fields.length(len)?;
-            let body = fields.take(len).map_err(|_| {
-                WireError(format!(
-                    "record with opcode {opcode:#04x} claims {len} bytes, only {} remain",
-                    fields.data.len()
-                ))
-            })?;
-            Ok((opcode, body, 9 + len))
-        })();
-        match framed {
-            Ok((opcode, body, size)) => {
+        let rest = &self.data[self.offset..];
+        // Runs once per message: read the header in place, and build an error only on failure.
+        if let Some(header) = rest.get(..9) {
+            let opcode = header[0];
+            let len = u64::from_le_bytes(header[1..9].try_into().expect("8 bytes"));
+            if len <= (rest.len() - 9) as u64 {
+                let len = len as usize;
                 let record = RawRecord {
                     opcode,
-                    body,
+                    body: &rest[9..9 + len],
                     offset: self.offset,
                 };
-                self.offset += size;
-                Some(Ok(record))
+                self.offset += 9 + len;
+                return Some(Ok(record));
             }
-            Err(error) => {
-                self.failed = true;
-                Some(Err(WireError(format!(
-                    "at offset {}: {error}",
-                    self.offset
-                ))))
-            }
+            self.failed = true;
+            return Some(Err(WireError(format!(
+                "at offset {}: record with opcode {opcode:#04x} claims {len} bytes, only {} \
+                 remain",
+                self.offset,
+                rest.len() - 9
+            ))));
         }
+        self.failed = true;
+        Some(Err(WireError(format!(
+            "at offset {}: {} bytes left, too few for a record's 9-byte opcode and length",
+            self.offset,
+            rest.len()
+        ))))
     }
 }
 
@@ -422,5 +419,25 @@ mod tests {
             })
         );
         assert!(records[1].is_err());
+        // A header cut short is an error too, and the last item.
+        let cut = [op::MESSAGE, 2, 0];
+        let records: Vec<_> = Records::new(&cut).collect();
+        assert_eq!(records.len(), 1);
+        assert!(records[0].is_err());
+    }
+
+    #[test]
+    fn a_message_is_read_from_its_fixed_header() {
+        let mut body = Vec::new();
+        body.extend_from_slice(&7u16.to_le_bytes());
+        body.extend_from_slice(&3u32.to_le_bytes());
+        body.extend_from_slice(&1_000u64.to_le_bytes());
+        body.extend_from_slice(&2_000u64.to_le_bytes());
+        body.extend_from_slice(b"{}");
+        let record = message(&body).unwrap();
+        assert_eq!((record.channel_id, record.log_time), (7, 1_000));
+        assert_eq!(record.data, b"{}");
+        assert_eq!(message(&body[..22]).unwrap().data, b"");
+        assert!(message(&body[..21]).is_err());
     }
 }
