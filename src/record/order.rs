@@ -595,4 +595,68 @@ mod tests {
         assert_eq!(released, [10, 20, 30]);
         assert_eq!(refused, [5]);
     }
+
+    proptest::proptest! {
+        /// With a truthful chunk index, whatever the chunks hold and whichever of them are in
+        /// order, events come out in (log time, file position) order and none is refused.
+        #[test]
+        fn a_truthful_chunk_index_always_gives_log_time_order(
+            chunks in proptest::collection::vec(
+                (proptest::collection::vec(0u64..50, 1..12), proptest::bool::ANY, 0u64..40),
+                1..6,
+            )
+        ) {
+            // Each chunk: times offset by a shift (so chunks overlap or not), sorted or as drawn.
+            let chunks: Vec<Vec<u64>> = chunks
+                .into_iter()
+                .map(|(mut times, sort, shift)| {
+                    if sort {
+                        times.sort_unstable();
+                    }
+                    times.into_iter().map(|t| t + shift).collect()
+                })
+                .collect();
+            let offset = |index: usize| 100 * (index as u64 + 1);
+            let watermark = Watermark::from_chunks(
+                chunks
+                    .iter()
+                    .enumerate()
+                    .map(|(index, times)| (offset(index), *times.iter().min().unwrap())),
+            );
+            let mut reorder = Reorder::new(watermark);
+            let mut released = Vec::new();
+            let mut expected = Vec::new();
+            let mut position = 0u64;
+            for (index, times) in chunks.iter().enumerate() {
+                let end = offset(index) + 50;
+                let in_order = times.windows(2).all(|pair| pair[0] <= pair[1]);
+                let unread = if in_order {
+                    Unread::after_chunk_in_order(end)
+                } else {
+                    Unread::at(offset(index))
+                };
+                for &time in times {
+                    position += 1;
+                    expected.push((time, position));
+                    let event = Event {
+                        log_time: time,
+                        kind: EventKind::Topic { index: position as i64, question: String::new() },
+                    };
+                    let pushed = reorder.push(event, position, unread, &mut |e| released.push(e));
+                    proptest::prop_assert!(pushed.is_ok());
+                }
+                reorder.release(end, &mut |e| released.push(e));
+            }
+            reorder.finish(&mut |e| released.push(e));
+            expected.sort_unstable();
+            let got: Vec<(u64, u64)> = released
+                .iter()
+                .map(|e| match e.kind {
+                    EventKind::Topic { index, .. } => (e.log_time, index as u64),
+                    _ => (e.log_time, 0),
+                })
+                .collect();
+            proptest::prop_assert_eq!(got, expected);
+        }
+    }
 }
