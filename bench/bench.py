@@ -101,8 +101,13 @@ class BenchError(Exception):
 
 
 def run_timed(command, cwd=None):
-    """Runs `command` once; returns wall seconds, user+sys CPU seconds, max RSS (KiB), exit code,
-    stdout and stderr. Wall time is taken around the child alone; CPU and RSS come from wait4."""
+    """Runs `command` once; returns wall seconds, user+sys CPU seconds, exit code, stdout and
+    stderr. Wall time is taken around the child alone; CPU time comes from wait4.
+
+    Not the memory: wait4's ru_maxrss of a child of this Python process never reads below
+    Python's own resident size (about 21 MB here), because the kernel carries the high-water mark
+    of the forked copy of Python over the exec. `max_rss_kib` runs a command under
+    `/usr/bin/time -v`, whose fork is small, instead."""
     with tempfile.TemporaryFile() as out, tempfile.TemporaryFile() as err:
         started = time.perf_counter()
         process = subprocess.Popen(command, stdout=out, stderr=err, cwd=cwd)
@@ -115,7 +120,6 @@ def run_timed(command, cwd=None):
         return {
             "wall_s": wall,
             "cpu_s": usage.ru_utime + usage.ru_stime,
-            "max_rss_kib": usage.ru_maxrss,
             "exit_code": process.returncode,
             "stdout": out.read().decode(errors="replace"),
             "stderr": err.read().decode(errors="replace"),
@@ -159,6 +163,10 @@ class Converter:
         command = [*wrapper, *self.command(files, jobs)]
         return checked(run_timed(command), f"tgm convert --jobs {jobs} ({len(files)} files)")
 
+    def max_rss_kib(self, files, jobs):
+        shutil.rmtree(self.out, ignore_errors=True)
+        return max_rss_kib(self.command(files, jobs))
+
     def decisions(self):
         """Decisions converted by the last run, from its manifest (None if it does not say)."""
         try:
@@ -168,9 +176,12 @@ class Converter:
             return None
 
 
+def bare_scan_command(files, reader="linear"):
+    return [str(BARE_SCAN), "--reader", reader, *map(str, files)]
+
+
 def bare_scan(files, reader="linear"):
-    result = checked(run_timed([str(BARE_SCAN), "--reader", reader, *map(str, files)]),
-                     f"bare_scan --reader {reader}")
+    result = checked(run_timed(bare_scan_command(files, reader)), f"bare_scan --reader {reader}")
     result["report"] = json.loads(result["stdout"])
     return result
 
@@ -274,8 +285,10 @@ def measure_main(profile, main, converter):
         result[name] = {
             "wall_s": summary([run["wall_s"] for run in runs]),
             "cpu_s": summary([run["cpu_s"] for run in runs]),
-            "max_rss_kib": summary([run["max_rss_kib"] for run in runs]),
         }
+    result["scan"]["max_rss_kib"] = summary([max_rss_kib(bare_scan_command(files))])
+    for jobs in (1, 2):
+        result[f"jobs{jobs}"]["max_rss_kib"] = summary([converter.max_rss_kib(files, jobs)])
     return result
 
 
@@ -295,22 +308,24 @@ def measure_readers(profile, main):
     return result
 
 
+TIME_BINARY = "/usr/bin/time"
+
+
+def max_rss_kib(command):
+    """Max RSS in KiB of one run of `command`, from `/usr/bin/time -v` (see `run_timed`)."""
+    if not os.access(TIME_BINARY, os.X_OK):
+        raise BenchError(f"{TIME_BINARY} is needed to measure peak memory (apt install time)")
+    result = checked(run_timed([TIME_BINARY, "-v", *command]), f"{TIME_BINARY} -v {command[0]}")
+    match = re.search(r"Maximum resident set size \(kbytes\): (\d+)", result["stderr"])
+    if not match:
+        raise BenchError(f"{TIME_BINARY} -v printed no maximum resident set size")
+    return int(match.group(1))
+
+
 def peak_memory(files, jobs, converter, runs):
-    """Max RSS in KiB of converting `files`, from /usr/bin/time -v when it exists (else wait4's
-    ru_maxrss, which is the same kernel figure)."""
-    time_binary = "/usr/bin/time" if os.access("/usr/bin/time", os.X_OK) else None
-    values = []
-    for _ in range(runs):
-        if time_binary:
-            result = converter.run(files, jobs, wrapper=(time_binary, "-v"))
-            match = re.search(r"Maximum resident set size \(kbytes\): (\d+)", result["stderr"])
-            if not match:
-                raise BenchError("/usr/bin/time -v printed no maximum resident set size")
-            values.append(int(match.group(1)))
-        else:
-            values.append(converter.run(files, jobs)["max_rss_kib"])
-    return {"source": "/usr/bin/time -v" if time_binary else "wait4 ru_maxrss",
-            "max_rss_kib": summary(values)}
+    """Max RSS in KiB of converting `files`, `runs` times."""
+    values = [converter.max_rss_kib(files, jobs) for _ in range(runs)]
+    return {"source": f"{TIME_BINARY} -v", "max_rss_kib": summary(values)}
 
 
 def measure_series(label, sessions, profile, converter):
@@ -334,7 +349,6 @@ def measure_series(label, sessions, profile, converter):
             "decisions": converter.decisions(),
             "scan_s": summary([run["wall_s"] for run in scans]),
             "convert_s": summary([run["wall_s"] for run in converts]),
-            "convert_rss_kib": summary([run["max_rss_kib"] for run in converts]),
         })
     return rows
 
@@ -703,9 +717,8 @@ def main():
                 print(f"peak memory: {minutes}-min group of four", flush=True)
                 row = peak_memory(files, 1, converter, profile["memory_runs"])
                 row["minutes"] = minutes
-                scan = bare_scan(files)
-                row["messages"] = scan["report"]["messages"]
-                row["scan_rss_kib"] = scan["max_rss_kib"]
+                row["messages"] = bare_scan(files)["report"]["messages"]
+                row["scan_rss_kib"] = max_rss_kib(bare_scan_command(files))
                 results["memory"].append(row)
             results["lengths"] = measure_series("length", length_corpora, profile, converter)
             results["sizes"] = measure_series("group size", size_corpora, profile, converter)
