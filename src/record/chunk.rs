@@ -240,6 +240,18 @@ mod tests {
             decoder.records(&short, Extent::Complete),
             Err(ChunkProblem::Corrupt(_))
         ));
+        // Claiming one byte more, with no CRC to catch it: the records fall short, which is
+        // reported rather than taken for padding.
+        let padded = [records.clone(), vec![0]].concat();
+        for stored in [zstd.clone(), records.clone()] {
+            let compression = if stored == zstd { "zstd" } else { "" };
+            let long = chunk_body(compression, &padded, &stored, 0);
+            let Err(ChunkProblem::Corrupt(detail)) = decoder.records(&long, Extent::Complete)
+            else {
+                panic!("{compression:?}: a chunk shorter than it claims must be refused");
+            };
+            assert!(detail.contains("claims"), "{detail}");
+        }
         let unknown = chunk_body("brotli", &records, &records, 0);
         let Err(ChunkProblem::Corrupt(detail)) = decoder.records(&unknown, Extent::Complete) else {
             panic!("an unknown compression must be refused");
