@@ -243,8 +243,7 @@ mod tests {
         // Claiming one byte more, with no CRC to catch it: the records fall short, which is
         // reported rather than taken for padding.
         let padded = [records.clone(), vec![0]].concat();
-        for stored in [zstd.clone(), records.clone()] {
-            let compression = if stored == zstd { "zstd" } else { "" };
+        for (compression, stored) in [("zstd", zstd.clone()), ("", records.clone())] {
             let long = chunk_body(compression, &padded, &stored, 0);
             let Err(ChunkProblem::Corrupt(detail)) = decoder.records(&long, Extent::Complete)
             else {
