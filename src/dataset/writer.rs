@@ -21,7 +21,7 @@ use std::path::{Path, PathBuf};
 /// are about 1,500 node rows and 7,700 edge rows, well under a megabyte), so memory does not grow
 /// with a session's length or the batch's size. A cap on encoded bytes (tried first) bounded
 /// memory only far above what a short session needs, so a longer session still took more.
-pub const ROW_GROUP_DECISIONS: usize = 256;
+const ROW_GROUP_DECISIONS: usize = 256;
 
 /// What the labels in `graphs.parquet` were made with, kept in its key-value metadata.
 #[derive(Debug, Clone, PartialEq)]
