@@ -10,9 +10,8 @@ use crate::annotate::PitchMean;
 use crate::annotate::Rule;
 use crate::config::PipelineConfig;
 use crate::dataset::manifest::{hash_file, table_outputs, InputEntry, InputStatus, LabelsEntry};
-use crate::dataset::relabel::{
-    label_session, pitch_means, LabelsTheta, Threshold, CHUNK_DECISIONS,
-};
+use crate::dataset::reader::add_pitch_means;
+use crate::dataset::relabel::{label_session, LabelsTheta, Threshold, CHUNK_DECISIONS};
 use crate::dataset::staging::Staging;
 use crate::dataset::writer::{LabelInfo, TableRows};
 use crate::dataset::{DatasetReader, DatasetWriter, Manifest, SessionGraphs};
@@ -140,10 +139,7 @@ fn merge_parts(
     // Theta is a mean over the whole dataset, in dataset order, so it waits for every session.
     let mut pitch_mean = PitchMean::default();
     for part in converted {
-        let mut reader = open_part(part)?;
-        while let Some(chunk) = reader.next_chunk(CHUNK_DECISIONS)? {
-            pitch_mean.extend(pitch_means(&chunk.decisions));
-        }
+        add_pitch_means(part_dir(part)?, &mut pitch_mean)?;
     }
     let resolved = options.threshold.resolve(&pitch_mean);
     let label_info = LabelInfo {
@@ -152,7 +148,7 @@ fn merge_parts(
     };
     let mut writer = DatasetWriter::create(dir, Some(&label_info))?;
     for part in converted {
-        let mut reader = open_part(part)?;
+        let mut reader = DatasetReader::open(part_dir(part)?)?;
         while let Some(mut chunk) = reader.next_chunk(CHUNK_DECISIONS)? {
             label_session(&mut chunk, options.rule, resolved.theta);
             writer.append(&chunk)?;
@@ -234,12 +230,10 @@ pub fn convert(
 }
 
 /// A converted session's unlabelled tables.
-fn open_part(part: &SessionPart) -> Result<DatasetReader> {
-    let dir = part
-        .part
+fn part_dir(part: &SessionPart) -> Result<&Path> {
+    part.part
         .as_deref()
-        .context("a skipped session has no part")?;
-    DatasetReader::open(dir)
+        .context("a skipped session has no part")
 }
 
 /// Replay one recording through a session state and write its unlabelled tables to `part_dir`.

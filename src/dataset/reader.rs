@@ -2,9 +2,11 @@
 
 use super::tables::{edge_row, graph_row, node_row};
 use super::{SessionGraphs, EDGES_FILE, GRAPHS_FILE, NODES_FILE};
+use crate::annotate::PitchMean;
 use anyhow::{bail, Context, Result};
-use arrow::array::RecordBatch;
+use arrow::array::{Array, Float64Array, RecordBatch};
 use parquet::arrow::arrow_reader::{ParquetRecordBatchReader, ParquetRecordBatchReaderBuilder};
+use parquet::arrow::ProjectionMask;
 use std::fs::File;
 use std::path::{Path, PathBuf};
 
@@ -172,6 +174,31 @@ impl DatasetReader {
         }
         Ok(session)
     }
+}
+
+/// Takes the `pitch_mean` of every node row of the dataset in `dir`, in row order, into
+/// `pitch_mean` (theta's running mean). Reads that one column and nothing else: theta needs a
+/// pass over the whole dataset before anything can be labelled, and decoding all three tables
+/// for it cost as much as the labelled pass itself.
+pub fn add_pitch_means(dir: &Path, pitch_mean: &mut PitchMean) -> Result<()> {
+    let path = dir.join(NODES_FILE);
+    let context = || format!("reading pitch_mean from {}", path.display());
+    let file = File::open(&path).with_context(context)?;
+    let builder = ParquetRecordBatchReaderBuilder::try_new(file).with_context(context)?;
+    let projection = ProjectionMask::columns(builder.parquet_schema(), ["pitch_mean"]);
+    for batch in builder
+        .with_projection(projection)
+        .build()
+        .with_context(context)?
+    {
+        let batch = batch.with_context(context)?;
+        let column = batch
+            .column_by_name("pitch_mean")
+            .and_then(|column| column.as_any().downcast_ref::<Float64Array>())
+            .with_context(|| format!("{}: no Float64 column pitch_mean", path.display()))?;
+        pitch_mean.extend(column.iter());
+    }
+    Ok(())
 }
 
 fn inconsistent(dir: &Path, graph_id: i64, table: &str) -> String {

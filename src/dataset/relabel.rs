@@ -1,11 +1,11 @@
 //! Applying an annotation rule to stored sessions, and relabelling a finished dataset in place.
 
 use super::manifest::{table_outputs, LabelsEntry};
+use super::reader::add_pitch_means;
 use super::staging::Staging;
 use super::writer::LabelInfo;
 use super::{DatasetReader, DatasetWriter, Manifest, SessionGraphs};
 use crate::annotate::{annotate_graph, PitchMean, Rule};
-use crate::features::DecisionGraph;
 use anyhow::Result;
 use std::path::Path;
 
@@ -44,13 +44,6 @@ pub struct LabelsTheta {
     pub source: &'static str,
 }
 
-/// Every node row's `pitch_mean` of some decisions, in row order.
-pub fn pitch_means(decisions: &[DecisionGraph]) -> impl Iterator<Item = Option<f64>> + '_ {
-    decisions
-        .iter()
-        .flat_map(|decision| decision.nodes.iter().map(|node| node.pitch_mean))
-}
-
 /// Label every decision of a session (replacing earlier labels).
 pub fn label_session(session: &mut SessionGraphs, rule: Rule, theta: f64) {
     session.labels = session
@@ -65,12 +58,9 @@ pub fn label_session(session: &mut SessionGraphs, rule: Rule, theta: f64) {
 pub fn relabel_dataset(dataset: &Path, rule: Rule, threshold: Threshold) -> Result<Manifest> {
     let mut manifest = Manifest::read(dataset)?;
 
-    // Pass 1: theta over the whole dataset (one session in memory at a time).
+    // Pass 1: theta over the whole dataset, from the one column it needs.
     let mut pitch_mean = PitchMean::default();
-    let mut reader = DatasetReader::open(dataset)?;
-    while let Some(session) = reader.next_chunk(CHUNK_DECISIONS)? {
-        pitch_mean.extend(pitch_means(&session.decisions));
-    }
+    add_pitch_means(dataset, &mut pitch_mean)?;
     let resolved = threshold.resolve(&pitch_mean);
 
     // Pass 2: write all three tables afresh into a staging copy; nodes and edges come out as
