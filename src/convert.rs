@@ -20,6 +20,7 @@ use crate::session::SessionState;
 use crate::status::Outcome;
 use anyhow::{bail, Context, Result};
 use rayon::prelude::*;
+use std::cmp::Reverse;
 use std::collections::BTreeMap;
 use std::fs;
 use std::path::{Path, PathBuf};
@@ -171,22 +172,33 @@ pub fn convert(
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(options.jobs.max(1))
         .build()?;
-    let parts: Vec<SessionPart> = pool.install(|| {
-        inputs
-            .par_iter()
-            .enumerate()
-            .map(|(ordinal, path)| {
+    // Largest files first, each to whichever worker is free next (`par_bridge` hands items out
+    // in order, on demand): a long session that started last would keep one worker busy while
+    // the others idle. The order of work never reaches the output (parts merge by session id).
+    let mut order: Vec<(u64, usize)> = inputs
+        .iter()
+        .enumerate()
+        .map(|(ordinal, path)| (fs::metadata(path).map_or(0, |meta| meta.len()), ordinal))
+        .collect();
+    order.sort_by_key(|&(size, ordinal)| (Reverse(size), ordinal));
+    let mut parts: Vec<(usize, SessionPart)> = pool.install(|| {
+        order
+            .into_iter()
+            .par_bridge()
+            .map(|(_, ordinal)| {
                 let part = convert_session(
-                    path,
+                    &inputs[ordinal],
                     &parts_dir.join(ordinal.to_string()),
                     options,
                     progress,
                 );
                 (progress.session_done)(&part.entry);
-                part
+                (ordinal, part)
             })
             .collect()
     });
+    parts.sort_by_key(|&(ordinal, _)| ordinal);
+    let parts: Vec<SessionPart> = parts.into_iter().map(|(_, part)| part).collect();
 
     let mut converted: Vec<&SessionPart> = parts.iter().filter(|p| p.part.is_some()).collect();
     converted.sort_by(|a, b| a.entry.session_id.cmp(&b.entry.session_id));
