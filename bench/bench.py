@@ -292,6 +292,19 @@ def measure_main(profile, main, converter):
     return result
 
 
+def measure_mixed(profile, files, converter):
+    """Convert --jobs 1 and --jobs 2 of a batch of unequal sessions, in interleaved rounds: how
+    well the two workers share a batch whose sessions differ in length."""
+    print(f"mixed lengths: warm-up + {profile['runs']} interleaved rounds", flush=True)
+    converter.run(files, 1)
+    converter.run(files, 2)
+    rounds = {"jobs1": [], "jobs2": []}
+    for _ in range(profile["runs"]):
+        rounds["jobs1"].append(converter.run(files, 1)["wall_s"])
+        rounds["jobs2"].append(converter.run(files, 2)["wall_s"])
+    return {"sessions": len(files), **{key: summary(values) for key, values in rounds.items()}}
+
+
 def measure_readers(profile, main):
     """The three mcap readers on the main corpus, for the choice of the bare scan's reader."""
     files = main["files"]
@@ -606,6 +619,23 @@ def render(results):
             f"{rate(row['messages'], convert) / 1e6:.2f} M | "
             f"{1e6 * convert['median'] / row['messages']:.3f} | {per_decision} |")
 
+    mixed = results.get("mixed")
+    if mixed:
+        t1, t2 = mixed["jobs1"], mixed["jobs2"]
+        longest = results["mixed_minutes"]
+        lines += [
+            "",
+            "### Parallel scaling with sessions of mixed length (no target)",
+            "",
+            f"The main corpus plus the {longest}-minute group of four: {mixed['sessions']} "
+            f"sessions, one of them {longest // profile['main_minutes']}× as long as the others "
+            "(`tgm convert` starts the largest files first).",
+            "",
+            "| `--jobs 1` | `--jobs 2` | efficiency t1 / (2·t2) |",
+            "|---|---|---|",
+            f"| {seconds(t1)} | {seconds(t2)} | {t1['median'] / (2 * t2['median']):.0%} |",
+        ]
+
     if counts:
         short, long = results["instruction_lengths"]
         messages = {row["key"]: row["messages"] for row in lengths}
@@ -722,6 +752,10 @@ def main():
                 results["memory"].append(row)
             results["lengths"] = measure_series("length", length_corpora, profile, converter)
             results["sizes"] = measure_series("group size", size_corpora, profile, converter)
+            longest = profile["lengths"][-1]
+            results["mixed"] = measure_mixed(
+                profile, main_corpus["files"] + by_length[longest]["files"], converter)
+            results["mixed_minutes"] = longest
             short, long = profile["instruction_lengths"]
             by_length = dict(length_corpora)
             results["instructions"] = instruction_counts(by_length[short]["files"],
