@@ -8,6 +8,9 @@
 //! the suite's `pad` feature, extra bytes inside records, cannot be reproduced with it) and read
 //! back exactly.
 
+mod common;
+
+use common::diagnostic_counts;
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{Attachment, WriteOptions};
 use serde_json::Value;
@@ -153,20 +156,6 @@ fn inspect_json(files: &[PathBuf]) -> (Output, Vec<Value>) {
     (output, reports)
 }
 
-fn diagnostic_kinds(report: &Value) -> BTreeMap<String, u64> {
-    report["diagnostics"]
-        .as_array()
-        .expect("diagnostics")
-        .iter()
-        .map(|d| {
-            (
-                d["kind"].as_str().expect("kind").to_owned(),
-                d["count"].as_u64().expect("count"),
-            )
-        })
-        .collect()
-}
-
 /// A valid non-TGM file: described correctly, clean, and only the notices a non-TGM file gets.
 fn assert_reads_as_described(report: &Value, description: &Value, name: &str) {
     let expected = expected_channels(description);
@@ -196,7 +185,7 @@ fn assert_reads_as_described(report: &Value, description: &Value, name: &str) {
     if with_messages > 0 {
         expected_kinds.insert("unknown_schema".to_owned(), with_messages);
     }
-    assert_eq!(diagnostic_kinds(report), expected_kinds, "{name}");
+    assert_eq!(diagnostic_counts(report), expected_kinds, "{name}");
 }
 
 fn is_lfs_pointer(path: &Path) -> bool {
@@ -218,7 +207,7 @@ fn every_conformance_file_gets_a_clear_answer_without_a_panic() {
         if is_lfs_pointer(path) {
             pointers += 1;
             assert_eq!(
-                diagnostic_kinds(report),
+                diagnostic_counts(report),
                 BTreeMap::from([("not_mcap".to_owned(), 1)]),
                 "{name}"
             );

@@ -2,6 +2,9 @@
 //! an independent implementation), on the committed fixtures (each broken one must give the
 //! diagnostic `fixtures/README.md` promises), and on files that cannot be opened.
 
+mod common;
+
+use common::{diagnostic_counts, fixture};
 use serde_json::Value;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -22,26 +25,6 @@ fn json_lines(output: &Output) -> Vec<Value> {
     String::from_utf8_lossy(&output.stdout)
         .lines()
         .map(|line| serde_json::from_str(line).expect("one JSON object per line"))
-        .collect()
-}
-
-fn fixture(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("fixtures")
-        .join(name)
-}
-
-fn diagnostic_counts(report: &Value) -> BTreeMap<String, u64> {
-    report["diagnostics"]
-        .as_array()
-        .expect("diagnostics")
-        .iter()
-        .map(|d| {
-            (
-                d["kind"].as_str().expect("kind").to_owned(),
-                d["count"].as_u64().expect("count"),
-            )
-        })
         .collect()
 }
 

@@ -443,15 +443,18 @@ fn a_bad_cell_is_reported_with_file_line_and_column() {
     lines[2] = cells.join(",");
     let csv = session.join("state_action_pairs.csv");
     fs::write(&csv, lines.join("\n")).expect("write");
-    let output = run([
-        "import",
-        "legacy",
-        path_str(&tree),
-        "--variant",
-        "who",
-        "--out",
-        path_str(&work.path().join("ds")),
-    ]);
+    let import = || {
+        run([
+            "import",
+            "legacy",
+            path_str(&tree),
+            "--variant",
+            "who",
+            "--out",
+            path_str(&work.path().join("ds")),
+        ])
+    };
+    let output = import();
     assert_eq!(exit_code(&output), 1);
     let message = stderr(&output);
     assert!(message.contains(path_str(&csv)), "{message}");
@@ -471,15 +474,7 @@ fn a_bad_cell_is_reported_with_file_line_and_column() {
         .collect();
     cells[19] = "P7".to_string();
     fs::write(&csv, cells.join(",")).expect("write");
-    let output = run([
-        "import",
-        "legacy",
-        path_str(&tree),
-        "--variant",
-        "who",
-        "--out",
-        path_str(&work.path().join("ds")),
-    ]);
+    let output = import();
     assert_eq!(exit_code(&output), 1);
     assert!(
         stderr(&output).contains("line 1, column 20: expected the marker \"P1\""),

@@ -29,6 +29,21 @@ where
     tgm().args(args).output().expect("the tgm binary runs")
 }
 
+/// `kind → count` of the diagnostics in one `tgm inspect --json` report.
+pub fn diagnostic_counts(report: &serde_json::Value) -> std::collections::BTreeMap<String, u64> {
+    report["diagnostics"]
+        .as_array()
+        .expect("diagnostics")
+        .iter()
+        .map(|d| {
+            (
+                d["kind"].as_str().expect("kind").to_owned(),
+                d["count"].as_u64().expect("count"),
+            )
+        })
+        .collect()
+}
+
 pub fn exit_code(output: &Output) -> i32 {
     output.status.code().unwrap_or(-1)
 }
