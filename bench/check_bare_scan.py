@@ -8,8 +8,8 @@ The expected figures never come from a reader:
   one chunk's CRC field altered must make every CRC-checking reader fail;
 - `tgm simulate` sessions (zstd chunks, the real corpus layout) must give the per-schema message
   counts that the simulator's writer reports, and the payload bytes must agree between readers;
-- the MCAP conformance suite (`/work/shared/mcap-conformance`) is used where its `.mcap` files are
-  real; in this checkout they are Git LFS pointers, which is reported, not counted as a pass.
+- the MCAP conformance suite (`tests/data/mcap-conformance`): each file's message count and
+  payload bytes, from the record listing beside it.
 
 Usage: python3 bench/check_bare_scan.py [--scan BIN] [--tgm BIN] [--conformance DIR]
 """
@@ -119,7 +119,7 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scan", default=str(ROOT / "target/release/examples/bare_scan"))
     parser.add_argument("--tgm", default=str(ROOT / "target/release/tgm"))
-    parser.add_argument("--conformance", default="/work/shared/mcap-conformance")
+    parser.add_argument("--conformance", default=str(ROOT / "tests/data/mcap-conformance"))
     args = parser.parse_args()
     failures, passes = [], 0
 
@@ -162,12 +162,8 @@ def main():
         expect(len(set(payloads.values())) == 1, f"simulated: payload bytes differ: {payloads}")
 
     suite = sorted(pathlib.Path(args.conformance).rglob("*.mcap"))
-    real = [path for path in suite if path.read_bytes()[:8] == MAGIC]
-    note = ""
-    if suite and not real:
-        note = (f"; the {len(suite)} conformance .mcap files are not MCAP (Git LFS pointers), "
-                "so none was checked")
-    for path in real:
+    expect(suite, f"no conformance files in {args.conformance}")
+    for path in suite:
         listing = json.loads(path.with_suffix(".json").read_text())
         records = [r for r in listing["records"] if r["type"] == "Message"]
         messages = len(records)
@@ -181,7 +177,7 @@ def main():
         print(failure)
     if len(failures) > 30:
         print(f"... and {len(failures) - 30} more")
-    print(f"{passes} of {passes + len(failures)} checks passed{note}")
+    print(f"{passes} of {passes + len(failures)} checks passed")
     sys.exit(1 if failures else 0)
 
 

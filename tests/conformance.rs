@@ -1,73 +1,78 @@
-//! `tgm inspect` over the MCAP conformance suite (`../shared/mcap-conformance`, or the folder
-//! `TGM_MCAP_CONFORMANCE` names). Each `.mcap` there has a `.json` listing its records.
+//! The MCAP conformance suite: Foxglove's files, MIT-licensed, carried in
+//! `tests/data/mcap-conformance/` with their LICENSE. Beside each `.mcap` a `.json` lists the
+//! records a reader must see: the data section with chunks unpacked (chunk and message index
+//! records are not listed), the data end record, the summary section and the footer.
 //!
-//! The suite's `.mcap` files in this checkout are Git LFS pointers, not MCAP: each must get a clear
-//! `not_mcap` explanation, without a panic. Where a file is real MCAP, its message counts must match
-//! its description. Because the pointers hide the content, the content of every description is
-//! also written out again with mcap's own writer (same records, same chunking and index features;
-//! the suite's `pad` feature, extra bytes inside records, cannot be reproduced with it) and read
-//! back exactly.
+//! Every file is checked twice against its listing: through the binary (`tgm inspect --json`
+//! describes each channel as listed, with only the notices of a file that holds nothing of the
+//! contract), and through tgm's record layer, the code `convert` reads with (framing, chunk
+//! decoder, record parsers, summary), which must yield every listed record in order with the
+//! fields it parses.
 
 mod common;
 
 use common::diagnostic_counts;
-use mcap::records::{MessageHeader, Metadata};
-use mcap::{Attachment, WriteOptions};
+use mcap::records::op;
 use serde_json::Value;
 use std::collections::BTreeMap;
+use std::fs::File;
+use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
+use tgm::record::chunk::{ChunkDecoder, Extent};
+use tgm::record::framing::Framer;
+use tgm::record::{summary, wire};
 
-fn suite() -> Option<PathBuf> {
-    let dir = std::env::var_os("TGM_MCAP_CONFORMANCE")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| {
-            Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/mcap-conformance")
-        });
-    if dir.is_dir() {
-        Some(dir)
-    } else {
-        eprintln!("skipped: no MCAP conformance suite at {}", dir.display());
-        None
-    }
+/// The suite's feature groups: every one of them must be there.
+const GROUPS: [&str; 6] = [
+    "NoData",
+    "OneAttachment",
+    "OneMessage",
+    "OneMetadata",
+    "OneSchemalessMessage",
+    "TenMessages",
+];
+
+fn suite() -> PathBuf {
+    common::repo().join("tests/data/mcap-conformance")
 }
 
-/// Every `.mcap` of the suite with its description, sorted by path.
-fn cases(dir: &Path) -> Vec<(PathBuf, Value)> {
+/// Every `.mcap` of the suite with its listing, sorted by path.
+fn cases() -> Vec<(PathBuf, Value)> {
+    let dir = suite();
     let mut cases = Vec::new();
-    for group in std::fs::read_dir(dir).expect("suite folder") {
-        let group = group.expect("entry").path();
-        if !group.is_dir() {
-            continue;
-        }
-        for file in std::fs::read_dir(&group).expect("group folder") {
+    for group in GROUPS {
+        let mut in_group = 0;
+        for file in std::fs::read_dir(dir.join(group)).expect("group folder") {
             let path = file.expect("entry").path();
             if path.extension().is_some_and(|e| e == "mcap") {
-                let text =
-                    std::fs::read_to_string(path.with_extension("json")).expect("description");
-                cases.push((
-                    path,
-                    serde_json::from_str(&text).expect("description is JSON"),
-                ));
+                let text = std::fs::read_to_string(path.with_extension("json")).expect("listing");
+                cases.push((path, serde_json::from_str(&text).expect("listing is JSON")));
+                in_group += 1;
             }
         }
+        assert!(in_group > 0, "no .mcap files in {group}");
     }
     cases.sort_by(|a, b| a.0.cmp(&b.0));
-    assert!(!cases.is_empty(), "no .mcap files in {}", dir.display());
     cases
 }
 
-/// The records of the data section (the summary repeats some of them).
-fn data_records(description: &Value) -> Vec<&Value> {
-    description["records"]
-        .as_array()
-        .expect("records")
-        .iter()
-        .take_while(|record| record["type"] != "DataEnd")
-        .collect()
+fn records(listing: &Value) -> &[Value] {
+    listing["records"].as_array().expect("records")
 }
 
-/// A field of a described record.
+fn of_type<'a>(listing: &'a Value, kind: &'a str) -> impl Iterator<Item = &'a Value> {
+    records(listing).iter().filter(move |r| r["type"] == kind)
+}
+
+/// The records of the data section (the summary repeats some of them).
+fn data_records(listing: &Value) -> impl Iterator<Item = &Value> {
+    records(listing)
+        .iter()
+        .take_while(|record| record["type"] != "DataEnd")
+}
+
+/// A field of a listed record.
 fn field<'a>(record: &'a Value, name: &str) -> &'a Value {
     record["fields"]
         .as_array()
@@ -107,31 +112,29 @@ fn string_map(record: &Value, name: &str) -> BTreeMap<String, String> {
         .collect()
 }
 
+// ---- Through the binary ----
+
 /// Per channel id: (topic, schema name, message count, first log time, last log time).
 type Expected = BTreeMap<u64, (String, Option<String>, u64, u64, u64)>;
 
-fn expected_channels(description: &Value) -> Expected {
-    let records = data_records(description);
-    let schemas: BTreeMap<u64, String> = records
-        .iter()
+fn expected_channels(listing: &Value) -> Expected {
+    let schemas: BTreeMap<u64, String> = data_records(listing)
         .filter(|r| r["type"] == "Schema")
         .map(|r| (number(r, "id"), text(r, "name").to_owned()))
         .collect();
     let mut channels: Expected = BTreeMap::new();
-    for record in &records {
-        if record["type"] == "Channel" {
-            let schema = schemas.get(&number(record, "schema_id")).cloned();
-            channels.insert(
-                number(record, "id"),
-                (text(record, "topic").to_owned(), schema, 0, u64::MAX, 0),
-            );
-        }
+    for record in data_records(listing).filter(|r| r["type"] == "Channel") {
+        let schema = schemas.get(&number(record, "schema_id")).cloned();
+        channels.insert(
+            number(record, "id"),
+            (text(record, "topic").to_owned(), schema, 0, u64::MAX, 0),
+        );
     }
-    for record in records.iter().filter(|r| r["type"] == "Message") {
+    for record in data_records(listing).filter(|r| r["type"] == "Message") {
         let log_time = number(record, "log_time");
         let channel = channels
             .get_mut(&number(record, "channel_id"))
-            .expect("message on a described channel");
+            .expect("message on a listed channel");
         channel.2 += 1;
         channel.3 = channel.3.min(log_time);
         channel.4 = channel.4.max(log_time);
@@ -156,9 +159,10 @@ fn inspect_json(files: &[PathBuf]) -> (Output, Vec<Value>) {
     (output, reports)
 }
 
-/// A valid non-TGM file: described correctly, clean, and only the notices a non-TGM file gets.
-fn assert_reads_as_described(report: &Value, description: &Value, name: &str) {
-    let expected = expected_channels(description);
+/// A valid non-TGM file: described as listed, and only the diagnostics of a file that holds
+/// nothing of the contract.
+fn assert_reads_as_listed(report: &Value, listing: &Value, name: &str) {
+    let expected = expected_channels(listing);
     let messages: u64 = expected.values().map(|c| c.2).sum();
     assert_eq!(report["messages_read"], messages, "{name}");
     assert_eq!(report["messages_used"], 0, "{name}");
@@ -188,142 +192,15 @@ fn assert_reads_as_described(report: &Value, description: &Value, name: &str) {
     assert_eq!(diagnostic_counts(report), expected_kinds, "{name}");
 }
 
-fn is_lfs_pointer(path: &Path) -> bool {
-    std::fs::read(path)
-        .map(|content| content.starts_with(b"version https://git-lfs.github.com/spec/"))
-        .unwrap_or(false)
-}
-
 #[test]
-fn every_conformance_file_gets_a_clear_answer_without_a_panic() {
-    let Some(dir) = suite() else { return };
-    let cases = cases(&dir);
+fn inspect_describes_every_conformance_file_as_listed() {
+    let cases = cases();
     let files: Vec<PathBuf> = cases.iter().map(|(path, _)| path.clone()).collect();
     let (output, reports) = inspect_json(&files);
-    let mut pointers = 0;
-    for ((path, description), report) in cases.iter().zip(&reports) {
+    for ((path, listing), report) in cases.iter().zip(&reports) {
         let name = path.display().to_string();
         assert_eq!(report["file"], name.as_str());
-        if is_lfs_pointer(path) {
-            pointers += 1;
-            assert_eq!(
-                diagnostic_counts(report),
-                BTreeMap::from([("not_mcap".to_owned(), 1)]),
-                "{name}"
-            );
-            let detail = report["diagnostics"][0]["first"]["detail"]
-                .as_str()
-                .expect("detail");
-            assert!(detail.contains("Git LFS pointer"), "{name}: {detail}");
-            assert_eq!(report["outcome"], "data_loss", "{name}");
-        } else {
-            assert_reads_as_described(report, description, &name);
-        }
-    }
-    let expected_code = if pointers > 0 { 3 } else { 0 };
-    assert_eq!(output.status.code(), Some(expected_code));
-}
-
-/// Writes the data-section records of a description with mcap's writer, honouring the variant's
-/// chunking and index features.
-fn rewrap(description: &Value, path: &Path) {
-    let features: Vec<&str> = description["meta"]["variant"]["features"]
-        .as_array()
-        .expect("features")
-        .iter()
-        .map(|f| f.as_str().expect("feature"))
-        .collect();
-    let has = |feature: &str| features.contains(&feature);
-    let options = WriteOptions::new()
-        .compression(None)
-        .use_chunks(has("ch"))
-        .emit_message_indexes(has("mx"))
-        .emit_chunk_indexes(has("chx"))
-        .emit_statistics(has("st"))
-        .emit_summary_offsets(has("sum"))
-        .repeat_channels(has("rch"))
-        .repeat_schemas(has("rsh"))
-        .emit_metadata_indexes(has("mdx"))
-        .emit_attachment_indexes(has("ax"));
-    let file = std::fs::File::create(path).expect("create");
-    let mut writer = options
-        .create(std::io::BufWriter::new(file))
-        .expect("writer");
-    for record in data_records(description) {
-        match record["type"].as_str().expect("type") {
-            "Schema" => {
-                let id = number(record, "id") as u16;
-                writer
-                    .add_schema_with_id(
-                        id,
-                        text(record, "name"),
-                        text(record, "encoding"),
-                        &bytes(record, "data"),
-                    )
-                    .expect("schema");
-            }
-            "Channel" => {
-                writer
-                    .add_channel_with_id(
-                        number(record, "id") as u16,
-                        number(record, "schema_id") as u16,
-                        text(record, "topic"),
-                        text(record, "message_encoding"),
-                        &string_map(record, "metadata"),
-                    )
-                    .expect("channel");
-            }
-            "Message" => {
-                let header = MessageHeader {
-                    channel_id: number(record, "channel_id") as u16,
-                    sequence: number(record, "sequence") as u32,
-                    log_time: number(record, "log_time"),
-                    publish_time: number(record, "publish_time"),
-                };
-                writer
-                    .write_to_known_channel(&header, &bytes(record, "data"))
-                    .expect("message");
-            }
-            "Attachment" => {
-                writer
-                    .attach(&Attachment {
-                        log_time: number(record, "log_time"),
-                        create_time: number(record, "create_time"),
-                        name: text(record, "name").to_owned(),
-                        media_type: text(record, "media_type").to_owned(),
-                        data: bytes(record, "data").into(),
-                    })
-                    .expect("attachment");
-            }
-            "Metadata" => {
-                writer
-                    .write_metadata(&Metadata {
-                        name: text(record, "name").to_owned(),
-                        metadata: string_map(record, "metadata"),
-                    })
-                    .expect("metadata");
-            }
-            // The header and everything the writer derives (indexes, statistics) are its own.
-            _ => {}
-        }
-    }
-    writer.finish().expect("finish");
-}
-
-#[test]
-fn conformance_content_rewritten_by_the_mcap_writer_reads_exactly_as_described() {
-    let Some(dir) = suite() else { return };
-    let cases = cases(&dir);
-    let out = tempfile::tempdir().expect("tempdir");
-    let mut files = Vec::new();
-    for (index, (_, description)) in cases.iter().enumerate() {
-        let path = out.path().join(format!("{index:03}.mcap"));
-        rewrap(description, &path);
-        files.push(path);
-    }
-    let (output, reports) = inspect_json(&files);
-    for ((source, description), report) in cases.iter().zip(&reports) {
-        assert_reads_as_described(report, description, &source.display().to_string());
+        assert_reads_as_listed(report, listing, &name);
     }
     assert_eq!(output.status.code(), Some(0));
 
@@ -335,4 +212,243 @@ fn conformance_content_rewritten_by_the_mcap_writer_reads_exactly_as_described()
     let stdout = String::from_utf8_lossy(&text.stdout);
     assert!(stdout.contains("not a TGM recording"), "{stdout}");
     assert_eq!(text.status.code(), Some(0));
+}
+
+#[test]
+fn a_git_lfs_pointer_in_place_of_a_recording_is_named_as_such() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let pointer = dir.path().join("OneMessage.mcap");
+    std::fs::write(
+        &pointer,
+        "version https://git-lfs.github.com/spec/v1\n\
+         oid sha256:4d7a214614ab2935c943f9e0ff69d22eadbb8f32b1258daaa5e2ca24d17e2393\n\
+         size 500\n",
+    )
+    .expect("write");
+    let (output, reports) = inspect_json(&[pointer]);
+    let report = &reports[0];
+    assert_eq!(
+        diagnostic_counts(report),
+        BTreeMap::from([("not_mcap".to_owned(), 1)])
+    );
+    let detail = report["diagnostics"][0]["first"]["detail"]
+        .as_str()
+        .expect("detail");
+    assert!(detail.contains("Git LFS pointer"), "{detail}");
+    assert_eq!(report["outcome"], "data_loss");
+    assert_eq!(output.status.code(), Some(3));
+}
+
+// ---- Through the record layer ----
+
+fn show_bytes(data: &[u8]) -> String {
+    format!("{data:?}")
+}
+
+/// One listed record in the terms tgm's record parsers give (the fields they do not parse, such
+/// as a message's sequence or a schema's data, are left out on both sides).
+fn listed(record: &Value) -> String {
+    let kind = record["type"].as_str().expect("type");
+    match kind {
+        "Schema" => format!(
+            "Schema {} {:?} {:?}",
+            number(record, "id"),
+            text(record, "name"),
+            text(record, "encoding")
+        ),
+        "Channel" => format!(
+            "Channel {} schema {} {:?} {:?}",
+            number(record, "id"),
+            number(record, "schema_id"),
+            text(record, "topic"),
+            text(record, "message_encoding")
+        ),
+        "Message" => format!(
+            "Message channel {} at {} {}",
+            number(record, "channel_id"),
+            number(record, "log_time"),
+            show_bytes(&bytes(record, "data"))
+        ),
+        "Metadata" => format!(
+            "Metadata {:?} {:?}",
+            text(record, "name"),
+            string_map(record, "metadata")
+        ),
+        "ChunkIndex" => format!(
+            "ChunkIndex {}..{} at {} length {}",
+            number(record, "message_start_time"),
+            number(record, "message_end_time"),
+            number(record, "chunk_start_offset"),
+            number(record, "chunk_length")
+        ),
+        "MetadataIndex" => format!(
+            "MetadataIndex {:?} at {} length {}",
+            text(record, "name"),
+            number(record, "offset"),
+            number(record, "length")
+        ),
+        "Footer" => format!(
+            "Footer summary {} offsets {} crc {}",
+            number(record, "summary_start"),
+            number(record, "summary_offset_start"),
+            number(record, "summary_crc")
+        ),
+        other => other.to_owned(),
+    }
+}
+
+fn parsed<T>(result: Result<T, wire::WireError>, what: &str) -> T {
+    result.unwrap_or_else(|error| panic!("{what}: {error}"))
+}
+
+/// One record as tgm's parsers read it, in the form of [`listed`].
+fn read_back(opcode: u8, body: &[u8], name: &str) -> String {
+    match opcode {
+        op::HEADER => "Header".to_owned(),
+        op::SCHEMA => {
+            let schema = parsed(wire::schema(body), name);
+            format!(
+                "Schema {} {:?} {:?}",
+                schema.id, schema.name, schema.encoding
+            )
+        }
+        op::CHANNEL => {
+            let channel = parsed(wire::channel(body), name);
+            format!(
+                "Channel {} schema {} {:?} {:?}",
+                channel.id, channel.schema_id, channel.topic, channel.message_encoding
+            )
+        }
+        op::MESSAGE => {
+            let message = parsed(wire::message(body), name);
+            format!(
+                "Message channel {} at {} {}",
+                message.channel_id,
+                message.log_time,
+                show_bytes(message.data)
+            )
+        }
+        op::METADATA => {
+            let metadata = parsed(wire::metadata(body), name);
+            let entries: BTreeMap<String, String> = metadata
+                .entries
+                .iter()
+                .map(|(k, v)| (k.to_string(), v.to_string()))
+                .collect();
+            format!("Metadata {:?} {entries:?}", metadata.name)
+        }
+        op::CHUNK_INDEX => {
+            let index = parsed(wire::chunk_index(body), name);
+            format!(
+                "ChunkIndex {}..{} at {} length {}",
+                index.message_start_time,
+                index.message_end_time,
+                index.chunk_start_offset,
+                index.chunk_length
+            )
+        }
+        op::METADATA_INDEX => {
+            let index = parsed(wire::metadata_index(body), name);
+            format!(
+                "MetadataIndex {:?} at {} length {}",
+                index.name, index.offset, index.length
+            )
+        }
+        op::FOOTER => {
+            let footer = parsed(wire::footer(body), name);
+            format!(
+                "Footer summary {} offsets {} crc {}",
+                footer.summary_start, footer.summary_offset_start, footer.summary_crc
+            )
+        }
+        op::ATTACHMENT => "Attachment".to_owned(),
+        op::ATTACHMENT_INDEX => "AttachmentIndex".to_owned(),
+        op::STATISTICS => "Statistics".to_owned(),
+        op::SUMMARY_OFFSET => "SummaryOffset".to_owned(),
+        op::DATA_END => "DataEnd".to_owned(),
+        other => panic!("{name}: unexpected opcode {other:#04x}"),
+    }
+}
+
+/// Every record of a file as tgm's record layer reads it: top-level records framed from the start
+/// with the data section CRC checked, chunks checked and unpacked in place of the chunk record,
+/// message indexes left out (as in the listings).
+fn records_read_by_tgm(path: &Path) -> Vec<String> {
+    let name = path.display().to_string();
+    let file = File::open(path).expect("open");
+    let mut framer = Framer::from_start(file, true).expect("framer");
+    let mut decoder = ChunkDecoder::default();
+    let mut read = Vec::new();
+    framer
+        .for_each_record(|opcode, body, offset| {
+            match opcode {
+                op::CHUNK => {
+                    let inner = decoder
+                        .records(body, Extent::Complete)
+                        .unwrap_or_else(|problem| panic!("{name}: chunk at {offset}: {problem:?}"));
+                    for record in wire::Records::new(inner) {
+                        let record = record
+                            .unwrap_or_else(|error| panic!("{name}: chunk at {offset}: {error}"));
+                        read.push(read_back(record.opcode, record.body, &name));
+                    }
+                }
+                op::MESSAGE_INDEX => {}
+                _ => read.push(read_back(opcode, body, &name)),
+            }
+            ControlFlow::Continue(())
+        })
+        .unwrap_or_else(|error| panic!("{name}: {error:?}"));
+    read
+}
+
+#[test]
+fn the_record_layer_reads_every_record_of_every_conformance_file_as_listed() {
+    let mut checked = 0;
+    for (path, listing) in cases() {
+        let expected: Vec<String> = records(&listing).iter().map(listed).collect();
+        assert_eq!(records_read_by_tgm(&path), expected, "{}", path.display());
+        checked += 1;
+    }
+    assert_eq!(checked, 416, "the suite's 416 files");
+}
+
+#[test]
+fn the_summary_reader_finds_what_the_footer_and_summary_list() {
+    for (path, listing) in cases() {
+        let name = path.display().to_string();
+        let mut file = File::open(&path).expect("open");
+        let length = file.metadata().expect("metadata").len();
+        let facts = summary::read(&mut file, length, "tgm.session").expect("read");
+        let footer = records(&listing)
+            .iter()
+            .find(|r| r["type"] == "Footer")
+            .expect("a footer");
+        assert!(facts.has_footer, "{name}");
+        assert!(facts.problems.is_empty(), "{name}: {:?}", facts.problems);
+        assert_eq!(
+            facts.has_summary,
+            number(footer, "summary_start") != 0,
+            "{name}"
+        );
+        let chunk_starts: Vec<u64> = of_type(&listing, "ChunkIndex")
+            .map(|r| number(r, "message_start_time"))
+            .collect();
+        let found: Vec<u64> = facts
+            .chunks
+            .iter()
+            .map(|chunk| chunk.message_start_time)
+            .collect();
+        assert_eq!(found, chunk_starts, "{name}");
+        let chunk_offsets: Vec<u64> = of_type(&listing, "ChunkIndex")
+            .map(|r| number(r, "chunk_start_offset"))
+            .collect();
+        let found: Vec<u64> = facts.chunks.iter().map(|chunk| chunk.offset).collect();
+        assert_eq!(found, chunk_offsets, "{name}");
+        assert_eq!(
+            facts.metadata_indexes,
+            of_type(&listing, "MetadataIndex").count(),
+            "{name}"
+        );
+        assert!(facts.session_metadata.is_empty(), "{name}");
+    }
 }
