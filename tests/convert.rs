@@ -414,8 +414,7 @@ fn a_killed_run_leaves_the_old_dataset_or_none() {
 
 #[test]
 fn python_rebuilds_one_graph_from_the_three_tables() {
-    if !python_has("pyarrow") {
-        eprintln!("SKIPPED: python3 with pyarrow is not installed (.ci/run installs it)");
+    if !python_with(&["pyarrow"]) {
         return;
     }
     let dir = tempfile::tempdir().unwrap();

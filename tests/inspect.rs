@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{diagnostic_counts, fixture};
+use common::{diagnostic_counts, fixture, python_with};
 use serde_json::Value;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -77,27 +77,28 @@ with open(sys.argv[1], "rb") as f:
     print(json.dumps({"channels": channels, "decisions": decisions, "topics": topics, "actions": actions, "session": session}))
 "#;
 
+/// What Python's `mcap` reader sees in a file; `None` (skipped) without it.
 fn python_describe(path: &Path) -> Option<Value> {
-    let output = Command::new("python3")
-        .args(["-c", PYTHON_DESCRIBE])
-        .arg(path)
-        .output();
-    match output {
-        Ok(output) if output.status.success() => {
-            Some(serde_json::from_slice(&output.stdout).expect("python prints JSON"))
-        }
-        Ok(output) => {
-            eprintln!(
-                "skipped: python3 with mcap is not available ({})",
-                String::from_utf8_lossy(&output.stderr).trim()
-            );
-            None
-        }
-        Err(error) => {
-            eprintln!("skipped: python3 not runnable ({error})");
-            None
-        }
+    python_json(PYTHON_DESCRIBE, path)
+}
+
+/// The JSON that `script` prints for `path`, run with python3 and its `mcap` package.
+fn python_json(script: &str, path: &Path) -> Option<Value> {
+    if !python_with(&["mcap"]) {
+        return None;
     }
+    let output = Command::new("python3")
+        .args(["-c", script])
+        .arg(path)
+        .output()
+        .expect("python3 runs");
+    assert!(
+        output.status.success(),
+        "python failed on {}: {}",
+        path.display(),
+        String::from_utf8_lossy(&output.stderr)
+    );
+    Some(serde_json::from_slice(&output.stdout).expect("python prints JSON"))
 }
 
 #[test]
@@ -332,18 +333,8 @@ print(json.dumps({"count": count, "last": last}))
 fn cut_files_keep_exactly_what_an_independent_reader_reads_before_the_cut() {
     for name in ["truncated", "cut_at_record"] {
         let path = fixture(&format!("broken/{name}.mcap"));
-        let python = Command::new("python3")
-            .args(["-c", PYTHON_READ_UNTIL_CUT])
-            .arg(&path)
-            .output();
-        let python: Value = match python {
-            Ok(output) if output.status.success() => {
-                serde_json::from_slice(&output.stdout).expect("python prints JSON")
-            }
-            other => {
-                eprintln!("skipped: python3 with mcap is not available ({other:?})");
-                return;
-            }
+        let Some(python) = python_json(PYTHON_READ_UNTIL_CUT, &path) else {
+            return;
         };
         let report = &json_lines(&tgm(&["inspect", "--json"], &[&path]))[0];
         assert_eq!(report["messages_read"], python["count"], "{name}");

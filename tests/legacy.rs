@@ -1,7 +1,8 @@
 //! `tgm import legacy` / `tgm export legacy` against the authors' released CSV trees and the
 //! layout their loader reads (SPEC section 7), driving the binary.
 //!
-//! The released data is read from `../shared/released/` (or `TGM_RELEASED_DIR`).
+//! The released data is read from `TGM_RELEASED_DIR`, else `../shared/released/`; the repository
+//! does not carry it, and the tests that need it skip without it (`common::released_dir`).
 
 mod common;
 
@@ -13,12 +14,6 @@ use std::path::{Path, PathBuf};
 const RELEASED_THETA: &str = "-2.739013";
 const WHO_TREE: &str = "brainstorming_data_who_2-3/csv/raw/annotated_data_brainstorming";
 const WHAT_TREE: &str = "brainstorming_data_what_all_2-3/csv/raw/annotated_data_what_all";
-
-fn released_dir() -> PathBuf {
-    std::env::var_os("TGM_RELEASED_DIR")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/released"))
-}
 
 fn tgm_ok(args: &[&str]) {
     let output = run(args);
@@ -114,19 +109,19 @@ fn assert_trees_equal(original: &Path, exported: &Path) {
 
 #[test]
 fn released_who_tree_round_trips_every_value() {
+    let Some(released) = common::released_dir() else {
+        return;
+    };
     let work = tempfile::tempdir().expect("tempdir");
     let dataset = work.path().join("who");
     let exported = work.path().join("who-csv");
     // The parent `csv/` folder: the importer descends to the one folder of sessions.
-    let csv_root = released_dir().join("brainstorming_data_who_2-3/csv");
+    let csv_root = released.join("brainstorming_data_who_2-3/csv");
     legacy("import", &csv_root, "who", &dataset);
     legacy("export", &dataset, "who", &exported);
-    assert_trees_equal(&released_dir().join(WHO_TREE), &exported);
+    assert_trees_equal(&released.join(WHO_TREE), &exported);
     // Stronger than the contract asks: the text is the same too (Python's float repr).
-    assert_eq!(
-        read_tree(&released_dir().join(WHO_TREE)),
-        read_tree(&exported)
-    );
+    assert_eq!(read_tree(&released.join(WHO_TREE)), read_tree(&exported));
 
     // The manifest names every CSV it read, with its size and hash.
     let manifest = common::read_json(&dataset.join("manifest.json"));
@@ -151,10 +146,13 @@ fn released_who_tree_round_trips_every_value() {
 
 #[test]
 fn released_what_tree_round_trips_every_value() {
+    let Some(released) = common::released_dir() else {
+        return;
+    };
     let work = tempfile::tempdir().expect("tempdir");
     let dataset = work.path().join("what");
     let exported = work.path().join("what-csv");
-    let tree = released_dir().join(WHAT_TREE);
+    let tree = released.join(WHAT_TREE);
     legacy("import", &tree, "what", &dataset);
     legacy("export", &dataset, "what", &exported);
     assert_trees_equal(&tree, &exported);
@@ -180,9 +178,12 @@ fn released_labels(tree: &Path) -> Vec<(i32, i32)> {
 
 #[test]
 fn annotating_the_imported_what_tree_reproduces_its_labels() {
+    let Some(released) = common::released_dir() else {
+        return;
+    };
     let work = tempfile::tempdir().expect("tempdir");
     let dataset = work.path().join("what");
-    let tree = released_dir().join(WHAT_TREE);
+    let tree = released.join(WHAT_TREE);
     legacy("import", &tree, "what", &dataset);
     tgm_ok(&[
         "annotate",
@@ -212,12 +213,15 @@ fn annotating_the_imported_what_tree_reproduces_its_labels() {
 
 #[test]
 fn the_who_tree_annotated_and_exported_as_what_is_the_released_what_tree() {
+    let Some(released) = common::released_dir() else {
+        return;
+    };
     // The what folder is the who folder minus its topic questions, relabelled: the logged actions
     // kept from the who tree say which decisions to leave out.
     let work = tempfile::tempdir().expect("tempdir");
     let dataset = work.path().join("who");
     let exported = work.path().join("what-csv");
-    let tree = released_dir().join(WHO_TREE);
+    let tree = released.join(WHO_TREE);
     legacy("import", &tree, "who", &dataset);
     // Before annotation the who import has no y_what: exporting `what` refuses.
     let refused = run([
@@ -242,7 +246,7 @@ fn the_who_tree_annotated_and_exported_as_what_is_the_released_what_tree() {
         RELEASED_THETA,
     ]);
     legacy("export", &dataset, "what", &exported);
-    assert_trees_equal(&released_dir().join(WHAT_TREE), &exported);
+    assert_trees_equal(&released.join(WHAT_TREE), &exported);
 }
 
 /// The checks the authors' loader makes implicitly, on one session file: markers found on the
@@ -430,12 +434,24 @@ fn a_bad_cell_is_reported_with_file_line_and_column() {
     let tree = work.path().join("tree");
     let session = tree.join("s1");
     fs::create_dir_all(&session).expect("mkdir");
-    let good = fs::read_to_string(
-        released_dir()
-            .join(WHO_TREE)
-            .join("2022-08-19_11-57-05/state_action_pairs.csv"),
-    )
-    .expect("released session");
+    // A well-formed session file to damage: the dyad fixture, converted and exported.
+    let dataset = work.path().join("dyad");
+    let exported = work.path().join("dyad-csv");
+    tgm_ok(&[
+        "convert",
+        path_str(&common::fixture("dyad.mcap")),
+        "--out",
+        path_str(&dataset),
+    ]);
+    legacy("export", &dataset, "who", &exported);
+    let exported_session = fs::read_dir(&exported)
+        .expect("exported tree")
+        .next()
+        .expect("one session folder")
+        .expect("entry")
+        .path();
+    let good = fs::read_to_string(exported_session.join("state_action_pairs.csv"))
+        .expect("exported session");
     let mut lines: Vec<String> = good.lines().take(4).map(str::to_string).collect();
     // Line 3, column 8 (the third value of P0) is not a number.
     let mut cells: Vec<String> = lines[2].split(',').map(str::to_string).collect();

@@ -2,6 +2,8 @@
 //! `mcap` package as a second, independent writer), damaged on purpose where a test says so.
 //! Expected events and diagnostics are worked out from what each test writes.
 
+mod common;
+
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{Compression, WriteOptions, Writer};
 use std::collections::BTreeMap;
@@ -682,25 +684,11 @@ fn a_file_that_is_not_mcap_is_reported_not_an_error() {
 
 // ---- A second writer: Python's `mcap` package ----
 
-/// Runs `script` with python3; `None` (with the reason printed) when python3 or its `mcap`
+/// Runs `script` with python3; `None` (skipped, see `common::skip`) when python3 or its `mcap`
 /// package is not available. CI installs it (`.ci/run`).
 fn python(script: &str, args: &[&Path]) -> Option<()> {
-    let probe = Command::new("python3")
-        .args(["-c", "import mcap, lz4, zstandard"])
-        .output();
-    match probe {
-        Ok(output) if output.status.success() => {}
-        Ok(output) => {
-            eprintln!(
-                "skipped: python3 lacks mcap/lz4/zstandard ({})",
-                String::from_utf8_lossy(&output.stderr).trim()
-            );
-            return None;
-        }
-        Err(error) => {
-            eprintln!("skipped: python3 not runnable ({error})");
-            return None;
-        }
+    if !common::python_with(&["mcap", "lz4", "zstandard"]) {
+        return None;
     }
     let output = Command::new("python3")
         .arg("-c")

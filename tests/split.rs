@@ -1,7 +1,8 @@
 //! `tgm split`: session-disjoint, reproducible splits, and normalisation statistics checked
 //! against a computation of their own from the Parquet tables (SPEC section 8).
 //!
-//! The data: the authors' released who tree (`../shared/released/` or `TGM_RELEASED_DIR`), plus a
+//! The data: the authors' released who tree (`TGM_RELEASED_DIR`, else `../shared/released/`; not
+//! carried by the repository, so the tests skip without it: `common::released_dir`), plus a
 //! simulated group of four converted and exported to the same CSV layout, imported together.
 
 mod common;
@@ -38,12 +39,6 @@ const EDGE_COLUMNS: [&str; 5] = [
 ];
 const GLOBAL_COLUMNS: [&str; 3] = ["gaze_change_share", "group_balance", "group_unevenness"];
 
-fn released_dir() -> PathBuf {
-    std::env::var_os("TGM_RELEASED_DIR")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/released"))
-}
-
 fn path_str(path: &Path) -> &str {
     path.to_str().expect("test paths are UTF-8")
 }
@@ -67,8 +62,10 @@ fn copy_tree(from: &Path, to: &Path) {
     }
 }
 
-/// The released dyads and triads plus one simulated group of four, as one imported dataset.
-fn released_plus_group_of_four(work: &Path) -> PathBuf {
+/// The released dyads and triads plus one simulated group of four, as one imported dataset;
+/// `None` without the released data.
+fn released_plus_group_of_four(work: &Path) -> Option<PathBuf> {
+    let released = common::released_dir()?;
     let recordings = work.join("sim");
     let converted = work.join("converted");
     let exported = work.join("exported");
@@ -100,7 +97,7 @@ fn released_plus_group_of_four(work: &Path) -> PathBuf {
         path_str(&exported),
     ]);
     fs::create_dir_all(&combined).expect("mkdir");
-    copy_tree(&released_dir().join(WHO_TREE), &combined);
+    copy_tree(&released.join(WHO_TREE), &combined);
     fs::create_dir_all(combined.join("sim-s3-g4")).expect("mkdir");
     copy_tree(&exported.join("sim-s3-g4"), &combined.join("sim-s3-g4"));
     let dataset = work.join("dataset");
@@ -113,12 +110,13 @@ fn released_plus_group_of_four(work: &Path) -> PathBuf {
         "--out",
         path_str(&dataset),
     ]);
-    dataset
+    Some(dataset)
 }
 
-fn released_only(work: &Path) -> PathBuf {
+/// The released dyads and triads as one imported dataset; `None` without the released data.
+fn released_only(work: &Path) -> Option<PathBuf> {
+    let tree = common::released_dir()?.join(WHO_TREE);
     let dataset = work.join("released");
-    let tree = released_dir().join(WHO_TREE);
     tgm_ok(&[
         "import",
         "legacy",
@@ -128,7 +126,7 @@ fn released_only(work: &Path) -> PathBuf {
         "--out",
         path_str(&dataset),
     ]);
-    dataset
+    Some(dataset)
 }
 
 /// Sessions of a dataset with their decision counts, read straight from `graphs.parquet`.
@@ -161,7 +159,9 @@ fn split_of(report: &Value) -> BTreeMap<String, (String, Option<u64>)> {
 #[test]
 fn paper_split_of_released_data_plus_a_group_of_four() {
     let work = tempfile::tempdir().expect("tempdir");
-    let dataset = released_plus_group_of_four(work.path());
+    let Some(dataset) = released_plus_group_of_four(work.path()) else {
+        return;
+    };
     let out = work.path().join("paper.json");
     let printed = tgm_ok(&[
         "split",
@@ -215,7 +215,9 @@ fn paper_split_of_released_data_plus_a_group_of_four() {
 #[test]
 fn splits_are_reproducible_from_the_seed() {
     let work = tempfile::tempdir().expect("tempdir");
-    let dataset = released_only(work.path());
+    let Some(dataset) = released_only(work.path()) else {
+        return;
+    };
     let before: Vec<String> = fs::read_dir(&dataset)
         .expect("dataset")
         .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
@@ -264,7 +266,9 @@ fn splits_are_reproducible_from_the_seed() {
 #[test]
 fn table_one_mix_folds_and_their_statistics() {
     let work = tempfile::tempdir().expect("tempdir");
-    let dataset = released_only(work.path());
+    let Some(dataset) = released_only(work.path()) else {
+        return;
+    };
     let out = work.path().join("mix.json");
     tgm_ok(&[
         "split",
@@ -329,7 +333,9 @@ fn table_one_mix_folds_and_their_statistics() {
 #[test]
 fn kfold_puts_every_session_in_exactly_one_fold() {
     let work = tempfile::tempdir().expect("tempdir");
-    let dataset = released_only(work.path());
+    let Some(dataset) = released_only(work.path()) else {
+        return;
+    };
     let out = work.path().join("kfold.json");
     tgm_ok(&[
         "split",

@@ -3,6 +3,7 @@
 
 use arrow::array::{Array, Float64Array, Int32Array, Int64Array, RecordBatch, StringArray};
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -124,11 +125,85 @@ pub fn read_json(path: &Path) -> serde_json::Value {
     serde_json::from_str(&text).expect("valid JSON")
 }
 
-/// Whether `python3 -c "import MODULE"` works here.
-pub fn python_has(module: &str) -> bool {
-    Command::new("python3")
-        .args(["-c", &format!("import {module}")])
-        .output()
-        .map(|o| o.status.success())
-        .unwrap_or(false)
+/// Whether this is a CI run (`CI=true`), where a test may not skip for want of data or tools.
+pub fn in_ci() -> bool {
+    std::env::var("CI").is_ok_and(|value| value.eq_ignore_ascii_case("true") || value == "1")
+}
+
+/// A test that cannot run here: `missing` names what is absent, `provide` how to supply it. On a
+/// user's machine the test returns after saying so; the message is written to stderr directly,
+/// past the test harness's capture, so `make test` shows it. In CI it fails instead, so that a
+/// green CI run has run every test.
+pub fn skip(missing: &str, provide: &str) {
+    let thread = std::thread::current();
+    let test = thread.name().unwrap_or("a test");
+    if in_ci() {
+        panic!("{test}: {missing}; {provide} (CI=true: a skip is a failure)");
+    }
+    let _ = writeln!(
+        std::io::stderr(),
+        "SKIPPED {test}: {missing}; {provide} (with CI=true this fails)"
+    );
+}
+
+/// The authors' released data (`TGM_RELEASED_DIR`, else `../shared/released` beside the
+/// checkout). It has no licence, so the repository does not carry it; `None` (after [`skip`])
+/// when it is not there. A `TGM_RELEASED_DIR` that names no folder is a mistake and fails.
+pub fn released_dir() -> Option<PathBuf> {
+    if let Some(dir) = std::env::var_os("TGM_RELEASED_DIR") {
+        let dir = PathBuf::from(dir);
+        assert!(
+            dir.is_dir(),
+            "TGM_RELEASED_DIR={} is not a folder",
+            dir.display()
+        );
+        return Some(dir);
+    }
+    let dir = repo().join("../shared/released");
+    if dir.is_dir() {
+        Some(dir)
+    } else {
+        skip(
+            &format!("the authors' released data is not at {}", dir.display()),
+            "set TGM_RELEASED_DIR to the folder holding brainstorming_data_who_2-3 and \
+             brainstorming_data_what_all_2-3",
+        );
+        None
+    }
+}
+
+/// Whether python3 can import every module of `modules`; when not, [`skip`] says which are
+/// missing (`.ci/run` installs them).
+pub fn python_with(modules: &[&str]) -> bool {
+    let probe = Command::new("python3")
+        .args(["-c", &format!("import {}", modules.join(", "))])
+        .output();
+    let problem = match probe {
+        Ok(output) if output.status.success() => return true,
+        Ok(output) => {
+            let stderr = String::from_utf8_lossy(&output.stderr);
+            let last = stderr.trim().lines().last().unwrap_or("").to_owned();
+            format!("python3 cannot import {} ({last})", modules.join(", "))
+        }
+        Err(error) => format!("python3 does not run ({error})"),
+    };
+    skip(
+        &problem,
+        &format!("run `python3 -m pip install {}`", pip_packages(modules)),
+    );
+    false
+}
+
+/// The pip packages that provide `modules` (`lz4` and `zstandard` come with `mcap`).
+fn pip_packages(modules: &[&str]) -> String {
+    let mut packages: Vec<&str> = modules
+        .iter()
+        .map(|module| match *module {
+            "lz4" | "zstandard" => "mcap",
+            other => other,
+        })
+        .collect();
+    packages.sort_unstable();
+    packages.dedup();
+    packages.join(" ")
 }
