@@ -1,4 +1,4 @@
-//! The `annotate` stage: labels from a decision's features (SPEC section 5).
+//! The `annotate` stage: labels from a decision's features (contract section 5).
 //!
 //! Annotation is a pure function of one decision's features and the pitch threshold theta, so a
 //! finished (or imported) dataset can be relabelled without its recordings.

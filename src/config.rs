@@ -1,11 +1,11 @@
 //! The pipeline's configuration: everything that changes what a recording turns into.
 //!
 //! The resolved configuration is written to the manifest with its hash, so a dataset says exactly
-//! how it was made. Defaults are the contract's (SPEC sections 2–3).
+//! how it was made. Defaults are the contract's (sections 2–3).
 
 use serde::{Deserialize, Serialize};
 
-/// Where decision points come from (SPEC section 3).
+/// Where decision points come from (contract section 3).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
 pub enum DecisionSource {

@@ -1,4 +1,4 @@
-//! Batch conversion: recordings in, one labelled dataset out (SPEC section 6).
+//! Batch conversion: recordings in, one labelled dataset out (contract section 6).
 //!
 //! Each session is a replay of its log through a [`SessionState`], in parallel across sessions.
 //! Each worker writes its session's tables to a part folder inside the staging folder, so memory

@@ -1,4 +1,4 @@
-//! The `frames` stage: every stream on one frame grid (SPEC section 2).
+//! The `frames` stage: every stream on one frame grid (contract section 2).
 //!
 //! The grid starts at the log time of the first event it is given (the reader only yields
 //! section-1 events, so other topics never move it); a message at log time t belongs to frame

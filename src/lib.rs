@@ -1,6 +1,6 @@
 //! `tgm`: turn recordings of robot-moderated small-group conversations into TGM graph datasets.
 //!
-//! Data flows one way, one module per stage of the contract (`SPEC.md`):
+//! Data flows one way, one module per stage of the contract (`docs/contract.md`):
 //!
 //! ```text
 //! record ──▶ frames ──▶ turns ──▶ features ──▶ annotate ──▶ dataset

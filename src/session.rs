@@ -5,7 +5,7 @@
 //! turn's running sums: it never keeps per-frame history, so a session of any length streams
 //! through it, and the same code could run live on a robot.
 //!
-//! Timing rules (SPEC sections 2–3), as implemented:
+//! Timing rules (contract sections 2–3), as implemented:
 //! - A frame is final once an event of a later frame arrives; each event first completes every
 //!   earlier frame, so a decision at frame f sees exactly the completed frames before f.
 //! - Logged decisions: the decision's gaze "at the decision" is the latest `RobotGaze` strictly
@@ -214,7 +214,7 @@ impl DecisionTracker {
 
 #[cfg(test)]
 mod tests {
-    //! Tiny event sequences whose features are worked out by hand from SPEC sections 2–4.
+    //! Tiny event sequences whose features are worked out by hand from contract sections 2–4.
     //! Frames are 100 ms (the default 10 Hz); times are in milliseconds from the first event.
 
     use super::*;

@@ -1,4 +1,4 @@
-//! The `turns` stage: decision points and topics (SPEC section 3).
+//! The `turns` stage: decision points and topics (contract section 3).
 //!
 //! Logged decision points are the `tgm.DecisionPoint` events themselves; this module holds the
 //! state for the other source (decision points derived from speech) and for the topic's running

@@ -30,7 +30,7 @@ fn dataset_bytes(dir: &Path) -> Vec<Vec<u8>> {
         .collect()
 }
 
-/// The labelling rule of SPEC section 5, written out again here from the contract so the test
+/// The labelling rule of contract section 5, written out again here from the contract so the test
 /// does not trust the code under test.
 fn contract_rule(
     speech_share: &[f64],

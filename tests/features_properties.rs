@@ -1,4 +1,4 @@
-//! Invariants of the decision graphs of simulated sessions (SPEC section 4), as property tests:
+//! Invariants of the decision graphs of simulated sessions (contract section 4), as property tests:
 //! whatever the group, seed and decision source, shares are shares, balances stay in their
 //! bounds and add up, cosines are cosines.
 

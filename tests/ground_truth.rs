@@ -1,7 +1,7 @@
 //! The pipeline against independent references on simulated sessions:
-//! - a naive batch re-implementation of SPEC sections 2–4 (all events in memory, every feature
-//!   recomputed from its definition for each decision), which the streaming `SessionState` must
-//!   match exactly;
+//! - a naive batch re-implementation of contract sections 2–4 (all events in memory, every
+//!   feature recomputed from its definition for each decision), which the streaming
+//!   `SessionState` must match exactly;
 //! - the simulator's ground truth of who really spoke, which the main-speaker shares must follow
 //!   within the error the simulated voice-activity detector explains.
 //!
@@ -58,7 +58,7 @@ fn simulate(group_size: usize, minutes: f64, seed: u64) -> Session {
     }
 }
 
-/// SPEC sections 2–4 computed the slow, obvious way, with the whole session in memory.
+/// contract sections 2–4 computed the slow, obvious way, with the whole session in memory.
 struct Reference<'a> {
     group_size: usize,
     origin: LogTime,

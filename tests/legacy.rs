@@ -1,5 +1,5 @@
 //! `tgm import legacy` / `tgm export legacy` against the authors' released CSV trees and the
-//! layout their loader reads (SPEC section 7), driving the binary.
+//! layout their loader reads (contract section 7), driving the binary.
 //!
 //! The released data is read from `TGM_RELEASED_DIR`, else `../shared/released/`; the repository
 //! does not carry it, and the tests that need it skip without it (`common::released_dir`).

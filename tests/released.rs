@@ -1,4 +1,4 @@
-//! The annotation heuristic against the authors' released labels (SPEC section 5).
+//! The annotation heuristic against the authors' released labels (contract section 5).
 //!
 //! Reads the released Parquet tables (`TGM_RELEASED_DIR`, else `../shared/released/`; the
 //! repository does not carry them, see `common::released_dir`) and checks
@@ -226,7 +226,7 @@ fn report_dataset_mean_theta_and_paper_literal() {
         100.0 * share
     );
     // The threshold only moves decisions whose last speaker's pitch lies between the two
-    // thresholds; SPEC section 5 measured about 98.6 %. Guard against a gross regression only.
+    // thresholds; contract section 5 measured about 98.6 %. Guard against a gross regression only.
     assert!(share > 0.95 && matched < total, "share {share}");
 
     for name in [WHO_FOLDER, WHAT_FOLDER] {
@@ -243,7 +243,8 @@ fn report_dataset_mean_theta_and_paper_literal() {
             "the rules differ on this data"
         );
         if name == WHO_FOLDER {
-            // SPEC section 5: the paper's literal wording matches only 78 % of the released labels.
+            // Contract section 5: the paper's literal wording matches only 78 % of the released
+            // labels.
             let share = matched as f64 / folder.decisions.len() as f64;
             assert!(
                 (0.775..0.785).contains(&share),

@@ -1,5 +1,5 @@
 //! `tgm split`: session-disjoint, reproducible splits, and normalisation statistics checked
-//! against a computation of their own from the Parquet tables (SPEC section 8).
+//! against a computation of their own from the Parquet tables (contract section 8).
 //!
 //! The data: the authors' released who tree (`TGM_RELEASED_DIR`, else `../shared/released/`; not
 //! carried by the repository, so the tests skip without it: `common::released_dir`), plus a

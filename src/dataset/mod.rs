@@ -1,4 +1,4 @@
-//! The `dataset` stage: a folder of three Parquet tables and a manifest (SPEC section 6).
+//! The `dataset` stage: a folder of three Parquet tables and a manifest (contract section 6).
 //!
 //! ```text
 //! DATASET/

@@ -1,6 +1,6 @@
 //! The three tables' Arrow schemas, and the conversion of a session's decisions to and from rows.
 //!
-//! Column names are the contract's (SPEC sections 4 and 6). Features are Float64: the pipeline
+//! Column names are the contract's (sections 4 and 6). Features are Float64: the pipeline
 //! computes in f64, and values imported from the authors' float32 tensors are held exactly.
 
 use super::SessionGraphs;

@@ -1,4 +1,4 @@
-//! Head-facing cosine and distance between two people (SPEC section 4, edge features).
+//! Head-facing cosine and distance between two people (contract section 4, edge features).
 
 use super::stats::RunningStats;
 use super::EdgeFeatures;

@@ -1,4 +1,4 @@
-//! Node, edge and global features of one decision's graph (SPEC section 4).
+//! Node, edge and global features of one decision's graph (contract section 4).
 
 pub mod facing;
 pub mod prosody;
@@ -137,8 +137,8 @@ pub struct GlobalFeatures {
     pub group_unevenness: f64,
 }
 
-/// The released data's edge order (SPEC section 4): pairs i<j taken by i then j, each as i→j then
-/// j→i: (0→1), (1→0), (0→2), (2→0), …, (1→2), (2→1), …
+/// The released data's edge order (contract section 4): pairs i<j taken by i then j, each as
+/// i→j then j→i: (0→1), (1→0), (0→2), (2→0), …, (1→2), (2→1), …
 pub fn edge_order(group_size: usize) -> Vec<(usize, usize)> {
     let mut order = Vec::with_capacity(group_size * group_size.saturating_sub(1));
     for i in 0..group_size {

@@ -1,4 +1,5 @@
-//! Energy and pitch statistics of one participant's audio messages (SPEC section 4, node 5–12).
+//! Energy and pitch statistics of one participant's audio messages (contract section 4, nodes
+//! 5–12).
 
 use super::stats::{RunningStats, Summary};
 use crate::record::AudioFrame;

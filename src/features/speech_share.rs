@@ -1,4 +1,5 @@
-//! Speech share, unevenness and balance of a topic so far (SPEC section 4, node 0–1, global 1).
+//! Speech share, unevenness and balance of a topic so far (contract section 4: node 0–1,
+//! global 1).
 
 /// Participation measures of every node, from its main-speaker frame counts in the topic.
 #[derive(Debug, Clone, PartialEq)]

@@ -1,4 +1,4 @@
-//! Running summary of the current turn, and the decision graph built from it (SPEC section 4).
+//! Running summary of the current turn, and the decision graph built from it (contract section 4).
 //!
 //! Only the current turn is kept, as counters and running statistics, so memory is O(|P|²)
 //! whatever the turn's or the session's length.

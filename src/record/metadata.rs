@@ -1,4 +1,4 @@
-//! The `tgm.session` metadata record: session facts and the roster (SPEC section 1,
+//! The `tgm.session` metadata record: session facts and the roster (contract section 1,
 //! `schemas/tgm.session.json`).
 
 use super::SessionInfo;

@@ -1,4 +1,4 @@
-//! The `record` stage: MCAP in, time-ordered typed events out (SPEC section 1).
+//! The `record` stage: MCAP in, time-ordered typed events out (contract section 1).
 //!
 //! Messages are routed by schema name, never by topic name, so rigs with other topic names work
 //! unchanged. Participant ids are resolved against the session's roster here, once: everything

@@ -1,4 +1,4 @@
-//! Typed events to the JSON payloads of SPEC section 1 (node indices back to participant ids).
+//! Typed events to the JSON payloads of contract section 1 (node indices back to participant ids).
 
 use crate::record::schema;
 use crate::record::{Addressee, DecisionReason, Event, EventKind};

@@ -1,4 +1,4 @@
-//! Splits by session and normalisation statistics (SPEC section 8).
+//! Splits by session and normalisation statistics (contract section 8).
 //!
 //! Sessions, never single decisions, go to a split. Each scheme starts from the sessions sorted
 //! by id and shuffles them with its own seeded generator ([`rng`]), so an assignment depends on

@@ -1,5 +1,5 @@
 """Rebuild one decision's graph arrays from the three tables, as a PyTorch Geometric or DGL
-loader would, and check them against the contract (SPEC sections 4 and 6).
+loader would, and check them against the contract (docs/contract.md sections 4 and 6).
 
 Usage: python3 rebuild_graph.py DATASET
 """

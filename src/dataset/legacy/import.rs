@@ -23,11 +23,11 @@
 //!   action is never in the layout;
 //! - node, edge and global values are kept exactly as read, as f64, in their columns — including
 //!   the released column 0 (not the paper's balance) and column 4 (constant −1), whose meanings
-//!   SPEC section 4 describes. A 0 cannot be told from a null written as 0, so prosody and
+//!   contract section 4 describes. A 0 cannot be told from a null written as 0, so prosody and
 //!   facing values are never null after an import;
 //! - `unevenness` and `group_unevenness`, which the layout lacks, are derived from the speech
 //!   shares (column 1): uneven^i = sp_i − 1/|P| and uneven_g = Σ|uneven^i|, both 0 when every
-//!   share is 0 (SPEC section 4).
+//!   share is 0 (contract section 4).
 
 use super::{
     edge_marker, node_marker, row_width, session_id_from_folder, Variant, CSV_NAME_MARK,

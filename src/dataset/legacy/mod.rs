@@ -1,4 +1,4 @@
-//! The authors' per-session CSV layout (SPEC section 7), both ways.
+//! The authors' per-session CSV layout (contract section 7), both ways.
 //!
 //! ```text
 //! DIR/
@@ -13,8 +13,8 @@
 //!
 //! Numbering, as in the released data ("episode = topic, counted up at each topic question"):
 //! a topic question belongs to the episode it opens, as its decision 0. In the dataset's own terms
-//! (SPEC section 3: `topic_index` counts the `tgm.Topic` messages before a decision, and a topic
-//! question's `tgm.Topic` comes after its decision) that is episode = `topic_index` − 1, or
+//! (contract section 3: `topic_index` counts the `tgm.Topic` messages before a decision, and a
+//! topic question's `tgm.Topic` comes after its decision) that is episode = `topic_index` − 1, or
 //! `topic_index` at a topic question; decisions before a session's first topic question count as
 //! episode 0. The decision index in the episode is `decision_index` minus the episode's first
 //! position. A dataset imported from the `what` variant has no topic questions; its
