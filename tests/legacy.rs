@@ -122,6 +122,9 @@ fn released_who_tree_round_trips_every_value() {
     assert_trees_equal(&released.join(WHO_TREE), &exported);
     // Stronger than the contract asks: the text is the same too (Python's float repr).
     assert_eq!(read_tree(&released.join(WHO_TREE)), read_tree(&exported));
+    // The released data has no nulls: no sidecar is written, the tree holds just what the
+    // released one does.
+    assert_eq!(sidecars(&exported).len(), 0);
 
     // The manifest names every CSV it read, with its size and hash.
     let manifest = common::read_json(&dataset.join("manifest.json"));
@@ -156,6 +159,283 @@ fn released_what_tree_round_trips_every_value() {
     legacy("import", &tree, "what", &dataset);
     legacy("export", &dataset, "what", &exported);
     assert_trees_equal(&tree, &exported);
+    assert_eq!(read_tree(&tree), read_tree(&exported));
+    assert_eq!(sidecars(&exported).len(), 0);
+}
+
+/// Session folder name → text of its `tgm_nulls.csv`, for the folders that have one.
+fn sidecars(tree: &Path) -> BTreeMap<String, String> {
+    let mut found = BTreeMap::new();
+    for entry in fs::read_dir(tree).unwrap_or_else(|e| panic!("{}: {e}", tree.display())) {
+        let path = entry.expect("entry").path().join("tgm_nulls.csv");
+        if path.is_file() {
+            let folder = path.parent().and_then(Path::file_name).expect("folder");
+            found.insert(
+                folder.to_string_lossy().into_owned(),
+                fs::read_to_string(&path).expect("sidecar"),
+            );
+        }
+    }
+    found
+}
+
+/// The 1-based line of the first row of `text` that opens an episode after its decision 0.
+fn first_late_episode_start(text: &str) -> usize {
+    let mut previous_episode: Option<&str> = None;
+    for (index, line) in text.lines().enumerate() {
+        let cells: Vec<&str> = line.split(',').collect();
+        if previous_episode != Some(cells[0]) && cells[1] != "0" {
+            return index + 1;
+        }
+        previous_episode = Some(cells[0]);
+    }
+    panic!("every episode starts at decision 0")
+}
+
+#[test]
+fn a_tree_of_the_other_variant_is_refused() {
+    let Some(released) = common::released_dir() else {
+        return;
+    };
+    let work = tempfile::tempdir().expect("tempdir");
+    let out = work.path().join("dataset");
+    let import = |tree: &Path, variant: &str| {
+        run([
+            "import",
+            "legacy",
+            path_str(tree),
+            "--variant",
+            variant,
+            "--out",
+            path_str(&out),
+        ])
+    };
+
+    // The what tree has no topic question and its episodes start at decision 1; as a who tree
+    // its labels would become logged actions.
+    let what_tree = released.join(WHAT_TREE);
+    let (first_session, text) = read_tree(&what_tree).pop_first().expect("a session");
+    assert!(text.lines().all(|line| line.split(',').nth(3) != Some("5")));
+    let output = import(&what_tree, "who");
+    let message = stderr(&output);
+    assert_eq!(exit_code(&output), 1, "{message}");
+    let csv = what_tree
+        .join(&first_session)
+        .join("state_action_pairs.csv");
+    assert!(message.contains(path_str(&csv)), "{message}");
+    assert!(
+        message.contains(&format!("line {}:", first_late_episode_start(&text))),
+        "{message}"
+    );
+    assert!(message.contains("--variant what"), "{message}");
+    assert!(!out.exists(), "no dataset is left behind");
+
+    // The who tree's first row is a topic question, action 5, which no what label can be.
+    let who_tree = released.join(WHO_TREE);
+    let (first_session, text) = read_tree(&who_tree).pop_first().expect("a session");
+    let first_topic_question = text
+        .lines()
+        .position(|line| line.split(',').nth(3) == Some("5"))
+        .expect("a topic question")
+        + 1;
+    let output = import(&who_tree, "what");
+    let message = stderr(&output);
+    assert_eq!(exit_code(&output), 1, "{message}");
+    let csv = who_tree.join(&first_session).join("state_action_pairs.csv");
+    assert!(message.contains(path_str(&csv)), "{message}");
+    assert!(
+        message.contains(&format!("line {first_topic_question}, column 4")),
+        "{message}"
+    );
+    assert!(message.contains("--variant who"), "{message}");
+    assert!(!out.exists(), "no dataset is left behind");
+}
+
+/// Nulls per nullable column of a dataset's node and edge tables.
+fn null_counts(dataset: &Path) -> BTreeMap<String, usize> {
+    let mut counts = BTreeMap::new();
+    for (table, columns) in [
+        (
+            "nodes.parquet",
+            &[
+                "energy_mean",
+                "energy_std",
+                "energy_min",
+                "energy_max",
+                "pitch_mean",
+                "pitch_std",
+                "pitch_min",
+                "pitch_max",
+            ][..],
+        ),
+        (
+            "edges.parquet",
+            &[
+                "facing_mean",
+                "facing_std",
+                "facing_min",
+                "facing_max",
+                "distance",
+            ][..],
+        ),
+    ] {
+        let batch = read_table(&dataset.join(table));
+        for column in columns {
+            let nulls = common::f64_column(&batch, column)
+                .iter()
+                .filter(|value| value.is_none())
+                .count();
+            counts.insert((*column).to_string(), nulls);
+        }
+    }
+    counts
+}
+
+#[test]
+fn nulls_survive_an_export_import_round_trip() {
+    let work = tempfile::tempdir().expect("tempdir");
+    let converted = work.path().join("converted");
+    let fixtures: Vec<String> = ["dyad.mcap", "triad.mcap", "group4.mcap"]
+        .iter()
+        .map(|name| common::fixture(name).display().to_string())
+        .collect();
+    let mut args = vec!["convert"];
+    args.extend(fixtures.iter().map(String::as_str));
+    args.extend(["--out", path_str(&converted)]);
+    tgm_ok(&args);
+    let original_nulls = null_counts(&converted);
+    let total_nulls: usize = original_nulls.values().sum();
+    assert!(original_nulls["pitch_mean"] > 0, "{original_nulls:?}");
+
+    let tree = work.path().join("tree");
+    let output = run([
+        "export",
+        "legacy",
+        path_str(&converted),
+        "--variant",
+        "who",
+        "--out",
+        path_str(&tree),
+    ]);
+    assert_eq!(exit_code(&output), 0, "{}", stderr(&output));
+    assert!(
+        common::stdout(&output).contains(&format!("{total_nulls} null value(s) written as 0.0")),
+        "{}",
+        common::stdout(&output)
+    );
+    // Every null cell is listed once, and holds 0.0 in the CSV the authors' loader reads.
+    let csvs = read_tree(&tree);
+    let mut listed = 0;
+    for (session, sidecar) in sidecars(&tree) {
+        let rows: Vec<Vec<&str>> = csvs[&session]
+            .lines()
+            .map(|line| line.split(',').collect())
+            .collect();
+        let mut lines = sidecar.lines();
+        assert_eq!(lines.next(), Some("line,column"));
+        for entry in lines {
+            let (line, column) = entry.split_once(',').expect("line,column");
+            let (line, column): (usize, usize) = (line.parse().unwrap(), column.parse().unwrap());
+            assert_eq!(rows[line - 1][column - 1], "0.0", "{session} {entry}");
+            listed += 1;
+        }
+    }
+    assert_eq!(listed, total_nulls);
+
+    let imported = work.path().join("imported");
+    let output = run([
+        "import",
+        "legacy",
+        path_str(&tree),
+        "--variant",
+        "who",
+        "--out",
+        path_str(&imported),
+    ]);
+    assert_eq!(exit_code(&output), 0, "{}", stderr(&output));
+    assert!(
+        common::stdout(&output).contains(&format!("{total_nulls} null value(s)")),
+        "{}",
+        common::stdout(&output)
+    );
+    assert_eq!(null_counts(&imported), original_nulls);
+    // Theta is the mean over non-null pitch: the same nulls give the same theta and labels.
+    tgm_ok(&["annotate", path_str(&imported)]);
+    let theta = |dataset: &Path| {
+        common::read_json(&dataset.join("manifest.json"))["labels"]["theta"]
+            .as_f64()
+            .expect("theta")
+    };
+    assert_eq!(theta(&imported).to_bits(), theta(&converted).to_bits());
+    let labels = |dataset: &Path| {
+        let graphs = read_table(&dataset.join("graphs.parquet"));
+        (i32_column(&graphs, "y_who"), i32_column(&graphs, "y_what"))
+    };
+    assert_eq!(labels(&imported), labels(&converted));
+    // And the tree comes back byte for byte, sidecars included.
+    let again = work.path().join("again");
+    legacy("export", &imported, "who", &again);
+    assert_eq!(read_tree(&again), csvs);
+    assert_eq!(sidecars(&again), sidecars(&tree));
+}
+
+#[test]
+fn a_sidecar_that_disagrees_with_its_csv_is_refused() {
+    let Some(released) = common::released_dir() else {
+        return;
+    };
+    let work = tempfile::tempdir().expect("tempdir");
+    let tree = work.path().join("tree");
+    let session = tree.join("s1");
+    fs::create_dir_all(&session).expect("mkdir");
+    let released = released
+        .join(WHO_TREE)
+        .join("2022-08-19_11-57-05/state_action_pairs.csv");
+    let text: String = fs::read_to_string(released)
+        .expect("released session")
+        .lines()
+        .take(3)
+        .map(|line| format!("{line}\n"))
+        .collect();
+    let csv = session.join("state_action_pairs.csv");
+    fs::write(&csv, &text).expect("write");
+    let import = |sidecar: &str| {
+        fs::write(session.join("tgm_nulls.csv"), sidecar).expect("write");
+        let output = run([
+            "import",
+            "legacy",
+            path_str(&tree),
+            "--variant",
+            "who",
+            "--out",
+            path_str(&work.path().join("ds")),
+        ]);
+        assert_eq!(exit_code(&output), 1, "{sidecar}");
+        assert!(!work.path().join("ds").exists());
+        stderr(&output)
+    };
+    // Line 2, column 16 is P0's pitch_mean (5 leading cells, P0 in column 6, then its 13
+    // values: pitch_mean is the 10th). A listed null must hold the 0.0 a null is written as.
+    let cell = text
+        .lines()
+        .nth(1)
+        .expect("row")
+        .split(',')
+        .nth(15)
+        .expect("cell");
+    assert_ne!(cell.parse::<f64>().expect("number"), 0.0);
+    let message = import("line,column\n2,16\n");
+    assert!(message.contains(path_str(&csv)), "{message}");
+    assert!(message.contains("line 2, column 16"), "{message}");
+    // Only prosody and edge values can be null: column 8 is P0's speech share.
+    let message = import("line,column\n2,8\n");
+    assert!(message.contains("line 2, column 8"), "{message}");
+    // A line the CSV does not have.
+    let message = import("line,column\n9,16\n");
+    assert!(message.contains("line 9"), "{message}");
+    // Not a sidecar.
+    let message = import("2,16\n");
+    assert!(message.contains("tgm_nulls.csv"), "{message}");
 }
 
 /// (action_type, action_target) of every row of a tree, in session-folder then row order.

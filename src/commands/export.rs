@@ -3,7 +3,7 @@
 use anyhow::Result;
 use std::path::PathBuf;
 use tgm::dataset::legacy::export::export_legacy;
-use tgm::dataset::legacy::Variant;
+use tgm::dataset::legacy::{Variant, NULLS_FILE};
 use tgm::status::Outcome;
 
 #[derive(clap::Subcommand)]
@@ -38,19 +38,25 @@ pub fn run(command: Command) -> Result<Outcome> {
             if args.json {
                 println!("{}", serde_json::to_string_pretty(&report)?);
             } else {
+                let mut notes = String::new();
+                if report.left_out_topic_questions > 0 {
+                    notes.push_str(&format!(
+                        ", {} topic question(s) left out",
+                        report.left_out_topic_questions
+                    ));
+                }
+                if report.null_values > 0 {
+                    notes.push_str(&format!(
+                        ", {} null value(s) written as 0.0 and listed in the {NULLS_FILE} of {} \
+                         session(s)",
+                        report.null_values, report.sessions_with_nulls
+                    ));
+                }
                 println!(
-                    "exported {} session(s), {} row(s) ({} variant{}) to {}",
+                    "exported {} session(s), {} row(s) ({} variant{notes}) to {}",
                     report.sessions,
                     report.rows,
                     report.variant.name(),
-                    if report.left_out_topic_questions > 0 {
-                        format!(
-                            ", {} topic question(s) left out",
-                            report.left_out_topic_questions
-                        )
-                    } else {
-                        String::new()
-                    },
                     args.out.display()
                 );
             }

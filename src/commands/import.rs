@@ -3,7 +3,7 @@
 use anyhow::Result;
 use std::path::PathBuf;
 use tgm::dataset::legacy::import::import_legacy;
-use tgm::dataset::legacy::Variant;
+use tgm::dataset::legacy::{Variant, NULLS_FILE};
 use tgm::status::Outcome;
 
 #[derive(clap::Subcommand)]
@@ -34,15 +34,24 @@ pub struct LegacyArgs {
 pub fn run(command: Command) -> Result<Outcome> {
     match command {
         Command::Legacy(args) => {
-            let manifest = import_legacy(&args.input, args.variant, &args.out, args.force)?;
+            let report = import_legacy(&args.input, args.variant, &args.out, args.force)?;
+            let manifest = &report.manifest;
             if args.json {
-                println!("{}", serde_json::to_string_pretty(&manifest)?);
+                println!("{}", serde_json::to_string_pretty(manifest)?);
             } else {
                 let decisions: u64 = manifest.inputs.iter().map(|input| input.decisions).sum();
                 println!(
-                    "imported {} session(s), {decisions} decision(s) ({} variant) into {}",
+                    "imported {} session(s), {decisions} decision(s) ({} variant{}) into {}",
                     manifest.inputs.len(),
                     args.variant.name(),
+                    if report.null_values > 0 {
+                        format!(
+                            ", {} null value(s) from the {NULLS_FILE} of {} session(s)",
+                            report.null_values, report.sessions_with_nulls
+                        )
+                    } else {
+                        String::new()
+                    },
                     args.out.display()
                 );
             }

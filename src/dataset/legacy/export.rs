@@ -3,7 +3,7 @@
 
 use super::{
     edge_marker, folder_name, format_value, legacy_numbering, node_marker, Variant, CSV_FILE,
-    GLOBAL_MARKER, SESSION_ORDER_FILE,
+    GLOBAL_MARKER, NULLS_FILE, NULLS_HEADER, SESSION_ORDER_FILE,
 };
 use crate::dataset::staging::Staging;
 use crate::dataset::{DatasetReader, SessionGraphs};
@@ -27,6 +27,10 @@ pub struct ExportReport {
     pub rows: u64,
     /// Topic questions left out (`what` variant only).
     pub left_out_topic_questions: u64,
+    /// Null values written as 0.0, each listed in its session's `tgm_nulls.csv`.
+    pub null_values: u64,
+    /// Sessions with a `tgm_nulls.csv`.
+    pub sessions_with_nulls: u64,
 }
 
 /// Export `dataset` to the CSV tree `out` (replacing it only with `replace`).
@@ -43,6 +47,8 @@ pub fn export_legacy(
         sessions: 0,
         rows: 0,
         left_out_topic_questions: 0,
+        null_values: 0,
+        sessions_with_nulls: 0,
     };
     // Lower-cased folder name → session id: two ids may differ only in case, which a
     // case-insensitive filesystem would merge.
@@ -67,10 +73,12 @@ pub fn export_legacy(
         let session_dir = staging.dir().join(&folder);
         fs::create_dir(&session_dir)
             .with_context(|| format!("creating {}", session_dir.display()))?;
-        let (rows, left_out) = write_session(&session, variant, &session_dir.join(CSV_FILE))?;
+        let written = write_session(&session, variant, &session_dir)?;
         report.sessions += 1;
-        report.rows += rows;
-        report.left_out_topic_questions += left_out;
+        report.rows += written.rows;
+        report.left_out_topic_questions += written.left_out_topic_questions;
+        report.null_values += written.null_values;
+        report.sessions_with_nulls += u64::from(written.null_values > 0);
         order.push_str(&folder);
         order.push('\n');
     }
@@ -80,21 +88,65 @@ pub fn export_legacy(
     Ok(report)
 }
 
-/// Write one session's CSV; returns (rows written, topic questions left out).
-fn write_session(session: &SessionGraphs, variant: Variant, path: &Path) -> Result<(u64, u64)> {
+/// What one session's folder holds.
+struct WrittenSession {
+    rows: u64,
+    left_out_topic_questions: u64,
+    null_values: u64,
+}
+
+/// One CSV row being written, with the 1-based columns of the nulls in it.
+#[derive(Default)]
+struct RowText {
+    text: String,
+    cells: usize,
+    null_columns: Vec<usize>,
+}
+
+impl RowText {
+    fn push(&mut self, cell: &str) {
+        if self.cells > 0 {
+            self.text.push(',');
+        }
+        self.text.push_str(cell);
+        self.cells += 1;
+    }
+
+    fn push_values<const N: usize>(&mut self, values: [Option<f64>; N]) {
+        for value in values {
+            // Nulls as 0.0, as the authors' loader would make them with nan_to_num; the sidecar
+            // says which they were.
+            self.push(&format_value(value.unwrap_or(0.0)));
+            if value.is_none() {
+                self.null_columns.push(self.cells);
+            }
+        }
+    }
+}
+
+/// Write one session's CSV into `folder`, and its `tgm_nulls.csv` when it has nulls.
+fn write_session(
+    session: &SessionGraphs,
+    variant: Variant,
+    folder: &Path,
+) -> Result<WrittenSession> {
     if session.labels.len() != session.decisions.len() {
         bail!(
             "session {:?} is not labelled; run `tgm annotate` on the dataset first",
             session.session_id
         );
     }
-    let file = File::create(path).with_context(|| format!("creating {}", path.display()))?;
+    let path = folder.join(CSV_FILE);
+    let file = File::create(&path).with_context(|| format!("creating {}", path.display()))?;
     let mut out = BufWriter::new(file);
     let group_size = session.group_size();
     let numbers = legacy_numbering(&session.decisions);
-    let mut rows = 0u64;
-    let mut left_out = 0u64;
-    let mut line = String::new();
+    let mut written = WrittenSession {
+        rows: 0,
+        left_out_topic_questions: 0,
+        null_values: 0,
+    };
+    let mut nulls = format!("{NULLS_HEADER}\n");
     for ((decision, labels), (episode, index)) in
         session.decisions.iter().zip(&session.labels).zip(numbers)
     {
@@ -103,7 +155,7 @@ fn write_session(session: &SessionGraphs, variant: Variant, path: &Path) -> Resu
             Variant::Who => logged.map_or(0, |what| u32::from(what.number())),
             Variant::What => {
                 if logged == Some(ActionKind::Topic) {
-                    left_out += 1;
+                    written.left_out_topic_questions += 1;
                     continue;
                 }
                 labels.what.with_context(|| {
@@ -114,46 +166,46 @@ fn write_session(session: &SessionGraphs, variant: Variant, path: &Path) -> Resu
                 })?
             }
         };
-        line.clear();
-        line.push_str(&format!(
-            "{episode},{index},{group_size},{action_type},{}",
-            labels.who
-        ));
+        let mut row = RowText::default();
+        for leading in [
+            episode,
+            index,
+            group_size as u64,
+            u64::from(action_type),
+            u64::from(labels.who),
+        ] {
+            row.push(&leading.to_string());
+        }
         for (node_index, node) in decision.nodes.iter().enumerate() {
-            line.push(',');
-            line.push_str(&node_marker(node_index));
-            push_values(&mut line, node.values());
+            row.push(&node_marker(node_index));
+            row.push_values(node.values());
         }
         for edge in &decision.edges {
-            line.push(',');
-            line.push_str(&edge_marker(edge.source, edge.target));
-            push_values(&mut line, edge.values());
+            row.push(&edge_marker(edge.source, edge.target));
+            row.push_values(edge.values());
         }
-        line.push(',');
-        line.push_str(GLOBAL_MARKER);
-        push_values(
-            &mut line,
-            [
-                Some(decision.global.gaze_change_share),
-                Some(decision.global.group_balance),
-            ],
-        );
-        line.push('\n');
-        out.write_all(line.as_bytes())
+        row.push(GLOBAL_MARKER);
+        row.push_values([
+            Some(decision.global.gaze_change_share),
+            Some(decision.global.group_balance),
+        ]);
+        row.text.push('\n');
+        out.write_all(row.text.as_bytes())
             .with_context(|| format!("writing {}", path.display()))?;
-        rows += 1;
+        written.rows += 1;
+        for column in &row.null_columns {
+            nulls.push_str(&format!("{},{column}\n", written.rows));
+        }
+        written.null_values += row.null_columns.len() as u64;
     }
     out.into_inner()
         .map_err(|error| error.into_error())
         .and_then(|file| file.sync_all())
         .with_context(|| format!("writing {}", path.display()))?;
-    Ok((rows, left_out))
-}
-
-fn push_values<const N: usize>(line: &mut String, values: [Option<f64>; N]) {
-    for value in values {
-        line.push(',');
-        // Nulls as 0, as the authors' loader would make them with nan_to_num.
-        line.push_str(&format_value(value.unwrap_or(0.0)));
+    if written.null_values > 0 {
+        let nulls_path = folder.join(NULLS_FILE);
+        fs::write(&nulls_path, nulls)
+            .with_context(|| format!("writing {}", nulls_path.display()))?;
     }
+    Ok(written)
 }

@@ -17,21 +17,28 @@
 //!   decision's position in the full session, counting topic questions that a `what` tree left out
 //!   (each episode's first `d` positions; an episode missing altogether is taken to have held one
 //!   decision). The exporter's numbering (see [`super`]) gives back exactly the numbers read;
+//! - the variant must fit the file: a `who` file is refused when no row is a topic question
+//!   (`action_type` 5), some `action_type` is not 0 (unknown), and an episode starts after its
+//!   decision 0 — a `what` tree, whose topic questions were left out (the released what tree's
+//!   episodes all start at decision 1). A `what` file is refused at a row whose `action_type` is
+//!   not 0..3 (a 4 or 5 is a logged action of a `who` tree);
 //! - `who` variant: `y_who` = `action_target`, the logged action = `action_type` 1..5 (0: unknown),
 //!   `y_what` null until `tgm annotate`; `what` variant: `y_who` = `action_target`, `y_what` =
 //!   `action_type` 0..3, no logged action (the layout does not keep it). The addressee of the logged
 //!   action is never in the layout;
 //! - node, edge and global values are kept exactly as read, as f64, in their columns — including
 //!   the released column 0 (not the paper's balance) and column 4 (constant −1), whose meanings
-//!   contract section 4 describes. A 0 cannot be told from a null written as 0, so prosody and
-//!   facing values are never null after an import;
+//!   contract section 4 describes. A cell listed in the session folder's `tgm_nulls.csv` (see
+//!   [`super`]) is null; it must hold 0 and be a prosody or edge value. Without the sidecar (the
+//!   released trees have none) every value is a value: a 0 cannot be told from a null written as 0;
 //! - `unevenness` and `group_unevenness`, which the layout lacks, are derived from the speech
 //!   shares (column 1): uneven^i = sp_i − 1/|P| and uneven_g = Σ|uneven^i|, both 0 when every
 //!   share is 0 (contract section 4).
 
 use super::{
-    edge_marker, node_marker, row_width, session_id_from_folder, Variant, CSV_NAME_MARK,
-    EDGE_VALUES, GLOBAL_MARKER, GLOBAL_VALUES, LEADING_COLUMNS, NODE_VALUES,
+    edge_marker, node_marker, nullable_column, row_width, session_id_from_folder, Variant,
+    CSV_NAME_MARK, EDGE_VALUES, GLOBAL_MARKER, GLOBAL_VALUES, LEADING_COLUMNS, NODE_FIXED_VALUES,
+    NODE_VALUES, NULLS_FILE, NULLS_HEADER,
 };
 use crate::annotate::Labels;
 use crate::dataset::manifest::{hash_file, table_outputs, InputEntry, InputStatus, LabelsEntry};
@@ -42,6 +49,7 @@ use crate::features::{
 };
 use crate::record::ActionKind;
 use anyhow::{anyhow, bail, Context, Result};
+use std::collections::{BTreeMap, BTreeSet};
 use std::fs;
 use std::path::{Path, PathBuf};
 
@@ -58,6 +66,18 @@ const MAX_DESCENT: usize = 4;
 pub struct SessionFile {
     pub session_id: String,
     pub csv: PathBuf,
+    /// Its `tgm_nulls.csv`, if it has one.
+    pub nulls: Option<PathBuf>,
+}
+
+/// What an import wrote.
+#[derive(Debug, Clone)]
+pub struct ImportReport {
+    pub manifest: Manifest,
+    /// Cells read back as null from the sessions' `tgm_nulls.csv`.
+    pub null_values: u64,
+    /// Sessions that had a `tgm_nulls.csv`.
+    pub sessions_with_nulls: u64,
 }
 
 /// Import the tree at `input` into the dataset `out` (replacing it only with `replace`).
@@ -66,16 +86,27 @@ pub fn import_legacy(
     variant: Variant,
     out: &Path,
     replace: bool,
-) -> Result<Manifest> {
+) -> Result<ImportReport> {
     let sessions = find_sessions(input)?;
+    let mut null_values = 0u64;
+    let mut sessions_with_nulls = 0u64;
     let mut manifest = Manifest::new(SOURCE, serde_json::json!({ "variant": variant.name() }))?;
     let staging = Staging::begin(out, replace)?;
     let mut writer = DatasetWriter::create(staging.dir(), None)?;
     for session_file in &sessions {
         let text = fs::read_to_string(&session_file.csv)
             .with_context(|| format!("reading {}", session_file.csv.display()))?;
-        let session = parse_session(&session_file.session_id, &text, variant)
+        let nulls = match &session_file.nulls {
+            Some(path) => read_nulls(path)?,
+            None => NullCells::new(),
+        };
+        let session = parse_session(&session_file.session_id, &text, variant, &nulls)
             .with_context(|| format!("{}", session_file.csv.display()))?;
+        null_values += nulls
+            .values()
+            .map(|columns| columns.len() as u64)
+            .sum::<u64>();
+        sessions_with_nulls += u64::from(session_file.nulls.is_some());
         writer.append(&session)?;
         let (size, blake3) = hash_file(&session_file.csv)?;
         manifest.inputs.push(InputEntry {
@@ -99,7 +130,57 @@ pub fn import_legacy(
     manifest.outputs = table_outputs(staging.dir(), [rows.graphs, rows.nodes, rows.edges])?;
     manifest.write(staging.dir())?;
     staging.commit()?;
-    Ok(manifest)
+    Ok(ImportReport {
+        manifest,
+        null_values,
+        sessions_with_nulls,
+    })
+}
+
+/// Null cells of one CSV: 1-based line → 0-based columns.
+pub type NullCells = BTreeMap<usize, BTreeSet<usize>>;
+
+/// Read a `tgm_nulls.csv` (errors name the sidecar and its line).
+pub fn read_nulls(path: &Path) -> Result<NullCells> {
+    let text = fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    parse_nulls(&text).with_context(|| format!("{}", path.display()))
+}
+
+fn parse_nulls(text: &str) -> Result<NullCells> {
+    let mut lines = text.lines().enumerate();
+    match lines.next() {
+        Some((_, header)) if header.trim() == NULLS_HEADER => {}
+        other => bail!(
+            "line 1: expected the header {NULLS_HEADER:?}, found {:?}",
+            other.map_or("", |(_, line)| line)
+        ),
+    }
+    let mut cells = NullCells::new();
+    for (index, line) in lines {
+        if line.trim().is_empty() {
+            continue;
+        }
+        let number = |cell: Option<&str>| {
+            cell.and_then(|cell| cell.trim().parse::<usize>().ok())
+                .filter(|&number| number >= 1)
+        };
+        let mut parts = line.split(',');
+        let (Some(row), Some(column), None) =
+            (number(parts.next()), number(parts.next()), parts.next())
+        else {
+            bail!(
+                "line {}: {line:?} is not a CSV line and column (two numbers from 1)",
+                index + 1
+            );
+        };
+        if !cells.entry(row).or_default().insert(column - 1) {
+            bail!(
+                "line {}: line {row}, column {column} is listed twice",
+                index + 1
+            );
+        }
+    }
+    Ok(cells)
 }
 
 /// The CSV file of a session folder, if it is one.
@@ -157,9 +238,11 @@ pub fn find_sessions(input: &Path) -> Result<Vec<SessionFile>> {
                         .file_name()
                         .map(|n| n.to_string_lossy().into_owned())
                         .unwrap_or_default();
+                    let nulls = folder.join(NULLS_FILE);
                     sessions.push(SessionFile {
                         session_id: session_id_from_folder(&name),
                         csv,
+                        nulls: nulls.is_file().then_some(nulls),
                     });
                 }
                 None => others.push(folder),
@@ -204,16 +287,27 @@ struct ParsedDecision {
     action_target: i64,
     /// Line of the first row (1-based), for errors.
     line: usize,
-    nodes: Vec<[f64; NODE_VALUES]>,
-    edges: Vec<[f64; EDGE_VALUES]>,
+    nodes: Vec<ParsedNode>,
+    edges: Vec<[Option<f64>; EDGE_VALUES]>,
     globals: [f64; GLOBAL_VALUES],
+}
+
+/// A node's values: those that are never null, then the prosody values, which can be.
+struct ParsedNode {
+    fixed: [f64; NODE_FIXED_VALUES],
+    prosody: [Option<f64>; NODE_VALUES - NODE_FIXED_VALUES],
 }
 
 /// One CSV row's cells, with errors that name line and column (both 1-based).
 struct Row<'a> {
     cells: Vec<&'a str>,
     line: usize,
+    /// Its cells listed in the sidecar (0-based columns).
+    nulls: &'a BTreeSet<usize>,
 }
+
+/// The null cells of a row the sidecar does not mention.
+static NO_NULLS: BTreeSet<usize> = BTreeSet::new();
 
 impl Row<'_> {
     fn integer(&self, column: usize, name: &str) -> Result<i64> {
@@ -258,6 +352,27 @@ impl Row<'_> {
         }
         Ok(values)
     }
+
+    /// Values of which the sidecar may list some as null (each must hold 0, as a null is written).
+    fn nullable_values<const N: usize>(&self, first: usize) -> Result<[Option<f64>; N]> {
+        let mut values = [None; N];
+        for (offset, slot) in values.iter_mut().enumerate() {
+            let column = first + offset;
+            let value = self.value(column)?;
+            if !self.nulls.contains(&column) {
+                *slot = Some(value);
+            } else if value != 0.0 {
+                bail!(
+                    "line {}, column {}: {NULLS_FILE} lists this cell as null, but it holds {:?} \
+                     (a null is written as 0.0)",
+                    self.line,
+                    column + 1,
+                    self.cells[column]
+                );
+            }
+        }
+        Ok(values)
+    }
 }
 
 fn parse_row(row: &Row, group_size: usize) -> Result<ParsedDecision> {
@@ -279,19 +394,34 @@ fn parse_row(row: &Row, group_size: usize) -> Result<ParsedDecision> {
             )
         })
     };
+    if let Some(column) = row
+        .nulls
+        .iter()
+        .find(|&&column| !nullable_column(column, group_size))
+    {
+        bail!(
+            "line {}, column {}: {NULLS_FILE} lists this cell as null, but only prosody and \
+             edge values can be",
+            row.line,
+            column + 1
+        );
+    }
     let episode = non_negative(0, "episode")?;
     let index = non_negative(1, "decision index")?;
     let mut column = LEADING_COLUMNS;
     let mut nodes = Vec::with_capacity(group_size);
     for node in 0..group_size {
         row.marker(column, &node_marker(node))?;
-        nodes.push(row.values::<NODE_VALUES>(column + 1)?);
+        nodes.push(ParsedNode {
+            fixed: row.values(column + 1)?,
+            prosody: row.nullable_values(column + 1 + NODE_FIXED_VALUES)?,
+        });
         column += 1 + NODE_VALUES;
     }
     let mut edges = Vec::with_capacity(group_size * group_size.saturating_sub(1));
     for (source, target) in edge_order(group_size) {
         row.marker(column, &edge_marker(source, target))?;
-        edges.push(row.values::<EDGE_VALUES>(column + 1)?);
+        edges.push(row.nullable_values(column + 1)?);
         column += 1 + EDGE_VALUES;
     }
     row.marker(column, GLOBAL_MARKER)?;
@@ -308,10 +438,17 @@ fn parse_row(row: &Row, group_size: usize) -> Result<ParsedDecision> {
     })
 }
 
-/// Parse one session's CSV text (errors name line and column; the caller adds the file).
-pub fn parse_session(session_id: &str, text: &str, variant: Variant) -> Result<SessionGraphs> {
+/// Parse one session's CSV text, with the cells its sidecar lists as null (errors name line and
+/// column; the caller adds the file).
+pub fn parse_session(
+    session_id: &str,
+    text: &str,
+    variant: Variant,
+    nulls: &NullCells,
+) -> Result<SessionGraphs> {
     let mut group_size: Option<usize> = None;
     let mut parsed: Vec<ParsedDecision> = Vec::new();
+    let mut rows_read: BTreeSet<usize> = BTreeSet::new();
     for (line_index, line) in text.lines().enumerate() {
         // pandas skips blank lines, and so does the authors' loader.
         if line.trim().is_empty() {
@@ -320,7 +457,9 @@ pub fn parse_session(session_id: &str, text: &str, variant: Variant) -> Result<S
         let row = Row {
             cells: line.split(',').collect(),
             line: line_index + 1,
+            nulls: nulls.get(&(line_index + 1)).unwrap_or(&NO_NULLS),
         };
+        rows_read.insert(row.line);
         let size_here = row.integer(2, "group size")?;
         let size_here = usize::try_from(size_here)
             .ok()
@@ -351,6 +490,10 @@ pub fn parse_session(session_id: &str, text: &str, variant: Variant) -> Result<S
         }
     }
     let group_size = group_size.ok_or_else(|| anyhow!("no rows"))?;
+    if let Some(line) = nulls.keys().find(|line| !rows_read.contains(line)) {
+        bail!("{NULLS_FILE} lists cells of line {line}, which is not a row of this file");
+    }
+    check_variant(&parsed, variant)?;
     let positions = session_positions(&parsed)?;
     let mut session = SessionGraphs {
         session_id: session_id.to_string(),
@@ -374,7 +517,7 @@ pub fn parse_session(session_id: &str, text: &str, variant: Variant) -> Result<S
             nodes: decision
                 .nodes
                 .iter()
-                .map(|v| node_features(v, group_size))
+                .map(|node| node_features(node, group_size))
                 .collect(),
             edges: edge_order(group_size)
                 .into_iter()
@@ -403,6 +546,33 @@ pub fn parse_session(session_id: &str, text: &str, variant: Variant) -> Result<S
             .sum();
     }
     Ok(session)
+}
+
+/// Refuse a `who` file that is a `what` tree (see the module documentation); a `what` file's
+/// labels are checked row by row in [`labels_of`].
+fn check_variant(parsed: &[ParsedDecision], variant: Variant) -> Result<()> {
+    if variant != Variant::Who {
+        return Ok(());
+    }
+    let has_topic_question = parsed
+        .iter()
+        .any(|decision| decision.action_type == i64::from(ActionKind::Topic.number()));
+    let has_logged_action = parsed.iter().any(|decision| decision.action_type != 0);
+    let mut episode_starts = parsed.iter().enumerate().filter(|(position, decision)| {
+        *position == 0 || parsed[position - 1].episode != decision.episode
+    });
+    let late_start = episode_starts.find(|(_, decision)| decision.index > 0);
+    match late_start {
+        Some((_, decision)) if has_logged_action && !has_topic_question => bail!(
+            "line {}: episode {} starts at decision {} and no row is a topic question \
+             (action_type 5): this is a `what` tree (topic questions left out, action_type = \
+             y_what 0..3), not a `who` tree; import it with `--variant what`",
+            decision.line,
+            decision.episode,
+            decision.index
+        ),
+        _ => Ok(()),
+    }
 }
 
 /// Each decision's position in the full session (see the module documentation).
@@ -478,8 +648,14 @@ fn labels_of(
                 .ok()
                 .filter(|&what| what <= 3)
                 .ok_or_else(|| {
+                    let hint = if ActionKind::from_number(decision.action_type).is_some() {
+                        "; it is a logged action (1 look … 5 topic question): this is a `who` \
+                         tree, import it with `--variant who`"
+                    } else {
+                        ""
+                    };
                     anyhow!(
-                        "line {}, column 4: action_type {} is not a `what` label (0..3)",
+                        "line {}, column 4: action_type {} is not a `what` label (0..3){hint}",
                         decision.line,
                         decision.action_type
                     )
@@ -495,35 +671,43 @@ fn labels_of(
     }
 }
 
-fn node_features(values: &[f64; NODE_VALUES], group_size: usize) -> NodeFeatures {
+fn node_features(node: &ParsedNode, group_size: usize) -> NodeFeatures {
+    let [balance, speech_share, turn_speaking, turn_gazed, gazed_now] = node.fixed;
+    let [energy_mean, energy_std, energy_min, energy_max, pitch_mean, pitch_std, pitch_min, pitch_max] =
+        node.prosody;
     NodeFeatures {
-        balance: values[0],
-        speech_share: values[1],
-        turn_speaking: values[2],
-        turn_gazed: values[3],
-        gazed_now: values[4],
-        energy_mean: Some(values[5]),
-        energy_std: Some(values[6]),
-        energy_min: Some(values[7]),
-        energy_max: Some(values[8]),
-        pitch_mean: Some(values[9]),
-        pitch_std: Some(values[10]),
-        pitch_min: Some(values[11]),
-        pitch_max: Some(values[12]),
+        balance,
+        speech_share,
+        turn_speaking,
+        turn_gazed,
+        gazed_now,
+        energy_mean,
+        energy_std,
+        energy_min,
+        energy_max,
+        pitch_mean,
+        pitch_std,
+        pitch_min,
+        pitch_max,
         // Zeroed below when nobody has spoken in the topic.
-        unevenness: values[1] - 1.0 / group_size as f64,
+        unevenness: speech_share - 1.0 / group_size as f64,
     }
 }
 
-fn edge_features(source: usize, target: usize, values: &[f64; EDGE_VALUES]) -> EdgeFeatures {
+fn edge_features(
+    source: usize,
+    target: usize,
+    values: &[Option<f64>; EDGE_VALUES],
+) -> EdgeFeatures {
+    let [facing_mean, facing_std, facing_min, facing_max, distance] = *values;
     EdgeFeatures {
         source,
         target,
-        facing_mean: Some(values[0]),
-        facing_std: Some(values[1]),
-        facing_min: Some(values[2]),
-        facing_max: Some(values[3]),
-        distance: Some(values[4]),
+        facing_mean,
+        facing_std,
+        facing_min,
+        facing_max,
+        distance,
     }
 }
 
@@ -563,7 +747,7 @@ mod tests {
             dyad_row(1, 0, 5, 1, (0.25, 0.75)),
         ]
         .join("\n");
-        let session = parse_session("s", &text, Variant::Who).unwrap();
+        let session = parse_session("s", &text, Variant::Who, &NullCells::new()).unwrap();
         assert_eq!(session.participants, ["p0", "p1"]);
         assert!(!session.timing_known);
         let positions: Vec<u32> = session.decisions.iter().map(|d| d.decision_index).collect();
@@ -599,7 +783,7 @@ mod tests {
             dyad_row(2, 1, 0, 0, (0.5, 0.5)),
         ]
         .join("\n");
-        let session = parse_session("s", &text, Variant::What).unwrap();
+        let session = parse_session("s", &text, Variant::What, &NullCells::new()).unwrap();
         let positions: Vec<u32> = session.decisions.iter().map(|d| d.decision_index).collect();
         // 0: [tq] 1 2 | 1: [tq] → 3 | 2: [tq] 4, then decision 1 at 5.
         assert_eq!(positions, [1, 2, 5]);
@@ -620,10 +804,96 @@ mod tests {
     }
 
     #[test]
+    fn a_what_file_read_as_who_is_refused() {
+        let what_file = [
+            dyad_row(0, 1, 3, 0, (0.5, 0.5)),
+            dyad_row(0, 2, 2, 1, (0.5, 0.5)),
+        ];
+        let error = parse_session("s", &what_file.join("\n"), Variant::Who, &NullCells::new())
+            .unwrap_err()
+            .to_string();
+        assert!(
+            error.contains("line 1: episode 0 starts at decision 1"),
+            "{error}"
+        );
+        assert!(error.contains("--variant what"), "{error}");
+        // A topic question makes it a who file, gaps or not.
+        let with_topic = [
+            dyad_row(0, 1, 3, 0, (0.5, 0.5)),
+            dyad_row(1, 0, 5, 1, (0.5, 0.5)),
+        ];
+        assert!(
+            parse_session("s", &with_topic.join("\n"), Variant::Who, &NullCells::new()).is_ok()
+        );
+        // So does an episode that starts at decision 0.
+        let no_gap = [
+            dyad_row(0, 0, 3, 0, (0.5, 0.5)),
+            dyad_row(0, 1, 2, 1, (0.5, 0.5)),
+        ];
+        assert!(parse_session("s", &no_gap.join("\n"), Variant::Who, &NullCells::new()).is_ok());
+        // Actions all unknown (a who export of a dataset without logged actions): nothing to
+        // misread.
+        let unknown = [dyad_row(0, 1, 0, 0, (0.5, 0.5))];
+        assert!(parse_session("s", &unknown.join("\n"), Variant::Who, &NullCells::new()).is_ok());
+    }
+
+    #[test]
+    fn sidecar_cells_become_nulls() {
+        // Dyad, 0-based: P0's energy_mean is column 11, E0->1's facing_mean column 34.
+        let row = dyad_row(0, 0, 1, 0, (0.5, 0.5));
+        let mut cells: Vec<&str> = row.split(',').collect();
+        cells[11] = "0.0";
+        cells[34] = "0.0";
+        let text = format!("{}\n{}", cells.join(","), cells.join(","));
+        let nulls = parse_nulls("line,column\n2,12\n2,35\n").unwrap();
+        let session = parse_session("s", &text, Variant::Who, &nulls).unwrap();
+        let decision = &session.decisions[0];
+        assert_eq!(decision.nodes[0].energy_mean, None);
+        assert_eq!(decision.nodes[0].energy_std, Some(106.0));
+        assert_eq!(decision.nodes[1].energy_mean, Some(205.0));
+        assert_eq!(decision.edges[0].facing_mean, None);
+        assert_eq!(decision.edges[0].facing_std, Some(2.0));
+        // Without the sidecar the zeros are values.
+        let plain = parse_session("s", &text, Variant::Who, &NullCells::new()).unwrap();
+        assert_eq!(plain.decisions[0].nodes[0].energy_mean, Some(0.0));
+        // A listed cell that is not 0, or cannot be null, or a line that is not a row.
+        let error = |sidecar: &str| {
+            let nulls = parse_nulls(sidecar).unwrap();
+            parse_session("s", &text, Variant::Who, &nulls)
+                .unwrap_err()
+                .to_string()
+        };
+        assert!(error("line,column\n1,13\n").contains("line 1, column 13"));
+        assert!(error("line,column\n1,8\n").contains("line 1, column 8"));
+        assert!(error("line,column\n1,6\n").contains("line 1, column 6"));
+        assert!(error("line,column\n3,12\n").contains("line 3"));
+    }
+
+    #[test]
+    fn bad_sidecars_name_their_line() {
+        let error = |text: &str| parse_nulls(text).unwrap_err().to_string();
+        assert!(error("").contains("line 1: expected the header"));
+        assert!(error("2,12\n").contains("line 1: expected the header"));
+        assert!(error("line,column\n2,12\n2,12\n")
+            .contains("line 3: line 2, column 12 is listed twice"));
+        assert!(error("line,column\n0,12\n").contains("line 2"));
+        assert!(error("line,column\n2,x\n").contains("line 2"));
+        assert!(error("line,column\n2,12,3\n").contains("line 2"));
+        let nulls = parse_nulls("line,column\n\n2,12\n2,35\n").unwrap();
+        assert_eq!(nulls, NullCells::from([(2, BTreeSet::from([11, 34]))]));
+    }
+
+    #[test]
     fn repeated_rows_of_a_decision_take_the_last_values() {
         let first = dyad_row(0, 0, 5, 1, (0.0, 0.0));
         let last = dyad_row(0, 0, 2, 0, (0.25, 0.75));
-        let session = parse_session("s", &format!("{first}\n{last}\n\n"), Variant::Who).unwrap();
+        let session = parse_session(
+            "s",
+            &format!("{first}\n{last}\n\n"),
+            Variant::Who,
+            &NullCells::new(),
+        )
+        .unwrap();
         assert_eq!(session.decisions.len(), 1);
         assert_eq!(session.decisions[0].nodes[1].speech_share, 0.75);
         // The action is the first row's.
@@ -636,8 +906,12 @@ mod tests {
 
     #[test]
     fn bad_rows_name_line_and_column() {
-        let error =
-            |text: &str, variant| format!("{:#}", parse_session("s", text, variant).unwrap_err());
+        let error = |text: &str, variant| {
+            format!(
+                "{:#}",
+                parse_session("s", text, variant, &NullCells::new()).unwrap_err()
+            )
+        };
         let good = dyad_row(0, 0, 1, 0, (0.5, 0.5));
         assert!(error(&good.replacen(",2,1,0,", ",2,1,2,", 1), Variant::Who)
             .contains("line 1, column 5: action_target 2"));

@@ -3,13 +3,19 @@
 //! ```text
 //! DIR/
 //!   <session folder>/state_action_pairs.csv   headerless, one row per decision
+//!   <session folder>/tgm_nulls.csv             the cells of that CSV that are nulls written as
+//!                                              0.0 (only where there are any)
 //!   session_order.txt                          folder names in dataset order (the authors'
 //!                                              loader skips plain files)
 //! ```
 //!
 //! A row is: episode, decision index in the episode, |P|, `action_type`, `action_target`, then `P0`
 //! and its 13 node values, `P1` …, `E0->1` and its 5 edge values, `E1->0` … (in
-//! [`crate::features::edge_order`]), then `GGA` and the 2 globals. Nulls are written as 0.
+//! [`crate::features::edge_order`]), then `GGA` and the 2 globals. Nulls are written as 0.0, as the
+//! authors' loader would make them with `nan_to_num`; the layout cannot tell them from a measured
+//! 0, so the exporter lists them in a sidecar, `tgm_nulls.csv` (header `line,column`, then the
+//! 1-based line and column of each null cell, in file order), which the importer reads back. Its
+//! name does not contain `state_action_pairs`, so the authors' loader never reads it.
 //!
 //! Numbering, as in the released data ("episode = topic, counted up at each topic question"):
 //! a topic question belongs to the episode it opens, as its decision 0. In the dataset's own terms
@@ -31,6 +37,10 @@ use crate::record::ActionKind;
 pub const CSV_FILE: &str = "state_action_pairs.csv";
 /// What the authors' loader looks for in a file name.
 pub const CSV_NAME_MARK: &str = "state_action_pairs";
+/// The sidecar of a session folder listing the cells of its CSV that hold a null.
+pub const NULLS_FILE: &str = "tgm_nulls.csv";
+/// The sidecar's header line.
+pub const NULLS_HEADER: &str = "line,column";
 /// Folder names in dataset order, written beside the session folders.
 pub const SESSION_ORDER_FILE: &str = "session_order.txt";
 /// The marker of the global block.
@@ -41,6 +51,23 @@ pub const EDGE_VALUES: usize = 5;
 pub const GLOBAL_VALUES: usize = 2;
 /// Leading integer columns: episode, decision in episode, |P|, action type, action target.
 pub const LEADING_COLUMNS: usize = 5;
+/// Node values that are never null (balance … gazed_now); the prosody values after them can be.
+pub const NODE_FIXED_VALUES: usize = 5;
+
+/// Whether the cell at `column` (0-based) of a row for a group of `group_size` is a value that
+/// the dataset allows to be null: a node's prosody values and every edge value.
+pub fn nullable_column(column: usize, group_size: usize) -> bool {
+    let Some(in_nodes) = column.checked_sub(LEADING_COLUMNS) else {
+        return false;
+    };
+    let node_columns = group_size * (1 + NODE_VALUES);
+    if in_nodes < node_columns {
+        return in_nodes % (1 + NODE_VALUES) > NODE_FIXED_VALUES;
+    }
+    let in_edges = in_nodes - node_columns;
+    let edge_columns = group_size * group_size.saturating_sub(1) * (1 + EDGE_VALUES);
+    in_edges < edge_columns && in_edges % (1 + EDGE_VALUES) != 0
+}
 
 /// Which of the two released variants a tree follows.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, clap::ValueEnum)]
@@ -327,6 +354,21 @@ mod tests {
         // Decisions before the first topic question are episode 0.
         let late_topic = [decision(0, 0, Some(Look)), decision(1, 0, Some(Look))];
         assert_eq!(legacy_numbering(&late_topic), vec![(0, 0), (0, 1)]);
+    }
+
+    #[test]
+    fn nullable_columns_are_prosody_and_edge_values() {
+        // Dyad: P0 at 5, its values 6..=18 (prosody 11..=18); P1 at 19, prosody 25..=32;
+        // E0->1 at 33, values 34..=38; E1->0 at 39, values 40..=44; GGA at 45, globals 46, 47.
+        let nullable: Vec<usize> = (0..row_width(2))
+            .filter(|&column| nullable_column(column, 2))
+            .collect();
+        let expected: Vec<usize> = (11..=18)
+            .chain(25..=32)
+            .chain(34..=38)
+            .chain(40..=44)
+            .collect();
+        assert_eq!(nullable, expected);
     }
 
     #[test]
