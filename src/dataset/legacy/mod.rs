@@ -66,7 +66,7 @@ pub fn nullable_column(column: usize, group_size: usize) -> bool {
     }
     let in_edges = in_nodes - node_columns;
     let edge_columns = group_size * group_size.saturating_sub(1) * (1 + EDGE_VALUES);
-    in_edges < edge_columns && in_edges % (1 + EDGE_VALUES) != 0
+    in_edges < edge_columns && !in_edges.is_multiple_of(1 + EDGE_VALUES)
 }
 
 /// Which of the two released variants a tree follows.
