@@ -447,3 +447,60 @@ fn check_statistics(dataset: &Path, report: &Value, train: &BTreeSet<String>) {
         }
     }
 }
+
+#[test]
+fn paper_scheme_holds_out_groups_of_four_and_larger() {
+    let work = tempfile::tempdir().expect("tempdir");
+    let recordings = work.path().join("sim");
+    let dataset = work.path().join("dataset");
+    tgm_ok(&[
+        "simulate",
+        "--out",
+        path_str(&recordings),
+        "--groups",
+        "2,2,3,3,4,5,6",
+        "--minutes",
+        "0.5",
+        "--seed",
+        "5",
+    ]);
+    tgm_ok(&[
+        "convert",
+        path_str(&recordings),
+        "--out",
+        path_str(&dataset),
+    ]);
+    // Group sizes straight from the dataset.
+    let graphs = read_table(&dataset.join("graphs.parquet"));
+    let sizes: BTreeMap<String, i32> = str_column(&graphs, "session_id")
+        .into_iter()
+        .zip(common::i32_column(&graphs, "group_size"))
+        .map(|(id, size)| (id.expect("id"), size.expect("size")))
+        .collect();
+    assert_eq!(
+        sizes.values().copied().collect::<BTreeSet<_>>(),
+        BTreeSet::from([2, 3, 4, 5, 6])
+    );
+    let out = work.path().join("paper.json");
+    tgm_ok(&[
+        "split",
+        path_str(&dataset),
+        "--scheme",
+        "paper",
+        "--seed",
+        "1",
+        "--out",
+        path_str(&out),
+    ]);
+    let splits = split_of(&read_json(&out));
+    assert_eq!(splits.len(), 7);
+    for (session, (split, _)) in &splits {
+        let unseen = sizes[session] >= 4;
+        assert_eq!(
+            split == "test_unseen_size",
+            unseen,
+            "{session} (group of {}) is in {split}",
+            sizes[session]
+        );
+    }
+}

@@ -4,14 +4,15 @@
 //! by id and shuffles them with its own seeded generator ([`rng`]), so an assignment depends on
 //! the seed and the dataset alone (not on hash order, thread count or platform).
 //!
-//! - `paper`: groups of four → `test_unseen_size`; of the rest, ⌈10 %⌉ of the sessions → `test`,
+//! - `paper`: groups of four and larger → `test_unseen_size`; of the rest, ⌈10 %⌉ of the sessions → `test`,
 //!   ⌈1/6⌉ of the remainder → `validation`, the others → `train` (the authors' code uses
 //!   scikit-learn's `train_test_split`, which rounds the held-out share up the same way).
 //! - `dyad`, `triad`, `mix` (Table I of the paper): 12 sessions (12 dyads, 12 triads, or 6 of each)
 //!   → `cross_validation`, dealt into `--folds` folds (default 6, so 10 train + 2 validation per
 //!   fold; `mix` deals dyads and triads separately so each fold holds both); the sizes the subset
-//!   leaves out (triads and groups of four for `dyad`; dyads and groups of four for `triad`; the
-//!   other dyads and triads and the groups of four for `mix`) → `test`; other sessions → `unused`.
+//!   leaves out (triads and groups of four and larger for `dyad`; dyads and groups of four and
+//!   larger for `triad`; the other dyads and triads and the groups of four and larger for `mix`) →
+//!   `test`; other sessions → `unused`.
 //! - `kfold`: every session → `cross_validation`, dealt into `--folds` folds (default 5).
 //!
 //! Normalisation statistics ([`stats`]) come from the training sessions only: the `train` split,
@@ -37,8 +38,9 @@ const TABLE_ONE_SESSIONS: usize = 12;
 /// Folds of the paper's cross-validation.
 const TABLE_ONE_FOLDS: usize = 6;
 const DEFAULT_KFOLD_FOLDS: usize = 5;
-/// The group size held out as "unseen".
-const UNSEEN_GROUP_SIZE: usize = 4;
+/// The smallest group size held out as "unseen": the paper trains on dyads and triads only, so
+/// every larger group is a size the models have not seen.
+const SMALLEST_UNSEEN_GROUP_SIZE: usize = 4;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
@@ -176,7 +178,7 @@ pub fn assign(
         Scheme::Paper => {
             let mut rest: Vec<usize> = Vec::new();
             for (index, session) in sorted.iter().enumerate() {
-                if session.group_size == UNSEEN_GROUP_SIZE {
+                if session.group_size >= SMALLEST_UNSEEN_GROUP_SIZE {
                     places[index] = (Split::TestUnseenSize, None);
                 } else {
                     rest.push(index);
@@ -200,7 +202,9 @@ pub fn assign(
             let folds = folds.unwrap_or(TABLE_ONE_FOLDS);
             let dyads = of_size(2, &mut rng);
             let triads = of_size(3, &mut rng);
-            let fours = of_size(UNSEEN_GROUP_SIZE, &mut rng);
+            let larger: Vec<usize> = (0..sorted.len())
+                .filter(|&index| sorted[index].group_size >= SMALLEST_UNSEEN_GROUP_SIZE)
+                .collect();
             let (per_dyads, per_triads) = match scheme {
                 Scheme::Dyad => (TABLE_ONE_SESSIONS, 0),
                 Scheme::Triad => (0, TABLE_ONE_SESSIONS),
@@ -239,7 +243,7 @@ pub fn assign(
             for &index in triads[per_triads..].iter().filter(|_| test_triads) {
                 places[index] = (Split::Test, None);
             }
-            for index in fours {
+            for index in larger {
                 places[index] = (Split::Test, None);
             }
         }
@@ -422,6 +426,43 @@ mod tests {
         assert_eq!(count(&assignments, Split::Test, None), 3);
         assert_eq!(count(&assignments, Split::Validation, None), 5);
         assert_eq!(count(&assignments, Split::Train, None), 22);
+    }
+
+    #[test]
+    fn every_group_larger_than_three_is_unseen() {
+        let mut all = sessions(6, 4, 1);
+        for (size, id) in [(5, "s5-00"), (6, "s6-00"), (7, "s7-00")] {
+            all.push(SessionSummary {
+                session_id: id.to_string(),
+                group_size: size,
+                decisions: 10,
+            });
+        }
+        let paper = assign(&all, Scheme::Paper, 3, None).unwrap();
+        for assignment in &paper {
+            assert_eq!(
+                assignment.split == Split::TestUnseenSize,
+                assignment.group_size >= 4,
+                "{assignment:?}"
+            );
+        }
+        // 10 dyads and triads: 1 test, ⌈9/6⌉ = 2 validation, 7 train.
+        assert_eq!(count(&paper, Split::Test, None), 1);
+        assert_eq!(count(&paper, Split::Validation, None), 2);
+        assert_eq!(count(&paper, Split::Train, None), 7);
+        // Table I subsets test on the sizes they leave out, larger groups included.
+        let mut table_one = sessions(12, 12, 1);
+        table_one.extend(all.iter().filter(|s| s.group_size > 4).cloned());
+        for scheme in [Scheme::Dyad, Scheme::Triad, Scheme::Mix] {
+            let assigned = assign(&table_one, scheme, 3, None).unwrap();
+            for size in 4..=7 {
+                assert_eq!(
+                    count(&assigned, Split::Test, Some(size)),
+                    1,
+                    "{scheme:?} {size}"
+                );
+            }
+        }
     }
 
     #[test]
