@@ -201,6 +201,23 @@ pub fn convert(
     let parts: Vec<SessionPart> = parts.into_iter().map(|(_, part)| part).collect();
 
     let mut converted: Vec<&SessionPart> = parts.iter().filter(|p| p.part.is_some()).collect();
+    if converted.is_empty() {
+        // An empty dataset would pass for a result; there is none, so nothing is written.
+        let reasons: Vec<String> = parts
+            .iter()
+            .map(|part| {
+                format!(
+                    "{}: {}",
+                    part.entry.path,
+                    part.entry.skip_reason.as_deref().unwrap_or("skipped")
+                )
+            })
+            .collect();
+        bail!(
+            "no session could be converted, so no dataset was written: {}",
+            reasons.join("; ")
+        );
+    }
     converted.sort_by(|a, b| a.entry.session_id.cmp(&b.entry.session_id));
     for pair in converted.windows(2) {
         if pair[0].entry.session_id == pair[1].entry.session_id {

@@ -159,15 +159,15 @@ fn inspect_json(files: &[PathBuf]) -> (Output, Vec<Value>) {
     (output, reports)
 }
 
-/// A valid non-TGM file: described as listed, and only the diagnostics of a file that holds
-/// nothing of the contract.
+/// A valid non-TGM file: described as listed, with only the diagnostics of a file that holds
+/// nothing of the contract; two of them are fatal, so it is not clean.
 fn assert_reads_as_listed(report: &Value, listing: &Value, name: &str) {
     let expected = expected_channels(listing);
     let messages: u64 = expected.values().map(|c| c.2).sum();
     assert_eq!(report["messages_read"], messages, "{name}");
     assert_eq!(report["messages_used"], 0, "{name}");
     assert_eq!(report["tgm"], false, "{name}");
-    assert_eq!(report["outcome"], "clean", "{name}");
+    assert_eq!(report["outcome"], "data_loss", "{name}");
     let channels = report["channels"].as_array().expect("channels");
     assert_eq!(channels.len(), expected.len(), "{name}");
     for channel in channels {
@@ -202,7 +202,7 @@ fn inspect_describes_every_conformance_file_as_listed() {
         assert_eq!(report["file"], name.as_str());
         assert_reads_as_listed(report, listing, &name);
     }
-    assert_eq!(output.status.code(), Some(0));
+    assert_eq!(output.status.code(), Some(3));
 
     let text = Command::new(env!("CARGO_BIN_EXE_tgm"))
         .arg("inspect")
@@ -211,7 +211,7 @@ fn inspect_describes_every_conformance_file_as_listed() {
         .expect("tgm runs");
     let stdout = String::from_utf8_lossy(&text.stdout);
     assert!(stdout.contains("not a TGM recording"), "{stdout}");
-    assert_eq!(text.status.code(), Some(0));
+    assert_eq!(text.status.code(), Some(3));
 }
 
 #[test]

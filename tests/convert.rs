@@ -265,6 +265,35 @@ fn a_mixed_batch_reports_and_leaves_out_broken_sessions() {
 }
 
 #[test]
+fn a_batch_with_no_convertible_session_writes_nothing_and_fails() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("dataset");
+    let no_session = fixture("broken/no_session.mcap");
+    let output = convert(&[&no_session], &out, &[]);
+    assert_eq!(exit_code(&output), 1, "{}", stderr(&output));
+    assert!(
+        stderr(&output).contains("no_session.mcap"),
+        "{}",
+        stderr(&output)
+    );
+    assert!(!out.exists());
+    // Left out by --strict alone: the same.
+    let nan = fixture("broken/nan_energy.mcap");
+    assert_eq!(exit_code(&convert(&[&nan], &out, &["--strict"])), 1);
+    assert!(!out.exists());
+    // An existing dataset is kept, even with --force.
+    assert_eq!(exit_code(&convert(&[&fixture("dyad.mcap")], &out, &[])), 0);
+    let before = dataset_bytes(&out);
+    assert_eq!(exit_code(&convert(&[&no_session], &out, &["--force"])), 1);
+    assert_eq!(dataset_bytes(&out), before);
+    let names: Vec<_> = fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(names, vec!["dataset".to_string()]);
+}
+
+#[test]
 fn an_existing_dataset_is_replaced_only_with_force() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("dataset");

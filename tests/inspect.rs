@@ -344,3 +344,47 @@ fn cut_files_keep_exactly_what_an_independent_reader_reads_before_the_cut() {
         assert_eq!(truncated["first"]["log_time"], python["last"], "{name}");
     }
 }
+
+#[test]
+fn a_valid_mcap_file_with_nothing_of_the_contract_is_not_clean() {
+    // A camera log: valid MCAP, but no tgm.session metadata and no channel of the contract, so
+    // `convert` would leave it out. Inspect describes it, and must not call it clean.
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("camera.mcap");
+    let file = std::fs::File::create(&path).expect("create");
+    let mut writer = mcap::WriteOptions::new()
+        .create(std::io::BufWriter::new(file))
+        .expect("writer");
+    writer
+        .add_schema_with_id(1, "camera.Frame", "jsonschema", b"{}")
+        .expect("schema");
+    writer
+        .add_channel_with_id(1, 1, "/camera", "json", &BTreeMap::new())
+        .expect("channel");
+    for index in 0..3u64 {
+        let header = mcap::records::MessageHeader {
+            channel_id: 1,
+            sequence: index as u32,
+            log_time: 1_000 + index,
+            publish_time: 1_000 + index,
+        };
+        writer
+            .write_to_known_channel(&header, b"{}")
+            .expect("message");
+    }
+    writer.finish().expect("finish");
+    drop(writer);
+
+    let output = tgm(&["inspect", "--json"], &[&path]);
+    let reports = json_lines(&output);
+    assert_eq!(reports[0]["tgm"], false);
+    assert_eq!(reports[0]["messages_read"], 3);
+    let kinds = diagnostic_counts(&reports[0]);
+    assert_eq!(kinds.get("missing_session_metadata"), Some(&1), "{kinds:?}");
+    assert_eq!(kinds.get("no_tgm_messages"), Some(&1), "{kinds:?}");
+    assert_eq!(reports[0]["outcome"], "data_loss");
+    assert_eq!(output.status.code(), Some(3));
+    let text = tgm(&["inspect"], &[&path]);
+    assert!(String::from_utf8_lossy(&text.stdout).contains("not a TGM recording"));
+    assert_eq!(text.status.code(), Some(3));
+}

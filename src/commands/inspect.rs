@@ -8,9 +8,9 @@
 //!
 //! A valid MCAP file that is not a TGM recording (no `tgm.session` metadata and no channel of the
 //! contract's schemas, e.g. the MCAP conformance files) is described with one line saying so and
-//! its generic channel facts. Its missing session and contract messages do not count against the
-//! exit code: inspect's job is describing, and those only matter to `convert`. Any other problem
-//! in it (damage, truncation) does.
+//! its generic channel facts. Its missing session and contract messages are fatal diagnostics like
+//! any other, so it exits 3: `convert` would leave it out, and a script checking recordings
+//! before a conversion must not be told such a file is clean.
 
 use anyhow::Result;
 use serde::Serialize;
@@ -206,15 +206,7 @@ impl FileReport {
         let tgm = session.is_some()
             || diagnostics.count(DiagnosticKind::BadRoster) > 0
             || stats.channels.iter().any(|channel| channel.contract);
-        let counts_against = |summary: &&DiagnosticSummary| {
-            summary.severity >= Severity::Loss
-                && (tgm
-                    || !matches!(
-                        summary.kind,
-                        DiagnosticKind::MissingSessionMetadata | DiagnosticKind::NoTgmMessages
-                    ))
-        };
-        let outcome = if diagnostics.summaries().any(|s| counts_against(&s)) {
+        let outcome = if diagnostics.worst() >= Some(Severity::Loss) {
             Outcome::DataLoss
         } else {
             Outcome::Clean
