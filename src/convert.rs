@@ -12,7 +12,7 @@ use crate::config::PipelineConfig;
 use crate::dataset::manifest::{hash_file, table_outputs, InputEntry, InputStatus, LabelsEntry};
 use crate::dataset::reader::add_pitch_means;
 use crate::dataset::relabel::{label_session, LabelsTheta, Threshold, CHUNK_DECISIONS};
-use crate::dataset::staging::Staging;
+use crate::dataset::staging::{Staging, DATASET};
 use crate::dataset::writer::{LabelInfo, TableRows};
 use crate::dataset::{DatasetReader, DatasetWriter, Manifest, SessionGraphs};
 use crate::record::{Diagnostics, Recording, Severity};
@@ -165,7 +165,7 @@ pub fn convert(
     options: &ConvertOptions,
     progress: &ProgressHooks,
 ) -> Result<ConvertReport> {
-    let staging = Staging::begin(destination, options.replace)?;
+    let staging = Staging::begin(destination, &DATASET, options.replace)?;
     let parts_dir = staging.dir().join(".parts");
     fs::create_dir(&parts_dir).with_context(|| format!("creating {}", parts_dir.display()))?;
 

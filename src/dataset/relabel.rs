@@ -2,7 +2,7 @@
 
 use super::manifest::{table_outputs, LabelsEntry};
 use super::reader::add_pitch_means;
-use super::staging::Staging;
+use super::staging::{restore_interrupted, Staging, DATASET};
 use super::writer::LabelInfo;
 use super::{DatasetReader, DatasetWriter, Manifest, SessionGraphs};
 use crate::annotate::{annotate_graph, PitchMean, Rule};
@@ -56,7 +56,10 @@ pub fn label_session(session: &mut SessionGraphs, rule: Rule, theta: f64) {
 /// Relabel a finished dataset in place, crash-safe: the relabelled tables and manifest are
 /// written into a staging folder that replaces the dataset (see [`super::staging`]).
 pub fn relabel_dataset(dataset: &Path, rule: Rule, threshold: Threshold) -> Result<Manifest> {
+    restore_interrupted(dataset, &DATASET)?;
     let mut manifest = Manifest::read(dataset)?;
+    // Taken before the first pass, so no other run replaces the dataset while it is read.
+    let staging = Staging::begin(dataset, &DATASET, true)?;
 
     // Pass 1: theta over the whole dataset, from the one column it needs.
     let mut pitch_mean = PitchMean::default();
@@ -65,7 +68,6 @@ pub fn relabel_dataset(dataset: &Path, rule: Rule, threshold: Threshold) -> Resu
 
     // Pass 2: write all three tables afresh into a staging copy; nodes and edges come out as
     // they were (same rows, same writer), graphs with the new labels.
-    let staging = Staging::begin(dataset, true)?;
     let label_info = LabelInfo {
         rule: rule.id().to_string(),
         theta: resolved.theta,

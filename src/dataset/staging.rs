@@ -1,79 +1,303 @@
-//! Write aside, then rename into place: a dataset folder is either the finished old one, the
-//! finished new one, or absent — never half-written.
+//! Write aside, then rename into place: an output folder is either the finished old one, the
+//! finished new one, or absent — never half-written — and nothing tgm did not write is replaced.
 //!
-//! A run writes into `.NAME.tgm-staging-PID` beside the destination `NAME`. To finish, an existing
-//! destination is first renamed to `.NAME.tgm-replaced-PID`, the staging folder is renamed to `NAME`,
-//! and the replaced one is removed. A run killed before the first rename leaves only a stale staging
-//! folder, removed by the next run; one killed between the two renames leaves the old dataset under
-//! its `replaced` name, which the next run renames back before it starts. (Linux has an atomic
-//! exchange of two paths, but not every filesystem supports it; two renames work everywhere.)
+//! A run first takes the destination's lock: `.NAME.tgm-lock` beside the destination `NAME`, held
+//! with an advisory `flock` for the whole run and holding the `host=` and `pid=` of its holder
+//! (for the messages only). A second run on the same destination is refused at once, naming the
+//! first. The kernel lets go of the lock when its holder dies, so a lock file whose lock is free
+//! is stale and taken over with a notice; this holds on macOS and on shared storage alike, where
+//! a process id says nothing about liveness.
+//!
+//! Under the lock, the run writes into `.NAME.tgm-staging-PID`. To finish, an existing
+//! destination is first renamed to `.NAME.tgm-replaced-PID`, the staging folder is renamed to
+//! `NAME`, and the replaced one is removed. Whoever holds the lock is the only run on that
+//! destination, so any staging or replaced folder it finds beside it was left by a run that died:
+//! a staging folder is removed, and a replaced one is renamed back if the destination is missing
+//! (a kill between the two renames), or removed if a finished destination took its place. Every
+//! command that reads a dataset first puts back one left moved aside ([`restore_interrupted`]).
+//! (Linux has an atomic exchange of two paths, but not every filesystem supports it; two renames
+//! work everywhere.)
+//!
+//! A destination that is a symbolic link is followed: the output goes where the link points, and
+//! the link stays.
 
 use anyhow::{bail, Context, Result};
-use std::fs;
+use std::fs::{self, File, OpenOptions};
+use std::io::{Read, Seek, Write};
+use std::os::unix::fs::MetadataExt;
+use std::os::unix::io::AsRawFd;
 use std::path::{Path, PathBuf};
 
 const STAGING_MARK: &str = "tgm-staging-";
 const REPLACED_MARK: &str = "tgm-replaced-";
+const LOCK_MARK: &str = "tgm-lock";
+/// Links followed at most, as the kernel does (Linux `MAXSYMLINKS`).
+const MAX_LINKS: usize = 40;
 
-/// A staging folder for one dataset destination.
-pub struct Staging {
-    destination: PathBuf,
-    dir: PathBuf,
-    committed: bool,
+/// What tgm writes at a destination, and how to recognise one it wrote: `--force` replaces only
+/// that, and an empty folder; anything else stays untouched.
+pub struct OutputKind {
+    /// For messages: "a tgm dataset".
+    pub name: &'static str,
+    /// Why the existing folder at the path is not one (`None` when it is).
+    pub not_one: fn(&Path) -> Option<String>,
 }
 
-fn hidden_sibling(destination: &Path, mark: &str, pid: u32) -> Result<PathBuf> {
+/// A dataset folder: `manifest.json` written by tgm, and only the files it lists.
+pub const DATASET: OutputKind = OutputKind {
+    name: "a tgm dataset",
+    not_one: not_a_dataset,
+};
+
+fn not_a_dataset(dir: &Path) -> Option<String> {
+    let manifest_path = dir.join(super::MANIFEST_FILE);
+    let manifest: serde_json::Value = match fs::read_to_string(&manifest_path) {
+        Ok(text) => match serde_json::from_str(&text) {
+            Ok(value) => value,
+            Err(error) => return Some(format!("its manifest.json does not parse: {error}")),
+        },
+        Err(error) => return Some(format!("no manifest.json ({error})")),
+    };
+    // Any format version: a dataset of another tgm version is still one tgm wrote.
+    if manifest["tool"]["name"] != "tgm" {
+        return Some("its manifest.json was not written by tgm".to_string());
+    }
+    let Some(outputs) = manifest["outputs"].as_array() else {
+        return Some("its manifest.json lists no outputs".to_string());
+    };
+    let mut listed: Vec<&str> = outputs
+        .iter()
+        .filter_map(|output| output["file"].as_str())
+        .collect();
+    listed.push(super::MANIFEST_FILE);
+    unexpected_entry(dir, |name, _| listed.contains(&name))
+}
+
+/// The first entry of `dir` that `expected(name, is_dir)` does not accept, as a reason.
+pub fn unexpected_entry(dir: &Path, expected: impl Fn(&str, bool) -> bool) -> Option<String> {
+    let entries = match fs::read_dir(dir) {
+        Ok(entries) => entries,
+        Err(error) => return Some(format!("it cannot be listed ({error})")),
+    };
+    for entry in entries {
+        let Ok(entry) = entry else {
+            return Some("it cannot be listed".to_string());
+        };
+        let is_dir = entry.file_type().is_ok_and(|kind| kind.is_dir());
+        let name = entry.file_name().to_string_lossy().into_owned();
+        if !expected(&name, is_dir) {
+            return Some(format!("it holds {name}, which tgm did not write there"));
+        }
+    }
+    None
+}
+
+/// A staging folder for one destination, and the destination's lock.
+pub struct Staging {
+    destination: PathBuf,
+    kind: &'static OutputKind,
+    dir: PathBuf,
+    committed: bool,
+    // Last, so that it is let go of only after `drop` has removed an unfinished staging folder.
+    _lock: DestinationLock,
+}
+
+fn hidden_sibling(destination: &Path, suffix: &str) -> Result<PathBuf> {
     let name = destination
         .file_name()
         .with_context(|| format!("{} has no folder name", destination.display()))?
         .to_string_lossy();
-    Ok(destination.with_file_name(format!(".{name}.{mark}{pid}")))
+    Ok(destination.with_file_name(format!(".{name}.{suffix}")))
 }
 
-fn process_is_alive(pid: u32) -> bool {
-    Path::new("/proc").join(pid.to_string()).exists()
+fn parent_of(path: &Path) -> &Path {
+    match path.parent() {
+        Some(parent) if !parent.as_os_str().is_empty() => parent,
+        _ => Path::new("."),
+    }
 }
 
-/// Clean up after runs that were killed: remove their staging folders, and restore a dataset
-/// that was moved aside but never replaced.
-fn recover(destination: &Path) -> Result<()> {
-    let Some(parent) = destination.parent() else {
-        return Ok(());
+/// The path a destination's symbolic links lead to (the path itself when it is none); the last
+/// target need not exist.
+fn follow_links(destination: &Path) -> Result<PathBuf> {
+    let mut path = destination.to_path_buf();
+    for _ in 0..MAX_LINKS {
+        match fs::symlink_metadata(&path) {
+            Ok(metadata) if metadata.file_type().is_symlink() => {
+                let target =
+                    fs::read_link(&path).with_context(|| format!("reading {}", path.display()))?;
+                path = parent_of(&path).join(target);
+            }
+            _ => {
+                if path != destination {
+                    tracing::debug!(
+                        "{} is a symbolic link: writing {}",
+                        destination.display(),
+                        path.display()
+                    );
+                }
+                return Ok(path);
+            }
+        }
+    }
+    bail!(
+        "{}: more than {MAX_LINKS} symbolic links in a row",
+        destination.display()
+    )
+}
+
+fn exists(path: &Path) -> bool {
+    fs::symlink_metadata(path).is_ok()
+}
+
+/// Why the existing `destination` may not be replaced (`None`: it may, with `replace`).
+fn refusal(destination: &Path, kind: &OutputKind) -> Option<String> {
+    let metadata = fs::symlink_metadata(destination).ok()?;
+    if !metadata.is_dir() {
+        return Some("it is not a folder".to_string());
+    }
+    (kind.not_one)(destination)
+}
+
+fn is_empty_dir(path: &Path) -> bool {
+    fs::read_dir(path).is_ok_and(|mut entries| entries.next().is_none())
+}
+
+/// The advisory lock on one destination, held while a run writes it.
+struct DestinationLock {
+    path: PathBuf,
+    _file: File,
+}
+
+impl DestinationLock {
+    fn take(destination: &Path) -> Result<DestinationLock> {
+        let path = hidden_sibling(destination, LOCK_MARK)?;
+        loop {
+            let mut file = OpenOptions::new()
+                .read(true)
+                .write(true)
+                .create(true)
+                .truncate(false)
+                .open(&path)
+                .with_context(|| format!("creating the lock {}", path.display()))?;
+            // SAFETY: flock on a descriptor this function owns; it reads and writes no memory.
+            if unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } != 0 {
+                let error = std::io::Error::last_os_error();
+                if error.raw_os_error() == Some(libc::EWOULDBLOCK) {
+                    bail!(
+                        "{} is being written by another tgm ({}); wait for it to finish, or \
+                         stop it",
+                        destination.display(),
+                        holder(&mut file)
+                    );
+                }
+                return Err(error).with_context(|| format!("locking {}", path.display()));
+            }
+            // Its last holder removes the lock file before letting go of it: a lock taken on a
+            // file removed in between guards nothing, so try again on the file now there.
+            let same_file = match (file.metadata(), fs::metadata(&path)) {
+                (Ok(held), Ok(named)) => held.dev() == named.dev() && held.ino() == named.ino(),
+                _ => false,
+            };
+            if !same_file {
+                continue;
+            }
+            let previous = holder(&mut file);
+            if !previous.is_empty() {
+                tracing::warn!(
+                    "taking over the lock of {} from a tgm run that is no longer running ({previous})",
+                    destination.display()
+                );
+            }
+            file.set_len(0)
+                .and_then(|()| file.rewind())
+                .and_then(|()| write!(file, "host={}\npid={}\n", host_name(), std::process::id()))
+                .with_context(|| format!("writing the lock {}", path.display()))?;
+            return Ok(DestinationLock { path, _file: file });
+        }
+    }
+}
+
+impl Drop for DestinationLock {
+    fn drop(&mut self) {
+        // Removed while still held (the file closes after this), so no other run ever holds a
+        // lock on a file that is about to be removed.
+        let _ = fs::remove_file(&self.path);
+    }
+}
+
+/// "pid 1234 on host lab-3", from a lock file's text ("" when it holds none).
+fn holder(file: &mut File) -> String {
+    let mut text = String::new();
+    if file
+        .rewind()
+        .and_then(|()| file.read_to_string(&mut text))
+        .is_err()
+    {
+        return String::new();
+    }
+    let field = |key: &str| {
+        text.lines()
+            .find_map(|line| line.strip_prefix(key)?.strip_prefix('='))
+            .map(str::trim)
+            .filter(|value| !value.is_empty())
     };
-    let parent = if parent.as_os_str().is_empty() {
-        Path::new(".")
-    } else {
-        parent
-    };
+    match (field("pid"), field("host")) {
+        (Some(pid), Some(host)) => format!("pid {pid} on host {host}"),
+        (Some(pid), None) => format!("pid {pid}"),
+        (None, Some(host)) => format!("on host {host}"),
+        (None, None) => String::new(),
+    }
+}
+
+fn host_name() -> String {
+    let mut buffer = [0u8; 256];
+    // SAFETY: the buffer is valid for its whole length, which is what gethostname may write.
+    if unsafe { libc::gethostname(buffer.as_mut_ptr().cast(), buffer.len()) } != 0 {
+        return "unknown".to_string();
+    }
+    let end = buffer.iter().position(|&b| b == 0).unwrap_or(buffer.len());
+    String::from_utf8_lossy(&buffer[..end]).into_owned()
+}
+
+/// Under the destination's lock: remove the staging folders of runs that died, and put back a
+/// destination one of them moved aside but never replaced. Only folders are touched.
+fn recover(destination: &Path, kind: &OutputKind) -> Result<()> {
     let Some(name) = destination
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
     else {
         return Ok(());
     };
-    let Ok(entries) = fs::read_dir(parent) else {
+    let Ok(entries) = fs::read_dir(parent_of(destination)) else {
         return Ok(());
     };
-    for entry in entries.flatten() {
-        let file_name = entry.file_name().to_string_lossy().into_owned();
-        let Some(rest) = file_name.strip_prefix(&format!(".{name}.")) else {
-            continue;
-        };
-        let (mark, pid) = if let Some(pid) = rest.strip_prefix(STAGING_MARK) {
-            (STAGING_MARK, pid)
-        } else if let Some(pid) = rest.strip_prefix(REPLACED_MARK) {
-            (REPLACED_MARK, pid)
-        } else {
-            continue;
-        };
-        let Ok(pid) = pid.parse::<u32>() else {
-            continue;
-        };
-        if pid == std::process::id() || process_is_alive(pid) {
+    let prefix = format!(".{name}.");
+    let mut left: Vec<(PathBuf, bool)> = entries
+        .flatten()
+        .filter_map(|entry| {
+            let file_name = entry.file_name().to_string_lossy().into_owned();
+            let rest = file_name.strip_prefix(&prefix)?;
+            let replaced = if rest.starts_with(STAGING_MARK) {
+                false
+            } else if rest.starts_with(REPLACED_MARK) {
+                true
+            } else {
+                return None;
+            };
+            Some((entry.path(), replaced))
+        })
+        .collect();
+    left.sort();
+    for (path, replaced) in left {
+        if !fs::symlink_metadata(&path).is_ok_and(|metadata| metadata.is_dir()) {
+            tracing::warn!(
+                "leaving {} as it is: not a folder, so not one tgm left",
+                path.display()
+            );
             continue;
         }
-        let path = entry.path();
-        if mark == REPLACED_MARK && !destination.exists() {
+        if replaced && !exists(destination) {
             tracing::warn!(
                 "restoring {} from an interrupted run ({})",
                 destination.display(),
@@ -81,6 +305,12 @@ fn recover(destination: &Path) -> Result<()> {
             );
             fs::rename(&path, destination)
                 .with_context(|| format!("restoring {}", destination.display()))?;
+        } else if replaced && (kind.not_one)(&path).is_some() {
+            tracing::warn!(
+                "leaving {} as it is: it is not {}",
+                path.display(),
+                kind.name
+            );
         } else {
             tracing::info!("removing {} left by an interrupted run", path.display());
             fs::remove_dir_all(&path).with_context(|| format!("removing {}", path.display()))?;
@@ -89,49 +319,99 @@ fn recover(destination: &Path) -> Result<()> {
     Ok(())
 }
 
+/// Before reading the dataset (or other output) at `path`: if it is missing because a run was
+/// killed between its two renames, put it back (with a notice). Fails, naming it, while another
+/// run holds its lock.
+pub fn restore_interrupted(path: &Path, kind: &OutputKind) -> Result<()> {
+    let destination = follow_links(path)?;
+    if exists(&destination) {
+        return Ok(());
+    }
+    let Some(name) = destination.file_name() else {
+        return Ok(());
+    };
+    let prefix = format!(".{}.{REPLACED_MARK}", name.to_string_lossy());
+    let moved_aside = fs::read_dir(parent_of(&destination)).is_ok_and(|entries| {
+        entries
+            .flatten()
+            .any(|entry| entry.file_name().to_string_lossy().starts_with(&prefix))
+    });
+    if !moved_aside {
+        return Ok(());
+    }
+    let _lock = DestinationLock::take(&destination)?;
+    recover(&destination, kind)
+}
+
 impl Staging {
-    /// Start writing a dataset that will end up at `destination`. Refuses an existing destination
-    /// unless `replace` is set.
-    pub fn begin(destination: &Path, replace: bool) -> Result<Staging> {
-        if let Some(parent) = destination.parent() {
-            if !parent.as_os_str().is_empty() {
-                fs::create_dir_all(parent)
-                    .with_context(|| format!("creating {}", parent.display()))?;
+    /// Start writing `kind` at `destination`, under its lock. An existing destination is
+    /// refused unless `replace` is set and it is one of `kind` (an empty folder is taken
+    /// as it is); anything else there is refused even then.
+    pub fn begin(destination: &Path, kind: &'static OutputKind, replace: bool) -> Result<Staging> {
+        let destination = follow_links(destination)?;
+        let parent = parent_of(&destination);
+        fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
+        let lock = DestinationLock::take(&destination)?;
+        recover(&destination, kind)?;
+        if exists(&destination) && !is_empty_dir(&destination) {
+            if let Some(reason) = refusal(&destination, kind) {
+                bail!(
+                    "{} exists and is not {} ({reason}); tgm replaces nothing else, even with \
+                     --force: choose another output, or move it away yourself",
+                    destination.display(),
+                    kind.name
+                );
+            }
+            if !replace {
+                bail!(
+                    "{} already exists; pass --force to replace it",
+                    destination.display()
+                );
             }
         }
-        recover(destination)?;
-        if destination.exists() && !replace {
-            bail!(
-                "{} already exists; pass --force to replace it",
-                destination.display()
-            );
-        }
-        let dir = hidden_sibling(destination, STAGING_MARK, std::process::id())?;
-        if dir.exists() {
-            fs::remove_dir_all(&dir).with_context(|| format!("removing {}", dir.display()))?;
-        }
+        let dir = hidden_sibling(
+            &destination,
+            &format!("{STAGING_MARK}{}", std::process::id()),
+        )?;
         fs::create_dir(&dir).with_context(|| format!("creating {}", dir.display()))?;
         Ok(Staging {
-            destination: destination.to_path_buf(),
+            destination,
+            kind,
             dir,
             committed: false,
+            _lock: lock,
         })
     }
 
-    /// Where to write the dataset's files.
+    /// Where to write the output's files.
     pub fn dir(&self) -> &Path {
         &self.dir
     }
 
+    /// Where the output ends up (symbolic links followed).
     pub fn destination(&self) -> &Path {
         &self.destination
     }
 
-    /// Move the finished dataset into place.
+    /// Move the finished output into place.
     pub fn commit(mut self) -> Result<()> {
         sync_dir(&self.dir)?;
-        let replaced = if self.destination.exists() {
-            let aside = hidden_sibling(&self.destination, REPLACED_MARK, std::process::id())?;
+        // An empty folder at the destination is replaced by the rename itself, which fails
+        // instead if anything has been put into it since.
+        let replaced = if exists(&self.destination) && !is_empty_dir(&self.destination) {
+            // Checked again: the lock keeps other tgm runs out, not people.
+            if let Some(reason) = refusal(&self.destination, self.kind) {
+                bail!(
+                    "{} changed while it was being replaced and is no longer {} ({reason}); \
+                     it is left as it is",
+                    self.destination.display(),
+                    self.kind.name
+                );
+            }
+            let aside = hidden_sibling(
+                &self.destination,
+                &format!("{REPLACED_MARK}{}", std::process::id()),
+            )?;
             fs::rename(&self.destination, &aside)
                 .with_context(|| format!("moving {} aside", self.destination.display()))?;
             Some(aside)
@@ -139,13 +419,9 @@ impl Staging {
             None
         };
         fs::rename(&self.dir, &self.destination)
-            .with_context(|| format!("moving the new dataset to {}", self.destination.display()))?;
+            .with_context(|| format!("moving the new output to {}", self.destination.display()))?;
         self.committed = true;
-        if let Some(parent) = self.destination.parent() {
-            if !parent.as_os_str().is_empty() {
-                sync_dir(parent)?;
-            }
-        }
+        sync_dir(parent_of(&self.destination))?;
         if let Some(aside) = replaced {
             fs::remove_dir_all(&aside)
                 .with_context(|| format!("removing the replaced {}", aside.display()))?;
@@ -163,7 +439,7 @@ impl Drop for Staging {
 }
 
 fn sync_dir(dir: &Path) -> Result<()> {
-    fs::File::open(dir)
+    File::open(dir)
         .and_then(|handle| handle.sync_all())
         .with_context(|| format!("syncing {}", dir.display()))
 }

@@ -22,6 +22,7 @@ pub mod rng;
 pub mod stats;
 
 use crate::dataset::manifest::hash_file;
+use crate::dataset::staging::{restore_interrupted, DATASET};
 use crate::dataset::MANIFEST_FILE;
 use anyhow::{bail, ensure, Result};
 use rng::SplitMix64;
@@ -364,6 +365,7 @@ pub fn split_dataset(
     seed: u64,
     folds: Option<usize>,
 ) -> Result<SplitReport> {
+    restore_interrupted(dataset, &DATASET)?;
     let (_, manifest_hash) = hash_file(&dataset.join(MANIFEST_FILE))?;
     let tables = Tables::load(dataset)?;
     let sessions = tables.sessions()?;

@@ -5,12 +5,14 @@ use super::{
     edge_marker, folder_name, format_value, legacy_numbering, node_marker, Variant, CSV_FILE,
     GLOBAL_MARKER, NULLS_FILE, NULLS_HEADER, SESSION_ORDER_FILE,
 };
-use crate::dataset::staging::Staging;
+use crate::dataset::staging::{
+    restore_interrupted, unexpected_entry, OutputKind, Staging, DATASET,
+};
 use crate::dataset::{DatasetReader, SessionGraphs};
 use crate::record::ActionKind;
 use anyhow::{bail, Context, Result};
 use serde::Serialize;
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::fs::{self, File};
 use std::io::{BufWriter, Write};
 use std::path::Path;
@@ -33,14 +35,42 @@ pub struct ExportReport {
     pub sessions_with_nulls: u64,
 }
 
-/// Export `dataset` to the CSV tree `out` (replacing it only with `replace`).
+/// A tree [`export_legacy`] wrote: its session order file, and for each line of it a folder
+/// holding only the CSV file. The authors' released trees are not one (their order file sits a
+/// level up), so `--force` never replaces them.
+pub const EXPORTED_TREE: OutputKind = OutputKind {
+    name: "a tree written by tgm export legacy",
+    not_one: not_an_export,
+};
+
+fn not_an_export(dir: &Path) -> Option<String> {
+    let order = match fs::read_to_string(dir.join(SESSION_ORDER_FILE)) {
+        Ok(order) => order,
+        Err(error) => return Some(format!("no {SESSION_ORDER_FILE} ({error})")),
+    };
+    let folders: BTreeSet<&str> = order.lines().collect();
+    unexpected_entry(dir, |name, is_dir| {
+        name == SESSION_ORDER_FILE || (is_dir && folders.contains(name))
+    })
+    .or_else(|| {
+        folders.iter().find_map(|folder| {
+            unexpected_entry(&dir.join(folder), |name, is_dir| {
+                !is_dir && name == CSV_FILE
+            })
+        })
+    })
+}
+
+/// Export `dataset` to the CSV tree `out` (replacing it only with `replace`, and only a tree this
+/// function wrote).
 pub fn export_legacy(
     dataset: &Path,
     out: &Path,
     variant: Variant,
     replace: bool,
 ) -> Result<ExportReport> {
-    let staging = Staging::begin(out, replace)?;
+    restore_interrupted(dataset, &DATASET)?;
+    let staging = Staging::begin(out, &EXPORTED_TREE, replace)?;
     let mut reader = DatasetReader::open(dataset)?;
     let mut report = ExportReport {
         variant,

@@ -42,7 +42,7 @@ use super::{
 };
 use crate::annotate::Labels;
 use crate::dataset::manifest::{hash_file, table_outputs, InputEntry, InputStatus, LabelsEntry};
-use crate::dataset::staging::Staging;
+use crate::dataset::staging::{Staging, DATASET};
 use crate::dataset::{DatasetWriter, Manifest, SessionGraphs};
 use crate::features::{
     edge_order, DecisionGraph, EdgeFeatures, GlobalFeatures, LoggedAction, NodeFeatures,
@@ -91,7 +91,7 @@ pub fn import_legacy(
     let mut null_values = 0u64;
     let mut sessions_with_nulls = 0u64;
     let mut manifest = Manifest::new(SOURCE, serde_json::json!({ "variant": variant.name() }))?;
-    let staging = Staging::begin(out, replace)?;
+    let staging = Staging::begin(out, &DATASET, replace)?;
     let mut writer = DatasetWriter::create(staging.dir(), None)?;
     for session_file in &sessions {
         let text = fs::read_to_string(&session_file.csv)
