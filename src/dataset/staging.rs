@@ -185,10 +185,9 @@ impl DestinationLock {
                 let error = std::io::Error::last_os_error();
                 if error.raw_os_error() == Some(libc::EWOULDBLOCK) {
                     bail!(
-                        "{} is being written by another tgm ({}); wait for it to finish, or \
-                         stop it",
+                        "{} is being written by another tgm{}; wait for it to finish, or stop it",
                         destination.display(),
-                        holder(&mut file)
+                        holder_of_held(&mut file)
                     );
                 }
                 return Err(error).with_context(|| format!("locking {}", path.display()));
@@ -224,6 +223,19 @@ impl Drop for DestinationLock {
         // lock on a file that is about to be removed.
         let _ = fs::remove_file(&self.path);
     }
+}
+
+/// " (pid 1234 on host lab-3)" for a lock another run holds. Its holder writes its name just
+/// after taking the lock, so an empty file is read again for a moment before giving up on it.
+fn holder_of_held(file: &mut File) -> String {
+    for _ in 0..50 {
+        let name = holder(file);
+        if !name.is_empty() {
+            return format!(" ({name})");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    String::new()
 }
 
 /// "pid 1234 on host lab-3", from a lock file's text ("" when it holds none).
@@ -418,8 +430,15 @@ impl Staging {
         } else {
             None
         };
-        fs::rename(&self.dir, &self.destination)
-            .with_context(|| format!("moving the new output to {}", self.destination.display()))?;
+        if let Err(error) = fs::rename(&self.dir, &self.destination) {
+            if let Some(aside) = &replaced {
+                // Put the old one back now rather than leave it to the next run.
+                let _ = fs::rename(aside, &self.destination);
+            }
+            return Err(error).with_context(|| {
+                format!("moving the new output to {}", self.destination.display())
+            });
+        }
         self.committed = true;
         sync_dir(parent_of(&self.destination))?;
         if let Some(aside) = replaced {
