@@ -1,10 +1,14 @@
 # The README's two commands are `make demo` and `make test`.
 CARGO ?= cargo
 
-.PHONY: demo test lint fixtures bench build
+.PHONY: demo test lint fixtures bench build profiling
 
 build:
 	$(CARGO) build --release --locked
+
+# The release build with line tables and symbols, for callgrind and perf: target/profiling/tgm.
+profiling:
+	$(CARGO) build --profile profiling --locked
 
 # Convert the bundled good fixtures with the embedded defaults (no arguments).
 demo: build

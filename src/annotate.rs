@@ -20,8 +20,8 @@ pub enum Rule {
     BrainstormV1,
     /// The paper's wording: `who` = the lowest speech share among those who did not speak in the
     /// last turn (`turn_speaking == 0`); if everyone spoke, the condition cannot hold and is
-    /// dropped: the lowest speech share of everyone. This is the reading SPEC section 5 measures
-    /// at 78 % of the released `who` labels (2675 of 3424).
+    /// dropped: the lowest speech share of everyone. This reading matches 78 % of the released
+    /// `who` labels (2675 of 3424).
     #[value(name = "paper-literal")]
     #[serde(rename = "paper-literal")]
     PaperLiteral,

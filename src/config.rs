@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 pub enum DecisionSource {
     /// The `tgm.DecisionPoint` messages the robot logged.
     Logged,
-    /// Derived from speech: a new main speaker after at least `min_pause` seconds.
+    /// Derived from speech: a new main speaker after a pause of at least `--min-pause` seconds.
     Speech,
 }
 

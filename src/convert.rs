@@ -15,7 +15,7 @@ use crate::dataset::relabel::{label_session, LabelsTheta, Threshold, CHUNK_DECIS
 use crate::dataset::staging::{Staging, DATASET};
 use crate::dataset::writer::{LabelInfo, TableRows};
 use crate::dataset::{DatasetReader, DatasetWriter, Manifest, SessionGraphs};
-use crate::record::{Diagnostics, Recording, Severity};
+use crate::record::{Diagnostics, LogTime, Recording, Severity};
 use crate::session::SessionState;
 use crate::status::Outcome;
 use anyhow::{bail, Context, Result};
@@ -129,6 +129,35 @@ struct SessionPart {
     part: Option<PathBuf>,
     /// Skipped, or converted with messages skipped.
     lost_data: bool,
+    log: SessionLog,
+}
+
+/// What a session's log lines say, kept until every session is done.
+#[derive(Default)]
+struct SessionLog {
+    diagnostics: Diagnostics,
+    /// The session's first log time, for diagnostics' times in seconds.
+    start: Option<LogTime>,
+}
+
+impl SessionPart {
+    /// Each diagnostic once, then whether the session was left out. Logged after the batch, in
+    /// input order: workers finish in no fixed order.
+    fn log(&self) {
+        for summary in self.log.diagnostics.summaries() {
+            tracing::warn!("{}", summary.display_from(self.log.start));
+        }
+        if self.entry.status == InputStatus::Skipped {
+            let reason = self.entry.skip_reason.as_deref().unwrap_or_default();
+            match self.log.diagnostics.worst() {
+                // The fatal diagnostic just logged is the reason.
+                Some(Severity::Fatal) => {
+                    tracing::warn!("{}: left out of the dataset", self.entry.path)
+                }
+                _ => tracing::warn!("{}: left out of the dataset: {reason}", self.entry.path),
+            }
+        }
+    }
 }
 
 /// Labels the parts' decisions and writes them, in session-id order, as the dataset's tables.
@@ -199,6 +228,9 @@ pub fn convert(
     });
     parts.sort_by_key(|&(ordinal, _)| ordinal);
     let parts: Vec<SessionPart> = parts.into_iter().map(|(_, part)| part).collect();
+    for part in &parts {
+        part.log();
+    }
 
     let mut converted: Vec<&SessionPart> = parts.iter().filter(|p| p.part.is_some()).collect();
     if converted.is_empty() {
@@ -284,23 +316,25 @@ fn convert_session(
         skip_reason: None,
         diagnostics: Vec::new(),
     };
-    match replay_session(path, part_dir, options, progress, &mut entry) {
+    let mut log = SessionLog::default();
+    match replay_session(path, part_dir, options, progress, &mut entry, &mut log) {
         Ok(lost_data) => {
             entry.status = InputStatus::Converted;
             SessionPart {
                 entry,
                 part: Some(part_dir.to_path_buf()),
                 lost_data,
+                log,
             }
         }
         Err(reason) => {
-            tracing::warn!("{}: skipped: {reason:#}", path.display());
             entry.skip_reason = Some(format!("{reason:#}"));
             entry.decisions = 0;
             SessionPart {
                 entry,
                 part: None,
                 lost_data: true,
+                log,
             }
         }
     }
@@ -313,6 +347,7 @@ fn replay_session(
     options: &ConvertOptions,
     progress: &ProgressHooks,
     entry: &mut InputEntry,
+    log: &mut SessionLog,
 ) -> Result<bool> {
     let (size, blake3) = hash_file(path)?;
     entry.size = size;
@@ -325,6 +360,7 @@ fn replay_session(
         entry.group_size = Some(info.group_size());
     }
     let Some(info) = info else {
+        log.diagnostics = recording.diagnostics().clone();
         return Err(skip_reason(recording.diagnostics(), entry, options));
     };
     // Decisions go to the part as they come, a chunk at a time, so memory does not grow with
@@ -349,7 +385,7 @@ fn replay_session(
     };
     let mut state = SessionState::new(info.group_size(), &options.config);
     let mut since_report = 0u64;
-    recording.replay(|event| {
+    let stats = recording.replay(|event| {
         state.push(&event, &mut chunk.decisions);
         if chunk.decisions.len() >= CHUNK_DECISIONS {
             flush(&mut chunk, &mut decisions);
@@ -360,6 +396,8 @@ fn replay_session(
             since_report = 0;
         }
     });
+    log.diagnostics = recording.diagnostics().clone();
+    log.start = stats.start_log_time();
     (progress.messages)(since_report);
     state.finish(&mut chunk.decisions);
     flush(&mut chunk, &mut decisions);

@@ -2,14 +2,34 @@
 //! exit code. This is the only place that decides exit codes (the model is in `tgm::status`).
 
 use clap::{Parser, Subcommand};
+use std::io::IsTerminal;
 use std::process::ExitCode;
+use tgm::record::diagnostics::escape;
 use tgm::status::{EXIT_FAILED, EXIT_USAGE};
+use tracing_subscriber::field::MakeExt;
 
+#[macro_use]
 mod commands;
+
+const AFTER_HELP: &str = concat!(
+    "Examples:
+  tgm convert                                   # the demo: bundled sessions -> ./tgm-demo-dataset
+  tgm simulate -o sims --groups 2,3,4 --minutes 10
+  tgm inspect sims/sim-s0-g2.mcap
+  tgm convert sims -o dataset --jobs 2
+  tgm annotate dataset --rule paper-literal
+  tgm export legacy dataset -o legacy-csv --variant who
+  tgm split dataset --scheme paper --seed 1
+
+`tgm COMMAND --help` describes each command, with its examples.
+
+",
+    exit_codes!()
+);
 
 /// Turn recordings of robot-moderated group conversations into TGM graph datasets.
 #[derive(Parser)]
-#[command(name = "tgm", version, about, propagate_version = true)]
+#[command(name = "tgm", version, about, propagate_version = true, after_help = AFTER_HELP)]
 struct Cli {
     /// More log output on stderr (-v debug, -vv trace).
     #[arg(short, long, action = clap::ArgAction::Count, global = true)]
@@ -24,12 +44,20 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Write simulated MCAP sessions (and their ground truth).
+    #[command(after_help = commands::simulate::AFTER_HELP)]
     Simulate(commands::simulate::Args),
     /// Describe recordings: session, streams, decisions, diagnostics.
+    #[command(after_help = commands::inspect::AFTER_HELP)]
     Inspect(commands::inspect::Args),
     /// Convert recordings into a Parquet graph dataset.
+    #[command(
+        after_help = commands::convert::AFTER_HELP,
+        override_usage = "tgm convert [OPTIONS] <INPUTS>... --out <DATASET>\n       \
+                          tgm convert [OPTIONS]  (the demo)"
+    )]
     Convert(commands::convert::Args),
     /// Relabel a finished dataset in place.
+    #[command(after_help = commands::annotate::AFTER_HELP)]
     Annotate(commands::annotate::Args),
     /// Export a dataset to another layout.
     #[command(subcommand)]
@@ -38,6 +66,7 @@ enum Command {
     #[command(subcommand)]
     Import(commands::import::Command),
     /// Assign sessions to splits and compute normalisation statistics.
+    #[command(after_help = commands::split::AFTER_HELP)]
     Split(commands::split::Args),
 }
 
@@ -50,7 +79,12 @@ fn main() -> ExitCode {
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
-    let cli = match Cli::try_parse() {
+    let parsed = Cli::try_parse().and_then(|cli| match &cli.command {
+        // A rule between options that clap cannot state is still a usage error.
+        Command::Split(args) => args.check().map(|()| cli),
+        _ => Ok(cli),
+    });
+    let cli = match parsed {
         Ok(cli) => cli,
         Err(error) => {
             let code = if error.use_stderr() { EXIT_USAGE } else { 0 };
@@ -86,9 +120,25 @@ fn init_logging(verbose: u8, quiet: bool) {
     };
     let filter = tracing_subscriber::EnvFilter::try_from_env("TGM_LOG")
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(level));
+    // Colour only for a person at a terminal who has not asked for none (https://no-color.org).
+    let colour = std::io::stderr().is_terminal()
+        && std::env::var_os("NO_COLOR").is_none_or(|value| value.is_empty());
+    // Messages carry file names, session ids and topics from the recordings: their control
+    // characters are escaped, so a log line is one line and cannot drive the terminal.
+    let fields = tracing_subscriber::fmt::format::debug_fn(|writer, field, value| {
+        let text = format!("{value:?}");
+        if field.name() == "message" {
+            write!(writer, "{}", escape(&text))
+        } else {
+            write!(writer, "{}={}", field.name(), escape(&text))
+        }
+    })
+    .delimited(" ");
     tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
+        .with_ansi(colour)
+        .fmt_fields(fields)
         .with_target(false)
         .without_time()
         .init();

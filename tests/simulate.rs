@@ -119,13 +119,13 @@ fn prints_one_line_per_file_and_gives_unique_session_ids() {
 }
 
 #[test]
-fn bad_arguments_fail_with_a_message() {
+fn bad_arguments_are_usage_errors_with_a_message() {
     let out = tempfile::tempdir().unwrap();
     let zero = tgm(&["simulate", "--groups", "0"], out.path());
-    assert_eq!(zero.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&zero.stderr).contains("group size"));
+    assert_eq!(zero.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&zero.stderr).contains("--groups"));
     let negative = tgm(&["simulate", "--minutes=-1", "--groups", "2"], out.path());
-    assert_eq!(negative.status.code(), Some(1));
+    assert_eq!(negative.status.code(), Some(2));
     let usage = tgm(&["simulate", "--groups", "two"], out.path());
     assert_eq!(usage.status.code(), Some(2));
 }

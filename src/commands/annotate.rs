@@ -1,10 +1,21 @@
 //! `tgm annotate DATASET`: relabel a finished dataset in place, without the recordings.
 
+use super::arguments;
 use anyhow::Result;
 use std::path::PathBuf;
 use tgm::annotate::Rule;
 use tgm::dataset::relabel::{relabel_dataset, Threshold};
+use tgm::record::diagnostics::escape;
 use tgm::status::Outcome;
+
+pub const AFTER_HELP: &str = concat!(
+    "Examples:
+  tgm annotate dataset                          # theta = the dataset's mean pitch_mean
+  tgm annotate dataset --rule paper-literal --pitch-threshold 180
+
+",
+    exit_codes!()
+);
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -13,8 +24,8 @@ pub struct Args {
     /// The annotation rule.
     #[arg(long, value_enum, default_value_t = Rule::BrainstormV1)]
     rule: Rule,
-    /// Pitch threshold theta (default: the dataset's mean `pitch_mean`).
-    #[arg(long, allow_hyphen_values = true)]
+    /// Pitch threshold theta, any finite number (default: the dataset's mean `pitch_mean`).
+    #[arg(long, allow_hyphen_values = true, value_name = "THETA", value_parser = arguments::finite)]
     pitch_threshold: Option<f64>,
     /// Print the updated manifest as JSON on stdout.
     #[arg(long)]
@@ -22,32 +33,33 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> Result<Outcome> {
-    if let Some(theta) = args.pitch_threshold {
-        anyhow::ensure!(
-            theta.is_finite(),
-            "--pitch-threshold must be a finite number"
-        );
-    }
     let threshold = args
         .pitch_threshold
         .map_or(Threshold::DatasetMean, Threshold::Given);
-    let manifest = relabel_dataset(&args.dataset, args.rule, threshold)?;
+    let relabelled = relabel_dataset(&args.dataset, args.rule, threshold)?;
+    let manifest = &relabelled.manifest;
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&manifest)?);
+        println!("{}", serde_json::to_string_pretty(manifest)?);
     } else if let Some(labels) = &manifest.labels {
-        let graphs = manifest
-            .outputs
-            .iter()
-            .find(|o| o.file == tgm::dataset::GRAPHS_FILE)
-            .map_or(0, |o| o.rows);
+        let changes = &relabelled.changes;
         println!(
-            "relabelled {graphs} decision(s) in {} with rule {}, theta {} ({})",
-            args.dataset.display(),
+            "relabelled {} decision(s) in {} with rule {}, theta {} ({})",
+            changes.decisions,
+            escape(&args.dataset.display().to_string()),
             labels.rule,
             labels
                 .theta
                 .map_or_else(|| "none".to_string(), |t| t.to_string()),
             labels.theta_source
+        );
+        let unlabelled = if changes.unlabelled > 0 {
+            format!(", {} had no labels before", changes.unlabelled)
+        } else {
+            String::new()
+        };
+        println!(
+            "  labels changed: y_who {}, y_what {}{unlabelled}",
+            changes.who, changes.what
         );
     }
     Ok(Outcome::Clean)

@@ -1,9 +1,11 @@
 //! `tgm convert INPUT... --out DATASET`: the main job.
 //!
-//! With no inputs at all it converts the bundled good fixtures into `tgm-demo-dataset/`
-//! (replacing an earlier demo output, which came from the same fixtures), so the README's first
-//! command needs no arguments.
+//! With no inputs at all it is the demo: the simulator writes the bundled good sessions (the
+//! committed `fixtures/*.mcap`, byte for byte) into `tgm-demo-recordings/` and they are converted
+//! into `tgm-demo-dataset/` (replacing an earlier demo output, which came from the same sessions).
+//! The binary needs no source tree for it, so the README's first command needs no arguments.
 
+use super::arguments;
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::io::IsTerminal;
@@ -14,21 +16,37 @@ use tgm::config::{DecisionSource, PipelineConfig};
 use tgm::convert::{convert, find_inputs, ConvertOptions, ConvertReport, ProgressHooks};
 use tgm::dataset::manifest::InputStatus;
 use tgm::dataset::relabel::Threshold;
+use tgm::record::diagnostics::escape;
 use tgm::status::Outcome;
 
-/// Where the no-argument demo writes.
+/// Where the no-argument demo writes its recordings, and its dataset.
+const DEMO_RECORDINGS: &str = "tgm-demo-recordings";
 const DEMO_OUTPUT: &str = "tgm-demo-dataset";
+
+pub const AFTER_HELP: &str = concat!(
+    "Examples:
+  tgm convert                                   # the demo: bundled sessions -> ./tgm-demo-dataset
+  tgm convert recordings/ -o dataset            # every .mcap under recordings/, searched recursively
+  tgm convert a.mcap b.mcap -o dataset --jobs 2 --strict
+  tgm convert recordings/ -o dataset --force --decision-points speech --min-pause 1.5
+
+",
+    exit_codes!()
+);
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// Recordings (.mcap) or folders to search recursively. None: the bundled fixtures.
+    /// Recordings (.mcap) or folders to search recursively. None: the demo (the bundled sessions,
+    /// written to ./tgm-demo-recordings and converted into ./tgm-demo-dataset).
+    #[arg(requires = "out")]
     inputs: Vec<PathBuf>,
-    /// The dataset folder to write.
-    #[arg(long, short)]
+    /// The dataset folder to write (required when inputs are given).
+    #[arg(long, short, value_name = "DATASET")]
     out: Option<PathBuf>,
-    /// Sessions converted at once (default: all cores).
-    #[arg(long, short)]
-    jobs: Option<usize>,
+    /// Sessions converted at once, 1 to 256 (default: all cores).
+    #[arg(long, short, value_name = "N",
+          value_parser = clap::value_parser!(u16).range(1..=arguments::MAX_JOBS))]
+    jobs: Option<u16>,
     /// Replace an existing dataset.
     #[arg(long)]
     force: bool,
@@ -38,20 +56,20 @@ pub struct Args {
     /// The annotation rule.
     #[arg(long, value_enum, default_value_t = Rule::BrainstormV1)]
     rule: Rule,
-    /// Pitch threshold theta (default: the dataset's mean `pitch_mean`).
-    #[arg(long, allow_hyphen_values = true)]
+    /// Pitch threshold theta, any finite number (default: the dataset's mean `pitch_mean`).
+    #[arg(long, allow_hyphen_values = true, value_name = "THETA", value_parser = arguments::finite)]
     pitch_threshold: Option<f64>,
     /// Where decision points come from.
     #[arg(long, value_enum, default_value_t = DecisionSource::Logged)]
     decision_points: DecisionSource,
-    /// Frames per second of the frame grid.
-    #[arg(long, default_value_t = 10.0)]
+    /// Frames per second of the frame grid, 0.1 to 100.
+    #[arg(long, default_value_t = 10.0, value_name = "HZ", value_parser = arguments::frame_rate)]
     frame_rate: f64,
-    /// Seconds after which a head pose counts as not tracked.
-    #[arg(long, default_value_t = 0.5)]
+    /// Seconds after which a head pose counts as not tracked, 0 to 60.
+    #[arg(long, default_value_t = 0.5, value_name = "SECONDS", value_parser = arguments::seconds)]
     head_pose_staleness: f64,
-    /// Seconds of pause before a new speaker makes a speech-derived decision point.
-    #[arg(long, default_value_t = 1.0)]
+    /// Seconds of pause before a new speaker makes a speech-derived decision point, 0 to 60.
+    #[arg(long, default_value_t = 1.0, value_name = "SECONDS", value_parser = arguments::seconds)]
     min_pause: f64,
     /// Print the summary as JSON (the manifest) on stdout.
     #[arg(long)]
@@ -59,35 +77,19 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> Result<Outcome> {
-    anyhow::ensure!(
-        args.frame_rate.is_finite() && args.frame_rate > 0.0,
-        "--frame-rate must be a positive number"
-    );
-    anyhow::ensure!(
-        args.head_pose_staleness.is_finite() && args.head_pose_staleness >= 0.0,
-        "--head-pose-staleness must be a non-negative number"
-    );
-    anyhow::ensure!(
-        args.min_pause.is_finite() && args.min_pause >= 0.0,
-        "--min-pause must be a non-negative number"
-    );
-    if let Some(theta) = args.pitch_threshold {
-        anyhow::ensure!(
-            theta.is_finite(),
-            "--pitch-threshold must be a finite number"
-        );
-    }
     let demo = args.inputs.is_empty();
     let input_paths = if demo {
-        bundled_fixtures()?
+        let dir = PathBuf::from(DEMO_RECORDINGS);
+        tgm::simulate::fixtures::write_good(&dir)
+            .with_context(|| format!("writing the demo recordings into {}", dir.display()))?
     } else {
         args.inputs.clone()
     };
-    let out = match (&args.out, demo) {
-        (Some(out), _) => out.clone(),
-        (None, true) => PathBuf::from(DEMO_OUTPUT),
-        (None, false) => anyhow::bail!("--out DATASET is required when inputs are given"),
-    };
+    // Clap makes `--out` required whenever inputs are given.
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(DEMO_OUTPUT));
     let inputs = find_inputs(&input_paths)?;
     let options = ConvertOptions {
         config: PipelineConfig {
@@ -100,9 +102,10 @@ pub fn run(args: Args) -> Result<Outcome> {
         threshold: args
             .pitch_threshold
             .map_or(Threshold::DatasetMean, Threshold::Given),
-        jobs: args
-            .jobs
-            .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
+        jobs: args.jobs.map_or_else(
+            || std::thread::available_parallelism().map_or(1, |n| n.get()),
+            usize::from,
+        ),
         strict: args.strict,
         replace: args.force || (demo && args.out.is_none()),
     };
@@ -116,7 +119,7 @@ pub fn run(args: Args) -> Result<Outcome> {
     let on_session = |entry: &tgm::dataset::manifest::InputEntry| {
         bar.inc(1);
         if entry.status == InputStatus::Skipped {
-            bar.println(format!("skipped {}", entry.path));
+            bar.println(format!("skipped {}", escape(&entry.path)));
         }
     };
     let hooks = ProgressHooks {
@@ -133,22 +136,6 @@ pub fn run(args: Args) -> Result<Outcome> {
         print_summary(&report, &out, messages.load(Ordering::Relaxed));
     }
     Ok(report.outcome)
-}
-
-/// The fixtures bundled with the source tree: the top-level recordings of `fixtures/` (the
-/// broken ones live in `fixtures/broken/` and are not part of the demo).
-fn bundled_fixtures() -> Result<Vec<PathBuf>> {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fixtures");
-    let mut files = Vec::new();
-    for entry in std::fs::read_dir(&dir)
-        .with_context(|| format!("the bundled fixtures {} are not there", dir.display()))?
-    {
-        let path = entry?.path();
-        if path.is_file() && path.extension().is_some_and(|ext| ext == "mcap") {
-            files.push(path);
-        }
-    }
-    Ok(files)
 }
 
 fn progress_bar(sessions: u64) -> ProgressBar {
@@ -185,13 +172,13 @@ fn print_summary(report: &ConvertReport, out: &std::path::Path, messages: u64) {
         converted.len(),
         report.decisions(),
         messages,
-        out.display()
+        super::shown(out)
     );
     for input in &converted {
         println!(
             "  {}  session {}  {} people  {} decisions{}",
-            input.path,
-            input.session_id.as_deref().unwrap_or("?"),
+            escape(&input.path),
+            escape(input.session_id.as_deref().unwrap_or("?")),
             input.group_size.unwrap_or(0),
             input.decisions,
             diagnostics_note(input)
@@ -202,8 +189,8 @@ fn print_summary(report: &ConvertReport, out: &std::path::Path, messages: u64) {
         for input in &skipped {
             println!(
                 "  {}: {}",
-                input.path,
-                input.skip_reason.as_deref().unwrap_or("unknown reason")
+                escape(&input.path),
+                escape(input.skip_reason.as_deref().unwrap_or("unknown reason"))
             );
         }
     }

@@ -6,9 +6,19 @@ use tgm::dataset::legacy::export::export_legacy;
 use tgm::dataset::legacy::{Variant, NULLS_FILE};
 use tgm::status::Outcome;
 
+const AFTER_HELP: &str = concat!(
+    "Examples:
+  tgm export legacy dataset -o legacy-who --variant who
+  tgm export legacy dataset -o legacy-what --variant what --force
+
+",
+    exit_codes!()
+);
+
 #[derive(clap::Subcommand)]
 pub enum Command {
     /// The authors' CSV layout: one folder per session holding `state_action_pairs.csv`.
+    #[command(after_help = AFTER_HELP)]
     Legacy(LegacyArgs),
 }
 
@@ -57,7 +67,7 @@ pub fn run(command: Command) -> Result<Outcome> {
                     report.sessions,
                     report.rows,
                     report.variant.name(),
-                    args.out.display()
+                    super::shown(&args.out)
                 );
             }
             Ok(Outcome::Clean)

@@ -6,9 +6,19 @@ use tgm::dataset::legacy::import::import_legacy;
 use tgm::dataset::legacy::{Variant, NULLS_FILE};
 use tgm::status::Outcome;
 
+const AFTER_HELP: &str = concat!(
+    "Examples:
+  tgm import legacy brainstorming_data_who_2-3/csv --variant who -o released-who
+  tgm import legacy brainstorming_data_what_all_2-3/csv --variant what -o released-what --force
+
+",
+    exit_codes!()
+);
+
 #[derive(clap::Subcommand)]
 pub enum Command {
     /// The authors' CSV layout: the folder of session folders, or a parent holding only it.
+    #[command(after_help = AFTER_HELP)]
     Legacy(LegacyArgs),
 }
 
@@ -52,7 +62,7 @@ pub fn run(command: Command) -> Result<Outcome> {
                     } else {
                         String::new()
                     },
-                    args.out.display()
+                    super::shown(&args.out)
                 );
             }
             Ok(Outcome::Clean)

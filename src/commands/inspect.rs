@@ -17,7 +17,7 @@ use serde::Serialize;
 use std::collections::BTreeMap;
 use std::io::{BufWriter, Write};
 use std::path::PathBuf;
-use tgm::record::diagnostics::DiagnosticSummary;
+use tgm::record::diagnostics::{escape, DiagnosticSummary};
 use tgm::record::{
     ActionKind, Addressee, ChannelStats, DiagnosticKind, Event, EventKind, LogTime, Recording,
     ReplayStats, SessionInfo, Severity,
@@ -26,6 +26,15 @@ use tgm::status::Outcome;
 
 /// Topic questions listed per file; a file with more gets a count of the rest.
 const MAX_LISTED_TOPICS: usize = 1000;
+
+pub const AFTER_HELP: &str = concat!(
+    "Examples:
+  tgm inspect tgm-demo-recordings/dyad.mcap     # one of the demo's sessions (run `tgm convert`)
+  tgm inspect recordings/*.mcap --json | jq .diagnostics
+
+",
+    exit_codes!()
+);
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -55,7 +64,7 @@ pub fn run(args: Args) -> Result<Outcome> {
                 }
             }
             Err(error) => {
-                let message = format!("cannot open {}: {error}", path.display());
+                let message = format!("cannot open {}: {error}", super::shown(path));
                 if args.json {
                     let failed = serde_json::json!({
                         "file": path.display().to_string(),
@@ -64,7 +73,7 @@ pub fn run(args: Args) -> Result<Outcome> {
                     serde_json::to_writer(&mut out, &failed)?;
                     writeln!(out)?;
                 } else {
-                    writeln!(out, "{}: {message}\n", path.display())?;
+                    writeln!(out, "{}: {message}\n", super::shown(path))?;
                 }
                 unopened.push(message);
             }
@@ -241,9 +250,8 @@ fn time_span(stats: &ReplayStats) -> (Option<LogTime>, Option<LogTime>) {
     if stats.first_event_time.is_some() {
         return (stats.first_event_time, stats.last_event_time);
     }
-    let first = stats.channels.iter().filter_map(|c| c.first_log_time).min();
     let last = stats.channels.iter().filter_map(|c| c.last_log_time).max();
-    (first, last)
+    (stats.start_log_time(), last)
 }
 
 fn channel_report(channel: &ChannelStats) -> ChannelReport {
@@ -277,44 +285,46 @@ fn relative(report: &FileReport, log_time: LogTime) -> String {
 }
 
 fn write_text(out: &mut impl Write, report: &FileReport) -> std::io::Result<()> {
+    let file = escape(&report.file);
     match (&report.session, report.tgm) {
         (Some(session), _) => {
             let mut extra = Vec::new();
             if let Some(task) = &session.task {
-                extra.push(format!("task {task}"));
+                extra.push(format!("task {}", escape(task)));
             }
             if let Some(site) = &session.site {
-                extra.push(format!("site {site}"));
+                extra.push(format!("site {}", escape(site)));
             }
             let extra = parenthesized(&extra);
             writeln!(
                 out,
                 "{}: TGM session {}{extra}",
-                report.file, session.session_id
+                file,
+                escape(&session.session_id)
             )?;
             writeln!(
                 out,
                 "  participants     {}: {}",
                 session.group_size(),
-                session.participants.join(", ")
+                escape(&session.participants.join(", "))
             )?;
         }
         (None, true) => writeln!(
             out,
             "{}: TGM recording without usable session facts (see the diagnostics)",
-            report.file
+            file
         )?,
         (None, false) if has(report, DiagnosticKind::NotMcap) => writeln!(
             out,
             "{}: not an MCAP file ({})",
-            report.file,
-            first_detail(report, DiagnosticKind::NotMcap)
+            file,
+            escape(&first_detail(report, DiagnosticKind::NotMcap))
         )?,
         (None, false) => writeln!(
             out,
             "{}: not a TGM recording (no tgm.session metadata and no channel with a schema of \
              the contract); generic channel facts follow",
-            report.file
+            file
         )?,
     }
     if let (Some(start), Some(end), Some(duration)) = (
@@ -354,14 +364,19 @@ fn write_channels(out: &mut impl Write, report: &FileReport) -> std::io::Result<
     let topic_width = report
         .channels
         .iter()
-        .map(|c| c.topic.len())
+        .map(|c| escape(&c.topic).chars().count())
         .max()
         .unwrap_or(0);
-    let schema_name = |c: &ChannelReport| c.schema.clone().unwrap_or_else(|| "(no schema)".into());
+    let schema_name = |c: &ChannelReport| {
+        c.schema.as_deref().map_or_else(
+            || "(no schema)".to_owned(),
+            |name| escape(name).into_owned(),
+        )
+    };
     let schema_width = report
         .channels
         .iter()
-        .map(|c| schema_name(c).len())
+        .map(|c| schema_name(c).chars().count())
         .max()
         .unwrap_or(0);
     for channel in &report.channels {
@@ -392,7 +407,7 @@ fn write_channels(out: &mut impl Write, report: &FileReport) -> std::io::Result<
         writeln!(
             out,
             "    {:topic_width$}  {:schema_width$}  {:>8} msgs{used}  {rate:>9}  {span}  {gap}",
-            channel.topic,
+            escape(&channel.topic),
             schema_name(channel),
             channel.messages,
         )?;
@@ -433,7 +448,7 @@ fn write_decisions(out: &mut impl Write, report: &FileReport) -> std::io::Result
             "    #{} at {}: {}",
             topic.index,
             relative(report, topic.log_time),
-            topic.question
+            escape(&topic.question)
         )?;
     }
     if report.topics_not_listed > 0 {
@@ -471,8 +486,12 @@ fn write_diagnostics(out: &mut impl Write, report: &FileReport) -> std::io::Resu
             .map_or("-".to_owned(), |t| format!("{t} ({})", relative(report, t)));
         writeln!(
             out,
-            "    {} ({severity}) x{}; first: file {}, topic {topic}, log time {time}: {}",
-            summary.kind, summary.count, first.file, first.detail
+            "    {} ({severity}) x{}; first: file {}, topic {}, log time {time}: {}",
+            summary.kind,
+            summary.count,
+            escape(&first.file),
+            escape(topic),
+            escape(&first.detail)
         )?;
     }
     Ok(())

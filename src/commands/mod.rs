@@ -3,7 +3,25 @@
 //!
 //! [`Outcome`]: tgm::status::Outcome
 
+/// The exit-code table every `--help` ends with (the README's, and `tgm::status`'s).
+macro_rules! exit_codes {
+    () => {
+        "Exit codes:
+  0  clean: every input read whole, every message used
+  3  finished with data loss (inspect, convert): messages skipped or sessions left out, each
+     reported with file, topic and log time
+  1  failed: the command could not do its job (nothing half-written is left behind)
+  2  usage: the command line was wrong"
+    };
+}
+
+/// A path as printed for a person: control characters in its name escaped.
+pub fn shown(path: &std::path::Path) -> String {
+    tgm::record::diagnostics::escape(&path.display().to_string()).into_owned()
+}
+
 pub mod annotate;
+pub mod arguments;
 pub mod convert;
 pub mod export;
 pub mod import;

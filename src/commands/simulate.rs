@@ -1,29 +1,40 @@
 //! `tgm simulate`: write simulated sessions (MCAP + ground truth), one per group size.
 
-use anyhow::{bail, Result};
+use super::arguments;
+use anyhow::Result;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use tgm::simulate::{write_session_files, SimulationConfig, WrittenSession};
 use tgm::status::Outcome;
 
+pub const AFTER_HELP: &str = concat!(
+    "Examples:
+  tgm simulate -o sims                                  # sim-s0-g2, sim-s0-g3, sim-s0-g4, 5 min each
+  tgm simulate -o sims --groups 4,4,4 --minutes 20 --seed 7
+
+",
+    exit_codes!()
+);
+
 #[derive(clap::Args)]
 pub struct Args {
     /// Directory to write `sim-s{seed}-g{size}.mcap` and `.truth.json` into (created if missing;
     /// files of the same name are replaced).
-    #[arg(long)]
+    #[arg(long, short, value_name = "DIR")]
     out: PathBuf,
-    /// Group sizes, one session each. A size listed again gets the next seed
+    /// Group sizes, 2 to 12, one session each. A size listed again gets the next seed
     /// (`--seed 7 --groups 2,2` writes sim-s7-g2 and sim-s8-g2).
-    #[arg(long, value_delimiter = ',', default_value = "2,3,4")]
-    groups: Vec<usize>,
-    /// Session length in minutes.
-    #[arg(long, default_value_t = 5.0)]
+    #[arg(long, value_delimiter = ',', default_value = "2,3,4", value_name = "SIZES",
+          value_parser = clap::value_parser!(u8).range(2..=12))]
+    groups: Vec<u8>,
+    /// Session length in minutes, more than 0 and at most 1440.
+    #[arg(long, default_value_t = 5.0, value_name = "MINUTES", value_parser = arguments::minutes)]
     minutes: f64,
-    /// Seed; the same seed gives byte-identical files.
+    /// Seed (0 to 2^64 - 1); the same seed gives byte-identical files.
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Mean time between topic questions, minutes.
-    #[arg(long, default_value_t = 3.0)]
+    /// Mean time between topic questions in minutes, more than 0 and at most 1440.
+    #[arg(long, default_value_t = 3.0, value_name = "MINUTES", value_parser = arguments::minutes)]
     topic_minutes: f64,
     /// Print what was written as JSON (one array) instead of one line per file.
     #[arg(long)]
@@ -31,12 +42,9 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> Result<Outcome> {
-    if args.groups.is_empty() {
-        bail!("--groups needs at least one group size");
-    }
     let mut seen: BTreeMap<usize, u64> = BTreeMap::new();
     let mut written: Vec<WrittenSession> = Vec::with_capacity(args.groups.len());
-    for &group_size in &args.groups {
+    for group_size in args.groups.iter().map(|&size| usize::from(size)) {
         let repeat = seen.entry(group_size).or_insert(0);
         let seed = args.seed.wrapping_add(*repeat);
         *repeat += 1;

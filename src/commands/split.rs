@@ -11,6 +11,15 @@ use std::path::{Path, PathBuf};
 use tgm::split::{split_dataset, Scheme, SplitReport};
 use tgm::status::Outcome;
 
+pub const AFTER_HELP: &str = concat!(
+    "Examples:
+  tgm split dataset --scheme paper --seed 1     # writes dataset.splits-paper-1.json beside it
+  tgm split dataset --scheme kfold --folds 10 --seed 3 -o splits.json
+
+",
+    exit_codes!()
+);
+
 #[derive(clap::Args)]
 pub struct Args {
     /// The dataset folder.
@@ -22,15 +31,31 @@ pub struct Args {
     /// Seed of the session shuffle.
     #[arg(long)]
     seed: u64,
-    /// Folds (dyad, triad, mix: default 6; kfold: default 5).
-    #[arg(long)]
-    folds: Option<usize>,
+    /// Folds, at least 2 (dyad, triad, mix: default 6; kfold: default 5; paper: none).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(2..))]
+    folds: Option<u32>,
     /// The splits file to write (default: DATASET.splits-<scheme>-<seed>.json beside the dataset).
     #[arg(long, short)]
     out: Option<PathBuf>,
     /// Print the split sizes as JSON on stdout.
     #[arg(long)]
     json: bool,
+}
+
+impl Args {
+    /// The rules between options that clap cannot state: a wrong command line, so exit 2.
+    pub fn check(&self) -> Result<(), clap::Error> {
+        if self.folds.is_some() && self.scheme.default_folds().is_none() {
+            return Err(clap::Error::raw(
+                clap::error::ErrorKind::ArgumentConflict,
+                format!(
+                    "--folds does not apply to the {} scheme\n",
+                    self.scheme.name()
+                ),
+            ));
+        }
+        Ok(())
+    }
 }
 
 fn default_out(dataset: &Path, scheme: Scheme, seed: u64) -> Result<PathBuf> {
@@ -67,7 +92,7 @@ fn print_sizes(report: &SplitReport, out: &Path) {
         report.scheme.name(),
         report.seed,
         report.sessions.len(),
-        out.display()
+        super::shown(out)
     );
     for size in &report.sizes {
         let by_size: Vec<String> = size
@@ -90,7 +115,8 @@ pub fn run(args: Args) -> Result<Outcome> {
         Some(out) => out.clone(),
         None => default_out(&args.dataset, args.scheme, args.seed)?,
     };
-    let report = split_dataset(&args.dataset, args.scheme, args.seed, args.folds)?;
+    let folds = args.folds.map(|folds| folds as usize);
+    let report = split_dataset(&args.dataset, args.scheme, args.seed, folds)?;
     let mut text = serde_json::to_string_pretty(&report)?;
     text.push('\n');
     write_atomically(&out, &text)?;

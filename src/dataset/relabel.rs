@@ -5,7 +5,7 @@ use super::reader::add_pitch_means;
 use super::staging::{restore_interrupted, Staging, DATASET};
 use super::writer::LabelInfo;
 use super::{DatasetReader, DatasetWriter, Manifest, SessionGraphs};
-use crate::annotate::{annotate_graph, PitchMean, Rule};
+use crate::annotate::{annotate_graph, Labels, PitchMean, Rule};
 use anyhow::Result;
 use std::path::Path;
 
@@ -53,9 +53,43 @@ pub fn label_session(session: &mut SessionGraphs, rule: Rule, theta: f64) {
         .collect();
 }
 
+/// What relabelling changed, counted against the labels the dataset held.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct LabelChanges {
+    /// Decisions relabelled (all of them).
+    pub decisions: u64,
+    /// Labelled decisions whose `y_who` changed.
+    pub who: u64,
+    /// Labelled decisions whose `y_what` changed (null at topic questions, before and after).
+    pub what: u64,
+    /// Decisions that had no labels before.
+    pub unlabelled: u64,
+}
+
+impl LabelChanges {
+    fn add(&mut self, before: &[Labels], after: &[Labels]) {
+        self.decisions += after.len() as u64;
+        if before.len() != after.len() {
+            self.unlabelled += after.len() as u64;
+            return;
+        }
+        for (old, new) in before.iter().zip(after) {
+            self.who += u64::from(old.who != new.who);
+            self.what += u64::from(old.what != new.what);
+        }
+    }
+}
+
+/// A relabelled dataset: its new manifest and what changed.
+#[derive(Debug, Clone)]
+pub struct Relabelled {
+    pub manifest: Manifest,
+    pub changes: LabelChanges,
+}
+
 /// Relabel a finished dataset in place, crash-safe: the relabelled tables and manifest are
 /// written into a staging folder that replaces the dataset (see [`super::staging`]).
-pub fn relabel_dataset(dataset: &Path, rule: Rule, threshold: Threshold) -> Result<Manifest> {
+pub fn relabel_dataset(dataset: &Path, rule: Rule, threshold: Threshold) -> Result<Relabelled> {
     restore_interrupted(dataset, &DATASET)?;
     let mut manifest = Manifest::read(dataset)?;
     // Taken before the first pass, so no other run replaces the dataset while it is read.
@@ -74,8 +108,11 @@ pub fn relabel_dataset(dataset: &Path, rule: Rule, threshold: Threshold) -> Resu
     };
     let mut writer = DatasetWriter::create(staging.dir(), Some(&label_info))?;
     let mut reader = DatasetReader::open(dataset)?;
+    let mut changes = LabelChanges::default();
     while let Some(mut session) = reader.next_chunk(CHUNK_DECISIONS)? {
+        let before = std::mem::take(&mut session.labels);
         label_session(&mut session, rule, resolved.theta);
+        changes.add(&before, &session.labels);
         writer.append(&session)?;
     }
     let rows = writer.finish()?;
@@ -88,5 +125,5 @@ pub fn relabel_dataset(dataset: &Path, rule: Rule, threshold: Threshold) -> Resu
     manifest.outputs = table_outputs(staging.dir(), [rows.graphs, rows.nodes, rows.edges])?;
     manifest.write(staging.dir())?;
     staging.commit()?;
-    Ok(manifest)
+    Ok(Relabelled { manifest, changes })
 }

@@ -3,7 +3,9 @@
 //! Each kind has a fixed [`Severity`], which decides what happens to the message or session and
 //! which exit code the command gives (see [`crate::status`]). The table is in the README.
 
+use super::LogTime;
 use serde::Serialize;
+use std::borrow::Cow;
 use std::collections::BTreeMap;
 use std::fmt;
 
@@ -112,17 +114,90 @@ pub struct Diagnostic {
     pub detail: String,
 }
 
+impl Diagnostic {
+    /// The diagnostic for a person, with its log time also given in seconds from `start`, the
+    /// session's first log time (as `tgm inspect` prints times).
+    pub fn display_from(&self, start: Option<LogTime>) -> impl fmt::Display + '_ {
+        DiagnosticLine {
+            diagnostic: self,
+            count: None,
+            start,
+        }
+    }
+}
+
 impl fmt::Display for Diagnostic {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{}: {}", self.file, self.kind)?;
-        if let Some(topic) = &self.topic {
-            write!(f, " on topic {topic}")?;
-        }
-        if let Some(t) = self.log_time {
-            write!(f, " at log time {t}")?;
-        }
-        write!(f, ": {}", self.detail)
+        self.display_from(None).fmt(f)
     }
+}
+
+impl DiagnosticSummary {
+    /// `file: kind xN on topic T at log time …: detail` for a log line (see
+    /// [`Diagnostic::display_from`]).
+    pub fn display_from(&self, start: Option<LogTime>) -> impl fmt::Display + '_ {
+        DiagnosticLine {
+            diagnostic: &self.first,
+            count: Some(self.count),
+            start,
+        }
+    }
+}
+
+struct DiagnosticLine<'a> {
+    diagnostic: &'a Diagnostic,
+    count: Option<u64>,
+    start: Option<LogTime>,
+}
+
+impl fmt::Display for DiagnosticLine<'_> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let diagnostic = self.diagnostic;
+        write!(f, "{}: {}", escape(&diagnostic.file), diagnostic.kind)?;
+        if let Some(count) = self.count.filter(|&count| count > 1) {
+            write!(f, " x{count}, first")?;
+        }
+        if let Some(topic) = &diagnostic.topic {
+            write!(f, " on topic {}", escape(topic))?;
+        }
+        if let Some(t) = diagnostic.log_time {
+            write!(f, " at log time {t} ns")?;
+            match self.start {
+                Some(start) if t >= start => {
+                    write!(f, " ({:.3} s after the session start)", seconds(t - start))?
+                }
+                Some(start) => {
+                    write!(f, " ({:.3} s before the session start)", seconds(start - t))?
+                }
+                None => {}
+            }
+        }
+        write!(f, ": {}", escape(&diagnostic.detail))
+    }
+}
+
+fn seconds(nanoseconds: u64) -> f64 {
+    nanoseconds as f64 * 1e-9
+}
+
+/// `text` with control characters (newlines, escape sequences, …) and bidirectional overrides
+/// written as Rust escapes (`\n`, `\u{1b}`), so text from a recording or a file name cannot
+/// move the cursor, recolour a terminal or forge a line of a log.
+pub fn escape(text: &str) -> Cow<'_, str> {
+    let unsafe_char =
+        |c: char| c.is_control() || matches!(c, '\u{202a}'..='\u{202e}' | '\u{2066}'..='\u{2069}');
+    if !text.chars().any(unsafe_char) {
+        return Cow::Borrowed(text);
+    }
+    let mut escaped = String::with_capacity(text.len() + 8);
+    for c in text.chars() {
+        if unsafe_char(c) {
+            escaped.extend(c.escape_debug());
+        } else {
+            escaped.push(c);
+        }
+    }
+    Cow::Owned(escaped)
 }
 
 /// Count and first occurrence of one kind.
@@ -146,12 +221,12 @@ impl Diagnostics {
         Self::default()
     }
 
-    /// Record one occurrence; the first of each kind is logged as a warning.
+    /// Record one occurrence. Nothing is logged here: a reader may run on any thread, and the
+    /// commands print each file's diagnostics once, in a fixed order, when it is done.
     pub fn report(&mut self, diagnostic: Diagnostic) {
         match self.by_kind.get_mut(&diagnostic.kind) {
             Some(summary) => summary.count += 1,
             None => {
-                tracing::warn!("{diagnostic}");
                 self.by_kind.insert(
                     diagnostic.kind,
                     DiagnosticSummary {
@@ -193,5 +268,49 @@ impl Diagnostics {
     /// Per kind, in a stable order.
     pub fn summaries(&self) -> impl Iterator<Item = &DiagnosticSummary> {
         self.by_kind.values()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn escapes_control_characters_and_keeps_the_rest() {
+        assert_eq!(escape("s1\nWARN forged"), "s1\\nWARN forged");
+        assert_eq!(escape("\u{1b}[31mred"), "\\u{1b}[31mred");
+        assert_eq!(escape("tab\there\r"), "tab\\there\\r");
+        assert_eq!(escape("a\u{202e}b"), "a\\u{202e}b");
+        assert!(matches!(escape("Müller/日本 \"q\""), Cow::Borrowed(_)));
+    }
+
+    #[test]
+    fn a_diagnostic_gives_its_log_time_in_seconds_from_the_session_start() {
+        let diagnostic = Diagnostic {
+            kind: DiagnosticKind::BadPayload,
+            file: "a\nb.mcap".into(),
+            topic: Some("/audio".into()),
+            log_time: Some(3_250_000_000),
+            detail: "missing field".into(),
+        };
+        assert_eq!(
+            diagnostic.display_from(Some(1_000_000_000)).to_string(),
+            "a\\nb.mcap: bad_payload on topic /audio at log time 3250000000 ns (2.250 s after the \
+             session start): missing field"
+        );
+        assert_eq!(
+            diagnostic.display_from(Some(4_000_000_000)).to_string(),
+            "a\\nb.mcap: bad_payload on topic /audio at log time 3250000000 ns (0.750 s before the \
+             session start): missing field"
+        );
+        let mut diagnostics = Diagnostics::new();
+        diagnostics.report(diagnostic.clone());
+        diagnostics.report(diagnostic);
+        let summary = diagnostics.summaries().next().expect("one kind");
+        assert_eq!(
+            summary.display_from(None).to_string(),
+            "a\\nb.mcap: bad_payload x2, first on topic /audio at log time 3250000000 ns: missing \
+             field"
+        );
     }
 }

@@ -3,6 +3,11 @@
 
 use super::SessionInfo;
 
+/// The largest group a roster may name. The contract is about groups of 2 to 6; this leaves
+/// headroom while keeping a session's state small (it grows with the square of the group: one
+/// edge per ordered pair), so a mistaken or hostile roster cannot exhaust memory.
+pub const MAX_GROUP_SIZE: usize = 32;
+
 /// Why a `tgm.session` record cannot be used.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct RosterProblem(pub String);
@@ -10,9 +15,9 @@ pub struct RosterProblem(pub String);
 /// Turns the key/value pairs of a `tgm.session` record into session facts.
 ///
 /// The roster must be what the schema says: comma-separated ids with no spaces and no duplicates.
-/// Two more rules keep the later stages well defined: at least two participants (the balance
-/// features divide by |P| − 1), and no participant called `group`, which `tgm.RobotAction` uses
-/// for the whole group.
+/// More rules keep the later stages well defined: at least two participants (the balance
+/// features divide by |P| − 1), at most [`MAX_GROUP_SIZE`], and no participant called `group`,
+/// which `tgm.RobotAction` uses for the whole group.
 pub fn session_info(entries: &[(&str, &str)]) -> Result<SessionInfo, RosterProblem> {
     let value = |key: &str| -> Result<Option<&str>, RosterProblem> {
         let mut values = entries.iter().filter(|(k, _)| *k == key).map(|(_, v)| *v);
@@ -39,6 +44,12 @@ pub fn session_info(entries: &[(&str, &str)]) -> Result<SessionInfo, RosterProbl
 }
 
 fn parse_roster(roster: &str) -> Result<Vec<String>, RosterProblem> {
+    let size = roster.split(',').count();
+    if size > MAX_GROUP_SIZE {
+        return Err(RosterProblem(format!(
+            "`participants` lists {size} ids; a group has 2 to {MAX_GROUP_SIZE} participants"
+        )));
+    }
     let mut participants: Vec<String> = Vec::new();
     for id in roster.split(',') {
         if id.is_empty() {
@@ -66,7 +77,7 @@ fn parse_roster(roster: &str) -> Result<Vec<String>, RosterProblem> {
     }
     if participants.len() < 2 {
         return Err(RosterProblem(format!(
-            "`participants` = {roster:?}: a group needs at least two participants"
+            "`participants` = {roster:?}: a group has 2 to {MAX_GROUP_SIZE} participants"
         )));
     }
     Ok(participants)
@@ -106,6 +117,26 @@ mod tests {
                 session_info(&[("session_id", "s"), ("participants", roster)]).is_err(),
                 "{roster:?} should be rejected"
             );
+        }
+    }
+
+    #[test]
+    fn takes_two_to_thirty_two_participants() {
+        let roster = |size: usize| {
+            (0..size)
+                .map(|i| format!("p{i}"))
+                .collect::<Vec<_>>()
+                .join(",")
+        };
+        for size in [2, 32] {
+            let info = session_info(&[("session_id", "s"), ("participants", &roster(size))])
+                .expect("within the limit");
+            assert_eq!(info.participants.len(), size);
+        }
+        for size in [1, 33, 1000] {
+            let problem = session_info(&[("session_id", "s"), ("participants", &roster(size))])
+                .expect_err("outside the limit");
+            assert!(problem.0.contains("2 to 32"), "{size}: {}", problem.0);
         }
     }
 

@@ -71,6 +71,19 @@ pub struct ReplayStats {
     pub channels: Vec<ChannelStats>,
 }
 
+impl ReplayStats {
+    /// Where the session starts, for times given relative to it: the first event passed on, or
+    /// when none was, the first message on any channel.
+    pub fn start_log_time(&self) -> Option<LogTime> {
+        self.first_event_time.or_else(|| {
+            self.channels
+                .iter()
+                .filter_map(|channel| channel.first_log_time)
+                .min()
+        })
+    }
+}
+
 impl Recording {
     /// Opens the file and reads its session facts (summary + metadata index when present, else a
     /// linear scan of top-level records). Only an I/O error opening the file is `Err`; every other

@@ -7,7 +7,7 @@ use super::{write_atomically, write_session_files, Simulation, SimulationConfig}
 use crate::record::{schema, Event, EventKind};
 use anyhow::{anyhow, bail, Context, Result};
 use std::io::{Cursor, Write};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// Good fixtures: (file stem, group size, seed). About a minute each, topics every ~25 s so a
 /// minute holds more than one.
@@ -22,13 +22,7 @@ const BROKEN_CHUNK_SIZE: u64 = 32 * 1024;
 
 /// Regenerate every committed fixture into `dir` (and `dir/broken`).
 pub fn write_all(dir: &Path) -> Result<()> {
-    for (stem, group_size, seed) in GOOD {
-        let config = SimulationConfig {
-            mean_topic_minutes: GOOD_TOPIC_MINUTES,
-            ..SimulationConfig::new(group_size, GOOD_MINUTES, seed)
-        };
-        write_session_files(&config, dir, stem)?;
-    }
+    write_good(dir)?;
     let broken = dir.join("broken");
     std::fs::create_dir_all(&broken).with_context(|| format!("creating {}", broken.display()))?;
     for (name, make) in BROKEN {
@@ -39,6 +33,20 @@ pub fn write_all(dir: &Path) -> Result<()> {
         })?;
     }
     Ok(())
+}
+
+/// Write the good fixtures (recording and ground truth) into `dir`; returns the recordings' paths.
+/// `tgm convert` with no arguments converts these: the binary carries its demo with it.
+pub fn write_good(dir: &Path) -> Result<Vec<PathBuf>> {
+    GOOD.iter()
+        .map(|&(stem, group_size, seed)| {
+            let config = SimulationConfig {
+                mean_topic_minutes: GOOD_TOPIC_MINUTES,
+                ..SimulationConfig::new(group_size, GOOD_MINUTES, seed)
+            };
+            Ok(write_session_files(&config, dir, stem)?.mcap)
+        })
+        .collect()
 }
 
 type Maker = fn() -> Result<Vec<u8>>;

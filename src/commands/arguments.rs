@@ -1,0 +1,87 @@
+//! Value parsers and limits shared by the commands' options: a value out of range is a usage
+//! error (exit 2) whose message states the valid range, as the option's `--help` does.
+
+/// `--jobs`: more workers than this only adds threads that wait (sessions are the unit of work).
+pub const MAX_JOBS: i64 = 256;
+
+/// `--frame-rate` in Hz. The top is the contract's audio rate: a shorter frame holds no audio
+/// message of its own.
+pub const FRAME_RATE_HZ: (f64, f64) = (0.1, 100.0);
+
+/// `--head-pose-staleness` and `--min-pause`, in seconds.
+pub const SECONDS: (f64, f64) = (0.0, 60.0);
+
+/// Simulated session length and mean topic length, in minutes: more than 0, at most a day.
+pub const MAX_MINUTES: f64 = 1440.0;
+
+fn number(text: &str) -> Result<f64, String> {
+    let value: f64 = text
+        .trim()
+        .parse()
+        .map_err(|_| format!("{text:?} is not a number"))?;
+    if value.is_finite() {
+        Ok(value)
+    } else {
+        Err(format!("{text} is not a finite number"))
+    }
+}
+
+fn within(text: &str, (low, high): (f64, f64), unit: &str) -> Result<f64, String> {
+    let value = number(text)?;
+    if (low..=high).contains(&value) {
+        Ok(value)
+    } else {
+        Err(format!("must be from {low} to {high} {unit}, not {text}"))
+    }
+}
+
+/// Any finite number (`NaN` and infinities are refused).
+pub fn finite(text: &str) -> Result<f64, String> {
+    number(text)
+}
+
+pub fn frame_rate(text: &str) -> Result<f64, String> {
+    within(text, FRAME_RATE_HZ, "Hz")
+}
+
+pub fn seconds(text: &str) -> Result<f64, String> {
+    within(text, SECONDS, "s")
+}
+
+/// More than 0 and at most [`MAX_MINUTES`].
+pub fn minutes(text: &str) -> Result<f64, String> {
+    let value = number(text)?;
+    if value > 0.0 && value <= MAX_MINUTES {
+        Ok(value)
+    } else {
+        Err(format!(
+            "must be more than 0 and at most {MAX_MINUTES} minutes, not {text}"
+        ))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ranges_include_their_ends_and_refuse_the_rest() {
+        assert_eq!(frame_rate("0.1"), Ok(0.1));
+        assert_eq!(frame_rate("100"), Ok(100.0));
+        for bad in ["0", "1e9", "NaN", "inf", "-10", "ten", ""] {
+            assert!(frame_rate(bad).is_err(), "{bad:?}");
+        }
+        assert_eq!(seconds("0"), Ok(0.0));
+        assert_eq!(seconds("60"), Ok(60.0));
+        assert!(seconds("-0.5").is_err());
+        assert!(seconds("60.5").is_err());
+        assert_eq!(minutes("1440"), Ok(1440.0));
+        for bad in ["0", "-1", "1441", "NaN"] {
+            assert!(minutes(bad).is_err(), "{bad:?}");
+        }
+        assert_eq!(finite("-3.5"), Ok(-3.5));
+        for bad in ["NaN", "-inf", "infinity", "x"] {
+            assert!(finite(bad).is_err(), "{bad:?}");
+        }
+    }
+}
