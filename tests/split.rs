@@ -371,8 +371,8 @@ fn kfold_puts_every_session_in_exactly_one_fold() {
     ]);
     assert_eq!(
         exit_code(&output),
-        1,
-        "--folds does not apply to the paper scheme"
+        2,
+        "--folds does not apply to the paper scheme: a usage error"
     );
 }
 
