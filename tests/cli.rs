@@ -70,16 +70,22 @@ fn a_roster_of_more_than_32_is_a_fatal_bad_roster_naming_the_file_and_the_size()
         "{detail}"
     );
 
+    // With a good session beside it (a batch whose every input is left out writes nothing).
+    let good = dir.path().join("good.mcap");
+    std::fs::copy(fixture("dyad.mcap"), &good).unwrap();
     let out = dir.path().join("dataset");
     let output = run([
         "convert".as_ref(),
         big.as_os_str(),
+        good.as_os_str(),
         "-o".as_ref(),
         out.as_os_str(),
     ]);
     assert_eq!(exit_code(&output), 3, "{}", stderr(&output));
     let manifest = read_json(&out.join("manifest.json"));
+    assert_eq!(manifest["inputs"][0]["path"], big.display().to_string());
     assert_eq!(manifest["inputs"][0]["status"], "skipped");
+    assert_eq!(manifest["inputs"][1]["status"], "converted");
     let reason = manifest["inputs"][0]["skip_reason"].as_str().unwrap();
     assert!(
         reason.contains("bad_roster") && reason.contains("33"),
