@@ -15,6 +15,7 @@ use crate::dataset::relabel::{label_session, LabelsTheta, Threshold, CHUNK_DECIS
 use crate::dataset::staging::{Staging, DATASET};
 use crate::dataset::writer::{LabelInfo, TableRows};
 use crate::dataset::{DatasetReader, DatasetWriter, Manifest, SessionGraphs};
+use crate::record::reader::require_regular_file;
 use crate::record::{Diagnostics, LogTime, Recording, Severity};
 use crate::session::SessionState;
 use crate::status::Outcome;
@@ -79,6 +80,8 @@ impl ConvertReport {
 
 /// The `.mcap` files named by `paths`: files as given, folders searched recursively. Sorted by
 /// path, each file once, so the batch does not depend on the order the inputs were given in.
+/// Anything named that is neither a folder nor a regular file (a FIFO, a device) is an error
+/// before any work; met in a folder, it is skipped with a warning.
 pub fn find_inputs(paths: &[PathBuf]) -> Result<Vec<PathBuf>> {
     let mut found = BTreeMap::new();
     for path in paths {
@@ -86,6 +89,7 @@ pub fn find_inputs(paths: &[PathBuf]) -> Result<Vec<PathBuf>> {
         if metadata.is_dir() {
             collect_mcap_files(path, &mut found)?;
         } else {
+            require_regular_file(path).with_context(|| format!("input {}", path.display()))?;
             add_input(path, &mut found)?;
         }
     }
@@ -117,7 +121,15 @@ fn collect_mcap_files(dir: &Path, found: &mut BTreeMap<PathBuf, PathBuf>) -> Res
         if file_type.is_dir() {
             collect_mcap_files(&path, found)?;
         } else if path.extension().is_some_and(|ext| ext == "mcap") {
-            add_input(&path, found)?;
+            match require_regular_file(&path) {
+                Ok(()) => add_input(&path, found)?,
+                Err(error) if error.kind() == std::io::ErrorKind::InvalidInput => {
+                    tracing::warn!("{}: skipped: {error}", path.display())
+                }
+                Err(error) => {
+                    return Err(error).with_context(|| format!("input {}", path.display()))
+                }
+            }
         }
     }
     Ok(())

@@ -249,7 +249,7 @@ fn every_schema_decodes_to_its_event_in_log_time_order() {
             T0 + 70,
             r#"{"who":"p0","what":"opinion","utterance":"What do you think?"}"#,
         )
-        .message(TOPIC, T0 + 70, r#"{"index":2,"question":"Why?"}"#)
+        .message(TOPIC, T0 + 70, r#"{"index":1,"question":"Why?"}"#)
         .message(GAZE, T0 + 80, &gaze(None));
     let (bytes, _) = session.finish();
     let replayed = replay_bytes(&bytes);
@@ -286,7 +286,7 @@ fn every_schema_decodes_to_its_event_in_log_time_order() {
         Event {
             log_time: T0 + 70,
             kind: EventKind::Topic {
-                index: 2,
+                index: 1,
                 question: "Why?".into(),
             },
         },

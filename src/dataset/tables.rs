@@ -164,7 +164,9 @@ pub fn session_batches(session: &SessionGraphs, first_graph_id: i64) -> Result<S
         decision_index.append_value(i32::try_from(decision.decision_index)?);
         if session.timing_known {
             log_time.append_value(i64::try_from(decision.log_time)?);
-            turn_frames.append_value(i32::try_from(decision.turn_frames)?);
+            // Saturates like the count itself: only a clock jump of years (a message at log
+            // time 0 in a session of today) makes a turn longer than 2^31 − 1 frames.
+            turn_frames.append_value(i32::try_from(decision.turn_frames).unwrap_or(i32::MAX));
         } else {
             log_time.append_null();
             turn_frames.append_null();

@@ -61,6 +61,22 @@ pub enum DecodeError {
 pub struct Decoded {
     pub kind: EventKind,
     pub unknown_heads: Vec<String>,
+    /// Fields the pipeline does not use that are missing, mistyped or unknown: worth a notice,
+    /// never the event.
+    pub unused_field_problems: Vec<String>,
+    /// The index a `tgm.Topic` payload gives, when it is an integer.
+    pub claimed_topic_index: Option<i64>,
+}
+
+impl Decoded {
+    fn plain(kind: EventKind) -> Decoded {
+        Decoded {
+            kind,
+            unknown_heads: Vec::new(),
+            unused_field_problems: Vec::new(),
+            claimed_topic_index: None,
+        }
+    }
 }
 
 #[derive(Deserialize)]
@@ -126,15 +142,18 @@ struct RobotActionPayload<'a> {
     #[serde(borrow)]
     who: Cow<'a, str>,
     what: ActionKind,
-    #[serde(deserialize_with = "required_nullable")]
-    utterance: Option<String>,
+    /// Not used by the pipeline, so read leniently (`None` = missing).
+    #[serde(default, deserialize_with = "present")]
+    utterance: Option<serde_json::Value>,
 }
 
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct TopicPayload {
-    index: i64,
-    question: String,
+/// A field whose absence is told apart from `null` (`None` = absent).
+fn present<'de, D, T>(deserializer: D) -> Result<Option<T>, D::Error>
+where
+    D: Deserializer<'de>,
+    T: Deserialize<'de>,
+{
+    T::deserialize(deserializer).map(Some)
 }
 
 /// A field that must be present but may be `null` (serde would otherwise treat a missing
@@ -153,12 +172,7 @@ pub fn decode(
     payload: &[u8],
     session: &SessionInfo,
 ) -> Result<Decoded, DecodeError> {
-    let plain = |kind| {
-        Ok(Decoded {
-            kind,
-            unknown_heads: Vec::new(),
-        })
-    };
+    let plain = |kind| Ok(Decoded::plain(kind));
     match kind {
         // The two high-rate schemas try the canonical layout first: serde_json dominated the
         // conversion's profile (issue 7), and the checks below run on either parser's result.
@@ -197,26 +211,70 @@ pub fn decode(
             } else {
                 Addressee::Participant(node(session, &action.who)?)
             };
-            plain(EventKind::RobotAction(RobotAction {
+            let mut problems = Vec::new();
+            let utterance = match action.utterance {
+                None => {
+                    problems.push("utterance is missing".to_owned());
+                    None
+                }
+                Some(serde_json::Value::Null) => None,
+                Some(serde_json::Value::String(utterance)) => Some(utterance),
+                Some(other) => {
+                    problems.push(format!("utterance {other} is not a string or null"));
+                    None
+                }
+            };
+            let mut decoded = Decoded::plain(EventKind::RobotAction(RobotAction {
                 who,
                 what: action.what,
-                utterance: action.utterance,
-            }))
+                utterance,
+            }));
+            decoded.unused_field_problems = problems;
+            Ok(decoded)
         }
-        SchemaKind::Topic => {
-            let topic: TopicPayload = parse(payload)?;
-            if topic.index < 1 {
-                return Err(DecodeError::BadPayload(format!(
-                    "topic index {} is below the schema's minimum of 1",
-                    topic.index
-                )));
-            }
-            plain(EventKind::Topic {
-                index: topic.index,
-                question: topic.question,
-            })
-        }
+        SchemaKind::Topic => topic(parse(payload)?),
     }
+}
+
+/// A `tgm.Topic` message opens a topic whatever its fields hold: the pipeline counts topic
+/// messages and uses neither field. `index` is kept as the payload gives it when it is an integer
+/// (the reader compares it with its count); anything that does not fit is a problem to report.
+fn topic(mut payload: serde_json::Map<String, serde_json::Value>) -> Result<Decoded, DecodeError> {
+    let mut problems = Vec::new();
+    let index = match payload.remove("index") {
+        Some(value) => match value.as_i64() {
+            Some(index) => Some(index),
+            None => {
+                problems.push(format!("index {value} is not an integer"));
+                None
+            }
+        },
+        None => {
+            problems.push("index is missing".to_owned());
+            None
+        }
+    };
+    let question = match payload.remove("question") {
+        Some(serde_json::Value::String(question)) => question,
+        Some(other) => {
+            problems.push(format!("question {other} is not a string"));
+            String::new()
+        }
+        None => {
+            problems.push("question is missing".to_owned());
+            String::new()
+        }
+    };
+    for field in payload.keys() {
+        problems.push(format!("{field:?} is not a field of the schema"));
+    }
+    let mut decoded = Decoded::plain(EventKind::Topic {
+        index: index.unwrap_or(0),
+        question,
+    });
+    decoded.claimed_topic_index = index;
+    decoded.unused_field_problems = problems;
+    Ok(decoded)
 }
 
 fn audio(payload: AudioPayload, session: &SessionInfo) -> Result<EventKind, DecodeError> {
@@ -286,10 +344,9 @@ fn head_poses(payload: HeadPosesPayload, session: &SessionInfo) -> Result<Decode
             orientation,
         });
     }
-    Ok(Decoded {
-        kind: EventKind::HeadPoses(heads),
-        unknown_heads,
-    })
+    let mut decoded = Decoded::plain(EventKind::HeadPoses(heads));
+    decoded.unknown_heads = unknown_heads;
+    Ok(decoded)
 }
 
 fn node(session: &SessionInfo, participant: &str) -> Result<usize, DecodeError> {
@@ -583,10 +640,49 @@ mod tests {
             kind_of(SchemaKind::DecisionPoint, r#"{"reason":"whim"}"#),
             Err(DecodeError::BadPayload(_))
         ));
+    }
+
+    fn topic_of(payload: &str) -> Decoded {
+        decode(SchemaKind::Topic, payload.as_bytes(), &session()).expect("a topic")
+    }
+
+    #[test]
+    fn a_topic_is_a_topic_whatever_its_unused_fields_hold() {
+        let numbered_from_zero = topic_of(r#"{"index":0,"question":"q"}"#);
+        assert_eq!(numbered_from_zero.claimed_topic_index, Some(0));
+        assert!(numbered_from_zero.unused_field_problems.is_empty());
+        let odd = topic_of(r#"{"index":"one","question":7,"colour":"red"}"#);
+        assert_eq!(odd.claimed_topic_index, None);
+        assert_eq!(
+            odd.kind,
+            EventKind::Topic {
+                index: 0,
+                question: String::new()
+            }
+        );
+        assert_eq!(
+            odd.unused_field_problems,
+            [
+                r#"index "one" is not an integer"#,
+                "question 7 is not a string",
+                r#""colour" is not a field of the schema"#
+            ]
+        );
+        assert_eq!(topic_of("{}").unused_field_problems.len(), 2);
         assert!(matches!(
-            kind_of(SchemaKind::Topic, r#"{"index":0,"question":"q"}"#),
+            kind_of(SchemaKind::Topic, r#"["index", 1]"#),
             Err(DecodeError::BadPayload(_))
         ));
+        let action = decode(
+            SchemaKind::RobotAction,
+            br#"{"who":"group","what":"topic","utterance":3}"#,
+            &session(),
+        )
+        .expect("an action");
+        assert_eq!(
+            action.unused_field_problems,
+            ["utterance 3 is not a string or null"]
+        );
     }
 
     #[test]

@@ -42,6 +42,12 @@ pub enum DiagnosticKind {
     BadPayload,
     /// A NaN or infinite number.
     NonFiniteNumber,
+    /// A record whose opcode MCAP does not define (or, inside a chunk, that does not belong
+    /// there); it is ignored. If it was a damaged message, `count_mismatch` tells.
+    UnknownRecord,
+    /// The file's own counts (a chunk's message indexes, the Statistics record) list messages
+    /// that were not read.
+    CountMismatch,
     /// A message whose log time equals the previous one on its channel (for audio: of the same
     /// participant).
     DuplicateTimestamp,
@@ -58,17 +64,21 @@ pub enum DiagnosticKind {
     WrongEncoding,
     /// The recording has no messages of the contract's schemas.
     NoTgmMessages,
+    /// A field the pipeline does not use is missing, mistyped or unknown, or disagrees with what
+    /// the pipeline counts (a `tgm.Topic` index that is not the topic's number); the message is
+    /// used all the same.
+    InformationalField,
 }
 
 impl DiagnosticKind {
     pub fn severity(self) -> Severity {
         use DiagnosticKind::*;
         match self {
-            UnknownSchema => Severity::Notice,
+            UnknownSchema | UnknownRecord | InformationalField => Severity::Notice,
             NotMcap | MissingSessionMetadata | BadRoster | NoTgmMessages => Severity::Fatal,
             Truncated | CorruptRecord | BadChunkCrc | UnknownParticipant | BadPayload
             | NonFiniteNumber | DuplicateTimestamp | BackwardsTimestamp | OutOfOrder
-            | SuspiciousSchema | WrongEncoding => Severity::Loss,
+            | SuspiciousSchema | WrongEncoding | CountMismatch => Severity::Loss,
         }
     }
 
@@ -83,6 +93,8 @@ impl DiagnosticKind {
             BadRoster => "bad_roster",
             UnknownParticipant => "unknown_participant",
             BadPayload => "bad_payload",
+            UnknownRecord => "unknown_record",
+            CountMismatch => "count_mismatch",
             NonFiniteNumber => "non_finite_number",
             DuplicateTimestamp => "duplicate_timestamp",
             BackwardsTimestamp => "backwards_timestamp",
@@ -91,6 +103,7 @@ impl DiagnosticKind {
             SuspiciousSchema => "suspicious_schema",
             WrongEncoding => "wrong_encoding",
             NoTgmMessages => "no_tgm_messages",
+            InformationalField => "informational_field",
         }
     }
 }

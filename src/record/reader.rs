@@ -18,15 +18,33 @@
 //! | `duplicate_timestamp`, `backwards_timestamp` | the message is skipped |
 //! | `out_of_order` | the message is skipped (it came after later events had been passed on) |
 //! | `unknown_schema` | once per channel; its messages are ignored |
+//! | `unknown_record` | the record is ignored |
+//! | `count_mismatch` | reports messages the file's own counts list but the reader did not find |
+//! | `informational_field` | nothing: the message is used (the field is one the pipeline does not use) |
 //! | `suspicious_schema`, `wrong_encoding` | once per channel; its messages are skipped |
 //! | `no_tgm_messages` | reported at the end of a replay |
 //!
-//! Log times must strictly increase in file order on each channel (on audio channels: for each
+//! Chunks are read in *reading order*: file order, unless the summary's chunk index shows chunks
+//! written out of log-time order (some chunk starts before one earlier in the file) whose time
+//! ranges do not overlap. Then the indexed chunks are read by seeking, in order of their
+//! `message_start_time` (ties: file order), each chunk's records in file order, and the summary's
+//! schema and channel records stand in for the data section's; each chunk's events go on once the
+//! next chunk is read, so memory stays one chunk. Chunks that overlap in time are read in file
+//! order and merged by the reorder buffer (`order`).
+//!
+//! Log times must strictly increase in reading order on each channel (on audio channels: for each
 //! participant, since one channel carries every participant's frames at the same log time). A
 //! message that repeats the latest accepted log time is a duplicate; one before it is backwards.
 //! Both are skipped rather than reordered: a channel's own clock going back means its times cannot
-//! be trusted, and passing such a message on would put a stale value into a later frame. Between
-//! channels, any order is legal MCAP and is reordered.
+//! be trusted, and passing such a message on would put a stale value into a later frame. So a
+//! step back inside a chunk, or between chunks read in file order, is the channel's; disjoint
+//! chunks written in another order than their times are not. Between channels, any order is legal
+//! MCAP and is reordered.
+//!
+//! What the file counts itself is checked: every message a chunk's message indexes list must be
+//! read in that chunk, and, when no damage was reported, as many messages as the Statistics
+//! record counts must be read on each channel (`count_mismatch` otherwise). Records with an
+//! opcode that MCAP does not define are ignored and counted (`unknown_record`).
 
 use super::channels::ChannelStats;
 use super::framing::{Framer, MAGIC_LEN};
@@ -89,6 +107,7 @@ impl Recording {
     /// linear scan of top-level records). Only an I/O error opening the file is `Err`; every other
     /// problem is a diagnostic.
     pub fn open(path: &Path) -> std::io::Result<Recording> {
+        require_regular_file(path)?;
         let mut file = File::open(path)?;
         let file_len = file.metadata()?.len();
         let mut recording = Recording {
@@ -151,21 +170,29 @@ impl Recording {
             last_event_time = Some(event.log_time);
             on_event(event);
         };
-        let watermark = if self.facts.chunks.is_empty() {
-            Watermark::Window(REORDER_WINDOW_NS)
-        } else {
-            Watermark::from_chunks(
+        let start_time_order = summary::start_time_order(&self.facts);
+        let watermark = match &start_time_order {
+            // Chunk `rank` of the reading order is at place `rank`.
+            Some(order) => Watermark::from_chunks(
+                (0u64..)
+                    .zip(order)
+                    .map(|(rank, chunk)| (rank, chunk.message_start_time)),
+            ),
+            None if self.facts.chunks.is_empty() => Watermark::Window(REORDER_WINDOW_NS),
+            None => Watermark::from_chunks(
                 self.facts
                     .chunks
                     .iter()
                     .map(|chunk| (chunk.offset, chunk.message_start_time)),
-            )
+            ),
         };
         let mut pass = Pass::new(&self.name, self.session.as_ref(), watermark);
+        pass.learn_summary(&self.facts);
         if self.is_mcap {
-            match File::open(&self.path) {
-                Ok(file) => pass.read_file(file, &self.facts, &mut counted),
-                Err(error) => pass.unreadable(&error),
+            match (File::open(&self.path), &start_time_order) {
+                (Ok(file), Some(order)) => pass.read_chunks_in_order(file, order, &mut counted),
+                (Ok(file), None) => pass.read_file(file, &self.facts, &mut counted),
+                (Err(error), _) => pass.unreadable(&error),
             }
         }
         let (channels, messages_read, diagnostics) = pass.finish(self.is_mcap, &mut counted);
@@ -261,6 +288,45 @@ impl Recording {
         }
         Ok(Some(session))
     }
+}
+
+/// Refuses anything but a regular file (symlinks are followed), before it is opened: opening a
+/// FIFO blocks until a writer comes, and `/dev/zero` or `/dev/urandom` never end.
+pub fn require_regular_file(path: &Path) -> std::io::Result<()> {
+    let file_type = std::fs::metadata(path)?.file_type();
+    if file_type.is_file() {
+        return Ok(());
+    }
+    Err(std::io::Error::new(
+        std::io::ErrorKind::InvalidInput,
+        format!(
+            "the path names {}, not a regular file; only regular files are read as recordings",
+            file_type_name(file_type)
+        ),
+    ))
+}
+
+fn file_type_name(file_type: std::fs::FileType) -> &'static str {
+    if file_type.is_dir() {
+        return "a folder";
+    }
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt;
+        if file_type.is_fifo() {
+            return "a FIFO (named pipe)";
+        }
+        if file_type.is_char_device() {
+            return "a character device";
+        }
+        if file_type.is_block_device() {
+            return "a block device";
+        }
+        if file_type.is_socket() {
+            return "a socket";
+        }
+    }
+    "not a regular file"
 }
 
 /// Whether a file that starts with `version ` is a Git LFS pointer (the text format is fixed:

@@ -8,11 +8,12 @@ use super::decode::{self, DecodeError, SchemaKind};
 use super::framing::{FrameError, Framer, MAX_RECORD_BYTES};
 use super::order::{Reorder, Unread, Watermark};
 use super::schema;
-use super::summary::SummaryFacts;
+use super::summary::{IndexedChunk, SummaryFacts};
 use super::wire::{self, op};
 use super::{Diagnostic, DiagnosticKind, Diagnostics, Event, EventKind, LogTime, SessionInfo};
 use std::collections::{BTreeMap, HashMap};
 use std::fs::File;
+use std::io::{Read, Seek, SeekFrom};
 use std::ops::ControlFlow;
 
 /// Builds diagnostics for one file.
@@ -61,6 +62,24 @@ struct ChannelState {
     participants: Vec<Monotonic>,
 }
 
+/// Where a chunk lies in the reading sequence, as the reorder buffer's watermark counts it: file
+/// offsets when the file is read in file order, ranks when chunks are read in start-time order.
+#[derive(Debug, Clone, Copy)]
+struct Place {
+    here: u64,
+    /// Where whatever is read after the chunk begins.
+    next: u64,
+}
+
+impl Place {
+    fn in_file(offset: u64, length: u64) -> Place {
+        Place {
+            here: offset,
+            next: offset + length,
+        }
+    }
+}
+
 /// The state of one replay.
 pub(super) struct Pass<'a> {
     session: Option<&'a SessionInfo>,
@@ -70,6 +89,14 @@ pub(super) struct Pass<'a> {
     reorder: Reorder,
     chunks: ChunkDecoder,
     messages_read: u64,
+    /// Messages of the latest chunk, `(channel id, offset inside the chunk)`, while its message
+    /// indexes may still come; `None` when there is no complete, intact chunk to check them
+    /// against.
+    chunk_messages: Option<(u64, Vec<(u16, usize)>)>,
+    /// The Statistics record of the summary, checked at the end.
+    statistics: Option<wire::StatisticsRecord>,
+    /// `tgm.Topic` messages passed on so far: the number of the next topic is one more.
+    topics: i64,
     /// Log time of the latest message read, in file order (for the truncation report).
     last_message_time: Option<LogTime>,
     data_end_seen: bool,
@@ -92,9 +119,24 @@ impl<'a> Pass<'a> {
             reorder: Reorder::new(watermark),
             chunks: ChunkDecoder::default(),
             messages_read: 0,
+            chunk_messages: None,
+            statistics: None,
+            topics: 0,
             last_message_time: None,
             data_end_seen: false,
         }
+    }
+
+    /// Takes the schema and channel definitions and the Statistics record of the summary, so that
+    /// a damaged chunk costs only its own messages, not the channels it was first to define.
+    pub(super) fn learn_summary(&mut self, facts: &SummaryFacts) {
+        for (opcode, offset, body) in &facts.definitions {
+            match *opcode {
+                op::SCHEMA => self.schema(body, *offset),
+                _ => self.channel(body, *offset),
+            }
+        }
+        self.statistics = facts.statistics.clone();
     }
 
     /// The file could not be opened for the replay.
@@ -146,6 +188,88 @@ impl<'a> Pass<'a> {
                     return;
                 }
             };
+        }
+    }
+
+    /// Reads the indexed chunks in `order` (start-time order), each with the message indexes
+    /// after it, by seeking; the records outside chunks are not read (the summary stands in for
+    /// their definitions). Chunk `rank` of the order is at place `rank` for the watermark.
+    pub(super) fn read_chunks_in_order(
+        &mut self,
+        mut file: File,
+        order: &[IndexedChunk],
+        on_event: &mut impl FnMut(Event),
+    ) {
+        for (rank, chunk) in (0u64..).zip(order) {
+            let place = Place {
+                here: rank,
+                next: rank + 1,
+            };
+            let length = chunk.length.saturating_add(chunk.message_index_length);
+            if length > MAX_RECORD_BYTES as u64 {
+                self.report.emit(
+                    DiagnosticKind::CorruptRecord,
+                    None,
+                    Some(chunk.message_start_time),
+                    format!(
+                        "the chunk at offset {} is indexed with {length} bytes (with its message \
+                         indexes), more than the {MAX_RECORD_BYTES}-byte limit; skipped",
+                        chunk.offset
+                    ),
+                );
+                continue;
+            }
+            let mut bytes = vec![0u8; length as usize];
+            let read = file
+                .seek(SeekFrom::Start(chunk.offset))
+                .and_then(|_| file.read_exact(&mut bytes));
+            if let Err(error) = read {
+                self.report.emit(
+                    DiagnosticKind::CorruptRecord,
+                    None,
+                    Some(chunk.message_start_time),
+                    format!(
+                        "the indexed chunk at offset {} could not be read: {error}",
+                        chunk.offset
+                    ),
+                );
+                continue;
+            }
+            let mut records = wire::Records::new(&bytes);
+            match records.next() {
+                Some(Ok(record))
+                    if record.opcode == op::CHUNK
+                        && 9 + record.body.len() as u64 == chunk.length =>
+                {
+                    self.chunk(record.body, chunk.offset, place, Extent::Complete, on_event)
+                }
+                _ => {
+                    self.report.emit(
+                        DiagnosticKind::CorruptRecord,
+                        None,
+                        Some(chunk.message_start_time),
+                        format!(
+                            "the chunk index points at offset {}, where there is no chunk record \
+                             of {} bytes; its messages were skipped",
+                            chunk.offset, chunk.length
+                        ),
+                    );
+                    continue;
+                }
+            }
+            for record in records {
+                match record {
+                    Ok(record) if record.opcode == op::MESSAGE_INDEX => {
+                        self.message_index(record.body, chunk.offset + record.offset as u64)
+                    }
+                    Ok(_) => {}
+                    Err(error) => {
+                        self.unparsable("message indexes after a chunk", chunk.offset, error);
+                        break;
+                    }
+                }
+            }
+            self.reorder.release(place.next, on_event);
         }
     }
 
@@ -223,7 +347,8 @@ impl<'a> Pass<'a> {
                 what = format!("a record with opcode {:#04x}", bytes[0]);
                 if bytes[0] == op::CHUNK && !self.data_end_seen {
                     what = "a chunk".into();
-                    self.chunk(&bytes[9..], offset, Extent::Cut, on_event);
+                    let place = Place::in_file(offset, present);
+                    self.chunk(&bytes[9..], offset, place, Extent::Cut, on_event);
                 }
             }
         }
@@ -266,11 +391,70 @@ impl<'a> Pass<'a> {
             op::CHANNEL => self.channel(body, offset),
             op::MESSAGE => self.message(body, offset, Unread::at(end), on_event),
             op::CHUNK => {
-                self.chunk(body, offset, Extent::Complete, on_event);
+                let place = Place::in_file(offset, end - offset);
+                self.chunk(body, offset, place, Extent::Complete, on_event);
                 self.reorder.release(end, on_event);
             }
+            op::MESSAGE_INDEX => self.message_index(body, offset),
             op::DATA_END => self.data_end_seen = true,
-            _ => {}
+            op::HEADER..=op::DATA_END => {}
+            _ => self.report.emit(
+                DiagnosticKind::UnknownRecord,
+                None,
+                None,
+                format!(
+                    "a record with opcode {opcode:#04x}, which MCAP does not define, at offset \
+                     {offset}; ignored"
+                ),
+            ),
+        }
+    }
+
+    /// Checks a message index against the chunk before it: every message it lists must have been
+    /// read there.
+    fn message_index(&mut self, body: &[u8], offset: u64) {
+        if self.chunk_messages.is_none() {
+            return;
+        }
+        let index = match wire::message_index(body) {
+            Ok(index) => index,
+            Err(error) => {
+                self.unparsable("message index", offset, error);
+                return;
+            }
+        };
+        let Some((chunk_offset, seen)) = &self.chunk_messages else {
+            return;
+        };
+        let found = seen
+            .iter()
+            .filter(|(channel, _)| *channel == index.channel_id)
+            .count();
+        if found >= index.entries.len() {
+            return;
+        }
+        let topic = self
+            .channels
+            .get(&index.channel_id)
+            .map(|channel| channel.stats.topic.clone());
+        for &(log_time, inside) in &index.entries {
+            let read = seen
+                .iter()
+                .any(|&(channel, at)| channel == index.channel_id && at as u64 == inside);
+            if !read {
+                let detail = format!(
+                    "the message index of the chunk at offset {chunk_offset} lists a message of \
+                     channel id {} at offset {inside} inside the chunk, where no message was \
+                     read; it is lost",
+                    index.channel_id
+                );
+                self.report.emit(
+                    DiagnosticKind::CountMismatch,
+                    topic.as_deref(),
+                    Some(log_time),
+                    detail,
+                );
+            }
         }
     }
 
@@ -278,19 +462,28 @@ impl<'a> Pass<'a> {
         &mut self,
         body: &[u8],
         offset: u64,
+        place: Place,
         extent: Extent,
         on_event: &mut impl FnMut(Event),
     ) {
         let read_before = self.messages_read;
+        let mut seen = self
+            .chunk_messages
+            .take()
+            .map(|(_, mut seen)| {
+                seen.clear();
+                seen
+            })
+            .unwrap_or_default();
         // Taken out for the chunk, so that its records can be lent while `self` handles them.
         let mut decoder = std::mem::take(&mut self.chunks);
         let result = decoder.records(body, extent).and_then(|records| {
             let complete = extent == Extent::Complete;
             let unread = if complete && chunk::messages_in_log_time_order(records) {
-                Unread::after_chunk_in_order(offset + 9 + body.len() as u64)
+                Unread::after_chunk_in_order(place.next)
             } else {
-                // Inside a chunk, nothing before the chunk's own offset is still unread.
-                Unread::at(offset)
+                // Inside a chunk, nothing before the chunk itself is still unread.
+                Unread::at(place.here)
             };
             for record in wire::Records::new(records) {
                 match record {
@@ -303,8 +496,24 @@ impl<'a> Pass<'a> {
                     Ok(record) => match record.opcode {
                         op::SCHEMA => self.schema(record.body, offset),
                         op::CHANNEL => self.channel(record.body, offset),
-                        op::MESSAGE => self.message(record.body, offset, unread, on_event),
-                        _ => {}
+                        op::MESSAGE => {
+                            if let Some(channel) = record.body.get(..2) {
+                                let channel = u16::from_le_bytes([channel[0], channel[1]]);
+                                seen.push((channel, record.offset));
+                            }
+                            self.message(record.body, offset, unread, on_event)
+                        }
+                        other => self.report.emit(
+                            DiagnosticKind::UnknownRecord,
+                            None,
+                            None,
+                            format!(
+                                "a record with opcode {other:#04x} at offset {} inside the chunk \
+                                 at offset {offset}, where only schema, channel and message \
+                                 records belong; ignored",
+                                record.offset
+                            ),
+                        ),
                     },
                     Err(error) if complete => return Err(ChunkProblem::Corrupt(error.to_string())),
                     // The record the file was cut in.
@@ -323,6 +532,7 @@ impl<'a> Pass<'a> {
             )
         });
         match result {
+            Ok(()) if extent == Extent::Complete => self.chunk_messages = Some((offset, seen)),
             Ok(()) => {}
             Err(ChunkProblem::BadCrc { saved, calculated }) => self.report.emit(
                 DiagnosticKind::BadChunkCrc,
@@ -482,7 +692,7 @@ impl<'a> Pass<'a> {
                 return;
             }
         }
-        let decoded = match decode::decode(kind, record.data, session) {
+        let mut decoded = match decode::decode(kind, record.data, session) {
             Ok(decoded) => decoded,
             Err(error) => {
                 let (diagnostic, detail) = decode_diagnostic(error, session);
@@ -506,6 +716,24 @@ impl<'a> Pass<'a> {
             stream.accept(log_time);
         } else {
             channel.stream.accept(log_time);
+        }
+        if let EventKind::Topic { index, .. } = &mut decoded.kind {
+            self.topics += 1;
+            if let Some(claimed) = decoded.claimed_topic_index.filter(|&c| c != self.topics) {
+                decoded.unused_field_problems.push(format!(
+                    "index {claimed}, but this is tgm.Topic message {} of the session (the \
+                     pipeline counts topic messages)",
+                    self.topics
+                ));
+            }
+            *index = self.topics;
+        }
+        for problem in &decoded.unused_field_problems {
+            skip(
+                report,
+                DiagnosticKind::InformationalField,
+                format!("{problem}; a field the pipeline does not use, the message is used"),
+            );
         }
         for participant in &decoded.unknown_heads {
             skip(
@@ -543,6 +771,7 @@ impl<'a> Pass<'a> {
         on_event: &mut impl FnMut(Event),
     ) -> (Vec<ChannelStats>, u64, Diagnostics) {
         self.reorder.finish(on_event);
+        self.check_statistics();
         let contract_messages = self
             .channels
             .values()
@@ -562,6 +791,57 @@ impl<'a> Pass<'a> {
             .map(|channel| channel.stats)
             .collect();
         (channels, self.messages_read, self.report.diagnostics)
+    }
+}
+
+impl Pass<'_> {
+    /// Compares what was read with the Statistics record's counts. Only news when nothing else
+    /// explains a shortfall: damage that was reported, or messages a message index already
+    /// showed to be missing.
+    fn check_statistics(&mut self) {
+        let Some(statistics) = self.statistics.take() else {
+            return;
+        };
+        let explained = [
+            DiagnosticKind::Truncated,
+            DiagnosticKind::CorruptRecord,
+            DiagnosticKind::BadChunkCrc,
+            DiagnosticKind::CountMismatch,
+        ]
+        .iter()
+        .any(|&kind| self.report.diagnostics.count(kind) > 0);
+        if explained || self.messages_read >= statistics.message_count {
+            return;
+        }
+        let mut per_channel = false;
+        for &(channel_id, counted) in &statistics.channel_message_counts {
+            let channel = self.channels.get(&channel_id);
+            let read = channel.map_or(0, |channel| channel.stats.messages);
+            if read < counted {
+                per_channel = true;
+                self.report.emit(
+                    DiagnosticKind::CountMismatch,
+                    channel.map(|channel| channel.stats.topic.as_str()),
+                    channel.and_then(|channel| channel.stats.last_log_time),
+                    format!(
+                        "the file's Statistics record counts {counted} messages on channel id \
+                         {channel_id}, {read} were read; the rest are lost (the log time is \
+                         the channel's last one read)"
+                    ),
+                );
+            }
+        }
+        if !per_channel {
+            self.report.emit(
+                DiagnosticKind::CountMismatch,
+                None,
+                self.last_message_time,
+                format!(
+                    "the file's Statistics record counts {} messages, {} were read",
+                    statistics.message_count, self.messages_read
+                ),
+            );
+        }
     }
 }
 

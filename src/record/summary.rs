@@ -1,6 +1,8 @@
 //! What the end of an MCAP file says about the rest: the footer, and from the summary section the
-//! chunk indexes (for log-time ordering and for resuming after damage) and the metadata indexes
-//! (to find `tgm.session` without a scan).
+//! chunk indexes (for log-time ordering and for resuming after damage), the metadata indexes (to
+//! find `tgm.session` without a scan), the schema and channel records (so that a chunk lost to
+//! damage does not take the definitions of later chunks' channels with it) and the Statistics
+//! record (to check that every message the file counts was read).
 //!
 //! The summary is trusted only as far as it checks out: its CRC must match, every offset must lie
 //! inside the file, and anything that does not fit is reported and ignored (the reader then falls
@@ -18,7 +20,12 @@ const FOOTER_AND_MAGIC_LEN: u64 = 1 + 8 + 20 + MAGIC_LEN;
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct IndexedChunk {
     pub offset: u64,
+    /// Of the chunk record.
+    pub length: u64,
     pub message_start_time: u64,
+    pub message_end_time: u64,
+    /// Of the message index records right after the chunk.
+    pub message_index_length: u64,
 }
 
 /// One metadata record as the summary lists it.
@@ -42,6 +49,9 @@ pub struct SummaryFacts {
     /// How many metadata index records the summary holds (any name). Zero means the writer did not
     /// index metadata, so a scan is needed to know whether `tgm.session` exists.
     pub metadata_indexes: usize,
+    /// The summary's schema and channel records, `(opcode, file offset, body)`, schemas first.
+    pub definitions: Vec<(u8, u64, Vec<u8>)>,
+    pub statistics: Option<wire::StatisticsRecord>,
     /// Problems with the summary itself (it is then ignored), for a diagnostic.
     pub problems: Vec<String>,
 }
@@ -106,6 +116,8 @@ pub fn read(file: &mut File, file_len: u64, session_name: &str) -> std::io::Resu
             facts.chunks = parsed.chunks;
             facts.session_metadata = parsed.session_metadata;
             facts.metadata_indexes = parsed.metadata_indexes;
+            facts.definitions = parsed.definitions;
+            facts.statistics = parsed.statistics;
         }
         Err(problem) => facts.problems.push(problem),
     }
@@ -116,6 +128,8 @@ struct ParsedSummary {
     chunks: Vec<IndexedChunk>,
     session_metadata: Vec<IndexedMetadata>,
     metadata_indexes: usize,
+    definitions: Vec<(u8, u64, Vec<u8>)>,
+    statistics: Option<wire::StatisticsRecord>,
 }
 
 fn parse_summary(
@@ -127,6 +141,8 @@ fn parse_summary(
         chunks: Vec::new(),
         session_metadata: Vec::new(),
         metadata_indexes: 0,
+        definitions: Vec::new(),
+        statistics: None,
     };
     let in_data_section = |offset: u64, length: u64| {
         offset >= MAGIC_LEN && offset.saturating_add(length) <= summary_start
@@ -137,15 +153,21 @@ fn parse_summary(
             op::CHUNK_INDEX => {
                 let index = wire::chunk_index(record.body)
                     .map_err(|error| format!("summary section: {error}"))?;
-                if !in_data_section(index.chunk_start_offset, index.chunk_length) {
+                let with_message_indexes = index
+                    .chunk_length
+                    .saturating_add(index.message_index_length);
+                if !in_data_section(index.chunk_start_offset, with_message_indexes) {
                     return Err(format!(
                         "a chunk index points outside the data section (offset {}, length {})",
-                        index.chunk_start_offset, index.chunk_length
+                        index.chunk_start_offset, with_message_indexes
                     ));
                 }
                 parsed.chunks.push(IndexedChunk {
                     offset: index.chunk_start_offset,
+                    length: index.chunk_length,
                     message_start_time: index.message_start_time,
+                    message_end_time: index.message_end_time,
+                    message_index_length: index.message_index_length,
                 });
             }
             op::METADATA_INDEX => {
@@ -167,14 +189,54 @@ fn parse_summary(
                     length: index.length,
                 });
             }
+            op::SCHEMA | op::CHANNEL => parsed.definitions.push((
+                record.opcode,
+                summary_start + record.offset as u64,
+                record.body.to_vec(),
+            )),
+            op::STATISTICS => {
+                let statistics = wire::statistics(record.body)
+                    .map_err(|error| format!("summary section: {error}"))?;
+                parsed.statistics = Some(statistics);
+            }
             _ => {}
         }
     }
+    // Schemas first, so that a channel's schema is known when the channel is registered.
+    parsed
+        .definitions
+        .sort_by_key(|(opcode, _, _)| *opcode != op::SCHEMA);
     parsed.chunks.sort_by_key(|chunk| chunk.offset);
     parsed
         .session_metadata
         .sort_by_key(|metadata| metadata.offset);
     Ok(parsed)
+}
+
+/// The indexed chunks in the order they are read when file order is not log-time order: by
+/// `message_start_time`, ties in file order. Only when their time ranges do not overlap (they
+/// may touch), so that this order is log-time order chunk by chunk; chunks that overlap are read
+/// in file order, and the reorder buffer merges them. `None` when file order already is that
+/// order (the file is then read as a stream), or when the summary does not define the channels,
+/// since chunks read out of file order may use channels that a later chunk in the file defines.
+pub fn start_time_order(facts: &SummaryFacts) -> Option<Vec<IndexedChunk>> {
+    let in_order = facts
+        .chunks
+        .windows(2)
+        .all(|pair| pair[0].message_start_time <= pair[1].message_start_time);
+    let defines_channels = facts
+        .definitions
+        .iter()
+        .any(|(opcode, _, _)| *opcode == op::CHANNEL);
+    if in_order || !defines_channels {
+        return None;
+    }
+    let mut order = facts.chunks.clone();
+    order.sort_by_key(|chunk| (chunk.message_start_time, chunk.offset));
+    let disjoint = order
+        .windows(2)
+        .all(|pair| pair[1].message_start_time >= pair[0].message_end_time);
+    disjoint.then_some(order)
 }
 
 /// Reads one indexed record whole (bounded by the summary's own checks and [`MAX_RECORD_BYTES`])

@@ -231,15 +231,72 @@ pub struct ChunkIndexRecord {
     pub message_end_time: u64,
     pub chunk_start_offset: u64,
     pub chunk_length: u64,
+    /// Bytes of the message index records that follow the chunk.
+    pub message_index_length: u64,
 }
 
 pub fn chunk_index(body: &[u8]) -> Result<ChunkIndexRecord> {
     let mut fields = Fields::new(body, "ChunkIndex");
+    let message_start_time = fields.u64()?;
+    let message_end_time = fields.u64()?;
+    let chunk_start_offset = fields.u64()?;
+    let chunk_length = fields.u64()?;
+    // The map of message index offsets per channel; their total length comes next.
+    fields.bytes_u32()?;
+    let message_index_length = fields.u64()?;
     Ok(ChunkIndexRecord {
-        message_start_time: fields.u64()?,
-        message_end_time: fields.u64()?,
-        chunk_start_offset: fields.u64()?,
-        chunk_length: fields.u64()?,
+        message_start_time,
+        message_end_time,
+        chunk_start_offset,
+        chunk_length,
+        message_index_length,
+    })
+}
+
+/// MCAP Message Index record: where one channel's messages lie in the chunk before it.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct MessageIndexRecord {
+    pub channel_id: u16,
+    /// `(log_time, offset inside the chunk's records)`, one per message.
+    pub entries: Vec<(u64, u64)>,
+}
+
+pub fn message_index(body: &[u8]) -> Result<MessageIndexRecord> {
+    let mut fields = Fields::new(body, "MessageIndex");
+    let channel_id = fields.u16()?;
+    let mut inner = Fields::new(fields.bytes_u32()?, "MessageIndex");
+    let mut entries = Vec::with_capacity(inner.data.len() / 16);
+    while !inner.data.is_empty() {
+        entries.push((inner.u64()?, inner.u64()?));
+    }
+    Ok(MessageIndexRecord {
+        channel_id,
+        entries,
+    })
+}
+
+/// The message counts of an MCAP Statistics record.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct StatisticsRecord {
+    pub message_count: u64,
+    /// `(channel id, messages)`.
+    pub channel_message_counts: Vec<(u16, u64)>,
+}
+
+pub fn statistics(body: &[u8]) -> Result<StatisticsRecord> {
+    let mut fields = Fields::new(body, "Statistics");
+    let message_count = fields.u64()?;
+    // schema count (2), channel count (4), attachment, metadata and chunk counts (4 each),
+    // message start and end time (8 each).
+    fields.take(2 + 4 * 4 + 8 * 2)?;
+    let mut inner = Fields::new(fields.bytes_u32()?, "Statistics");
+    let mut channel_message_counts = Vec::with_capacity(inner.data.len() / 10);
+    while !inner.data.is_empty() {
+        channel_message_counts.push((inner.u16()?, inner.u64()?));
+    }
+    Ok(StatisticsRecord {
+        message_count,
+        channel_message_counts,
     })
 }
 

@@ -248,12 +248,7 @@ mod tests {
         session: &SessionInfo,
     ) -> Result<Decoded, DecodeError> {
         match kind {
-            SchemaKind::AudioFeatures => {
-                check_audio(parse(payload)?, session).map(|kind| Decoded {
-                    kind,
-                    unknown_heads: Vec::new(),
-                })
-            }
+            SchemaKind::AudioFeatures => check_audio(parse(payload)?, session).map(Decoded::plain),
             SchemaKind::HeadPoses => check_heads(parse(payload)?, session),
             other => panic!("no fast path for {other:?}"),
         }
@@ -309,12 +304,12 @@ mod tests {
         assert_eq!(
             decode(SchemaKind::HeadPoses, payload.as_bytes(), &roster),
             Ok(Decoded {
-                kind: EventKind::HeadPoses(vec![HeadPose {
+                unknown_heads: vec!["p7".into()],
+                ..Decoded::plain(EventKind::HeadPoses(vec![HeadPose {
                     participant: 0,
                     position: [0.7668, -0.3601, 1.1601],
                     orientation: [-0.01965, 0.01857, 0.99305, 0.11453],
-                }]),
-                unknown_heads: vec!["p7".into()],
+                }]))
             })
         );
         let empty = head_poses(br#"{"heads":[]}"#).expect("canonical");
