@@ -397,7 +397,7 @@ impl<'a> Pass<'a> {
             }
             op::MESSAGE_INDEX => self.message_index(body, offset),
             op::DATA_END => self.data_end_seen = true,
-            op::HEADER..=op::DATA_END => {}
+            _ if (op::HEADER..=op::DATA_END).contains(&opcode) => {}
             _ => self.report.emit(
                 DiagnosticKind::UnknownRecord,
                 None,
