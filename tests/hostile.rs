@@ -251,18 +251,9 @@ if mode == "unknown_opcode":
 print(json.dumps(facts))
 "#;
 
-/// Whether Python's `mcap` is here; without it a test is skipped visibly, except in CI, where
-/// `.ci/run` installs it and a skip would hide a failure.
+/// Whether Python's `mcap` is here (a visible skip without it, a failure in CI).
 fn python_mcap_available() -> bool {
-    if common::python_has("mcap") {
-        return true;
-    }
-    assert!(
-        std::env::var("CI").as_deref() != Ok("true"),
-        "CI must have Python's mcap (see .ci/run)"
-    );
-    eprintln!("skipped: python3 lacks the mcap package");
-    false
+    common::python_with(&["mcap"])
 }
 
 fn python_rewrite(source: &Path, target: &Path, mode: &[&str]) -> serde_json::Value {
