@@ -36,7 +36,7 @@ pub struct ExportReport {
 }
 
 /// A tree [`export_legacy`] wrote: its session order file, and for each line of it a folder
-/// holding only the CSV file. The authors' released trees are not one (their order file sits a
+/// holding only the CSV file and, where the session has nulls, its null list. The authors' released trees are not one (their order file sits a
 /// level up), so `--force` never replaces them.
 pub const EXPORTED_TREE: OutputKind = OutputKind {
     name: "a tree written by tgm export legacy",
@@ -55,7 +55,7 @@ fn not_an_export(dir: &Path) -> Option<String> {
     .or_else(|| {
         folders.iter().find_map(|folder| {
             unexpected_entry(&dir.join(folder), |name, is_dir| {
-                !is_dir && name == CSV_FILE
+                !is_dir && (name == CSV_FILE || name == NULLS_FILE)
             })
         })
     })
