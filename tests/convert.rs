@@ -7,28 +7,6 @@ use std::fs;
 use std::path::Path;
 
 const GOOD: [&str; 3] = ["dyad.mcap", "triad.mcap", "group4.mcap"];
-const DATASET_FILES: [&str; 4] = [
-    "graphs.parquet",
-    "nodes.parquet",
-    "edges.parquet",
-    "manifest.json",
-];
-
-fn convert(inputs: &[&Path], out: &Path, extra: &[&str]) -> std::process::Output {
-    let mut args: Vec<std::ffi::OsString> = vec!["convert".into()];
-    args.extend(inputs.iter().map(|p| p.as_os_str().to_owned()));
-    args.push("--out".into());
-    args.push(out.as_os_str().to_owned());
-    args.extend(extra.iter().map(|s| s.into()));
-    run(args)
-}
-
-fn dataset_bytes(dir: &Path) -> Vec<Vec<u8>> {
-    DATASET_FILES
-        .iter()
-        .map(|f| fs::read(dir.join(f)).unwrap_or_else(|e| panic!("{}/{f}: {e}", dir.display())))
-        .collect()
-}
 
 /// The labelling rule of contract section 5, written out again here from the contract so the test
 /// does not trust the code under test.

@@ -10,29 +10,6 @@ use std::fs;
 use std::os::unix::io::AsRawFd;
 use std::path::{Path, PathBuf};
 
-const DATASET_FILES: [&str; 4] = [
-    "graphs.parquet",
-    "nodes.parquet",
-    "edges.parquet",
-    "manifest.json",
-];
-
-fn convert(inputs: &[&Path], out: &Path, extra: &[&str]) -> std::process::Output {
-    let mut args: Vec<OsString> = vec!["convert".into()];
-    args.extend(inputs.iter().map(|p| p.as_os_str().to_owned()));
-    args.push("--out".into());
-    args.push(out.as_os_str().to_owned());
-    args.extend(extra.iter().map(|s| s.into()));
-    run(args)
-}
-
-fn dataset_bytes(dir: &Path) -> Vec<Vec<u8>> {
-    DATASET_FILES
-        .iter()
-        .map(|f| fs::read(dir.join(f)).unwrap_or_else(|e| panic!("{}/{f}: {e}", dir.display())))
-        .collect()
-}
-
 /// Every output file hashes as the manifest says, and the manifest lists the three tables.
 fn assert_complete(dataset: &Path) {
     let manifest = read_json(&dataset.join("manifest.json"));

@@ -207,3 +207,31 @@ fn pip_packages(modules: &[&str]) -> String {
     packages.dedup();
     packages.join(" ")
 }
+
+/// The files of a dataset whose bytes must not depend on how it was made.
+pub const DATASET_FILES: [&str; 4] = [
+    "graphs.parquet",
+    "nodes.parquet",
+    "edges.parquet",
+    "manifest.json",
+];
+
+/// `tgm convert INPUTS --out OUT EXTRA...`.
+pub fn convert(inputs: &[&Path], out: &Path, extra: &[&str]) -> Output {
+    let mut args: Vec<std::ffi::OsString> = vec!["convert".into()];
+    args.extend(inputs.iter().map(|p| p.as_os_str().to_owned()));
+    args.push("--out".into());
+    args.push(out.as_os_str().to_owned());
+    args.extend(extra.iter().map(|s| s.into()));
+    run(args)
+}
+
+/// The bytes of a dataset's [`DATASET_FILES`], in that order.
+pub fn dataset_bytes(dir: &Path) -> Vec<Vec<u8>> {
+    DATASET_FILES
+        .iter()
+        .map(|f| {
+            std::fs::read(dir.join(f)).unwrap_or_else(|e| panic!("{}/{f}: {e}", dir.display()))
+        })
+        .collect()
+}
