@@ -4,7 +4,7 @@
 //! finished (or imported) dataset can be relabelled without its recordings.
 
 use crate::features::DecisionGraph;
-use crate::record::ActionKind;
+use crate::model::ActionKind;
 use serde::{Deserialize, Serialize};
 
 /// An annotation rule; its id is stored with the labels it made.

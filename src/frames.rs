@@ -6,9 +6,11 @@
 //! recording ends), so [`FrameGrid::advance_to`] hands out frames as they complete, and keeps only
 //! the frame being filled plus the latest gaze and head poses: memory is O(group size).
 
+pub mod prosody;
+
 use crate::config::PipelineConfig;
-use crate::features::prosody::Prosody;
-use crate::record::{AudioFrame, HeadPose, LogTime};
+use crate::model::{AudioFrame, HeadPose, LogTime};
+use prosody::Prosody;
 
 /// One completed frame, as the later stages see it. Borrowed from the grid's buffers, which are
 /// reused from frame to frame.

@@ -9,8 +9,12 @@
 //! ```
 //!
 //! [`session::SessionState`] ties the middle stages together: it is fed time-ordered
-//! [`record::Event`]s and emits one [`features::DecisionGraph`] per decision point, so a batch
+//! [`model::Event`]s and emits one [`features::DecisionGraph`] per decision point, so a batch
 //! conversion is a replay of a log through it and the same code could run live on a robot.
+//!
+//! Beside the stages, [`model`] holds the vocabulary they all speak (events, decision reasons,
+//! robot actions) and [`stats`] the running statistics that frames and features both fold values
+//! into; neither depends on any stage.
 
 pub mod annotate;
 pub mod config;
@@ -18,9 +22,12 @@ pub mod convert;
 pub mod dataset;
 pub mod features;
 pub mod frames;
+pub mod model;
 pub mod record;
+pub mod rng;
 pub mod session;
 pub mod simulate;
 pub mod split;
+pub mod stats;
 pub mod status;
 pub mod turns;

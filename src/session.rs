@@ -24,7 +24,7 @@ use crate::features::speech_share::participation;
 use crate::features::turn::TurnAccumulator;
 use crate::features::{DecisionGraph, LoggedAction};
 use crate::frames::{CompletedFrame, FrameGrid};
-use crate::record::{DecisionReason, Event, EventKind, LogTime, RobotAction};
+use crate::model::{DecisionReason, Event, EventKind, LogTime, RobotAction};
 use crate::turns::{SpeechDecisions, TopicSpeech};
 
 /// The streaming state of one session.
@@ -219,7 +219,7 @@ mod tests {
 
     use super::*;
     use crate::features::EdgeFeatures;
-    use crate::record::{ActionKind, Addressee, AudioFrame, HeadPose};
+    use crate::model::{ActionKind, Addressee, AudioFrame, HeadPose};
 
     const MS: u64 = 1_000_000;
     const IDENTITY: [f64; 4] = [0.0, 0.0, 0.0, 1.0];

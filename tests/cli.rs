@@ -6,7 +6,7 @@ mod common;
 use common::{exit_code, fixture, read_json, read_table, repo, run, stderr, stdout, tgm};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use tgm::record::{Event, EventKind, SessionInfo};
+use tgm::model::{Event, EventKind, SessionInfo};
 use tgm::simulate::writer::{McapOptions, SessionWriter};
 use tgm::simulate::{Simulation, SimulationConfig};
 

@@ -13,7 +13,7 @@ use tgm::annotate::{annotate_graph, dataset_pitch_threshold, Rule};
 use tgm::config::PipelineConfig;
 use tgm::features::facing::facing_cosine;
 use tgm::features::{edge_order, DecisionGraph};
-use tgm::record::{AudioFrame, Event, EventKind, HeadPose, LogTime};
+use tgm::model::{AudioFrame, Event, EventKind, HeadPose, LogTime};
 use tgm::session::SessionState;
 use tgm::simulate::{Simulation, SimulationConfig, SpeechInterval};
 

@@ -10,10 +10,11 @@ use std::collections::BTreeMap;
 use std::io::Cursor;
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use tgm::record::{
-    ActionKind, Addressee, AudioFrame, DecisionReason, DiagnosticKind, Event, EventKind, HeadPose,
-    Recording, RobotAction, SessionInfo,
+use tgm::model::{
+    ActionKind, Addressee, AudioFrame, DecisionReason, Event, EventKind, HeadPose, RobotAction,
+    SessionInfo,
 };
+use tgm::record::{DiagnosticKind, Recording};
 
 const SECOND: u64 = 1_000_000_000;
 /// A realistic epoch log time, so arithmetic near zero is not what is tested.

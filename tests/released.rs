@@ -15,7 +15,7 @@ use std::collections::BTreeMap;
 use std::fs::File;
 use std::path::Path;
 use tgm::annotate::{annotate, dataset_pitch_threshold, DecisionView, Labels, Rule};
-use tgm::record::ActionKind;
+use tgm::model::ActionKind;
 
 const RELEASED_THETA: f64 = -2.739013;
 const WHO_FOLDER: &str = "brainstorming_data_who_2-3";

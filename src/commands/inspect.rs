@@ -17,11 +17,9 @@ use serde::Serialize;
 use std::collections::BTreeMap;
 use std::io::{BufWriter, Write};
 use std::path::PathBuf;
+use tgm::model::{ActionKind, Addressee, Event, EventKind, LogTime, SessionInfo};
 use tgm::record::diagnostics::{escape, DiagnosticSummary};
-use tgm::record::{
-    ActionKind, Addressee, ChannelStats, DiagnosticKind, Event, EventKind, LogTime, Recording,
-    ReplayStats, SessionInfo, Severity,
-};
+use tgm::record::{ChannelStats, DiagnosticKind, Recording, ReplayStats, Severity};
 use tgm::status::Outcome;
 
 /// Topic questions listed per file; a file with more gets a count of the rest.

@@ -9,7 +9,7 @@ use crate::features::{
     edge_order, DecisionGraph, EdgeFeatures, GlobalFeatures, LoggedAction, NodeFeatures,
     EDGE_FEATURES, NODE_FEATURES,
 };
-use crate::record::{ActionKind, Addressee, DecisionReason};
+use crate::model::{ActionKind, Addressee, DecisionReason};
 use anyhow::{anyhow, bail, Context, Result};
 use arrow::array::{
     Array, ArrayRef, Float64Array, Float64Builder, Int32Array, Int32Builder, Int64Array,

@@ -1,8 +1,8 @@
 //! Head-facing cosine and distance between two people (contract section 4, edge features).
 
-use super::stats::RunningStats;
 use super::EdgeFeatures;
-use crate::record::HeadPose;
+use crate::model::HeadPose;
+use crate::stats::RunningStats;
 
 /// The head's facing direction: its +x axis (REP 103) rotated by the orientation quaternion
 /// (x, y, z, w). Written for a quaternion of any length, the result is the rotated axis scaled by

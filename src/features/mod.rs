@@ -1,12 +1,10 @@
 //! Node, edge and global features of one decision's graph (contract section 4).
 
 pub mod facing;
-pub mod prosody;
 pub mod speech_share;
-pub mod stats;
 pub mod turn;
 
-use crate::record::{ActionKind, Addressee, DecisionReason, LogTime};
+use crate::model::{ActionKind, Addressee, DecisionReason, LogTime};
 
 /// Node feature names in the contract's order (legacy columns 0–12), then the extra `unevenness`.
 pub const NODE_FEATURES: [&str; 13] = [

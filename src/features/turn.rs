@@ -4,9 +4,9 @@
 //! whatever the turn's or the session's length.
 
 use super::facing::EdgeAccumulator;
-use super::prosody::Prosody;
 use super::speech_share::Participation;
 use super::{edge_order, EdgeFeatures, GlobalFeatures, NodeFeatures};
+use crate::frames::prosody::Prosody;
 use crate::frames::CompletedFrame;
 
 /// The frames of one turn so far.

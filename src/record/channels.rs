@@ -1,6 +1,6 @@
 //! Per-channel facts (what `tgm inspect` shows) and the per-channel log-time checks.
 
-use super::LogTime;
+use crate::model::LogTime;
 use serde::Serialize;
 
 /// The largest step forward in log time between consecutive messages of a channel.

@@ -11,7 +11,7 @@
 mod fast;
 
 use super::schema;
-use super::{
+use crate::model::{
     ActionKind, Addressee, AudioFrame, DecisionReason, EventKind, HeadPose, RobotAction,
     SessionInfo,
 };

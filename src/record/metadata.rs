@@ -1,7 +1,7 @@
 //! The `tgm.session` metadata record: session facts and the roster (contract section 1,
 //! `schemas/tgm.session.json`).
 
-use super::SessionInfo;
+use crate::model::SessionInfo;
 
 /// The largest group a roster may name. The contract is about groups of 2 to 6; this leaves
 /// headroom while keeping a session's state small (it grows with the square of the group: one
@@ -9,7 +9,8 @@ use super::SessionInfo;
 pub const MAX_GROUP_SIZE: usize = 32;
 
 /// Why a `tgm.session` record cannot be used.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{0}")]
 pub struct RosterProblem(pub String);
 
 /// Turns the key/value pairs of a `tgm.session` record into session facts.

@@ -20,7 +20,7 @@
 //! buffer for nearly every message of a well-written file (it was 9 % of `tgm convert`'s
 //! instructions, BENCHMARKS.md).
 
-use super::{Event, LogTime};
+use crate::model::{Event, LogTime};
 use std::cmp::{Ordering, Reverse};
 use std::collections::{BinaryHeap, VecDeque};
 
@@ -314,7 +314,7 @@ impl Reorder {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::record::{DecisionReason, EventKind};
+    use crate::model::{DecisionReason, EventKind};
 
     fn event(log_time: LogTime) -> Event {
         Event {

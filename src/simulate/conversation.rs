@@ -21,8 +21,8 @@
 //!   question is asked when the current topic has run its planned length.
 
 use super::policy::Utterances;
-use super::rng::Rng;
-use crate::record::{ActionKind, Addressee, DecisionReason};
+use crate::model::{ActionKind, Addressee, DecisionReason};
+use crate::rng::Rng;
 
 /// One participant's conversational habits.
 #[derive(Debug, Clone)]

@@ -1,7 +1,7 @@
 //! Typed events to the JSON payloads of contract section 1 (node indices back to participant ids).
 
+use crate::model::{Addressee, DecisionReason, Event, EventKind};
 use crate::record::schema;
-use crate::record::{Addressee, DecisionReason, Event, EventKind};
 use anyhow::{anyhow, Result};
 use serde::Serialize;
 
@@ -146,7 +146,7 @@ pub fn encode(event: &Event, participants: &[String]) -> Result<(&'static str, V
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::record::{ActionKind, AudioFrame, RobotAction};
+    use crate::model::{ActionKind, AudioFrame, RobotAction};
 
     fn roster() -> Vec<String> {
         vec!["p0".into(), "p1".into()]

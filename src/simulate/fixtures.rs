@@ -4,7 +4,8 @@
 
 use super::writer::{Compression, McapOptions, SessionWriter};
 use super::{write_atomically, write_session_files, Simulation, SimulationConfig};
-use crate::record::{schema, Event, EventKind};
+use crate::model::{Event, EventKind};
+use crate::record::schema;
 use anyhow::{anyhow, bail, Context, Result};
 use std::io::{Cursor, Write};
 use std::path::{Path, PathBuf};

@@ -5,8 +5,8 @@
 //! overlaps, backchannels, the robot's random policy, topics) and renders the high-rate streams
 //! lazily ([`voice`]: close-talk microphones at 100 Hz with cross-talk and voice-activity errors;
 //! [`tracking`]: head poses at 30 Hz with noise and dropouts; gaze at 10 Hz). Everything is drawn
-//! from the seed with the crate's own generator ([`rng`]), so the same configuration gives the
-//! same events and byte-identical files.
+//! from the seed with the crate's own generator ([`crate::rng`]), so the same configuration gives
+//! the same events and byte-identical files.
 //!
 //! ```no_run
 //! use tgm::simulate::{Simulation, SimulationConfig};
@@ -23,7 +23,6 @@ pub mod conversation;
 mod encode;
 pub mod fixtures;
 mod policy;
-pub mod rng;
 mod stream;
 pub mod tracking;
 pub mod voice;
@@ -32,10 +31,10 @@ pub mod writer;
 pub use stream::EventStream;
 pub use writer::{Compression, McapOptions, SessionWriter};
 
-use crate::record::{LogTime, SessionInfo};
+use crate::model::{LogTime, SessionInfo};
+use crate::rng::Rng;
 use anyhow::{bail, Context, Result};
 use conversation::Plan;
-use rng::Rng;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::fs;
@@ -362,7 +361,7 @@ pub(crate) fn write_atomically<T>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::record::EventKind;
+    use crate::model::EventKind;
 
     #[test]
     fn events_are_time_ordered_replayable_and_at_the_stream_rates() {

@@ -2,8 +2,8 @@
 //! appendix A), drawn the way their robot drew them: every option once, in shuffled order,
 //! before the list is reshuffled, so the robot does not repeat itself.
 
-use super::rng::Rng;
-use crate::record::ActionKind;
+use crate::model::ActionKind;
+use crate::rng::Rng;
 
 const OPINION: &[&str] = &[
     "What do you think?",

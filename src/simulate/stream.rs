@@ -5,7 +5,7 @@
 use super::conversation::{Plan, RobotEvent};
 use super::tracking::Tracker;
 use super::voice::Microphones;
-use crate::record::{AudioFrame, Event, EventKind, LogTime, RobotAction};
+use crate::model::{AudioFrame, Event, EventKind, LogTime, RobotAction};
 use std::collections::VecDeque;
 
 const AUDIO_PERIOD_NS: u64 = 10_000_000;

@@ -6,9 +6,9 @@
 //! origin at the table centre on the floor. A head's +x axis is its facing direction.
 
 use super::conversation::{Floor, FloorTurn};
-use super::rng::Rng;
 use super::voice::round_to;
-use crate::record::HeadPose;
+use crate::model::HeadPose;
+use crate::rng::Rng;
 
 /// The robot's head (it sits at the table's far end, facing +x).
 pub const ROBOT_HEAD: [f64; 3] = [-0.9, 0.0, 1.15];

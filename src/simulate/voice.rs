@@ -4,7 +4,7 @@
 //! misses on soft speech) come from the same mechanism as in a real rig.
 
 use super::conversation::Talk;
-use super::rng::Rng;
+use crate::rng::Rng;
 
 /// One participant's voice and microphone.
 #[derive(Debug, Clone)]

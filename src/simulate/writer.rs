@@ -4,8 +4,8 @@
 //! clock, the machine or the thread count, so the same events give the same bytes.
 
 use super::encode::encode;
+use crate::model::{Event, LogTime, SessionInfo};
 use crate::record::schema::{self, SCHEMAS};
-use crate::record::{Event, LogTime, SessionInfo};
 use anyhow::{anyhow, Context, Result};
 use std::collections::BTreeMap;
 use std::io::{Seek, Write};

@@ -1,8 +1,8 @@
 //! Splits by session and normalisation statistics (contract section 8).
 //!
 //! Sessions, never single decisions, go to a split. Each scheme starts from the sessions sorted
-//! by id and shuffles them with its own seeded generator ([`rng`]), so an assignment depends on
-//! the seed and the dataset alone (not on hash order, thread count or platform).
+//! by id and shuffles them with the crate's seeded generator ([`crate::rng`]), so an assignment
+//! depends on the seed and the dataset alone (not on hash order, thread count or platform).
 //!
 //! - `paper`: groups of four and larger → `test_unseen_size`; of the rest, ⌈10 %⌉ of the sessions → `test`,
 //!   ⌈1/6⌉ of the remainder → `validation`, the others → `train` (the authors' code uses
@@ -18,14 +18,13 @@
 //! Normalisation statistics ([`stats`]) come from the training sessions only: the `train` split,
 //! or, for a cross-validation scheme, every fold's complement within `cross_validation`.
 
-pub mod rng;
 pub mod stats;
 
 use crate::dataset::manifest::hash_file;
 use crate::dataset::staging::{restore_interrupted, DATASET};
 use crate::dataset::MANIFEST_FILE;
+use crate::rng::Rng;
 use anyhow::{bail, ensure, Result};
-use rng::SplitMix64;
 use serde::Serialize;
 use stats::{Normalisation, Tables};
 use std::collections::{BTreeMap, BTreeSet};
@@ -165,10 +164,10 @@ pub fn assign(
     if let Some(folds) = folds {
         ensure!(folds >= 2, "--folds must be at least 2");
     }
-    let mut rng = SplitMix64::new(seed);
+    let mut rng = Rng::new(seed);
     let mut places: Vec<(Split, Option<usize>)> = vec![(Split::Unused, None); sorted.len()];
     // Indices (into `sorted`) of the sessions of one group size, shuffled.
-    let of_size = |size: usize, rng: &mut SplitMix64| -> Vec<usize> {
+    let of_size = |size: usize, rng: &mut Rng| -> Vec<usize> {
         let mut indices: Vec<usize> = (0..sorted.len())
             .filter(|&index| sorted[index].group_size == size)
             .collect();

@@ -9,7 +9,7 @@ use crate::dataset::staging::{
     restore_interrupted, unexpected_entry, OutputKind, Staging, DATASET,
 };
 use crate::dataset::{DatasetReader, SessionGraphs};
-use crate::record::ActionKind;
+use crate::model::ActionKind;
 use anyhow::{bail, Context, Result};
 use serde::Serialize;
 use std::collections::{BTreeMap, BTreeSet};

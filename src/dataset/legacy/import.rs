@@ -47,7 +47,7 @@ use crate::dataset::{DatasetWriter, Manifest, SessionGraphs};
 use crate::features::{
     edge_order, DecisionGraph, EdgeFeatures, GlobalFeatures, LoggedAction, NodeFeatures,
 };
-use crate::record::ActionKind;
+use crate::model::ActionKind;
 use anyhow::{anyhow, bail, Context, Result};
 use std::collections::{BTreeMap, BTreeSet};
 use std::fs;

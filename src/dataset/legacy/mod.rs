@@ -31,7 +31,7 @@ pub mod export;
 pub mod import;
 
 use crate::features::DecisionGraph;
-use crate::record::ActionKind;
+use crate::model::ActionKind;
 
 /// The file inside each session folder.
 pub const CSV_FILE: &str = "state_action_pairs.csv";

@@ -229,7 +229,7 @@ mod tests {
     use super::super::{audio as check_audio, decode, head_poses as check_heads, parse};
     use super::super::{DecodeError, Decoded, SchemaKind};
     use super::*;
-    use crate::record::{AudioFrame, EventKind, HeadPose, SessionInfo};
+    use crate::model::{AudioFrame, EventKind, HeadPose, SessionInfo};
     use proptest::prelude::*;
 
     fn session(participants: &[&str]) -> SessionInfo {

@@ -1,8 +1,12 @@
 //! Energy and pitch statistics of one participant's audio messages (contract section 4, nodes
 //! 5–12).
+//!
+//! The frame grid fills one per participant and frame; the turn accumulator of `features` merges
+//! the frames of a turn, so the frame stage owns the type and features depend on frames, never the
+//! other way round.
 
-use super::stats::{RunningStats, Summary};
-use crate::record::AudioFrame;
+use crate::model::AudioFrame;
+use crate::stats::{RunningStats, Summary};
 
 /// Prosody of one participant over a span of audio messages (a frame, or a turn).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]

@@ -1,8 +1,15 @@
-//! A small deterministic pseudo-random generator (SplitMix64), so the simulator's output depends
-//! on the seed alone, never on a library version's choice of algorithm.
+//! The crate's one pseudo-random generator: SplitMix64 (Steele, Lea & Flood 2014), written out
+//! here so that a simulated session and a split assignment depend on their seed alone, never on
+//! a dependency's version or choice of algorithm.
+//!
+//! Two integer draws serve two needs. The simulator's [`Rng::below`] is a multiply-shift (bias
+//! below 2⁻⁶⁴·n, far below anything a simulation notices); the splits' [`Rng::shuffle`] draws
+//! with [`Rng::below_unbiased`], by rejection, so that no assignment of sessions is favoured at
+//! all. Both are part of the committed fixtures and of every published split, so neither may
+//! change.
 
-/// SplitMix64 (Steele, Lea, Flood 2014): 64 bits of state, passes BigCrush, and seeds
-/// independent streams cheaply, which is all a simulator needs.
+/// SplitMix64: 64 bits of state, advanced by a constant and output through a mixing function;
+/// passes BigCrush and seeds independent streams cheaply.
 #[derive(Debug, Clone)]
 pub struct Rng {
     state: u64,
@@ -46,6 +53,26 @@ impl Rng {
     pub fn below(&mut self, n: usize) -> usize {
         // Multiply-shift keeps the bias below 2^-64 * n, far below anything a simulation notices.
         ((u128::from(self.next_u64()) * n as u128) >> 64) as usize
+    }
+
+    /// A uniform integer in `0..bound` (`bound` > 0), by rejection so that no value is favoured.
+    pub fn below_unbiased(&mut self, bound: u64) -> u64 {
+        // The largest multiple of `bound` that fits; draws at or above it are redrawn.
+        let zone = u64::MAX - (u64::MAX % bound);
+        loop {
+            let draw = self.next_u64();
+            if draw < zone {
+                return draw % bound;
+            }
+        }
+    }
+
+    /// Fisher–Yates, from the last element down, with [`Rng::below_unbiased`].
+    pub fn shuffle<T>(&mut self, items: &mut [T]) {
+        for last in (1..items.len()).rev() {
+            let other = self.below_unbiased(last as u64 + 1) as usize;
+            items.swap(last, other);
+        }
     }
 
     /// True with probability `p`.
@@ -105,6 +132,31 @@ mod tests {
         assert_eq!(rng.next_u64(), 0xE220_A839_7B1D_CDAF);
         assert_eq!(rng.next_u64(), 0x6E78_9E6A_A1B9_65F4);
         assert_eq!(rng.next_u64(), 0x06C4_5D18_8009_454F);
+    }
+
+    #[test]
+    fn matches_the_reference_sequence_for_another_seed() {
+        // The first outputs for seed 1234567 of the reference algorithm (splitmix64.c by
+        // Sebastiano Vigna), worked out with an independent Python transcription of it.
+        let mut rng = Rng::new(1_234_567);
+        assert_eq!(rng.next_u64(), 6_457_827_717_110_365_317);
+        assert_eq!(rng.next_u64(), 3_203_168_211_198_807_973);
+        assert_eq!(rng.next_u64(), 9_817_491_932_198_370_423);
+    }
+
+    #[test]
+    fn shuffle_is_a_permutation_and_seeded() {
+        let mut items: Vec<u32> = (0..50).collect();
+        Rng::new(9).shuffle(&mut items);
+        let mut sorted = items.clone();
+        sorted.sort_unstable();
+        assert_eq!(sorted, (0..50).collect::<Vec<_>>());
+        let mut again: Vec<u32> = (0..50).collect();
+        Rng::new(9).shuffle(&mut again);
+        assert_eq!(items, again);
+        let mut other: Vec<u32> = (0..50).collect();
+        Rng::new(10).shuffle(&mut other);
+        assert_ne!(items, other);
     }
 
     #[test]

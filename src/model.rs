@@ -1,0 +1,164 @@
+//! The domain vocabulary: what a session is, what happens in it, and what the robot decides and
+//! does (contract sections 1 and 3).
+//!
+//! These types are the language every stage speaks, not a property of any one of them: the
+//! `record` stage decodes MCAP messages into [`Event`]s, the simulator generates the same events,
+//! the frame, turn and feature stages consume them, and the dataset stores the decision reasons and
+//! robot actions. Keeping them here lets each of those depend on the vocabulary alone rather than
+//! on the MCAP reader, so a second input format (another encoding, a topic map) produces the same
+//! events without the rest of the pipeline noticing.
+
+use serde::{Deserialize, Serialize};
+
+/// Log time in nanoseconds (the MCAP `log_time`).
+pub type LogTime = u64;
+
+/// Session facts from the `tgm.session` metadata record.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct SessionInfo {
+    pub session_id: String,
+    /// Participant ids in seat order: this order is the node order.
+    pub participants: Vec<String>,
+    pub task: Option<String>,
+    pub site: Option<String>,
+}
+
+impl SessionInfo {
+    pub fn group_size(&self) -> usize {
+        self.participants.len()
+    }
+
+    /// Node index of a participant id, if it is in the roster.
+    pub fn node_index(&self, participant: &str) -> Option<usize> {
+        // Ids are a few bytes and this runs for every audio frame and head: comparing byte by
+        // byte in line is cheaper than a call to memcmp for each roster entry.
+        let wanted = participant.as_bytes();
+        self.participants
+            .iter()
+            .position(|p| p.len() == wanted.len() && p.bytes().zip(wanted).all(|(a, b)| a == *b))
+    }
+}
+
+/// One message of a section-1 schema, decoded and checked.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Event {
+    pub log_time: LogTime,
+    pub kind: EventKind,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum EventKind {
+    Audio(AudioFrame),
+    HeadPoses(Vec<HeadPose>),
+    /// The robot's current gaze target; `None` = no participant.
+    RobotGaze {
+        target: Option<usize>,
+    },
+    DecisionPoint {
+        reason: DecisionReason,
+    },
+    RobotAction(RobotAction),
+    Topic {
+        index: i64,
+        question: String,
+    },
+}
+
+/// One participant's audio features for one audio frame (`tgm.AudioFeatures`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AudioFrame {
+    /// Node index.
+    pub participant: usize,
+    /// dBFS; always finite (non-finite values are rejected by the reader).
+    pub energy: f64,
+    /// F0 in Hz; `None` when unvoiced.
+    pub pitch: Option<f64>,
+    /// The voice-activity decision of the participant's close-talk microphone.
+    pub speaking: bool,
+}
+
+/// One tracked head of a `tgm.HeadPoses` frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HeadPose {
+    /// Node index.
+    pub participant: usize,
+    /// Metres, one world frame.
+    pub position: [f64; 3],
+    /// Unit quaternion (x, y, z, w); the head's +x axis is its facing direction (REP 103).
+    pub orientation: [f64; 4],
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DecisionReason {
+    RobotTurn,
+    ParticipantTurn,
+}
+
+/// Whom the robot addressed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Addressee {
+    Participant(usize),
+    Group,
+}
+
+/// What the robot did; the released numbering is `number()`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ActionKind {
+    Look,
+    Opinion,
+    Ideas,
+    Concerns,
+    Topic,
+}
+
+impl ActionKind {
+    pub const ALL: [ActionKind; 5] = [
+        ActionKind::Look,
+        ActionKind::Opinion,
+        ActionKind::Ideas,
+        ActionKind::Concerns,
+        ActionKind::Topic,
+    ];
+
+    /// The name used in `tgm.RobotAction` messages and in the dataset.
+    pub fn name(self) -> &'static str {
+        match self {
+            ActionKind::Look => "look",
+            ActionKind::Opinion => "opinion",
+            ActionKind::Ideas => "ideas",
+            ActionKind::Concerns => "concerns",
+            ActionKind::Topic => "topic",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<ActionKind> {
+        ActionKind::ALL.into_iter().find(|a| a.name() == name)
+    }
+
+    /// The released data's numbering: 1 look, 2 opinion, 3 ideas, 4 concerns, 5 topic question.
+    pub fn number(self) -> u8 {
+        match self {
+            ActionKind::Look => 1,
+            ActionKind::Opinion => 2,
+            ActionKind::Ideas => 3,
+            ActionKind::Concerns => 4,
+            ActionKind::Topic => 5,
+        }
+    }
+
+    pub fn from_number(number: i64) -> Option<ActionKind> {
+        ActionKind::ALL
+            .into_iter()
+            .find(|a| i64::from(a.number()) == number)
+    }
+}
+
+/// What the robot actually did after a decision point (`tgm.RobotAction`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RobotAction {
+    pub who: Addressee,
+    pub what: ActionKind,
+    pub utterance: Option<String>,
+}
