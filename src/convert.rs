@@ -6,17 +6,15 @@
 //! over all of them (it is a dataset-wide mean), and the parts are merged in session-id order with
 //! their labels: the output depends on neither the number of jobs nor the order of the inputs.
 
-use crate::annotate::PitchMean;
 use crate::annotate::Rule;
 use crate::config::PipelineConfig;
-use crate::dataset::manifest::{hash_file, table_outputs, InputEntry, InputStatus, LabelsEntry};
-use crate::dataset::reader::add_pitch_means;
-use crate::dataset::relabel::{label_session, LabelsTheta, Threshold, CHUNK_DECISIONS};
+use crate::dataset::manifest::{hash_file, table_outputs, InputEntry, InputStatus};
+use crate::dataset::relabel::{merge_and_label, Threshold, CHUNK_DECISIONS};
 use crate::dataset::staging::{Staging, DATASET};
-use crate::dataset::writer::{LabelInfo, TableRows};
-use crate::dataset::{DatasetReader, DatasetWriter, Manifest, SessionGraphs};
+use crate::dataset::{DatasetWriter, Manifest, SessionGraphs};
+use crate::model::LogTime;
 use crate::record::reader::require_regular_file;
-use crate::record::{Diagnostics, LogTime, Recording, Severity};
+use crate::record::{Diagnostics, Recording, Severity};
 use crate::session::SessionState;
 use crate::status::Outcome;
 use anyhow::{bail, Context, Result};
@@ -172,33 +170,6 @@ impl SessionPart {
     }
 }
 
-/// Labels the parts' decisions and writes them, in session-id order, as the dataset's tables.
-fn merge_parts(
-    converted: &[&SessionPart],
-    dir: &Path,
-    options: &ConvertOptions,
-) -> Result<(LabelsTheta, TableRows)> {
-    // Theta is a mean over the whole dataset, in dataset order, so it waits for every session.
-    let mut pitch_mean = PitchMean::default();
-    for part in converted {
-        add_pitch_means(part_dir(part)?, &mut pitch_mean)?;
-    }
-    let resolved = options.threshold.resolve(&pitch_mean);
-    let label_info = LabelInfo {
-        rule: options.rule.id().to_string(),
-        theta: resolved.theta,
-    };
-    let mut writer = DatasetWriter::create(dir, Some(&label_info))?;
-    for part in converted {
-        let mut reader = DatasetReader::open(part_dir(part)?)?;
-        while let Some(mut chunk) = reader.next_chunk(CHUNK_DECISIONS)? {
-            label_session(&mut chunk, options.rule, resolved.theta);
-            writer.append(&chunk)?;
-        }
-    }
-    Ok((resolved, writer.finish()?))
-}
-
 /// Convert `inputs` (from [`find_inputs`]) into a dataset at `destination`.
 pub fn convert(
     inputs: &[PathBuf],
@@ -277,15 +248,17 @@ pub fn convert(
     // On the pool too: with one job the merge then reuses the memory its worker thread's
     // allocator arena kept from the replay, instead of growing the main thread's arena as well
     // (measured: the resident peak converting a 40-minute session fell from 20.8 to 18.1 MB).
-    let (resolved, rows) = pool.install(|| merge_parts(&converted, staging.dir(), options))?;
+    let sources = converted
+        .iter()
+        .map(|part| part_dir(part))
+        .collect::<Result<Vec<&Path>>>()?;
+    let merged =
+        pool.install(|| merge_and_label(&sources, staging.dir(), options.rule, options.threshold))?;
+    let rows = merged.rows;
     fs::remove_dir_all(&parts_dir).with_context(|| format!("removing {}", parts_dir.display()))?;
 
     let mut manifest = Manifest::new("mcap", serde_json::to_value(&options.config)?)?;
-    manifest.labels = Some(LabelsEntry {
-        rule: options.rule.id().to_string(),
-        theta: resolved.theta.is_finite().then_some(resolved.theta),
-        theta_source: resolved.source.to_string(),
-    });
+    manifest.labels = Some(merged.labels);
     let lost = parts.iter().any(|part| part.lost_data);
     manifest.inputs = parts.into_iter().map(|part| part.entry).collect();
     manifest.outputs = table_outputs(staging.dir(), [rows.graphs, rows.nodes, rows.edges])?;

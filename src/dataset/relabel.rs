@@ -3,7 +3,7 @@
 use super::manifest::{table_outputs, LabelsEntry};
 use super::reader::add_pitch_means;
 use super::staging::{restore_interrupted, Staging, DATASET};
-use super::writer::LabelInfo;
+use super::writer::{LabelInfo, TableRows};
 use super::{DatasetReader, DatasetWriter, Manifest, SessionGraphs};
 use crate::annotate::{annotate_graph, Labels, PitchMean, Rule};
 use anyhow::Result;
@@ -45,7 +45,7 @@ pub struct LabelsTheta {
 }
 
 /// Label every decision of a session (replacing earlier labels).
-pub fn label_session(session: &mut SessionGraphs, rule: Rule, theta: f64) {
+fn label_session(session: &mut SessionGraphs, rule: Rule, theta: f64) {
     session.labels = session
         .decisions
         .iter()
@@ -87,6 +87,61 @@ pub struct Relabelled {
     pub changes: LabelChanges,
 }
 
+/// What [`merge_and_label`] wrote.
+pub struct Merged {
+    /// The manifest's labels entry.
+    pub labels: LabelsEntry,
+    /// The tables' row counts.
+    pub rows: TableRows,
+    /// The labels that changed, against those the sources held.
+    pub changes: LabelChanges,
+}
+
+/// Label the decisions of `sources` (folders holding the three tables: convert's per-session
+/// parts, or a finished dataset) and write them, in the order given, as the tables of
+/// `destination`. Theta is taken over all the sources first, in that order, since it is a mean
+/// over the whole dataset; nodes and edges come out as they went in (same rows, same writer).
+pub fn merge_and_label(
+    sources: &[&Path],
+    destination: &Path,
+    rule: Rule,
+    threshold: Threshold,
+) -> Result<Merged> {
+    // Pass 1: theta, from the one column it needs.
+    let mut pitch_mean = PitchMean::default();
+    for source in sources {
+        add_pitch_means(source, &mut pitch_mean)?;
+    }
+    let resolved = threshold.resolve(&pitch_mean);
+
+    // Pass 2: every decision, labelled, a chunk at a time.
+    let label_info = LabelInfo {
+        rule: rule.id().to_string(),
+        theta: resolved.theta,
+    };
+    let mut writer = DatasetWriter::create(destination, Some(&label_info))?;
+    let mut changes = LabelChanges::default();
+    for source in sources {
+        let mut reader = DatasetReader::open(source)?;
+        while let Some(mut session) = reader.next_chunk(CHUNK_DECISIONS)? {
+            let before = std::mem::take(&mut session.labels);
+            label_session(&mut session, rule, resolved.theta);
+            changes.add(&before, &session.labels);
+            writer.append(&session)?;
+        }
+    }
+    let labels = LabelsEntry {
+        rule: rule.id().to_string(),
+        theta: resolved.theta.is_finite().then_some(resolved.theta),
+        theta_source: resolved.source.to_string(),
+    };
+    Ok(Merged {
+        labels,
+        rows: writer.finish()?,
+        changes,
+    })
+}
+
 /// Relabel a finished dataset in place, crash-safe: the relabelled tables and manifest are
 /// written into a staging folder that replaces the dataset (see [`super::staging`]).
 pub fn relabel_dataset(dataset: &Path, rule: Rule, threshold: Threshold) -> Result<Relabelled> {
@@ -94,36 +149,14 @@ pub fn relabel_dataset(dataset: &Path, rule: Rule, threshold: Threshold) -> Resu
     let mut manifest = Manifest::read(dataset)?;
     // Taken before the first pass, so no other run replaces the dataset while it is read.
     let staging = Staging::begin(dataset, &DATASET, true)?;
-
-    // Pass 1: theta over the whole dataset, from the one column it needs.
-    let mut pitch_mean = PitchMean::default();
-    add_pitch_means(dataset, &mut pitch_mean)?;
-    let resolved = threshold.resolve(&pitch_mean);
-
-    // Pass 2: write all three tables afresh into a staging copy; nodes and edges come out as
-    // they were (same rows, same writer), graphs with the new labels.
-    let label_info = LabelInfo {
-        rule: rule.id().to_string(),
-        theta: resolved.theta,
-    };
-    let mut writer = DatasetWriter::create(staging.dir(), Some(&label_info))?;
-    let mut reader = DatasetReader::open(dataset)?;
-    let mut changes = LabelChanges::default();
-    while let Some(mut session) = reader.next_chunk(CHUNK_DECISIONS)? {
-        let before = std::mem::take(&mut session.labels);
-        label_session(&mut session, rule, resolved.theta);
-        changes.add(&before, &session.labels);
-        writer.append(&session)?;
-    }
-    let rows = writer.finish()?;
-
-    manifest.labels = Some(LabelsEntry {
-        rule: rule.id().to_string(),
-        theta: resolved.theta.is_finite().then_some(resolved.theta),
-        theta_source: resolved.source.to_string(),
-    });
+    let merged = merge_and_label(&[dataset], staging.dir(), rule, threshold)?;
+    let rows = merged.rows;
+    manifest.labels = Some(merged.labels);
     manifest.outputs = table_outputs(staging.dir(), [rows.graphs, rows.nodes, rows.edges])?;
     manifest.write(staging.dir())?;
     staging.commit()?;
-    Ok(Relabelled { manifest, changes })
+    Ok(Relabelled {
+        manifest,
+        changes: merged.changes,
+    })
 }
