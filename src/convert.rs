@@ -397,15 +397,8 @@ fn replay_session(
         fs::remove_dir_all(part_dir).with_context(|| format!("removing {}", part_dir.display()))?;
         return Err(skip_reason(diagnostics, entry, options));
     }
-    entry.diagnostics = diagnostic_entries(diagnostics)?;
+    entry.diagnostics = diagnostics.summaries().cloned().collect();
     Ok(worst == Some(Severity::Loss))
-}
-
-fn diagnostic_entries(diagnostics: &Diagnostics) -> Result<Vec<serde_json::Value>> {
-    Ok(diagnostics
-        .summaries()
-        .map(serde_json::to_value)
-        .collect::<std::result::Result<_, _>>()?)
 }
 
 /// Why a session is left out, with its diagnostics recorded in its manifest entry.
@@ -414,7 +407,7 @@ fn skip_reason(
     entry: &mut InputEntry,
     options: &ConvertOptions,
 ) -> anyhow::Error {
-    entry.diagnostics = diagnostic_entries(diagnostics).unwrap_or_default();
+    entry.diagnostics = diagnostics.summaries().cloned().collect();
     let first_of = |severity: Severity| {
         diagnostics
             .summaries()

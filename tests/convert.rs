@@ -227,6 +227,22 @@ fn a_mixed_batch_reports_and_leaves_out_broken_sessions() {
         .any(|d| d["kind"] == "non_finite_number"));
     assert_eq!(entry("dyad.mcap")["status"], "converted");
     assert!(stdout(&output).contains("skipped 1 session"));
+    // The fixture's three non-finite energies (fixtures/README.md), as the summary line says them.
+    assert!(
+        stdout(&output).contains("diagnostics: non_finite_number x3"),
+        "{}",
+        stdout(&output)
+    );
+    // Relabelling reads the manifest back and keeps every input's diagnostics as they were.
+    let relabelled = run([
+        std::ffi::OsStr::new("annotate"),
+        out.as_os_str(),
+        std::ffi::OsStr::new("--pitch-threshold"),
+        std::ffi::OsStr::new("150"),
+    ]);
+    assert_eq!(exit_code(&relabelled), 0, "{}", stderr(&relabelled));
+    let after = read_json(&out.join("manifest.json"));
+    assert_eq!(after["inputs"], manifest["inputs"]);
 
     // --strict leaves out the lossy session too.
     let strict = dir.path().join("strict");

@@ -218,7 +218,7 @@ fn diagnostics_note(input: &tgm::dataset::manifest::InputEntry) -> String {
     let kinds: Vec<String> = input
         .diagnostics
         .iter()
-        .map(|d| format!("{} x{}", d["kind"].as_str().unwrap_or("?"), d["count"]))
+        .map(|summary| format!("{} x{}", summary.kind, summary.count))
         .collect();
     format!("  diagnostics: {}", kinds.join(", "))
 }

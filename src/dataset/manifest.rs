@@ -4,6 +4,7 @@
 //! a byte-identical manifest.
 
 use super::{EDGES_FILE, FORMAT_VERSION, GRAPHS_FILE, MANIFEST_FILE, NODES_FILE};
+use crate::record::diagnostics::DiagnosticSummary;
 use anyhow::{Context, Result};
 use serde::{Deserialize, Serialize};
 use std::fs::File;
@@ -70,7 +71,7 @@ pub struct InputEntry {
     /// Why a skipped input was left out.
     pub skip_reason: Option<String>,
     /// Per diagnostic kind: severity, count and first occurrence.
-    pub diagnostics: Vec<serde_json::Value>,
+    pub diagnostics: Vec<DiagnosticSummary>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -3,14 +3,14 @@
 //! Each kind has a fixed [`Severity`], which decides what happens to the message or session and
 //! which exit code the command gives (see [`crate::status`]). The table is in the README.
 
-use super::LogTime;
-use serde::Serialize;
+use crate::model::LogTime;
+use serde::{Deserialize, Serialize};
 use std::borrow::Cow;
 use std::collections::BTreeMap;
 use std::fmt;
 
 /// What a diagnostic costs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Severity {
     /// Reported once, nothing of the contract is lost (e.g. a rig's extra topics).
@@ -21,7 +21,7 @@ pub enum Severity {
     Fatal,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum DiagnosticKind {
     /// Not an MCAP file, or its header cannot be read.
@@ -115,7 +115,7 @@ impl fmt::Display for DiagnosticKind {
 }
 
 /// One occurrence of a problem.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Diagnostic {
     pub kind: DiagnosticKind,
     pub file: String,
@@ -213,8 +213,8 @@ pub fn escape(text: &str) -> Cow<'_, str> {
     Cow::Owned(escaped)
 }
 
-/// Count and first occurrence of one kind.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+/// Count and first occurrence of one kind (as `inspect --json` prints it and the manifest keeps it).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct DiagnosticSummary {
     pub kind: DiagnosticKind,
     pub severity: Severity,
