@@ -18,11 +18,13 @@ use super::wire::{self, op};
 use std::io::Read;
 
 /// Why a chunk's records were not (all) passed on.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum ChunkProblem {
     /// The records do not match the chunk's CRC; none were passed on.
+    #[error("the chunk fails its CRC (saved {saved:08x}, calculated {calculated:08x})")]
     BadCrc { saved: u32, calculated: u32 },
     /// Anything else: bad header, undecodable compression, sizes or lengths that do not add up.
+    #[error("{0}")]
     Corrupt(String),
 }
 

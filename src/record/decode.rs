@@ -45,13 +45,16 @@ impl SchemaKind {
 }
 
 /// Why a payload was not turned into an event.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum DecodeError {
     /// Not JSON, a missing or unknown field, a wrong type, or a value outside the schema's bounds.
+    #[error("{0}")]
     BadPayload(String),
     /// `NaN`, `Infinity` or a number beyond the range of `f64`.
+    #[error("{0}")]
     NonFinite(String),
     /// A participant id that is not in the roster.
+    #[error("participant {0:?} is not in the roster")]
     UnknownParticipant(String),
 }
 

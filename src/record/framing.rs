@@ -25,19 +25,23 @@ pub const MAGIC_LEN: u64 = 8;
 const READ_SIZE: usize = 64 * 1024;
 
 /// Why the framing stopped before the end magic.
-#[derive(Debug)]
+#[derive(Debug, thiserror::Error)]
 pub enum FrameError {
     /// The file ends before the record starting at `offset` is complete.
+    #[error("the file ends inside the record at offset {offset} ({present} bytes of it present)")]
     UnexpectedEnd {
         offset: u64,
         /// Bytes of that record present in the file; 0 = the cut is exactly at a record boundary.
         present: u64,
     },
     /// The record at `offset` could not be framed (absurd length, bad magic, …).
+    #[error("the record at offset {offset}: {detail}")]
     Corrupt { offset: u64, detail: String },
     /// The data section's CRC (checked at its end) does not match.
+    #[error("{detail}")]
     DataCrc { detail: String },
     /// Reading the file failed.
+    #[error("read error at offset {offset}: {error}")]
     Io { offset: u64, error: std::io::Error },
 }
 

@@ -130,7 +130,8 @@ impl Ord for Pending {
 }
 
 /// An event that could not be placed: something later was already passed on.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("an event at log time {} after events up to {released_up_to} were passed on", event.log_time)]
 pub struct TooLate {
     pub event: Event,
     /// Log time of the latest event already passed on.

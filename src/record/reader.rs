@@ -275,7 +275,7 @@ impl Recording {
             Err(problem) => {
                 self.report(
                     DiagnosticKind::BadRoster,
-                    format!("{SESSION_METADATA}: {}", problem.0),
+                    format!("{SESSION_METADATA}: {problem}"),
                 );
                 return Ok(None);
             }

@@ -5,19 +5,12 @@
 //! damaged record could abort the process. Here every length is checked against the bytes that are
 //! actually there before anything is sliced, and nothing is allocated from a length field.
 
-use std::fmt;
-
 pub use mcap::records::op;
 
 /// A record body that does not hold what its opcode promises.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{0}")]
 pub struct WireError(pub String);
-
-impl fmt::Display for WireError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(&self.0)
-    }
-}
 
 type Result<T> = std::result::Result<T, WireError>;
 
