@@ -105,7 +105,9 @@ fn main() -> ExitCode {
     match result {
         Ok(outcome) => ExitCode::from(outcome.exit_code() as u8),
         Err(error) => {
-            tracing::error!("{error:#}");
+            // Straight to stderr, not through the log: `-q` or `TGM_LOG=off` silence the log,
+            // never the reason a command failed.
+            eprintln!("error: {error:#}");
             ExitCode::from(EXIT_FAILED as u8)
         }
     }

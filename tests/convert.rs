@@ -328,6 +328,28 @@ fn two_inputs_with_one_session_id_are_an_error_naming_both() {
 }
 
 #[test]
+fn a_fatal_error_is_printed_even_with_logging_off() {
+    let dir = tempfile::tempdir().unwrap();
+    let missing = dir.path().join("no-such-recording.mcap");
+    let out = dir.path().join("dataset");
+    for (log, quiet) in [("off", false), ("off", true), ("error", true)] {
+        let mut command = tgm();
+        command.env("TGM_LOG", log).arg("convert").arg(&missing);
+        command.arg("--out").arg(&out);
+        if quiet {
+            command.arg("-q");
+        }
+        let output = command.output().expect("the tgm binary runs");
+        assert_eq!(exit_code(&output), 1, "TGM_LOG={log} -q={quiet}");
+        let message = stderr(&output);
+        assert!(
+            message.contains("no-such-recording.mcap"),
+            "TGM_LOG={log} -q={quiet}: {message:?}"
+        );
+    }
+}
+
+#[test]
 fn annotate_relabels_in_place_and_keeps_the_features() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("dataset");
