@@ -209,15 +209,18 @@ def build(skip):
 
 def simulator_fingerprint():
     """The corpus depends on the simulator and on the binary's version string; the version alone
-    does not change while the simulator is being developed, so its sources are hashed too."""
+    does not change while the simulator is being developed, so its sources are hashed too, and
+    the command's, which writes the cached `simulate.json` listing."""
     digest = hashlib.sha256()
     version = subprocess.run([str(TGM), "--version"], capture_output=True, text=True, check=True)
     digest.update(version.stdout.encode())
+    sources = [ROOT / "src" / "commands" / "simulate.rs"]
     for folder in ("src/simulate", "schemas"):
-        for path in sorted((ROOT / folder).rglob("*")):
-            if path.is_file():
-                digest.update(str(path.relative_to(ROOT)).encode())
-                digest.update(path.read_bytes())
+        sources += sorted((ROOT / folder).rglob("*"))
+    for path in sources:
+        if path.is_file():
+            digest.update(str(path.relative_to(ROOT)).encode())
+            digest.update(path.read_bytes())
     return version.stdout.strip(), digest.hexdigest()
 
 
@@ -242,7 +245,7 @@ def corpus(name, groups, minutes, seed, fingerprint):
         for stale in CORPUS_ROOT.glob(f"{name}-*"):
             if stale != folder and stale.is_dir():
                 shutil.rmtree(stale, ignore_errors=True)
-    sessions = json.loads(listing.read_text())
+    sessions = json.loads(listing.read_text())["sessions"]
     files = sorted(folder.glob("*.mcap"))
     if len(files) != len(groups):
         raise BenchError(f"{folder}: {len(files)} .mcap files, expected {len(groups)}")

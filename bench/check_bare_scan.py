@@ -148,7 +148,7 @@ def main():
         listing = subprocess.run([args.tgm, "-q", "simulate", "--out", str(simulated), "--groups",
                                   "2,4", "--minutes", "1", "--seed", "5", "--json"],
                                  capture_output=True, text=True, check=True)
-        sessions = json.loads(listing.stdout)
+        sessions = json.loads(listing.stdout)["sessions"]
         paths = [pathlib.Path(session["mcap"]) for session in sessions]
         expected_messages = sum(sum(session["messages"].values()) for session in sessions)
         reports = {}

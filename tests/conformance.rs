@@ -156,6 +156,9 @@ fn inspect_json(files: &[PathBuf]) -> (Output, Vec<Value>) {
         .map(|line| serde_json::from_str(line).expect("each line is one JSON object"))
         .collect();
     assert_eq!(reports.len(), files.len(), "one JSON line per file");
+    for report in &reports {
+        assert_eq!(report["format"], "tgm-inspect/1");
+    }
     (output, reports)
 }
 

@@ -92,6 +92,7 @@ fn converts_the_good_fixtures_with_a_complete_manifest() {
     assert_eq!(exit_code(&output), 0, "{}", stderr(&output));
 
     let manifest = read_json(&out.join("manifest.json"));
+    assert_eq!(manifest["format"], "tgm-dataset/1");
     assert_eq!(manifest["format_version"], 1);
     assert_eq!(manifest["source"], "mcap");
     assert_eq!(manifest["labels"]["rule"], "tgm-brainstorm-v1");

@@ -21,11 +21,16 @@ fn tgm(args: &[&str], files: &[&Path]) -> Output {
     output
 }
 
+/// The `--json` lines, each of which must name its format.
 fn json_lines(output: &Output) -> Vec<Value> {
-    String::from_utf8_lossy(&output.stdout)
+    let lines: Vec<Value> = String::from_utf8_lossy(&output.stdout)
         .lines()
         .map(|line| serde_json::from_str(line).expect("one JSON object per line"))
-        .collect()
+        .collect();
+    for line in &lines {
+        assert_eq!(line["format"], "tgm-inspect/1", "{line}");
+    }
+    lines
 }
 
 fn simulate(dir: &Path, groups: &str, seed: &str) -> PathBuf {

@@ -114,8 +114,11 @@ fn prints_one_line_per_file_and_gives_unique_session_ids() {
     );
     assert!(json.status.success());
     let report: Value = serde_json::from_slice(&json.stdout).expect("--json prints JSON");
-    assert_eq!(report[0]["session_id"], "sim-s0-g3");
-    assert_eq!(report[0]["messages"]["tgm.AudioFeatures"], 1200 * 3);
+    assert_eq!(report["format"], "tgm-simulate/1");
+    let sessions = report["sessions"].as_array().expect("sessions");
+    assert_eq!(sessions.len(), 1);
+    assert_eq!(sessions[0]["session_id"], "sim-s0-g3");
+    assert_eq!(sessions[0]["messages"]["tgm.AudioFeatures"], 1200 * 3);
 }
 
 #[test]

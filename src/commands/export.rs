@@ -1,5 +1,6 @@
 //! `tgm export legacy DATASET --out DIR --variant who|what`: the authors' per-session CSV tree.
 
+use super::Versioned;
 use anyhow::Result;
 use std::path::PathBuf;
 use tgm::dataset::legacy::export::export_legacy;
@@ -46,7 +47,8 @@ pub fn run(command: Command) -> Result<Outcome> {
         Command::Legacy(args) => {
             let report = export_legacy(&args.dataset, &args.out, args.variant, args.force)?;
             if args.json {
-                println!("{}", serde_json::to_string_pretty(&report)?);
+                let document = Versioned::new("tgm-export/1", &report);
+                println!("{}", serde_json::to_string_pretty(&document)?);
             } else {
                 let mut notes = String::new();
                 if report.left_out_topic_questions > 0 {

@@ -12,6 +12,7 @@
 //! any other, so it exits 3: `convert` would leave it out, and a script checking recordings
 //! before a conversion must not be told such a file is clean.
 
+use super::Versioned;
 use anyhow::Result;
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -21,6 +22,9 @@ use tgm::model::{ActionKind, Addressee, Event, EventKind, LogTime, SessionInfo};
 use tgm::record::diagnostics::{escape, DiagnosticSummary};
 use tgm::record::{ChannelStats, DiagnosticKind, Recording, ReplayStats, Severity};
 use tgm::status::Outcome;
+
+/// The `format` of each `--json` line.
+const FORMAT: &str = "tgm-inspect/1";
 
 /// Topic questions listed per file; a file with more gets a count of the rest.
 const MAX_LISTED_TOPICS: usize = 1000;
@@ -55,7 +59,7 @@ pub fn run(args: Args) -> Result<Outcome> {
                 let report = FileReport::of(&mut recording);
                 outcome = outcome.and(report.outcome);
                 if args.json {
-                    serde_json::to_writer(&mut out, &report)?;
+                    serde_json::to_writer(&mut out, &Versioned::new(FORMAT, &report))?;
                     writeln!(out)?;
                 } else {
                     write_text(&mut out, &report)?;
@@ -65,6 +69,7 @@ pub fn run(args: Args) -> Result<Outcome> {
                 let message = format!("cannot open {}: {error}", super::shown(path));
                 if args.json {
                     let failed = serde_json::json!({
+                        "format": FORMAT,
                         "file": path.display().to_string(),
                         "error": message,
                     });

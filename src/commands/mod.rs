@@ -3,6 +3,8 @@
 //!
 //! [`Outcome`]: tgm::status::Outcome
 
+use serde::Serialize;
+
 /// The exit-code table every `--help` ends with (the README's, and `tgm::status`'s).
 macro_rules! exit_codes {
     () => {
@@ -18,6 +20,22 @@ macro_rules! exit_codes {
 /// A path as printed for a person: control characters in its name escaped.
 pub fn shown(path: &std::path::Path) -> String {
     tgm::record::diagnostics::escape(&path.display().to_string()).into_owned()
+}
+
+/// A `--json` document: `format` (`tgm-<output>/<version>`, the version bumped on any change a
+/// reader must know about) first, then the document's own fields. README.md's "JSON outputs"
+/// lists every one.
+#[derive(Serialize)]
+pub struct Versioned<'a, T: Serialize> {
+    pub format: &'static str,
+    #[serde(flatten)]
+    pub body: &'a T,
+}
+
+impl<'a, T: Serialize> Versioned<'a, T> {
+    pub fn new(format: &'static str, body: &'a T) -> Versioned<'a, T> {
+        Versioned { format, body }
+    }
 }
 
 pub mod annotate;

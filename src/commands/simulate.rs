@@ -36,7 +36,7 @@ pub struct Args {
     /// Mean time between topic questions in minutes, more than 0 and at most 1440.
     #[arg(long, default_value_t = 3.0, value_name = "MINUTES", value_parser = arguments::minutes)]
     topic_minutes: f64,
-    /// Print what was written as JSON (one array) instead of one line per file.
+    /// Print what was written as one JSON object instead of one line per file.
     #[arg(long)]
     json: bool,
 }
@@ -68,7 +68,8 @@ pub fn run(args: Args) -> Result<Outcome> {
         written.push(session);
     }
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&written)?);
+        let document = serde_json::json!({ "format": "tgm-simulate/1", "sessions": written });
+        println!("{}", serde_json::to_string_pretty(&document)?);
     }
     Ok(Outcome::Clean)
 }

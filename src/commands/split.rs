@@ -122,6 +122,7 @@ pub fn run(args: Args) -> Result<Outcome> {
     write_atomically(&out, &text)?;
     if args.json {
         let summary = serde_json::json!({
+            "format": "tgm-split/1",
             "splits_file": out.display().to_string(),
             "scheme": report.scheme,
             "seed": report.seed,

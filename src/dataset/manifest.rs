@@ -13,6 +13,10 @@ use std::path::Path;
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Manifest {
+    /// `tgm-dataset/<format_version>`, the name every tgm JSON document starts with. A manifest
+    /// without it is read by its `format_version` alone.
+    #[serde(default = "dataset_format")]
+    pub format: String,
     pub format_version: u32,
     pub tool: Tool,
     /// `mcap` for converted recordings, `legacy-csv` for an imported CSV tree.
@@ -25,6 +29,11 @@ pub struct Manifest {
     pub labels: Option<LabelsEntry>,
     pub inputs: Vec<InputEntry>,
     pub outputs: Vec<OutputEntry>,
+}
+
+/// The manifest's `format`: the dataset layout's name and version.
+pub fn dataset_format() -> String {
+    format!("tgm-dataset/{FORMAT_VERSION}")
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -118,6 +127,7 @@ pub fn table_outputs(dir: &Path, rows: [u64; 3]) -> Result<Vec<OutputEntry>> {
 impl Manifest {
     pub fn new(source: &str, configuration: serde_json::Value) -> Result<Manifest> {
         Ok(Manifest {
+            format: dataset_format(),
             format_version: FORMAT_VERSION,
             tool: Tool::this(),
             source: source.to_string(),
@@ -136,10 +146,12 @@ impl Manifest {
         let manifest: Manifest =
             serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
         anyhow::ensure!(
-            manifest.format_version == FORMAT_VERSION,
-            "{}: format version {} (this tgm reads {FORMAT_VERSION})",
+            manifest.format_version == FORMAT_VERSION && manifest.format == dataset_format(),
+            "{}: format {} version {} (this tgm reads {} version {FORMAT_VERSION})",
             path.display(),
-            manifest.format_version
+            manifest.format,
+            manifest.format_version,
+            dataset_format()
         );
         Ok(manifest)
     }

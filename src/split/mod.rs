@@ -319,6 +319,8 @@ pub struct SplitSize {
 /// The splits file: the assignment, its sizes and the normalisation statistics.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct SplitReport {
+    /// `tgm-splits/<format_version>`.
+    pub format: String,
     pub format_version: u32,
     /// The dataset folder, as given.
     pub dataset: String,
@@ -382,6 +384,7 @@ pub fn split_dataset(
         normalisation.push(tables.normalisation(fold, &train)?);
     }
     Ok(SplitReport {
+        format: format!("tgm-splits/{SPLITS_FORMAT_VERSION}"),
         format_version: SPLITS_FORMAT_VERSION,
         dataset: dataset.display().to_string(),
         dataset_manifest_blake3: manifest_hash,
