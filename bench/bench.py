@@ -12,7 +12,11 @@ What it does (issue 7):
 4. peak memory (max RSS, from `/usr/bin/time -v`) converting one 10-, one 40- and one 160-minute
    group-of-four session; how time grows with session length (10-160 min) and group size (2, 3, 4,
    6 people);
-5. writes the tables, the machine, date and commit and a pass/miss column per target into
+5. the same content from another writer (issue 12): the 3- and 4-person sessions of the group-size
+   series rewritten by Python's `mcap` writer (`bench/python_writer.py`), with JSON payloads in the
+   compact layout and in `json.dumps`' default spaced layout, against tgm's own writer: CPU times
+   of the bare scan and of convert in paired rounds, and instruction counts;
+6. writes the tables, the machine, date and commit and a pass/miss column per target into
    BENCHMARKS.md between the `bench:begin`/`bench:end` markers (the prose around them is kept),
    and every raw timing into `target/bench/results.json`.
 
@@ -24,6 +28,8 @@ the benchmark. Standard library only.
 import argparse
 import datetime
 import hashlib
+import importlib.metadata
+import importlib.util
 import json
 import os
 import pathlib
@@ -58,6 +64,9 @@ MAX_MEMORY_GROWTH = 1.2
 # messages/s of the reference length (20 min). A fixed start-up cost only favours long sessions,
 # so this is a one-sided test; growth like L^1.2 over 20 -> 160 min would score 0.66.
 MIN_LENGTH_THROUGHPUT_RATIO = 0.9
+# Issue 12: convert close to the scan whoever wrote the file, and whatever the JSON layout.
+GOAL_CONVERT_TO_SCAN = 1.3
+GOAL_SPACED_TO_COMPACT = 1.1
 
 PROFILES = {
     "full": {
@@ -72,6 +81,7 @@ PROFILES = {
         "sizes": [2, 3, 4, 6],
         "size_minutes": 20,
         "instruction_lengths": [20, 80],
+        "writer_sizes": [3, 4],
     },
     "quick": {
         "runs": 3,
@@ -85,11 +95,19 @@ PROFILES = {
         "sizes": [2, 3, 4, 6],
         "size_minutes": 2,
         "instruction_lengths": [2, 8],
+        "writer_sizes": [3, 4],
     },
 }
 MAIN_SEED = 1
 LENGTH_SEED = 1001
 SIZE_SEED = 2001
+PYTHON_WRITER = ROOT / "bench" / "python_writer.py"
+# Writers and layouts of the same content, in the order the report lists them.
+WRITERS = {
+    "tgm": "tgm's writer (`tgm simulate`), compact JSON",
+    "python-compact": "Python `mcap` writer, compact JSON (`separators=(\",\", \":\")`)",
+    "python-spaced": "Python `mcap` writer, `json.dumps` default layout (`\", \"`, `\": \"`)",
+}
 
 
 class BenchError(Exception):
@@ -254,6 +272,58 @@ def corpus(name, groups, minutes, seed, fingerprint):
             "file_bytes": sum(path.stat().st_size for path in files)}
 
 
+def python_writer_missing():
+    """Why Python's `mcap` writer cannot run here, or None if it can."""
+    missing = [module for module in ("mcap", "zstandard")
+               if importlib.util.find_spec(module) is None]
+    if missing:
+        return f"Python module(s) {', '.join(missing)} not installed (pip install mcap)"
+    return None
+
+
+def python_corpus(layout, sources):
+    """`sources` (simulated corpora) rewritten by `bench/python_writer.py --layout LAYOUT`,
+    generated once per key: the sources' folders, the script and the `mcap` package's version."""
+    source_files = [path for source in sources for path in source["files"]]
+    digest = hashlib.sha256()
+    digest.update(json.dumps([layout, [str(path.relative_to(CORPUS_ROOT)) for path in source_files],
+                              importlib.metadata.version("mcap")]).encode())
+    digest.update(PYTHON_WRITER.read_bytes())
+    name = f"python-{layout}"
+    folder = CORPUS_ROOT / f"{name}-{digest.hexdigest()[:16]}"
+    files = [folder / f"{index}-{path.name}" for index, path in enumerate(source_files)]
+    if not (folder / "done").exists():
+        print(f"rewriting {len(files)} sessions with Python's mcap writer ({layout})", flush=True)
+        staging = folder.with_name(folder.name + ".partial")
+        shutil.rmtree(staging, ignore_errors=True)
+        staging.mkdir(parents=True)
+        for source, target in zip(source_files, files):
+            checked(run_timed([sys.executable, str(PYTHON_WRITER), "--layout", layout,
+                               str(source), str(staging / target.name)]),
+                    f"python_writer.py --layout {layout} {source.name}")
+        (staging / "done").write_text("")
+        shutil.rmtree(folder, ignore_errors=True)
+        staging.rename(folder)
+        for stale in CORPUS_ROOT.glob(f"{name}-*"):
+            if stale != folder and stale.is_dir():
+                shutil.rmtree(stale, ignore_errors=True)
+    return {"folder": folder, "files": files,
+            "file_bytes": sum(path.stat().st_size for path in files)}
+
+
+def writer_corpora(sources):
+    """The same sessions from tgm's writer and from Python's in both layouts, or the reason
+    why only tgm's can be had."""
+    tgm = {"files": [path for source in sources for path in source["files"]]}
+    missing = python_writer_missing()
+    if missing:
+        print(f"skipping the other writer's corpus: {missing}", flush=True)
+        return {"tgm": tgm}, missing
+    return {"tgm": tgm,
+            "python-compact": python_corpus("compact", sources),
+            "python-spaced": python_corpus("spaced", sources)}, None
+
+
 # ---------------------------------------------------------------------------------------------
 # Measurements
 
@@ -369,27 +439,72 @@ def measure_series(label, sessions, profile, converter):
     return rows
 
 
+def measure_writers(profile, corpora, converter):
+    """Bare scan and convert --jobs 1 of each writer's corpus, in paired rounds (each round runs
+    every corpus once, so load drift hits all alike; ratios are taken within a round), CPU time
+    (user + sys) rather than wall time; then instruction counts of the last session of each."""
+    print(f"writers: warm-up + {profile['runs']} rounds of {', '.join(corpora)}", flush=True)
+    rounds = {name: {"scan": [], "convert": []} for name in corpora}
+    reports = {}
+    for name, corpus in corpora.items():
+        reports[name] = bare_scan(corpus["files"])["report"]
+        converter.run(corpus["files"], 1)
+    for _ in range(profile["runs"]):
+        for name, corpus in corpora.items():
+            rounds[name]["scan"].append(bare_scan(corpus["files"])["cpu_s"])
+            rounds[name]["convert"].append(converter.run(corpus["files"], 1)["cpu_s"])
+    result = {}
+    for name, corpus in corpora.items():
+        scans, converts = rounds[name]["scan"], rounds[name]["convert"]
+        report = reports[name]
+        last = corpus["files"][-1]
+        instructions = None
+        if shutil.which("valgrind"):
+            instructions = {"scan": callgrind(f"{name} scan", [str(BARE_SCAN), str(last)],
+                                              converter),
+                            "convert": callgrind(f"{name} convert",
+                                                 converter.command([last], 1), converter)}
+        result[name] = {
+            "sessions": len(corpus["files"]),
+            "messages": report["messages"],
+            "payload_bytes": report["payload_bytes"],
+            "file_bytes": report["file_bytes"],
+            "scan_cpu_s": summary(scans),
+            "convert_cpu_s": summary(converts),
+            "convert_to_scan": summary([c / s for c, s in zip(converts, scans)]),
+            "instructions": instructions,
+        }
+    if "python-spaced" in rounds:
+        result["spaced_to_compact"] = summary(
+            [spaced / compact for spaced, compact in zip(rounds["python-spaced"]["convert"],
+                                                         rounds["python-compact"]["convert"])])
+    return result
+
+
+def callgrind(name, command, converter):
+    """Instructions executed by `command` under valgrind's callgrind."""
+    print(f"callgrind: {name}", flush=True)
+    shutil.rmtree(converter.out, ignore_errors=True)
+    with tempfile.TemporaryDirectory() as scratch:
+        result = checked(run_timed(["valgrind", "--tool=callgrind",
+                                    f"--callgrind-out-file={scratch}/callgrind.out", *command]),
+                         f"callgrind {name}")
+    match = re.search(r"Collected : (\d+)", result["stderr"])
+    if not match:
+        raise BenchError(f"callgrind {name}: no instruction count in its output")
+    return int(match.group(1))
+
+
 def instruction_counts(short, long, converter):
     """Instructions executed (valgrind callgrind) by the bare scan and by `convert --jobs 1` of the
     `short` session, and by `convert --jobs 1` of the `long` one: unlike times, these do not depend
     on what else the machine is doing."""
     if not shutil.which("valgrind"):
         return None
-    counts = {}
-    for name, command in (("scan", [str(BARE_SCAN), *map(str, short)]),
-                          ("convert", converter.command(short, 1)),
-                          ("convert_long", converter.command(long, 1))):
-        print(f"callgrind: {name}", flush=True)
-        shutil.rmtree(converter.out, ignore_errors=True)
-        with tempfile.TemporaryDirectory() as scratch:
-            result = checked(run_timed(["valgrind", "--tool=callgrind",
-                                        f"--callgrind-out-file={scratch}/callgrind.out",
-                                        *command]), f"callgrind {name}")
-        match = re.search(r"Collected : (\d+)", result["stderr"])
-        if not match:
-            raise BenchError(f"callgrind {name}: no instruction count in its output")
-        counts[name] = int(match.group(1))
-    return counts
+    return {name: callgrind(name, command, converter)
+            for name, command in (("scan", [str(BARE_SCAN), *map(str, short)]),
+                                  ("convert", converter.command(short, 1)),
+                                  ("convert_long", converter.command(long, 1)))}
 
 
 def linear_fit(xs, ys):
@@ -567,6 +682,22 @@ def render(results):
             f"{verdict(counts['convert'] / counts['scan'] <= MAX_CONVERT_TO_SCAN)} |",
         ]
     lines += [
+        f"| convert `--jobs 1` within {GOAL_CONVERT_TO_SCAN:g}× the bare scan, main corpus "
+        f"(issue 12) | {ratio:.2f}× | {verdict(ratio <= GOAL_CONVERT_TO_SCAN)} |",
+    ]
+    writers = results.get("writers")
+    if writers and "python-compact" in writers:
+        compact = writers["python-compact"]["convert_to_scan"]["median"]
+        spaced = writers["spaced_to_compact"]["median"]
+        lines += [
+            f"| convert within {GOAL_CONVERT_TO_SCAN:g}× the bare scan, Python writer, compact "
+            f"JSON (CPU time, median of paired rounds) | {compact:.2f}× | "
+            f"{verdict(compact <= GOAL_CONVERT_TO_SCAN)} |",
+            f"| convert of spaced JSON within {GOAL_SPACED_TO_COMPACT:g}× compact, Python writer "
+            f"(CPU time, median of paired rounds) | {spaced:.2f}× | "
+            f"{verdict(spaced <= GOAL_SPACED_TO_COMPACT)} |",
+        ]
+    lines += [
         "",
         f"Peak memory is the maximum resident set size reported by `{memory[0]['source']}` for "
         f"`tgm convert --jobs 1` of one session ({profile['memory_runs']} runs; median, min–max "
@@ -622,6 +753,8 @@ def render(results):
             f"{rate(row['messages'], convert) / 1e6:.2f} M | "
             f"{1e6 * convert['median'] / row['messages']:.3f} | {per_decision} |")
 
+    lines += render_writers(results, profile)
+
     mixed = results.get("mixed")
     if mixed:
         t1, t2 = mixed["jobs1"], mixed["jobs2"]
@@ -672,6 +805,59 @@ def render(results):
                      f"{seconds(row['wall_s'])} | {rate(row['messages'], row['wall_s']) / 1e6:.2f} M |")
     lines += ["", END_MARKER]
     return "\n".join(lines) + "\n"
+
+
+def render_writers(results, profile):
+    """The section on writers and layouts (issue 12)."""
+    writers = results.get("writers")
+    if not writers:
+        return []
+    sizes = profile["writer_sizes"]
+    lines = [
+        "",
+        f"### Writers and JSON layouts ({profile['size_minutes']}-min sessions of "
+        f"{' and '.join(map(str, sizes))} people, `--jobs 1`)",
+        "",
+        "The sessions of the group-size series, and the same content rewritten by Python's `mcap` "
+        "writer (`bench/python_writer.py`: every JSON payload through `json.loads` and "
+        "`json.dumps`, the library's default chunking). CPU time (user + sys) in rounds that run "
+        "every corpus once; ratios are taken within a round, then the median. Instructions "
+        f"(callgrind) are of the {sizes[-1]}-person session alone.",
+        "",
+    ]
+    if results.get("writers_missing"):
+        lines += [f"**Only tgm's writer was measured: {results['writers_missing']}.**", ""]
+    lines += [
+        "| writer and layout | messages | payload MB | file MB | bare scan CPU | convert CPU "
+        "| convert / scan | instructions: scan | convert | convert / scan |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name, label in WRITERS.items():
+        row = writers.get(name)
+        if not row:
+            continue
+        counts = row["instructions"]
+        if counts:
+            instructions = (f"{counts['scan'] / 1e6:,.0f} M | {counts['convert'] / 1e6:,.0f} M | "
+                            f"{counts['convert'] / counts['scan']:.3f}×")
+        else:
+            instructions = "— | — | —"
+        lines.append(
+            f"| {label} | {row['messages']:,} | {row['payload_bytes'] / 1e6:.1f} | "
+            f"{row['file_bytes'] / 1e6:.1f} | {seconds(row['scan_cpu_s'])} | "
+            f"{seconds(row['convert_cpu_s'])} | {row['convert_to_scan']['median']:.2f}× | "
+            f"{instructions} |")
+    if "spaced_to_compact" in writers:
+        spaced = writers["spaced_to_compact"]
+        lines += ["", f"Convert CPU, spaced / compact (Python writer): {spaced['median']:.2f}× "
+                      f"({spaced['min']:.2f}–{spaced['max']:.2f})."]
+        compact = writers["python-compact"]["instructions"]
+        spaced_counts = writers["python-spaced"]["instructions"]
+        if compact and spaced_counts:
+            lines[-1] += (f" In instructions: {spaced_counts['convert'] / 1e6:,.0f} M / "
+                          f"{compact['convert'] / 1e6:,.0f} M = "
+                          f"{spaced_counts['convert'] / compact['convert']:.3f}×.")
+    return lines
 
 
 DEFAULT_DOCUMENT = """# Benchmarks
@@ -738,6 +924,9 @@ def main():
                                            fingerprint)) for minutes in profile["lengths"]]
         size_corpora = [(size, corpus(f"size-g{size}", [size], profile["size_minutes"], SIZE_SEED,
                                       fingerprint)) for size in profile["sizes"]]
+        by_size = dict(size_corpora)
+        writers, writers_missing = writer_corpora(
+            [by_size[size] for size in profile["writer_sizes"]])
         with tempfile.TemporaryDirectory(prefix="tgm-bench-") as scratch:
             converter = Converter(pathlib.Path(scratch))
             results = {"profile": profile, "tgm_version": version}
@@ -755,6 +944,8 @@ def main():
                 results["memory"].append(row)
             results["lengths"] = measure_series("length", length_corpora, profile, converter)
             results["sizes"] = measure_series("group size", size_corpora, profile, converter)
+            results["writers"] = measure_writers(profile, writers, converter)
+            results["writers_missing"] = writers_missing
             longest = profile["lengths"][-1]
             results["mixed"] = measure_mixed(
                 profile, main_corpus["files"] + by_length[longest]["files"], converter)

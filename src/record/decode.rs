@@ -5,8 +5,9 @@
 //! fields are rejected (`additionalProperties: false`), and the schemas' numeric bounds hold.
 //! serde_json rejects `NaN`/`Infinity` literals and numbers that overflow `f64`; those errors are
 //! told apart from other bad JSON by looking at the payload text, so they get their own kind.
-//! Audio and head-pose payloads in the canonical layout are read by [`fast`] instead of serde_json;
-//! both build the same payload structs, which then go through the same checks.
+//! Audio and head-pose payloads are read by [`fast`] instead of serde_json, in any layout, unless
+//! they hold escapes or anything else it declines; both build the same payload structs, which then
+//! go through the same checks.
 
 mod fast;
 
@@ -177,7 +178,7 @@ pub fn decode(
 ) -> Result<Decoded, DecodeError> {
     let plain = |kind| Ok(Decoded::plain(kind));
     match kind {
-        // The two high-rate schemas try the canonical layout first: serde_json dominated the
+        // The two high-rate schemas try the byte-level reader first: serde_json dominated the
         // conversion's profile (issue 7), and the checks below run on either parser's result.
         SchemaKind::AudioFeatures => {
             let parsed = match fast::audio(payload) {

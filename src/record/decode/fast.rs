@@ -1,83 +1,109 @@
-//! A byte-level reader of the two high-rate schemas in the exact layout the simulator and
-//! serde_json write: keys in schema order, no whitespace, no escapes, ASCII strings.
+//! A byte-level reader of the two high-rate schemas, for payloads in any JSON layout: any
+//! whitespace between tokens, object members in any order.
 //!
 //! It builds the same payload structs serde would and hands them to the same checks, so it only
-//! has to agree with serde_json on *syntax*; anything it does not recognise (other layouts,
-//! escapes, numbers outside the JSON grammar, non-finite values) is declined with `None` and left
-//! to serde_json, which also produces the diagnostics. Numbers go through `str::parse::<f64>`,
-//! which is correctly rounded, as serde_json is with its `float_roundtrip` feature.
+//! has to agree with serde_json on *syntax*; anything it does not recognise (escapes in strings,
+//! control characters, a missing, repeated or unknown member, numbers outside the JSON grammar,
+//! non-finite values, anything but an object where the schema has one) is declined with `None`
+//! and left to serde_json, which also produces the diagnostics. Numbers with few digits are
+//! converted exactly (Clinger's fast path), the rest by `str::parse::<f64>`; both are correctly
+//! rounded, as serde_json is with its `float_roundtrip` feature.
 
 use super::{AudioPayload, HeadPayload, HeadPosesPayload, Quaternion, Vector3};
 use std::borrow::Cow;
 
-/// The `tgm.AudioFeatures` payload, if it is in the canonical layout.
+/// The `tgm.AudioFeatures` payload, if the fast path reads it.
 pub(super) fn audio(payload: &[u8]) -> Option<AudioPayload<'_>> {
     let mut cursor = Cursor::new(payload);
-    cursor.literal(br#"{"participant":""#)?;
-    let participant = cursor.string()?;
-    cursor.literal(br#","energy":"#)?;
-    let energy = cursor.number()?;
-    cursor.literal(br#","pitch":"#)?;
-    let pitch = if cursor.literal(b"null").is_some() {
-        None
-    } else {
-        Some(cursor.number()?)
-    };
-    cursor.literal(br#","speaking":"#)?;
-    let speaking = cursor.boolean()?;
-    cursor.literal(b"}")?;
+    let mut participant = None;
+    let mut energy = None;
+    let mut pitch = None;
+    let mut speaking = None;
+    cursor.object(|cursor, key| {
+        if is(key, b"participant") {
+            once(&mut participant, cursor.string()?)
+        } else if is(key, b"energy") {
+            once(&mut energy, cursor.number()?)
+        } else if is(key, b"pitch") {
+            let value = if cursor.literal(b"null").is_some() {
+                None
+            } else {
+                Some(cursor.number()?)
+            };
+            once(&mut pitch, value)
+        } else if is(key, b"speaking") {
+            once(&mut speaking, cursor.boolean()?)
+        } else {
+            None
+        }
+    })?;
     cursor.end()?;
     Some(AudioPayload {
-        participant: Cow::Borrowed(participant),
-        energy,
-        pitch,
-        speaking,
+        participant: Cow::Borrowed(participant?),
+        energy: energy?,
+        pitch: pitch?,
+        speaking: speaking?,
     })
 }
 
-/// The `tgm.HeadPoses` payload, if it is in the canonical layout.
+/// The `tgm.HeadPoses` payload, if the fast path reads it.
 pub(super) fn head_poses(payload: &[u8]) -> Option<HeadPosesPayload<'_>> {
     let mut cursor = Cursor::new(payload);
-    cursor.literal(br#"{"heads":["#)?;
-    let mut heads = Vec::new();
-    if cursor.literal(b"]").is_none() {
-        loop {
-            heads.push(head(&mut cursor)?);
-            if cursor.literal(b",").is_none() {
-                cursor.literal(b"]")?;
-                break;
-            }
+    let mut heads = None;
+    cursor.object(|cursor, key| {
+        if !is(key, b"heads") {
+            return None;
         }
-    }
-    cursor.literal(b"}")?;
+        let mut list = Vec::new();
+        cursor.array(|cursor| {
+            list.push(head(cursor)?);
+            Some(())
+        })?;
+        once(&mut heads, list)
+    })?;
     cursor.end()?;
-    Some(HeadPosesPayload { heads })
+    Some(HeadPosesPayload { heads: heads? })
 }
 
 fn head<'a>(cursor: &mut Cursor<'a>) -> Option<HeadPayload<'a>> {
-    cursor.literal(br#"{"participant":""#)?;
-    let participant = cursor.string()?;
-    cursor.literal(br#","position":{"x":"#)?;
-    let x = cursor.number()?;
-    cursor.literal(br#","y":"#)?;
-    let y = cursor.number()?;
-    cursor.literal(br#","z":"#)?;
-    let z = cursor.number()?;
-    let position = Vector3 { x, y, z };
-    cursor.literal(br#"},"orientation":{"x":"#)?;
-    let x = cursor.number()?;
-    cursor.literal(br#","y":"#)?;
-    let y = cursor.number()?;
-    cursor.literal(br#","z":"#)?;
-    let z = cursor.number()?;
-    cursor.literal(br#","w":"#)?;
-    let w = cursor.number()?;
-    cursor.literal(b"}}")?;
+    let mut participant = None;
+    let mut position = None;
+    let mut orientation = None;
+    cursor.object(|cursor, key| {
+        if is(key, b"participant") {
+            once(&mut participant, cursor.string()?)
+        } else if is(key, b"position") {
+            let [x, y, z] = cursor.components(*b"xyz")?;
+            once(&mut position, Vector3 { x, y, z })
+        } else if is(key, b"orientation") {
+            let [x, y, z, w] = cursor.components(*b"xyzw")?;
+            once(&mut orientation, Quaternion { x, y, z, w })
+        } else {
+            None
+        }
+    })?;
     Some(HeadPayload {
-        participant: Cow::Borrowed(participant),
-        position,
-        orientation: Quaternion { x, y, z, w },
+        participant: Cow::Borrowed(participant?),
+        position: position?,
+        orientation: orientation?,
     })
+}
+
+/// Whether `key` is `name`; the name's length is a constant, so this is a few loads.
+#[inline(always)]
+fn is<const LENGTH: usize>(key: &[u8], name: &[u8; LENGTH]) -> bool {
+    <&[u8; LENGTH]>::try_from(key).is_ok_and(|key| key == name)
+}
+
+/// Fills a member's slot; a member given twice is declined (serde_json reports it as a
+/// duplicate field).
+#[inline(always)]
+fn once<T>(slot: &mut Option<T>, value: T) -> Option<()> {
+    if slot.is_some() {
+        return None;
+    }
+    *slot = Some(value);
+    Some(())
 }
 
 /// A read position in a payload; every step either matches and moves on, or gives up.
@@ -89,6 +115,32 @@ struct Cursor<'a> {
 impl<'a> Cursor<'a> {
     fn new(bytes: &'a [u8]) -> Cursor<'a> {
         Cursor { bytes, position: 0 }
+    }
+
+    /// The byte at the read position; a NUL past the end, which no step accepts.
+    #[inline(always)]
+    fn peek(&self) -> u8 {
+        self.bytes.get(self.position).copied().unwrap_or(0)
+    }
+
+    /// Skips JSON's four whitespace bytes, as serde_json does between any two tokens.
+    #[inline(always)]
+    fn whitespace(&mut self) {
+        while matches!(self.peek(), b' ' | b'\n' | b'\t' | b'\r') {
+            self.position += 1;
+        }
+    }
+
+    /// The byte `expected`, after any whitespace.
+    #[inline(always)]
+    fn punctuation(&mut self, expected: u8) -> Option<()> {
+        self.whitespace();
+        if self.peek() == expected {
+            self.position += 1;
+            Some(())
+        } else {
+            None
+        }
     }
 
     /// The literal's length is a constant, so the comparison compiles to a few loads.
@@ -104,25 +156,103 @@ impl<'a> Cursor<'a> {
         }
     }
 
-    fn end(&self) -> Option<()> {
+    /// Nothing but whitespace is left.
+    fn end(&mut self) -> Option<()> {
+        self.whitespace();
         (self.position == self.bytes.len()).then_some(())
     }
 
-    /// The rest of a string whose opening quote was matched, and its closing quote. Only
-    /// printable ASCII without escapes is taken: it is valid UTF-8 and means what it spells.
+    /// An object, its members handed one by one to `member` as the key's bytes with the cursor
+    /// on the value; `member` reads the value or declines. An empty object is declined: every
+    /// object of these schemas has required members.
     #[inline(always)]
-    fn string(&mut self) -> Option<&'a str> {
+    fn object(&mut self, mut member: impl FnMut(&mut Self, &'a [u8]) -> Option<()>) -> Option<()> {
+        self.punctuation(b'{')?;
+        loop {
+            self.punctuation(b'"')?;
+            let key = self.raw_string()?;
+            self.punctuation(b':')?;
+            self.whitespace();
+            member(self, key)?;
+            self.whitespace();
+            match self.peek() {
+                b',' => self.position += 1,
+                b'}' => {
+                    self.position += 1;
+                    return Some(());
+                }
+                _ => return None,
+            }
+        }
+    }
+
+    /// An array, each element read by `element` (which starts at the element's first byte).
+    #[inline(always)]
+    fn array(&mut self, mut element: impl FnMut(&mut Self) -> Option<()>) -> Option<()> {
+        self.punctuation(b'[')?;
+        self.whitespace();
+        if self.peek() == b']' {
+            self.position += 1;
+            return Some(());
+        }
+        loop {
+            element(self)?;
+            self.whitespace();
+            match self.peek() {
+                b',' => {
+                    self.position += 1;
+                    self.whitespace();
+                }
+                b']' => {
+                    self.position += 1;
+                    return Some(());
+                }
+                _ => return None,
+            }
+        }
+    }
+
+    /// An object of numbers whose keys are the single letters of `names`, each exactly once,
+    /// in any order; the values in the order of `names`.
+    #[inline(always)]
+    fn components<const COUNT: usize>(&mut self, names: [u8; COUNT]) -> Option<[f64; COUNT]> {
+        let mut values = [None; COUNT];
+        self.object(|cursor, key| {
+            let &[name] = key else { return None };
+            let slot = names.iter().position(|candidate| *candidate == name)?;
+            once(&mut values[slot], cursor.number()?)
+        })?;
+        let mut components = [0.0; COUNT];
+        for (component, value) in components.iter_mut().zip(values) {
+            *component = value?;
+        }
+        Some(components)
+    }
+
+    /// The rest of a string whose opening quote was matched, as raw bytes, and its closing
+    /// quote. A backslash (an escape, which would change what the bytes mean) or a control
+    /// character (which JSON forbids in strings) declines.
+    #[inline(always)]
+    fn raw_string(&mut self) -> Option<&'a [u8]> {
         let rest = self.bytes.get(self.position..)?;
-        let length = rest.iter().position(|byte| *byte == b'"')?;
-        let text = rest.get(..length)?;
-        if !text
+        let length = rest
             .iter()
-            .all(|byte| (b' '..=b'~').contains(byte) && *byte != b'\\')
-        {
+            .position(|&byte| matches!(byte, b'"' | b'\\' | 0..=0x1f))?;
+        if rest[length] != b'"' {
             return None;
         }
         self.position += length + 1;
-        std::str::from_utf8(text).ok()
+        Some(&rest[..length])
+    }
+
+    /// A string value; without escapes its bytes are its text, if they are UTF-8.
+    #[inline(always)]
+    fn string(&mut self) -> Option<&'a str> {
+        if self.peek() != b'"' {
+            return None;
+        }
+        self.position += 1;
+        std::str::from_utf8(self.raw_string()?).ok()
     }
 
     fn boolean(&mut self) -> Option<bool> {
@@ -134,7 +264,8 @@ impl<'a> Cursor<'a> {
     }
 
     /// A finite number in JSON's grammar, `-?(0|[1-9][0-9]*)(\.[0-9]+)?([eE][+-]?[0-9]+)?`.
-    /// The caller's next literal rejects whatever follows a valid prefix (`01`, `1.2.3`).
+    /// The caller checks that punctuation or whitespace follows, which declines a valid prefix
+    /// of a longer token (`01`, `1.2.3`).
     #[inline(always)]
     fn number(&mut self) -> Option<f64> {
         let rest = self.bytes.get(self.position..)?;
@@ -316,38 +447,104 @@ mod tests {
         assert!(empty.heads.is_empty());
     }
 
+    /// Python's `json.dumps` default layout, members in another order, every kind of JSON
+    /// whitespace, and ids that are not ASCII: all read by the fast path, to the same values.
     #[test]
-    fn other_layouts_are_left_to_serde() {
+    fn any_layout_and_member_order_is_read() {
+        let roster = session(&["p0", "pé"]);
+        let expected = (1, -65.75, Some(182.5), true);
+        for payload in [
+            r#"{"participant": "pé", "energy": -65.75, "pitch": 182.5, "speaking": true}"#,
+            r#"{"speaking":true,"pitch":182.5,"participant":"pé","energy":-65.75}"#,
+            " \r\n{\t\"energy\" :-65.75 ,\n  \"speaking\":\rtrue,\"pitch\"\n:\n1825e-1,\"participant\":\"p\u{e9}\"}\n ",
+        ] {
+            assert!(audio(payload.as_bytes()).is_some(), "{payload}");
+            let Ok(Decoded {
+                kind: EventKind::Audio(frame),
+                ..
+            }) = decode(SchemaKind::AudioFeatures, payload.as_bytes(), &roster)
+            else {
+                panic!("{payload} did not decode");
+            };
+            assert_eq!(
+                (frame.participant, frame.energy, frame.pitch, frame.speaking),
+                expected,
+                "{payload}"
+            );
+            assert_agrees(SchemaKind::AudioFeatures, payload.as_bytes(), &roster);
+        }
+        let spaced = concat!(
+            r#"{"heads": [{"participant": "p0", "position": {"x": 0.7668, "y": -0.3601, "z": 1.1601}, "#,
+            r#""orientation": {"x": -0.01965, "y": 0.01857, "z": 0.99305, "w": 0.11453}}]}"#
+        );
+        let shuffled = concat!(
+            "{ \"heads\" : [ { \"orientation\" : { \"w\" : 0.11453 , \"z\":0.99305,\"y\":0.01857,",
+            "\"x\":-0.01965}, \"position\":{\"z\":1.1601,\"x\":0.7668,\"y\":-0.3601},\n",
+            "\"participant\":\"p0\" } ] }"
+        );
+        for payload in [spaced, shuffled] {
+            assert!(head_poses(payload.as_bytes()).is_some(), "{payload}");
+            assert_eq!(
+                decode(SchemaKind::HeadPoses, payload.as_bytes(), &roster),
+                Ok(Decoded::plain(EventKind::HeadPoses(vec![HeadPose {
+                    participant: 0,
+                    position: [0.7668, -0.3601, 1.1601],
+                    orientation: [-0.01965, 0.01857, 0.99305, 0.11453],
+                }]))),
+                "{payload}"
+            );
+        }
+        assert!(head_poses(b" {\"heads\" : [ \n ] } ").is_some_and(|p| p.heads.is_empty()));
+    }
+
+    #[test]
+    fn escapes_and_what_the_schema_forbids_are_left_to_serde() {
         let roster = session(&["p0", "p1"]);
         let audio_variants = [
-            r#"{"participant": "p0","energy":-30,"pitch":null,"speaking":false}"#,
-            r#"{"participant":"p0","energy":-30,"pitch":null,"speaking":false} "#,
-            " {\"participant\":\"p0\",\"energy\":-30,\"pitch\":null,\"speaking\":false}",
-            r#"{"energy":-30,"participant":"p0","pitch":null,"speaking":false}"#,
             r#"{"participant":"p\u0031","energy":-30,"pitch":null,"speaking":false}"#,
+            r#"{"p\u0061rticipant":"p1","energy":-30,"pitch":null,"speaking":false}"#,
             r#"{"participant":"p\"0","energy":-30,"pitch":null,"speaking":false}"#,
+            r#"{"participant":"p\/0","energy":-30,"pitch":null,"speaking":false}"#,
             "{\"participant\":\"p\t0\",\"energy\":-30,\"pitch\":null,\"speaking\":false}",
-            "{\"participant\":\"p\u{e9}\",\"energy\":-30,\"pitch\":null,\"speaking\":false}",
+            "{\"participant\":\"p\u{0}\",\"energy\":-30,\"pitch\":null,\"speaking\":false}",
             r#"{"participant":"p0","energy":-30,"pitch":null,"speaking":false,"x":1}"#,
             r#"{"participant":"p0","energy":-30,"pitch":null}"#,
+            r#"{"participant":"p0","energy":-30,"speaking":false,"pitch":null,"energy":-30}"#,
             r#"{"participant":"p0","energy":-30,"pitch":null,"speaking":0}"#,
+            r#"{"participant":"p0","energy":"-30","pitch":null,"speaking":false}"#,
+            r#"{"participant":p0,"energy":-30,"pitch":null,"speaking":false}"#,
             r#"{"participant":"p0","energy":-30,"pitch":null,"speaking":false}}"#,
+            r#"{"participant":"p0","energy":-30,"pitch":null,"speaking":false,}"#,
+            r#"{"participant":"p0","energy":-30 "pitch":null,"speaking":false}"#,
+            r#"{"participant":"p0","energy":-30,"pitch":null,"speaking":false"#,
+            r#"["p0",-30,null,false]"#,
+            "{}",
+            "",
+            "\u{feff}{\"participant\":\"p0\",\"energy\":-30,\"pitch\":null,\"speaking\":false}",
+            "{\"participant\":\"p0\",\"energy\":-30,\"pitch\":null,\"speaking\":false}\u{b}",
         ];
         for payload in audio_variants {
             assert!(audio(payload.as_bytes()).is_none(), "{payload}");
             assert_agrees(SchemaKind::AudioFeatures, payload.as_bytes(), &roster);
         }
+        let invalid_utf8 = b"{\"participant\":\"p\xff\",\"energy\":-30,\"pitch\":null,\"speaking\":false}";
+        assert!(audio(invalid_utf8).is_none());
+        assert_agrees(SchemaKind::AudioFeatures, invalid_utf8, &roster);
         let head = r#"{"participant":"p0","position":{"x":0,"y":0,"z":1},"orientation":{"x":0,"y":0,"z":0,"w":1}}"#;
         let head_variants = [
             format!(r#"{{"heads":[{head},]}}"#),
-            format!(r#"{{"heads":[{head} ]}}"#),
+            format!(r#"{{"heads":[,{head}]}}"#),
             format!(r#"{{"heads":[{head}],"extra":1}}"#),
-            format!(
-                r#"{{"heads":[{}]}}"#,
-                head.replace(r#""x":0,"y""#, r#""y":0,"x""#)
-            ),
+            format!(r#"{{"heads":[{head}],"heads":[{head}]}}"#),
+            format!(r#"{{"heads":[{}]}}"#, head.replace(r#""x":0,"y""#, r#""x":0,"x""#)),
+            format!(r#"{{"heads":[{}]}}"#, head.replace(r#""x":0,"y""#, r#""xy":0,"y""#)),
             format!(r#"{{"heads":[{}]}}"#, head.replace(r#","w":1"#, "")),
+            format!(r#"{{"heads":[{}]}}"#, head.replace(r#""z":1}"#, r#""z":1,"w":1}"#)),
+            format!(r#"{{"heads":[{}]}}"#, head.replace(r#""p0""#, r#""p\u0030""#)),
+            format!(r#"{{"heads":{head}}}"#),
             r#"{"heads":[]"#.to_string(),
+            r#"{"heads":null}"#.to_string(),
+            r#"{}"#.to_string(),
         ];
         for payload in &head_variants {
             assert!(head_poses(payload.as_bytes()).is_none(), "{payload}");
@@ -365,6 +562,7 @@ mod tests {
             "+1",
             ".5",
             "-",
+            "- 1",
             "1e",
             "1e+",
             "1.e5",
@@ -376,6 +574,7 @@ mod tests {
             "0x10",
             "1.2.3",
             "1_0",
+            "1 2",
         ] {
             let payload = audio_with_energy(number);
             assert!(audio(payload.as_bytes()).is_none(), "{number}");
@@ -395,11 +594,14 @@ mod tests {
             ("0", 0.0),
             ("-0", -0.0),
             ("-0.0", -0.0),
+            ("-0e5", -0.0),
             ("12", 12.0),
             ("2.5e+3", 2500.0),
             ("1E-5", 1e-5),
+            ("1e-05", 1e-5),
             ("1e-400", 0.0),
             ("-1e-400", -0.0),
+            ("1e0000000000000000000001", 10.0),
             ("18446744073709551616", 18446744073709551616.0),
             ("-9223372036854775809", -9223372036854775809.0),
             ("9007199254740993", 9007199254740992.0),
@@ -413,14 +615,14 @@ mod tests {
         }
     }
 
-    /// Checks stay with the shared code: a canonical payload the schema forbids is diagnosed
-    /// exactly as serde_json's reading of it would be.
+    /// Checks stay with the shared code: a payload the schema forbids is diagnosed exactly as
+    /// serde_json's reading of it would be.
     #[test]
-    fn canonical_payloads_that_break_the_schema_get_the_same_errors() {
+    fn payloads_that_break_the_schema_get_the_same_errors() {
         let roster = session(&["p0", "p1"]);
         let audio_cases = [
             r#"{"participant":"p0","energy":-30,"pitch":0,"speaking":true}"#,
-            r#"{"participant":"p9","energy":-30,"pitch":null,"speaking":true}"#,
+            r#"{"participant": "p9", "energy": -30, "pitch": null, "speaking": true}"#,
         ];
         for payload in audio_cases {
             assert!(audio(payload.as_bytes()).is_some());
@@ -428,7 +630,7 @@ mod tests {
         }
         let head = |id: &str, w: &str| {
             format!(
-                r#"{{"participant":"{id}","position":{{"x":0,"y":0,"z":1}},"orientation":{{"x":0,"y":0,"z":0,"w":{w}}}}}"#
+                r#"{{"participant": "{id}", "position": {{"x": 0, "y": 0, "z": 1}}, "orientation": {{"x": 0, "y": 0, "z": 0, "w": {w}}}}}"#
             )
         };
         let head_cases = [
@@ -441,6 +643,92 @@ mod tests {
             assert!(head_poses(payload.as_bytes()).is_some());
             assert!(decode(SchemaKind::HeadPoses, payload.as_bytes(), &roster).is_err());
             assert_agrees(SchemaKind::HeadPoses, payload.as_bytes(), &roster);
+        }
+    }
+
+    /// A JSON value as the generators build it: a token written as it is, or an object or
+    /// array of values.
+    #[derive(Debug, Clone)]
+    enum Json {
+        Token(String),
+        Object(Vec<(String, Json)>),
+        Array(Vec<Json>),
+    }
+
+    fn token(text: impl Into<String>) -> Json {
+        Json::Token(text.into())
+    }
+
+    fn quoted(text: &str) -> Json {
+        Json::Token(format!("\"{text}\""))
+    }
+
+    fn object(members: Vec<(&str, Json)>) -> Json {
+        Json::Object(
+            members
+                .into_iter()
+                .map(|(key, value)| (key.to_string(), value))
+                .collect(),
+        )
+    }
+
+    /// How a payload is laid out: `None` is serde_json's (and the simulator's) compact form in
+    /// schema order; a seed picks whitespace before and after every token and a member order
+    /// for every object.
+    struct Layout(Option<u64>);
+
+    impl Layout {
+        /// splitmix64: a seed from proptest, expanded into as many choices as a payload needs.
+        fn next(&mut self) -> Option<u64> {
+            let state = self.0.as_mut()?;
+            *state = state.wrapping_add(0x9e37_79b9_7f4a_7c15);
+            let mut mixed = *state;
+            mixed = (mixed ^ (mixed >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+            mixed = (mixed ^ (mixed >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+            Some(mixed ^ (mixed >> 31))
+        }
+
+        fn whitespace(&mut self) -> &'static str {
+            const CHOICES: [&str; 10] = ["", "", "", "", " ", " ", "\n", "\t", "\r\n", " \n\t\r "];
+            self.next()
+                .map_or("", |choice| CHOICES[choice as usize % CHOICES.len()])
+        }
+
+        fn render(&mut self, value: &Json) -> String {
+            let mut text = self.whitespace().to_string();
+            match value {
+                Json::Token(token) => text.push_str(token),
+                Json::Object(members) => {
+                    let mut members: Vec<&(String, Json)> = members.iter().collect();
+                    for index in (1..members.len()).rev() {
+                        if let Some(choice) = self.next() {
+                            members.swap(index, choice as usize % (index + 1));
+                        }
+                    }
+                    let members: Vec<String> = members
+                        .into_iter()
+                        .map(|(key, value)| {
+                            let before = self.whitespace();
+                            let after = self.whitespace();
+                            format!("{before}\"{key}\"{after}:{}", self.render(value))
+                        })
+                        .collect();
+                    text.push('{');
+                    text.push_str(&members.join(","));
+                    text.push_str(self.whitespace());
+                    text.push('}');
+                }
+                Json::Array(elements) => {
+                    let elements: Vec<String> =
+                        elements.iter().map(|element| self.render(element)).collect();
+                    text.push('[');
+                    text.push_str(&elements.join(","));
+                    text.push_str(self.whitespace());
+                    text.push(']');
+                }
+            }
+            text.push_str(self.whitespace());
+            text
         }
     }
 
@@ -458,19 +746,39 @@ mod tests {
         ]
     }
 
-    /// Printed the way Rust prints it, plainly (`{}`) or in scientific notation (`{:e}`).
-    fn printed() -> impl Strategy<Value = String> {
-        (any_finite(), any::<bool>()).prop_map(|(value, scientific)| {
-            if scientific {
-                format!("{value:e}")
-            } else {
-                format!("{value}")
-            }
-        })
+    /// A number as some writer prints it: Rust plainly (`{}`) or in scientific notation, that
+    /// notation with `E`, an explicit `+` and zero-padded exponents (Python prints `1e-05`),
+    /// integers of any size, negative zeros, and decimals too long for the exact path.
+    fn number_text() -> impl Strategy<Value = String> {
+        let scientific = (
+            any_finite(),
+            any::<bool>(),
+            any::<bool>(),
+            0usize..4,
+        )
+            .prop_map(|(value, capital, plus, padding)| {
+                let text = format!("{value:e}");
+                let (mantissa, exponent) = text.split_once('e').expect("{:e} has an e");
+                let (sign, digits) = match exponent.strip_prefix('-') {
+                    Some(digits) => ("-", digits),
+                    None => (if plus { "+" } else { "" }, exponent),
+                };
+                let e = if capital { 'E' } else { 'e' };
+                format!("{mantissa}{e}{sign}{digits:0>padding$}")
+            });
+        prop_oneof![
+            4 => any_finite().prop_map(|value| format!("{value}")),
+            2 => scientific,
+            1 => any::<i64>().prop_map(|value| value.to_string()),
+            1 => "-?[1-9][0-9]{15,25}",
+            1 => "-?[0-9]\\.[0-9]{15,30}",
+            1 => prop::sample::select(vec!["-0", "-0.0", "-0e0", "0.0e-7", "-0.000"])
+                .prop_map(String::from),
+        ]
     }
 
     fn participant_id() -> impl Strategy<Value = String> {
-        "[a-zA-Z0-9_ .:-]{1,8}"
+        "[a-zA-Z0-9_ .:\u{e9}\u{4e2d}-]{1,8}"
     }
 
     /// A roster, and an id that is in it or (one time in four) a stranger.
@@ -486,28 +794,30 @@ mod tests {
         })
     }
 
-    fn audio_payload() -> impl Strategy<Value = (Vec<String>, String)> {
+    fn audio_payload() -> impl Strategy<Value = (Vec<String>, Json)> {
         (
             roster_and_id(),
-            printed(),
-            prop::option::of(printed()),
+            number_text(),
+            prop::option::of(number_text()),
             any::<bool>(),
         )
             .prop_map(|((roster, id), energy, pitch, speaking)| {
-                let pitch = pitch.unwrap_or_else(|| "null".into());
-                let payload = format!(
-                    r#"{{"participant":"{id}","energy":{energy},"pitch":{pitch},"speaking":{speaking}}}"#
-                );
+                let payload = object(vec![
+                    ("participant", quoted(&id)),
+                    ("energy", token(energy)),
+                    ("pitch", token(pitch.unwrap_or_else(|| "null".into()))),
+                    ("speaking", token(speaking.to_string())),
+                ]);
                 (roster, payload)
             })
     }
 
-    fn head_poses_payload() -> impl Strategy<Value = (Vec<String>, String)> {
+    fn head_poses_payload() -> impl Strategy<Value = (Vec<String>, Json)> {
         let component =
-            || prop_oneof![3 => (-1.0..=1.0f64).prop_map(|c| format!("{c}")), 1 => printed()];
+            || prop_oneof![3 => (-1.0..=1.0f64).prop_map(|c| format!("{c}")), 1 => number_text()];
         let head = (
             participant_id(),
-            prop::collection::vec(printed(), 3),
+            prop::collection::vec(number_text(), 3),
             prop::collection::vec(component(), 4),
         );
         (
@@ -516,7 +826,7 @@ mod tests {
             prop::collection::vec(any::<prop::sample::Index>(), 5),
         )
             .prop_map(|(roster, heads, picks)| {
-                let heads: Vec<String> = heads
+                let heads = heads
                     .into_iter()
                     .zip(picks)
                     .map(|((stranger, position, orientation), pick)| {
@@ -526,14 +836,17 @@ mod tests {
                         } else {
                             pick.get(&roster).clone()
                         };
-                        format!(
-                            r#"{{"participant":"{id}","position":{{"x":{},"y":{},"z":{}}},"orientation":{{"x":{},"y":{},"z":{},"w":{}}}}}"#,
-                            position[0], position[1], position[2],
-                            orientation[0], orientation[1], orientation[2], orientation[3]
-                        )
+                        let axes = |names: &[&'static str], values: Vec<String>| {
+                            object(names.iter().copied().zip(values.into_iter().map(token)).collect())
+                        };
+                        object(vec![
+                            ("participant", quoted(&id)),
+                            ("position", axes(&["x", "y", "z"], position)),
+                            ("orientation", axes(&["x", "y", "z", "w"], orientation)),
+                        ])
                     })
                     .collect();
-                (roster, format!(r#"{{"heads":[{}]}}"#, heads.join(",")))
+                (roster, object(vec![("heads", Json::Array(heads))]))
             })
     }
 
@@ -557,43 +870,88 @@ mod tests {
     /// Bytes worth inserting: JSON's punctuation, digits and letters, whitespace, escapes.
     fn inserted_byte() -> impl Strategy<Value = Option<u8>> {
         prop::option::of(prop_oneof![
-            prop::sample::select(b"{}[]:,\"\\ \t\n.-+eE0123456789nultrfsaxyzwp".to_vec()),
+            prop::sample::select(b"{}[]:,\"\\ \t\n\r.-+eE0123456789nultrfsaxyzwp".to_vec()),
             any::<u8>(),
         ])
+    }
+
+    /// One character inside a string (a key or an id), picked by `index`, written as the
+    /// escape `\uXXXX` instead, which means the same to JSON. Generated strings have no
+    /// quotes or backslashes of their own, so every quote opens or closes one.
+    fn escaped(payload: &str, index: prop::sample::Index) -> String {
+        let mut inside = false;
+        let mut candidates = Vec::new();
+        for (position, character) in payload.char_indices() {
+            if character == '"' {
+                inside = !inside;
+            } else if inside {
+                candidates.push((position, character));
+            }
+        }
+        let (position, character) = *index.get(&candidates);
+        let escape = format!("\\u{:04x}", u32::from(character));
+        let end = position + character.len_utf8();
+        format!("{}{escape}{}", &payload[..position], &payload[end..])
     }
 
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(2000))]
 
         #[test]
-        fn canonical_audio_is_taken_and_agrees((roster, payload) in audio_payload()) {
+        fn audio_in_any_layout_is_taken_and_agrees(
+            (roster, payload) in audio_payload(),
+            seed in prop::option::of(any::<u64>()),
+        ) {
+            let payload = Layout(seed).render(&payload);
             prop_assert!(audio(payload.as_bytes()).is_some(), "{}", payload);
             assert_agrees(SchemaKind::AudioFeatures, payload.as_bytes(), &roster_session(&roster));
         }
 
         #[test]
-        fn canonical_head_poses_are_taken_and_agree((roster, payload) in head_poses_payload()) {
+        fn head_poses_in_any_layout_are_taken_and_agree(
+            (roster, payload) in head_poses_payload(),
+            seed in prop::option::of(any::<u64>()),
+        ) {
+            let payload = Layout(seed).render(&payload);
             prop_assert!(head_poses(payload.as_bytes()).is_some(), "{}", payload);
             assert_agrees(SchemaKind::HeadPoses, payload.as_bytes(), &roster_session(&roster));
         }
 
         #[test]
+        fn escaped_strings_are_left_to_serde(
+            (roster, audio_payload) in audio_payload(),
+            (_, heads_payload) in head_poses_payload(),
+            seed in prop::option::of(any::<u64>()),
+            index in any::<prop::sample::Index>(),
+        ) {
+            let roster = roster_session(&roster);
+            let payload = escaped(&Layout(seed).render(&audio_payload), index);
+            prop_assert!(audio(payload.as_bytes()).is_none(), "{}", payload);
+            assert_agrees(SchemaKind::AudioFeatures, payload.as_bytes(), &roster);
+            let payload = escaped(&Layout(seed).render(&heads_payload), index);
+            prop_assert!(head_poses(payload.as_bytes()).is_none(), "{}", payload);
+            assert_agrees(SchemaKind::HeadPoses, payload.as_bytes(), &roster);
+        }
+
+        #[test]
         fn mutated_audio_is_declined_or_agrees(
             (roster, payload) in audio_payload(),
+            seed in prop::option::of(any::<u64>()),
             index in any::<prop::sample::Index>(),
             insert in inserted_byte(),
         ) {
-            let bytes = mutated(&payload, index, insert);
+            let bytes = mutated(&Layout(seed).render(&payload), index, insert);
             assert_agrees(SchemaKind::AudioFeatures, &bytes, &roster_session(&roster));
         }
 
         #[test]
         fn mutated_head_poses_are_declined_or_agree(
             (roster, payload) in head_poses_payload(),
+            seed in prop::option::of(any::<u64>()),
             index in any::<prop::sample::Index>(),
             insert in inserted_byte(),
         ) {
-            let bytes = mutated(&payload, index, insert);
+            let bytes = mutated(&Layout(seed).render(&payload), index, insert);
             assert_agrees(SchemaKind::HeadPoses, &bytes, &roster_session(&roster));
         }
 
