@@ -10,15 +10,10 @@ use std::path::Path;
 
 const TABLES: [&str; 3] = ["graphs.parquet", "nodes.parquet", "edges.parquet"];
 
-/// `bench/python_writer.py --layout LAYOUT SOURCE TARGET`; its report, or `None` (said on
-/// stderr) where python3 lacks the `mcap` package. CI installs it (`.ci/run`) and must not skip.
+/// `bench/python_writer.py --layout LAYOUT SOURCE TARGET`; its report, or `None` (after a skip
+/// message, a failure in CI) where python3 lacks the `mcap` package (`.ci/run` installs it).
 fn rewrite(layout: &str, source: &Path, target: &Path) -> Option<serde_json::Value> {
-    if !python_has("mcap") {
-        assert!(
-            std::env::var_os("CI").is_none(),
-            "python3 lacks the mcap package in CI"
-        );
-        eprintln!("SKIPPED: python3 with mcap is not installed (.ci/run installs it)");
+    if !python_with(&["mcap", "zstandard"]) {
         return None;
     }
     let output = std::process::Command::new("python3")
@@ -46,7 +41,10 @@ fn converted(input: &Path, out: &Path) -> Vec<Vec<u8>> {
         Default::default(),
         "{manifest}"
     );
-    assert!(manifest["inputs"][0]["decisions"].as_u64() > Some(0), "{manifest}");
+    assert!(
+        manifest["inputs"][0]["decisions"].as_u64() > Some(0),
+        "{manifest}"
+    );
     TABLES
         .iter()
         .map(|table| fs::read(out.join(table)).expect("table"))
@@ -73,7 +71,10 @@ fn another_writers_compact_and_spaced_json_convert_to_the_same_tables() {
     for (name, input) in [("compact", &compact), ("spaced", &spaced)] {
         let tables = converted(input, &dir.path().join(format!("{name}-dataset")));
         for (table, (found, wanted)) in TABLES.iter().zip(tables.iter().zip(&expected)) {
-            assert!(found == wanted, "{name}: {table} differs from tgm's writer's");
+            assert!(
+                found == wanted,
+                "{name}: {table} differs from tgm's writer's"
+            );
         }
     }
 }

@@ -527,7 +527,8 @@ mod tests {
             assert!(audio(payload.as_bytes()).is_none(), "{payload}");
             assert_agrees(SchemaKind::AudioFeatures, payload.as_bytes(), &roster);
         }
-        let invalid_utf8 = b"{\"participant\":\"p\xff\",\"energy\":-30,\"pitch\":null,\"speaking\":false}";
+        let invalid_utf8 =
+            b"{\"participant\":\"p\xff\",\"energy\":-30,\"pitch\":null,\"speaking\":false}";
         assert!(audio(invalid_utf8).is_none());
         assert_agrees(SchemaKind::AudioFeatures, invalid_utf8, &roster);
         let head = r#"{"participant":"p0","position":{"x":0,"y":0,"z":1},"orientation":{"x":0,"y":0,"z":0,"w":1}}"#;
@@ -536,11 +537,23 @@ mod tests {
             format!(r#"{{"heads":[,{head}]}}"#),
             format!(r#"{{"heads":[{head}],"extra":1}}"#),
             format!(r#"{{"heads":[{head}],"heads":[{head}]}}"#),
-            format!(r#"{{"heads":[{}]}}"#, head.replace(r#""x":0,"y""#, r#""x":0,"x""#)),
-            format!(r#"{{"heads":[{}]}}"#, head.replace(r#""x":0,"y""#, r#""xy":0,"y""#)),
+            format!(
+                r#"{{"heads":[{}]}}"#,
+                head.replace(r#""x":0,"y""#, r#""x":0,"x""#)
+            ),
+            format!(
+                r#"{{"heads":[{}]}}"#,
+                head.replace(r#""x":0,"y""#, r#""xy":0,"y""#)
+            ),
             format!(r#"{{"heads":[{}]}}"#, head.replace(r#","w":1"#, "")),
-            format!(r#"{{"heads":[{}]}}"#, head.replace(r#""z":1}"#, r#""z":1,"w":1}"#)),
-            format!(r#"{{"heads":[{}]}}"#, head.replace(r#""p0""#, r#""p\u0030""#)),
+            format!(
+                r#"{{"heads":[{}]}}"#,
+                head.replace(r#""z":1}"#, r#""z":1,"w":1}"#)
+            ),
+            format!(
+                r#"{{"heads":[{}]}}"#,
+                head.replace(r#""p0""#, r#""p\u0030""#)
+            ),
             format!(r#"{{"heads":{head}}}"#),
             r#"{"heads":[]"#.to_string(),
             r#"{"heads":null}"#.to_string(),
@@ -719,8 +732,10 @@ mod tests {
                     text.push('}');
                 }
                 Json::Array(elements) => {
-                    let elements: Vec<String> =
-                        elements.iter().map(|element| self.render(element)).collect();
+                    let elements: Vec<String> = elements
+                        .iter()
+                        .map(|element| self.render(element))
+                        .collect();
                     text.push('[');
                     text.push_str(&elements.join(","));
                     text.push_str(self.whitespace());
@@ -750,13 +765,8 @@ mod tests {
     /// notation with `E`, an explicit `+` and zero-padded exponents (Python prints `1e-05`),
     /// integers of any size, negative zeros, and decimals too long for the exact path.
     fn number_text() -> impl Strategy<Value = String> {
-        let scientific = (
-            any_finite(),
-            any::<bool>(),
-            any::<bool>(),
-            0usize..4,
-        )
-            .prop_map(|(value, capital, plus, padding)| {
+        let scientific = (any_finite(), any::<bool>(), any::<bool>(), 0usize..4).prop_map(
+            |(value, capital, plus, padding)| {
                 let text = format!("{value:e}");
                 let (mantissa, exponent) = text.split_once('e').expect("{:e} has an e");
                 let (sign, digits) = match exponent.strip_prefix('-') {
@@ -765,7 +775,8 @@ mod tests {
                 };
                 let e = if capital { 'E' } else { 'e' };
                 format!("{mantissa}{e}{sign}{digits:0>padding$}")
-            });
+            },
+        );
         prop_oneof![
             4 => any_finite().prop_map(|value| format!("{value}")),
             2 => scientific,
@@ -837,7 +848,13 @@ mod tests {
                             pick.get(&roster).clone()
                         };
                         let axes = |names: &[&'static str], values: Vec<String>| {
-                            object(names.iter().copied().zip(values.into_iter().map(token)).collect())
+                            object(
+                                names
+                                    .iter()
+                                    .copied()
+                                    .zip(values.into_iter().map(token))
+                                    .collect(),
+                            )
                         };
                         object(vec![
                             ("participant", quoted(&id)),
