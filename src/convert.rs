@@ -8,6 +8,7 @@
 
 use crate::annotate::Rule;
 use crate::config::PipelineConfig;
+use crate::dataset::card::write_card;
 use crate::dataset::manifest::{hash_file, table_outputs, InputEntry, InputStatus};
 use crate::dataset::relabel::{merge_and_label, Threshold, CHUNK_DECISIONS};
 use crate::dataset::staging::{Staging, DATASET};
@@ -262,6 +263,9 @@ pub fn convert(
     let lost = parts.iter().any(|part| part.lost_data);
     manifest.inputs = parts.into_iter().map(|part| part.entry).collect();
     manifest.outputs = table_outputs(staging.dir(), [rows.graphs, rows.nodes, rows.edges])?;
+    manifest
+        .outputs
+        .extend(write_card(staging.dir(), &manifest)?);
     manifest.write(staging.dir())?;
     staging.commit()?;
 

@@ -20,6 +20,7 @@ const AFTER_HELP: &str = concat!(
   tgm annotate dataset --rule paper-literal
   tgm export legacy dataset -o legacy-csv --variant who
   tgm split dataset --scheme paper --seed 1
+  tgm stats dataset
 
 `tgm COMMAND --help` describes each command, with its examples.
 
@@ -68,6 +69,9 @@ enum Command {
     /// Assign sessions to splits and compute normalisation statistics.
     #[command(after_help = commands::split::AFTER_HELP)]
     Split(commands::split::Args),
+    /// Dataset statistics: labels per group size and session, features, theta, diagnostics.
+    #[command(after_help = commands::stats::AFTER_HELP)]
+    Stats(commands::stats::Args),
 }
 
 fn main() -> ExitCode {
@@ -101,6 +105,7 @@ fn main() -> ExitCode {
         Command::Export(command) => commands::export::run(command),
         Command::Import(command) => commands::import::run(command),
         Command::Split(args) => commands::split::run(args),
+        Command::Stats(args) => commands::stats::run(args),
     };
     match result {
         Ok(outcome) => ExitCode::from(outcome.exit_code() as u8),

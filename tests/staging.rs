@@ -10,11 +10,22 @@ use std::fs;
 use std::os::unix::io::AsRawFd;
 use std::path::{Path, PathBuf};
 
-/// Every output file hashes as the manifest says, and the manifest lists the three tables.
+/// Every output file hashes as the manifest says, and the manifest lists every file of the
+/// dataset but itself (the three tables and the card).
 fn assert_complete(dataset: &Path) {
     let manifest = read_json(&dataset.join("manifest.json"));
     let outputs = manifest["outputs"].as_array().expect("outputs");
-    assert_eq!(outputs.len(), 3);
+    let mut listed: Vec<&str> = outputs
+        .iter()
+        .map(|output| output["file"].as_str().unwrap())
+        .collect();
+    listed.sort_unstable();
+    let mut expected: Vec<&str> = DATASET_FILES
+        .into_iter()
+        .filter(|&file| file != "manifest.json")
+        .collect();
+    expected.sort_unstable();
+    assert_eq!(listed, expected);
     for output in outputs {
         let bytes = fs::read(dataset.join(output["file"].as_str().unwrap())).unwrap();
         assert_eq!(
@@ -355,8 +366,9 @@ fn every_command_that_reads_a_dataset_restores_one_left_moved_aside() {
     let original = dataset_bytes(&out);
     let exported = dir.path().join("exported");
     let splits = dir.path().join("splits.json");
-    let commands: [Vec<OsString>; 3] = [
+    let commands: [Vec<OsString>; 4] = [
         vec!["annotate".into(), out.clone().into()],
+        vec!["stats".into(), out.clone().into()],
         vec![
             "split".into(),
             out.clone().into(),

@@ -207,7 +207,10 @@ fn print_summary(report: &ConvertReport, out: &std::path::Path, messages: u64) {
         }
     }
     for output in &report.manifest.outputs {
-        println!("  {}: {} rows", output.file, output.rows);
+        match output.rows {
+            Some(rows) => println!("  {}: {rows} rows", output.file),
+            None => println!("  {}", output.file),
+        }
     }
 }
 

@@ -477,11 +477,7 @@ fn write_diagnostics(out: &mut impl Write, report: &FileReport) -> std::io::Resu
     }
     writeln!(out, "  diagnostics      {}", report.diagnostics.len())?;
     for summary in &report.diagnostics {
-        let severity = match summary.severity {
-            Severity::Notice => "notice",
-            Severity::Loss => "loss",
-            Severity::Fatal => "fatal",
-        };
+        let severity = summary.severity.name();
         let first = &summary.first;
         let topic = first.topic.as_deref().unwrap_or("-");
         let time = first

@@ -46,3 +46,4 @@ pub mod import;
 pub mod inspect;
 pub mod simulate;
 pub mod split;
+pub mod stats;

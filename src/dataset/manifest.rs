@@ -86,7 +86,9 @@ pub struct InputEntry {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct OutputEntry {
     pub file: String,
-    pub rows: u64,
+    /// Rows of a table; `None` for the dataset card's files.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rows: Option<u64>,
     pub size: u64,
     pub blake3: String,
 }
@@ -116,7 +118,7 @@ pub fn table_outputs(dir: &Path, rows: [u64; 3]) -> Result<Vec<OutputEntry>> {
             let (size, blake3) = hash_file(&dir.join(file))?;
             Ok(OutputEntry {
                 file: file.to_string(),
-                rows,
+                rows: Some(rows),
                 size,
                 blake3,
             })

@@ -13,11 +13,13 @@
 //! dataset. Writing always goes to a staging folder beside the destination that is renamed into
 //! place ([`staging`]), so a finished dataset is never half-overwritten.
 
+pub mod card;
 pub mod legacy;
 pub mod manifest;
 pub mod reader;
 pub mod relabel;
 pub mod staging;
+pub mod stats;
 pub mod tables;
 pub mod writer;
 

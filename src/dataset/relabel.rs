@@ -1,5 +1,6 @@
 //! Applying an annotation rule to stored sessions, and relabelling a finished dataset in place.
 
+use super::card::write_card;
 use super::manifest::{table_outputs, LabelsEntry};
 use super::reader::add_pitch_means;
 use super::staging::{restore_interrupted, Staging, DATASET};
@@ -153,6 +154,9 @@ pub fn relabel_dataset(dataset: &Path, rule: Rule, threshold: Threshold) -> Resu
     let rows = merged.rows;
     manifest.labels = Some(merged.labels);
     manifest.outputs = table_outputs(staging.dir(), [rows.graphs, rows.nodes, rows.edges])?;
+    manifest
+        .outputs
+        .extend(write_card(staging.dir(), &manifest)?);
     manifest.write(staging.dir())?;
     staging.commit()?;
     Ok(Relabelled {

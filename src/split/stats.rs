@@ -9,20 +9,23 @@
 //! before fitting its scaler; these statistics skip them instead, so a dataset with nulls
 //! (unvoiced turns, untracked heads) is not shifted towards 0.
 //!
-//! The needed columns of each table are read whole (a few floats per row): statistics span the
-//! dataset, so this is the one place memory follows the dataset rather than one session.
+//! Each table is a lazy scan: the training graphs are the rows of `graphs.parquet` whose session
+//! is a training session, the training nodes and edges those whose graph is a training graph
+//! (joins that keep the table's row order, so sums run in the same order every time). Only the
+//! training rows' feature columns of one table are held at a time: statistics span the training
+//! set, so this is where memory follows the dataset rather than one session.
 
 use super::SessionSummary;
+use crate::dataset::stats::{collect, edge_columns, global_columns, node_columns, scan};
 use crate::dataset::{EDGES_FILE, GRAPHS_FILE, NODES_FILE};
-use crate::features::{EDGE_FEATURES, GLOBAL_FEATURES, NODE_FEATURES};
 use anyhow::{Context, Result};
 use polars::prelude::{
-    BooleanChunked, DataFrame, NewChunkedArray, ParquetReader, PlSmallStr, SerReader,
+    col, len, Column, DataFrame, DataType, IntoLazy, JoinArgs, JoinType, LazyFrame,
+    MaintainOrderJoin, SortMultipleOptions,
 };
 use serde::Serialize;
 use std::collections::BTreeSet;
-use std::fs::File;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// Below this a standard deviation counts as zero (scikit-learn's threshold).
 const ZERO_STD: f64 = 10.0 * f64::EPSILON;
@@ -49,88 +52,81 @@ pub struct Normalisation {
     pub global: Vec<FeatureStats>,
 }
 
-/// The node feature columns, in table order.
-pub fn node_columns() -> Vec<&'static str> {
-    NODE_FEATURES
-        .iter()
-        .copied()
-        .chain(["unevenness"])
-        .collect()
-}
-
-pub fn edge_columns() -> Vec<&'static str> {
-    EDGE_FEATURES.to_vec()
-}
-
-pub fn global_columns() -> Vec<&'static str> {
-    GLOBAL_FEATURES
-        .iter()
-        .copied()
-        .chain(["group_unevenness"])
-        .collect()
-}
-
-/// The columns of a dataset that statistics need.
+/// The dataset whose statistics are taken.
 pub struct Tables {
-    graphs: DataFrame,
-    nodes: DataFrame,
-    edges: DataFrame,
+    dataset: PathBuf,
 }
 
-fn read(path: &Path, key: &str, features: &[&str]) -> Result<DataFrame> {
-    let file = File::open(path).with_context(|| format!("opening {}", path.display()))?;
-    let mut columns = vec![key.to_string()];
-    columns.extend(features.iter().map(|name| name.to_string()));
-    ParquetReader::new(file)
-        .with_columns(Some(columns))
-        .finish()
-        .with_context(|| format!("reading {}", path.display()))
+/// Rows of `table` whose `key` is among the `key` values of `keep`, in `table`'s order.
+fn rows_in(table: LazyFrame, keep: LazyFrame, key: &str) -> LazyFrame {
+    let args = JoinArgs {
+        maintain_order: MaintainOrderJoin::Left,
+        ..JoinArgs::new(JoinType::Inner)
+    };
+    table.join(keep, [col(key)], [col(key)], args)
 }
 
 impl Tables {
     pub fn load(dataset: &Path) -> Result<Tables> {
-        let mut graph_columns = vec!["session_id", "group_size"];
-        graph_columns.extend(global_columns());
+        for file in [GRAPHS_FILE, NODES_FILE, EDGES_FILE] {
+            let path = dataset.join(file);
+            anyhow::ensure!(path.is_file(), "{} is missing", path.display());
+        }
         Ok(Tables {
-            graphs: read(&dataset.join(GRAPHS_FILE), "graph_id", &graph_columns)?,
-            nodes: read(&dataset.join(NODES_FILE), "graph_id", &node_columns())?,
-            edges: read(&dataset.join(EDGES_FILE), "graph_id", &edge_columns())?,
+            dataset: dataset.to_path_buf(),
         })
     }
 
-    /// Every session of the dataset, in table order.
+    /// Every session of the dataset, by session id.
     pub fn sessions(&self) -> Result<Vec<SessionSummary>> {
-        let ids = self
-            .graphs
+        let frame = collect(
+            scan(&self.dataset, GRAPHS_FILE)?
+                .group_by([col("session_id")])
+                .agg([
+                    col("group_size").min().alias("smallest"),
+                    col("group_size").max().alias("largest"),
+                    col("group_size").null_count().alias("nulls"),
+                    len().alias("decisions"),
+                ])
+                .sort(["session_id"], SortMultipleOptions::default()),
+            &self.dataset,
+            GRAPHS_FILE,
+        )?;
+        let column = |name: &str| -> Result<Vec<Option<i64>>> {
+            Ok(frame
+                .column(name)?
+                .cast(&DataType::Int64)?
+                .i64()?
+                .iter()
+                .collect())
+        };
+        let ids = frame
             .column("session_id")?
             .str()
             .context("graphs: session_id is not text")?;
-        let sizes = self
-            .graphs
-            .column("group_size")?
-            .i32()
-            .context("graphs: group_size is not Int32")?;
-        let mut sessions: Vec<SessionSummary> = Vec::new();
-        for (id, size) in ids.iter().zip(sizes.iter()) {
-            let (Some(id), Some(size)) = (id, size) else {
-                anyhow::bail!("graphs: a null session_id or group_size");
+        let (smallest, largest) = (column("smallest")?, column("largest")?);
+        let (nulls, decisions) = (column("nulls")?, column("decisions")?);
+        let mut sessions = Vec::with_capacity(frame.height());
+        for row in 0..frame.height() {
+            let Some(id) = ids.get(row) else {
+                anyhow::bail!("graphs: a null session_id");
             };
+            anyhow::ensure!(
+                nulls[row] == Some(0),
+                "graphs: session {id:?} has a null group size"
+            );
+            anyhow::ensure!(
+                smallest[row] == largest[row],
+                "graphs: session {id:?} changes its group size"
+            );
+            let size = smallest[row].unwrap_or_default();
             let group_size = usize::try_from(size)
                 .map_err(|_| anyhow::anyhow!("graphs: session {id:?} has group size {size}"))?;
-            match sessions.last_mut() {
-                Some(last) if last.session_id == id => {
-                    anyhow::ensure!(
-                        last.group_size == group_size,
-                        "graphs: session {id:?} changes its group size"
-                    );
-                    last.decisions += 1;
-                }
-                _ => sessions.push(SessionSummary {
-                    session_id: id.to_string(),
-                    group_size,
-                    decisions: 1,
-                }),
-            }
+            sessions.push(SessionSummary {
+                session_id: id.to_string(),
+                group_size,
+                decisions: decisions[row].unwrap_or_default() as u64,
+            });
         }
         Ok(sessions)
     }
@@ -141,69 +137,82 @@ impl Tables {
         fold: Option<usize>,
         train: &BTreeSet<String>,
     ) -> Result<Normalisation> {
-        let sessions = self
-            .graphs
-            .column("session_id")?
-            .str()
-            .context("graphs: session_id is not text")?;
-        let graph_ids = self
-            .graphs
-            .column("graph_id")?
-            .i64()
-            .context("graphs: graph_id is not Int64")?;
-        let graph_mask: Vec<bool> = sessions
-            .iter()
-            .map(|id| id.is_some_and(|id| train.contains(id)))
-            .collect();
-        let mut train_graphs: Vec<i64> = graph_ids
-            .iter()
-            .zip(&graph_mask)
-            .filter_map(|(id, &keep)| id.filter(|_| keep))
-            .collect();
-        train_graphs.sort_unstable();
-        let graphs = self.graphs.filter(&mask(graph_mask))?;
-        let nodes = self.nodes.filter(&rows_of(&self.nodes, &train_graphs)?)?;
-        let edges = self.edges.filter(&rows_of(&self.edges, &train_graphs)?)?;
+        let dataset = &self.dataset;
+        let ids: Vec<&str> = train.iter().map(String::as_str).collect();
+        let train_sessions =
+            DataFrame::new(ids.len(), vec![Column::new("session_id".into(), ids)])?;
+        let mut graph_columns = vec!["graph_id"];
+        graph_columns.extend(global_columns());
+        let graphs = collect(
+            rows_in(
+                scan(dataset, GRAPHS_FILE)?,
+                train_sessions.lazy(),
+                "session_id",
+            )
+            .select(
+                graph_columns
+                    .iter()
+                    .map(|&name| col(name))
+                    .collect::<Vec<_>>(),
+            ),
+            dataset,
+            GRAPHS_FILE,
+        )?;
+        let train_graphs = graphs.select(["graph_id"])?;
+        let of_train_graphs = |file: &str, columns: &[&str]| -> Result<Vec<FeatureStats>> {
+            let rows = collect(
+                rows_in(
+                    scan(dataset, file)?,
+                    train_graphs.clone().lazy(),
+                    "graph_id",
+                )
+                .select(columns.iter().map(|&name| col(name)).collect::<Vec<_>>()),
+                dataset,
+                file,
+            )?;
+            column_stats(rows, columns)
+        };
         Ok(Normalisation {
             fold,
             train_sessions: train.len(),
             train_decisions: graphs.height() as u64,
-            node: column_stats(&nodes, &node_columns())?,
-            edge: column_stats(&edges, &edge_columns())?,
-            global: column_stats(&graphs, &global_columns())?,
+            node: of_train_graphs(NODES_FILE, &node_columns())?,
+            edge: of_train_graphs(EDGES_FILE, &edge_columns())?,
+            global: column_stats(graphs, &global_columns())?,
         })
     }
 }
 
-fn mask(values: Vec<bool>) -> BooleanChunked {
-    BooleanChunked::from_slice(PlSmallStr::from_static("mask"), &values)
-}
-
-/// The rows of a nodes or edges table whose graph is in `train_graphs` (sorted).
-fn rows_of(table: &DataFrame, train_graphs: &[i64]) -> Result<BooleanChunked> {
-    let ids = table
-        .column("graph_id")?
-        .i64()
-        .context("graph_id is not Int64")?;
-    Ok(mask(
-        ids.iter()
-            .map(|id| id.is_some_and(|id| train_graphs.binary_search(&id).is_ok()))
-            .collect(),
-    ))
-}
-
-fn column_stats(table: &DataFrame, columns: &[&str]) -> Result<Vec<FeatureStats>> {
+/// Mean, population std and count of each column, over the frame as one chunk (so the sums do
+/// not depend on how the scan split the rows).
+fn column_stats(mut table: DataFrame, columns: &[&str]) -> Result<Vec<FeatureStats>> {
+    table.rechunk_mut();
+    let mut figures = Vec::new();
+    for &name in columns {
+        figures.push(col(name).count().alias(format!("{name}.count")));
+        figures.push(col(name).mean().alias(format!("{name}.mean")));
+        figures.push(col(name).std(0).alias(format!("{name}.std")));
+    }
+    let figures = table
+        .lazy()
+        .select(figures)
+        .collect()
+        .context("feature statistics")?;
+    let value = |name: String| -> Result<Option<f64>> {
+        Ok(figures
+            .column(&name)?
+            .cast(&DataType::Float64)?
+            .f64()?
+            .get(0))
+    };
     columns
         .iter()
         .map(|&name| {
-            let series = table
-                .column(name)
-                .with_context(|| format!("no column {name}"))?
-                .as_materialized_series();
-            let count = (series.len() - series.null_count()) as u64;
-            let mean = series.mean().filter(|_| count > 0).unwrap_or(0.0);
-            let std = series
-                .std(0)
+            let count = value(format!("{name}.count"))?.unwrap_or(0.0) as u64;
+            let mean = value(format!("{name}.mean"))?
+                .filter(|_| count > 0)
+                .unwrap_or(0.0);
+            let std = value(format!("{name}.std"))?
                 .filter(|std| count > 0 && *std >= ZERO_STD)
                 .unwrap_or(1.0);
             Ok(FeatureStats {

@@ -209,11 +209,13 @@ fn pip_packages(modules: &[&str]) -> String {
 }
 
 /// The files of a dataset whose bytes must not depend on how it was made.
-pub const DATASET_FILES: [&str; 4] = [
+pub const DATASET_FILES: [&str; 6] = [
     "graphs.parquet",
     "nodes.parquet",
     "edges.parquet",
     "manifest.json",
+    "stats.json",
+    "README.md",
 ];
 
 /// `tgm convert INPUTS --out OUT EXTRA...`.

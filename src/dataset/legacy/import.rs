@@ -41,6 +41,7 @@ use super::{
     NODE_VALUES, NULLS_FILE, NULLS_HEADER,
 };
 use crate::annotate::Labels;
+use crate::dataset::card::write_card;
 use crate::dataset::manifest::{hash_file, table_outputs, InputEntry, InputStatus, LabelsEntry};
 use crate::dataset::staging::{Staging, DATASET};
 use crate::dataset::{DatasetWriter, Manifest, SessionGraphs};
@@ -128,6 +129,9 @@ pub fn import_legacy(
         theta_source: "imported".to_string(),
     });
     manifest.outputs = table_outputs(staging.dir(), [rows.graphs, rows.nodes, rows.edges])?;
+    manifest
+        .outputs
+        .extend(write_card(staging.dir(), &manifest)?);
     manifest.write(staging.dir())?;
     staging.commit()?;
     Ok(ImportReport {

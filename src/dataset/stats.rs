@@ -1,0 +1,600 @@
+//! Dataset-level statistics (`stats.json`, `tgm stats`), from lazy polars scans of the tables.
+//!
+//! What a researcher checks before training on a dataset: how many decisions per group size and
+//! per session, how the labels are distributed there (`y_who` by node position, `y_what` by
+//! class), how often each feature is null and how it is spread, theta, and what went wrong while
+//! converting (the manifest's diagnostics, totalled). A `y_what` class that all but vanishes in
+//! some group size is named in `warnings`.
+//!
+//! Memory: label counts are grouped in the scan; a feature summary reads one column at a time
+//! (8 bytes a row), so memory follows the largest table's row count, not its width.
+//!
+//! Determinism: every figure is a function of the tables' contents. Counts are exact; a float
+//! summary is computed over the column as one contiguous chunk (polars sums in fixed stripes), so
+//! it does not depend on thread count or how the scan split the file; maps are ordered by key.
+
+use super::manifest::{LabelsEntry, Manifest};
+use super::staging::{restore_interrupted, DATASET};
+use super::{EDGES_FILE, GRAPHS_FILE, NODES_FILE};
+use crate::features::{EDGE_FEATURES, GLOBAL_FEATURES, NODE_FEATURES};
+use crate::record::diagnostics::{DiagnosticKind, Severity};
+use anyhow::{bail, Context, Result};
+use polars::prelude::{
+    col, len, DataFrame, DataType, IntoLazy, LazyFrame, PlRefPath, ScanArgsParquet,
+};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// The `format` of `stats.json` and of `tgm stats --json`; bumped on any change a reader must
+/// know about.
+pub const STATS_FORMAT: &str = "tgm-stats/1";
+pub const STATS_FILE: &str = "stats.json";
+
+/// The `y_what` classes, 0-based (contract section 5).
+pub const WHAT_CLASSES: [&str; 4] = ["look", "opinion", "ideas", "concerns"];
+/// A `y_what` class below this share of a group size's labelled decisions is warned about.
+pub const RARE_CLASS_SHARE: f64 = 0.05;
+/// Fewer labelled decisions than this in a group size are too few to judge its class balance
+/// (one class at 0 of 10 says little): the warning says so instead.
+pub const MIN_LABELLED_FOR_BALANCE: u64 = 20;
+
+/// Everything `stats.json` holds.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DatasetStats {
+    /// [`STATS_FORMAT`].
+    pub format: String,
+    /// The manifest's `source`: `mcap` or `legacy-csv`.
+    pub source: String,
+    /// Rule and theta, as the manifest records them.
+    pub labels: Option<LabelsEntry>,
+    pub sessions: u64,
+    pub decisions: u64,
+    pub node_rows: u64,
+    pub edge_rows: u64,
+    /// One entry per group size, ascending.
+    pub group_sizes: Vec<GroupStats>,
+    /// One entry per session, by session id.
+    pub by_session: Vec<SessionStats>,
+    pub features: FeatureTables,
+    pub diagnostics: DiagnosticTotals,
+    /// Findings a person should see before training, such as a nearly vanishing class.
+    pub warnings: Vec<String>,
+}
+
+/// How the labels of a set of decisions are distributed.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct LabelCounts {
+    pub decisions: u64,
+    /// `y_who[i]`: decisions addressed to the node at position `i`.
+    pub y_who: Vec<u64>,
+    /// Decisions without a `y_who` (an unlabelled dataset).
+    pub y_who_null: u64,
+    /// `y_what[c]`: decisions of class `c` (0 look, 1 opinion, 2 ideas, 3 concerns).
+    pub y_what: [u64; 4],
+    /// Decisions without a `y_what`: topic questions, or an unlabelled or `who` dataset.
+    pub y_what_null: u64,
+    /// `y_what[c]` over the decisions that have a `y_what`; all 0 when none has.
+    pub y_what_share: [f64; 4],
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GroupStats {
+    pub group_size: usize,
+    pub sessions: u64,
+    #[serde(flatten)]
+    pub labels: LabelCounts,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SessionStats {
+    pub session_id: String,
+    pub group_size: usize,
+    #[serde(flatten)]
+    pub labels: LabelCounts,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FeatureTables {
+    pub node: Vec<FeatureSummary>,
+    pub edge: Vec<FeatureSummary>,
+    pub global: Vec<FeatureSummary>,
+}
+
+/// One feature column over every row of its table, nulls left out of the figures.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FeatureSummary {
+    pub feature: String,
+    pub rows: u64,
+    pub nulls: u64,
+    /// `nulls / rows` (0 for an empty table).
+    pub null_share: f64,
+    /// `None` where the column has no value.
+    pub mean: Option<f64>,
+    /// Population standard deviation (ddof 0), as the contract's feature statistics.
+    pub std: Option<f64>,
+    pub min: Option<f64>,
+    /// Linear interpolation between the two middle values, as numpy's default.
+    pub median: Option<f64>,
+    pub max: Option<f64>,
+}
+
+/// The manifest's per-input diagnostics, added up.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DiagnosticTotals {
+    pub inputs: u64,
+    pub converted: u64,
+    pub skipped: u64,
+    /// One entry per kind, in the order of [`DiagnosticKind`] (as `inspect` lists them).
+    pub kinds: Vec<DiagnosticTotal>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DiagnosticTotal {
+    pub kind: DiagnosticKind,
+    pub severity: Severity,
+    /// Occurrences over all inputs.
+    pub count: u64,
+    /// Inputs with at least one.
+    pub inputs: u64,
+}
+
+/// The node feature columns of `nodes.parquet`, in table order.
+pub fn node_columns() -> Vec<&'static str> {
+    NODE_FEATURES
+        .iter()
+        .copied()
+        .chain(["unevenness"])
+        .collect()
+}
+
+pub fn edge_columns() -> Vec<&'static str> {
+    EDGE_FEATURES.to_vec()
+}
+
+pub fn global_columns() -> Vec<&'static str> {
+    GLOBAL_FEATURES
+        .iter()
+        .copied()
+        .chain(["group_unevenness"])
+        .collect()
+}
+
+/// A lazy scan of one table of the dataset in `dir`. Paths are taken literally (no globbing),
+/// so a folder named with `*` or `[` is not mistaken for a pattern.
+pub fn scan(dir: &Path, file: &str) -> Result<LazyFrame> {
+    let path = dir.join(file);
+    let source = PlRefPath::try_from_path(&path)
+        .with_context(|| format!("{}: not a path polars can read", path.display()))?;
+    let args = ScanArgsParquet {
+        glob: false,
+        ..ScanArgsParquet::default()
+    };
+    LazyFrame::scan_parquet(source, args).with_context(|| format!("scanning {}", path.display()))
+}
+
+/// Run a query, naming the file it reads if it fails.
+pub fn collect(query: LazyFrame, dir: &Path, file: &str) -> Result<DataFrame> {
+    query
+        .collect()
+        .with_context(|| format!("reading {}", dir.join(file).display()))
+}
+
+/// A column of counts or ids as `u64`s (nulls refused).
+fn u64_values(frame: &DataFrame, name: &str) -> Result<Vec<u64>> {
+    let column = frame.column(name)?.cast(&DataType::UInt64)?;
+    column
+        .u64()?
+        .iter()
+        .map(|value| value.with_context(|| format!("a null {name}")))
+        .collect()
+}
+
+/// A nullable integer column as `i64`s.
+fn i64_values(frame: &DataFrame, name: &str) -> Result<Vec<Option<i64>>> {
+    let column = frame.column(name)?.cast(&DataType::Int64)?;
+    Ok(column.i64()?.iter().collect())
+}
+
+fn str_values(frame: &DataFrame, name: &str) -> Result<Vec<String>> {
+    frame
+        .column(name)?
+        .str()
+        .with_context(|| format!("{name} is not text"))?
+        .iter()
+        .map(|value| {
+            value
+                .map(str::to_string)
+                .with_context(|| format!("a null {name}"))
+        })
+        .collect()
+}
+
+/// Decisions per (session id or "", group size, label value).
+type Counts = BTreeMap<(String, usize, Option<i64>), u64>;
+
+/// Decisions per (key, label value), from one grouped scan of `graphs.parquet`.
+fn grouped_counts(dir: &Path, keys: &[&str], label: &str) -> Result<Counts> {
+    let mut by: Vec<_> = keys.iter().map(|&key| col(key)).collect();
+    by.push(col(label));
+    let frame = collect(
+        scan(dir, GRAPHS_FILE)?
+            .group_by(by)
+            .agg([len().alias("decisions")]),
+        dir,
+        GRAPHS_FILE,
+    )?;
+    let sessions = if keys.contains(&"session_id") {
+        str_values(&frame, "session_id")?
+    } else {
+        vec![String::new(); frame.height()]
+    };
+    let sizes = u64_values(&frame, "group_size")?;
+    let labels = i64_values(&frame, label)?;
+    let decisions = u64_values(&frame, "decisions")?;
+    let mut counts = BTreeMap::new();
+    for (((session, size), label), decisions) in
+        sessions.into_iter().zip(sizes).zip(labels).zip(decisions)
+    {
+        counts.insert((session, size as usize, label), decisions);
+    }
+    Ok(counts)
+}
+
+impl LabelCounts {
+    fn add_who(&mut self, label: Option<i64>, decisions: u64) -> Result<()> {
+        match label {
+            None => self.y_who_null += decisions,
+            Some(position) => {
+                let position = usize::try_from(position)
+                    .map_err(|_| anyhow::anyhow!("{GRAPHS_FILE}: y_who {position} is negative"))?;
+                if self.y_who.len() <= position {
+                    self.y_who.resize(position + 1, 0);
+                }
+                self.y_who[position] += decisions;
+            }
+        }
+        Ok(())
+    }
+
+    fn add_what(&mut self, label: Option<i64>, decisions: u64) -> Result<()> {
+        match label {
+            None => self.y_what_null += decisions,
+            Some(class) => {
+                let Some(slot) = usize::try_from(class)
+                    .ok()
+                    .and_then(|class| self.y_what.get_mut(class))
+                else {
+                    bail!("{GRAPHS_FILE}: y_what {class} is not a class (0 to 3)");
+                };
+                *slot += decisions;
+            }
+        }
+        self.decisions += decisions;
+        Ok(())
+    }
+
+    /// Positions up to the group size are listed even where no decision went to them.
+    fn finish(&mut self, group_size: usize) {
+        if self.y_who.len() < group_size {
+            self.y_who.resize(group_size, 0);
+        }
+        let labelled: u64 = self.y_what.iter().sum();
+        if labelled > 0 {
+            for (share, count) in self.y_what_share.iter_mut().zip(self.y_what) {
+                *share = count as f64 / labelled as f64;
+            }
+        }
+    }
+}
+
+/// Label counts per session (key `(session_id, group_size)`).
+fn session_labels(dir: &Path) -> Result<BTreeMap<(String, usize), LabelCounts>> {
+    let mut sessions: BTreeMap<(String, usize), LabelCounts> = BTreeMap::new();
+    for ((session, size, class), decisions) in
+        grouped_counts(dir, &["session_id", "group_size"], "y_what")?
+    {
+        sessions
+            .entry((session, size))
+            .or_default()
+            .add_what(class, decisions)?;
+    }
+    for ((session, size, position), decisions) in
+        grouped_counts(dir, &["session_id", "group_size"], "y_who")?
+    {
+        sessions
+            .entry((session, size))
+            .or_default()
+            .add_who(position, decisions)?;
+    }
+    for ((_, size), labels) in sessions.iter_mut() {
+        labels.finish(*size);
+    }
+    Ok(sessions)
+}
+
+/// Label counts per group size.
+fn group_labels(dir: &Path) -> Result<BTreeMap<usize, LabelCounts>> {
+    let mut groups: BTreeMap<usize, LabelCounts> = BTreeMap::new();
+    for ((_, size, class), decisions) in grouped_counts(dir, &["group_size"], "y_what")? {
+        groups.entry(size).or_default().add_what(class, decisions)?;
+    }
+    for ((_, size, position), decisions) in grouped_counts(dir, &["group_size"], "y_who")? {
+        groups
+            .entry(size)
+            .or_default()
+            .add_who(position, decisions)?;
+    }
+    for (size, labels) in groups.iter_mut() {
+        labels.finish(*size);
+    }
+    Ok(groups)
+}
+
+/// Summary of one float column of a collected frame (one column, any number of chunks).
+pub fn summarise(frame: DataFrame, name: &str) -> Result<FeatureSummary> {
+    let mut frame = frame;
+    frame.rechunk_mut();
+    let column = col(name);
+    let figures = frame
+        .lazy()
+        .select([
+            len().alias("rows"),
+            column.clone().null_count().alias("nulls"),
+            column.clone().mean().alias("mean"),
+            column.clone().std(0).alias("std"),
+            column.clone().min().alias("min"),
+            column.clone().median().alias("median"),
+            column.max().alias("max"),
+        ])
+        .collect()
+        .with_context(|| format!("summarising {name}"))?;
+    let rows = u64_values(&figures, "rows")?[0];
+    let nulls = u64_values(&figures, "nulls")?[0];
+    let float = |figure: &str| -> Result<Option<f64>> {
+        let values = figures.column(figure)?.cast(&DataType::Float64)?;
+        Ok(values.f64()?.get(0))
+    };
+    Ok(FeatureSummary {
+        feature: name.to_string(),
+        rows,
+        nulls,
+        null_share: if rows == 0 {
+            0.0
+        } else {
+            nulls as f64 / rows as f64
+        },
+        mean: float("mean")?,
+        std: float("std")?,
+        min: float("min")?,
+        median: float("median")?,
+        max: float("max")?,
+    })
+}
+
+/// Each column of a table, read alone.
+fn table_summaries(dir: &Path, file: &str, columns: &[&str]) -> Result<Vec<FeatureSummary>> {
+    columns
+        .iter()
+        .map(|&name| {
+            let frame = collect(scan(dir, file)?.select([col(name)]), dir, file)?;
+            summarise(frame, name).with_context(|| format!("{}", dir.join(file).display()))
+        })
+        .collect()
+}
+
+fn diagnostic_totals(manifest: &Manifest) -> DiagnosticTotals {
+    let mut kinds: BTreeMap<DiagnosticKind, DiagnosticTotal> = BTreeMap::new();
+    for input in &manifest.inputs {
+        for diagnostic in &input.diagnostics {
+            let total = kinds
+                .entry(diagnostic.kind)
+                .or_insert_with(|| DiagnosticTotal {
+                    kind: diagnostic.kind,
+                    severity: diagnostic.severity,
+                    count: 0,
+                    inputs: 0,
+                });
+            total.count += diagnostic.count;
+            total.inputs += 1;
+        }
+    }
+    let converted = manifest
+        .inputs
+        .iter()
+        .filter(|input| input.status == super::manifest::InputStatus::Converted)
+        .count() as u64;
+    DiagnosticTotals {
+        inputs: manifest.inputs.len() as u64,
+        converted,
+        skipped: manifest.inputs.len() as u64 - converted,
+        kinds: kinds.into_values().collect(),
+    }
+}
+
+/// The group sizes where a `y_what` class is under [`RARE_CLASS_SHARE`] of the labelled
+/// decisions, and those with too few labelled decisions to tell, in words.
+fn rare_class_warnings(groups: &[GroupStats]) -> Vec<String> {
+    let mut warnings = Vec::new();
+    for group in groups {
+        let labelled: u64 = group.labels.y_what.iter().sum();
+        if labelled == 0 {
+            continue;
+        }
+        if labelled < MIN_LABELLED_FOR_BALANCE {
+            warnings.push(format!(
+                "groups of {}: only {labelled} labelled decisions, too few to judge the y_what class balance",
+                group.group_size
+            ));
+            continue;
+        }
+        for (class, (&count, &share)) in group
+            .labels
+            .y_what
+            .iter()
+            .zip(&group.labels.y_what_share)
+            .enumerate()
+        {
+            if share < RARE_CLASS_SHARE {
+                warnings.push(format!(
+                    "groups of {}: y_what {class} ({}) is {count} of {labelled} labelled decisions ({:.1} %)",
+                    group.group_size,
+                    WHAT_CLASSES[class],
+                    100.0 * share
+                ));
+            }
+        }
+    }
+    warnings
+}
+
+impl DatasetStats {
+    /// The statistics of the finished dataset at `dataset`, from its tables and manifest. A
+    /// dataset left moved aside by a killed run is put back first, as every command that reads
+    /// one does.
+    pub fn of_dataset(dataset: &Path) -> Result<DatasetStats> {
+        restore_interrupted(dataset, &DATASET)?;
+        let manifest = Manifest::read(dataset)?;
+        DatasetStats::compute(dataset, &manifest)
+    }
+
+    /// The statistics of the dataset whose tables are in `dir` and whose manifest is `manifest`
+    /// (`dir` may be a staging folder whose manifest is not written yet).
+    pub fn compute(dir: &Path, manifest: &Manifest) -> Result<DatasetStats> {
+        let sessions = session_labels(dir)?;
+        let groups = group_labels(dir)?;
+        let mut sessions_per_size: BTreeMap<usize, u64> = BTreeMap::new();
+        for (_, size) in sessions.keys() {
+            *sessions_per_size.entry(*size).or_default() += 1;
+        }
+        let group_sizes: Vec<GroupStats> = groups
+            .into_iter()
+            .map(|(group_size, labels)| GroupStats {
+                group_size,
+                sessions: sessions_per_size.get(&group_size).copied().unwrap_or(0),
+                labels,
+            })
+            .collect();
+        let by_session: Vec<SessionStats> = sessions
+            .into_iter()
+            .map(|((session_id, group_size), labels)| SessionStats {
+                session_id,
+                group_size,
+                labels,
+            })
+            .collect();
+        let features = FeatureTables {
+            node: table_summaries(dir, NODES_FILE, &node_columns())?,
+            edge: table_summaries(dir, EDGES_FILE, &edge_columns())?,
+            global: table_summaries(dir, GRAPHS_FILE, &global_columns())?,
+        };
+        let rows = |summaries: &[FeatureSummary]| summaries.first().map_or(0, |s| s.rows);
+        let warnings = rare_class_warnings(&group_sizes);
+        Ok(DatasetStats {
+            format: STATS_FORMAT.to_string(),
+            source: manifest.source.clone(),
+            labels: manifest.labels.clone(),
+            sessions: by_session.len() as u64,
+            decisions: group_sizes.iter().map(|g| g.labels.decisions).sum(),
+            node_rows: rows(&features.node),
+            edge_rows: rows(&features.edge),
+            group_sizes,
+            by_session,
+            features,
+            diagnostics: diagnostic_totals(manifest),
+            warnings,
+        })
+    }
+
+    /// `stats.json`'s text: pretty JSON, one trailing newline.
+    pub fn to_json(&self) -> Result<String> {
+        let mut text = serde_json::to_string_pretty(self)?;
+        text.push('\n');
+        Ok(text)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use polars::prelude::{Column, NamedFrom, Series};
+
+    fn frame(values: &[Option<f64>]) -> DataFrame {
+        let series = Series::new("x".into(), values);
+        DataFrame::new(values.len(), vec![Column::from(series)]).unwrap()
+    }
+
+    #[test]
+    fn a_summary_leaves_nulls_out() {
+        // 1, 2, 4 and a null: mean 7/3; population variance (16/9 + 1/9 + 25/9) / 3 = 14/9;
+        // median 2 (the middle of three values).
+        let summary = summarise(frame(&[Some(1.0), None, Some(2.0), Some(4.0)]), "x").unwrap();
+        assert_eq!(summary.rows, 4);
+        assert_eq!(summary.nulls, 1);
+        assert_eq!(summary.null_share, 0.25);
+        assert!((summary.mean.unwrap() - 7.0 / 3.0).abs() < 1e-15);
+        assert!((summary.std.unwrap() - (14.0f64 / 9.0).sqrt()).abs() < 1e-15);
+        assert_eq!(summary.min, Some(1.0));
+        assert_eq!(summary.median, Some(2.0));
+        assert_eq!(summary.max, Some(4.0));
+    }
+
+    #[test]
+    fn an_even_count_median_interpolates() {
+        let summary = summarise(frame(&[Some(1.0), Some(2.0), Some(4.0), Some(8.0)]), "x").unwrap();
+        assert_eq!(summary.median, Some(3.0));
+    }
+
+    #[test]
+    fn a_column_without_values_has_no_figures() {
+        let summary = summarise(frame(&[None, None]), "x").unwrap();
+        assert_eq!(
+            (summary.rows, summary.nulls, summary.null_share),
+            (2, 2, 1.0)
+        );
+        assert_eq!(
+            (summary.mean, summary.std, summary.median),
+            (None, None, None)
+        );
+    }
+
+    #[test]
+    fn a_class_under_five_percent_is_warned_about() {
+        let mut labels = LabelCounts {
+            y_what: [1, 19, 40, 40],
+            ..LabelCounts::default()
+        };
+        labels.finish(4);
+        assert_eq!(labels.y_what_share, [0.01, 0.19, 0.4, 0.4]);
+        assert_eq!(labels.y_who, vec![0; 4]);
+        let warnings = rare_class_warnings(&[GroupStats {
+            group_size: 4,
+            sessions: 1,
+            labels,
+        }]);
+        assert_eq!(
+            warnings,
+            vec!["groups of 4: y_what 0 (look) is 1 of 100 labelled decisions (1.0 %)"]
+        );
+    }
+
+    #[test]
+    fn too_few_labelled_decisions_are_said_to_be_too_few() {
+        let mut labels = LabelCounts {
+            y_what: [0, 1, 2, 3],
+            ..LabelCounts::default()
+        };
+        labels.finish(2);
+        let warnings = rare_class_warnings(&[GroupStats {
+            group_size: 2,
+            sessions: 1,
+            labels,
+        }]);
+        assert_eq!(
+            warnings,
+            vec![
+                "groups of 2: only 6 labelled decisions, too few to judge the y_what class balance"
+            ]
+        );
+    }
+}
