@@ -1,6 +1,6 @@
 //! Every `--json` output and every JSON file tgm writes names its format (`tgm-<output>/<N>`,
 //! README.md's "JSON outputs"), driving the binary through one small pipeline: simulate, inspect,
-//! convert, annotate, export, import, split.
+//! convert, annotate, stats, export, import, split.
 
 mod common;
 
@@ -89,6 +89,12 @@ fn every_json_output_names_its_format() {
     assert_eq!(annotated["format"], "tgm-dataset/1");
     assert_eq!(annotated["labels"]["theta"], 150.0);
     assert_eq!(annotated, read_json(&dataset.join("manifest.json")));
+
+    let stats = json_of(&["stats", path_str(&dataset), "--json"]);
+    assert_eq!(stats["format"], "tgm-stats/1");
+    // What stats prints is what annotate wrote into the dataset, with annotate's theta.
+    assert_eq!(stats, read_json(&dataset.join("stats.json")));
+    assert_eq!(stats["labels"]["theta"], 150.0);
 
     let export = json_of(&[
         "export",
