@@ -44,18 +44,42 @@ pub fn session_info(entries: &[(&str, &str)]) -> Result<SessionInfo, RosterProbl
     })
 }
 
+/// Session facts given from outside the file must hold to the same rules as a `tgm.session`
+/// record's.
+pub fn check(session: &SessionInfo) -> Result<(), RosterProblem> {
+    if session.session_id.is_empty() {
+        return Err(RosterProblem("`session_id` is empty".into()));
+    }
+    let roster = session.participants.join(",");
+    check_roster(session.participants.iter().map(String::as_str), &roster).map(drop)
+}
+
 fn parse_roster(roster: &str) -> Result<Vec<String>, RosterProblem> {
-    let size = roster.split(',').count();
+    check_roster(roster.split(','), roster)
+}
+
+/// The roster rules, for ids one by one; `roster` is the whole list, as reports name it.
+fn check_roster<'a>(
+    ids: impl IntoIterator<Item = &'a str>,
+    roster: &str,
+) -> Result<Vec<String>, RosterProblem> {
+    let ids: Vec<&str> = ids.into_iter().collect();
+    let size = ids.len();
     if size > MAX_GROUP_SIZE {
         return Err(RosterProblem(format!(
             "`participants` lists {size} ids; a group has 2 to {MAX_GROUP_SIZE} participants"
         )));
     }
     let mut participants: Vec<String> = Vec::new();
-    for id in roster.split(',') {
+    for id in ids {
         if id.is_empty() {
             return Err(RosterProblem(format!(
                 "`participants` = {roster:?} has an empty id"
+            )));
+        }
+        if id.contains(',') {
+            return Err(RosterProblem(format!(
+                "`participants` = {roster:?}: id {id:?} contains a comma"
             )));
         }
         if id.chars().any(char::is_whitespace) {

@@ -19,4 +19,4 @@ pub mod wire;
 
 pub use channels::ChannelStats;
 pub use diagnostics::{Diagnostic, DiagnosticKind, Diagnostics, Severity};
-pub use reader::{Recording, ReplayStats};
+pub use reader::{Recording, ReplayStats, SessionSource};

@@ -62,6 +62,16 @@ use std::io::Read;
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 
+/// Where a recording's session facts (its id and roster) come from.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum SessionSource {
+    /// The file's `tgm.session` metadata record, as the contract has it (SPEC section 1).
+    MetadataRecord,
+    /// Facts from outside the file, for a rig that records none (a topic map can carry them);
+    /// they are held to the same roster rules, and the file's own record is not read.
+    Given(SessionInfo),
+}
+
 /// One recording: opened once, replayed as often as needed.
 #[derive(Debug)]
 pub struct Recording {
@@ -108,6 +118,11 @@ impl Recording {
     /// linear scan of top-level records). Only an I/O error opening the file is `Err`; every other
     /// problem is a diagnostic.
     pub fn open(path: &Path) -> std::io::Result<Recording> {
+        Recording::open_with(path, SessionSource::MetadataRecord)
+    }
+
+    /// [`Recording::open`], with the session facts from `source`.
+    pub fn open_with(path: &Path, source: SessionSource) -> std::io::Result<Recording> {
         require_regular_file(path)?;
         let mut file = File::open(path)?;
         let file_len = file.metadata()?.len();
@@ -145,7 +160,10 @@ impl Recording {
                         format!("{problem}; the summary is ignored and the file read linearly"),
                     );
                 }
-                recording.session = recording.find_session(file)?;
+                recording.session = match source {
+                    SessionSource::MetadataRecord => recording.find_session(file)?,
+                    SessionSource::Given(session) => recording.given_session(session),
+                };
             }
         }
         recording.diagnostics = recording.open_diagnostics.clone();
@@ -225,6 +243,19 @@ impl Recording {
             log_time: None,
             detail,
         });
+    }
+
+    fn given_session(&mut self, session: SessionInfo) -> Option<SessionInfo> {
+        match metadata::check(&session) {
+            Ok(()) => Some(session),
+            Err(problem) => {
+                self.report(
+                    DiagnosticKind::BadRoster,
+                    format!("the session facts given for the file: {problem}"),
+                );
+                None
+            }
+        }
     }
 
     /// Finds the `tgm.session` record: through the summary's metadata index when the writer

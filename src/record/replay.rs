@@ -4,7 +4,7 @@
 
 use super::channels::{ChannelStats, Monotonic, Step};
 use super::chunk::{self, ChunkDecoder, ChunkProblem, Extent};
-use super::decode::{self, DecodeError, SchemaKind};
+use super::decode::{self, DecodeError, Decoder, SchemaKind};
 use super::framing::{FrameError, Framer, MAX_RECORD_BYTES};
 use super::order::{Reorder, Unread, Watermark};
 use super::schema;
@@ -41,15 +41,19 @@ impl Reporter {
     }
 }
 
-#[derive(Debug, Clone, PartialEq, Eq)]
 struct SchemaEntry {
     name: String,
     encoding: String,
+    /// The schema text, for the channel's decoder.
+    data: Vec<u8>,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Route {
-    Contract(SchemaKind),
+    /// A contract schema in an encoding that has a decoder.
+    Contract {
+        kind: SchemaKind,
+        decoder: Box<dyn Decoder>,
+    },
     Ignored,
 }
 
@@ -576,19 +580,20 @@ impl<'a> Pass<'a> {
                 return;
             }
         };
-        let entry = SchemaEntry {
-            name: record.name.to_owned(),
-            encoding: record.encoding.to_owned(),
-        };
         match self.schemas.get(&record.id) {
             None => {
+                let entry = SchemaEntry {
+                    name: record.name.to_owned(),
+                    encoding: record.encoding.to_owned(),
+                    data: record.data.to_vec(),
+                };
                 self.schemas.insert(record.id, entry);
             }
-            Some(known) if *known == entry => {}
+            Some(known) if known.name == record.name && known.encoding == record.encoding => {}
             Some(known) => {
                 let detail = format!(
                     "schema id {} is defined as {:?} and again as {:?}; the first is kept",
-                    record.id, known.name, entry.name
+                    record.id, known.name, record.name
                 );
                 self.report
                     .emit(DiagnosticKind::CorruptRecord, None, None, detail);
@@ -669,15 +674,12 @@ impl<'a> Pass<'a> {
             return;
         };
         channel.stats.observe(log_time);
-        let route = match channel.route {
-            Some(route) => route,
-            None => {
-                let route = decide_route(channel, &self.schemas, &mut self.report, log_time);
-                channel.route = Some(route);
-                route
-            }
-        };
-        let (Route::Contract(kind), Some(session)) = (route, self.session) else {
+        if channel.route.is_none() {
+            channel.route = Some(decide_route(channel, &self.schemas, &mut self.report, log_time));
+        }
+        let (Some(Route::Contract { kind, decoder }), Some(session)) =
+            (&mut channel.route, self.session)
+        else {
             return;
         };
         let report = &mut self.report;
@@ -685,7 +687,7 @@ impl<'a> Pass<'a> {
         let skip = |report: &mut Reporter, kind: DiagnosticKind, detail: String| {
             report.emit(kind, Some(topic), Some(log_time), detail);
         };
-        if kind != SchemaKind::AudioFeatures {
+        if *kind != SchemaKind::AudioFeatures {
             if let Err((diagnostic, detail)) =
                 check_step(channel.stream.step(log_time), format_args!("this channel"))
             {
@@ -693,7 +695,7 @@ impl<'a> Pass<'a> {
                 return;
             }
         }
-        let mut decoded = match decode::decode(kind, record.data, session) {
+        let mut decoded = match decoder.decode(record.data, session) {
             Ok(decoded) => decoded,
             Err(error) => {
                 let (diagnostic, detail) = decode_diagnostic(error, session);
@@ -896,18 +898,27 @@ fn decide_route(
         return Route::Ignored;
     };
     channel.stats.contract = true;
-    if schema.encoding != "jsonschema" || channel.stats.message_encoding != "json" {
+    let decoder = decode::decoder_for(
+        kind,
+        &schema.encoding,
+        &channel.stats.message_encoding,
+        &schema.data,
+    );
+    let Some(decoder) = decoder else {
         emit(
             DiagnosticKind::WrongEncoding,
             format!(
                 "schema {} comes with schema encoding {:?} and message encoding {:?}; the \
-                 contract requires \"jsonschema\" and \"json\"; its messages were skipped",
-                schema.name, schema.encoding, channel.stats.message_encoding
+                 reader decodes {}; its messages were skipped",
+                schema.name,
+                schema.encoding,
+                channel.stats.message_encoding,
+                decode::registered_encodings()
             ),
         );
         return Route::Ignored;
-    }
-    Route::Contract(kind)
+    };
+    Route::Contract { kind, decoder }
 }
 
 /// `stream` names the stream for the report; it is only formatted when there is one.

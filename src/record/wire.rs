@@ -90,12 +90,14 @@ impl<'a> Fields<'a> {
     }
 }
 
-/// MCAP Schema record (its data is not needed: routing is by name).
+/// MCAP Schema record.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct SchemaRecord<'a> {
     pub id: u16,
     pub name: &'a str,
     pub encoding: &'a str,
+    /// The schema text, in `encoding`; routing is by name, decoders may read it.
+    pub data: &'a [u8],
 }
 
 pub fn schema(body: &[u8]) -> Result<SchemaRecord<'_>> {
@@ -103,8 +105,13 @@ pub fn schema(body: &[u8]) -> Result<SchemaRecord<'_>> {
     let id = fields.u16()?;
     let name = fields.string()?;
     let encoding = fields.string()?;
-    fields.bytes_u32()?;
-    Ok(SchemaRecord { id, name, encoding })
+    let data = fields.bytes_u32()?;
+    Ok(SchemaRecord {
+        id,
+        name,
+        encoding,
+        data,
+    })
 }
 
 /// MCAP Channel record.

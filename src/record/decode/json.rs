@@ -1,4 +1,5 @@
-//! JSON payloads of the section-1 schemas, decoded with typed serde structs into [`EventKind`]s.
+//! The contract's encoding: `json` payloads of the section-1 schemas (`jsonschema`), decoded with
+//! typed serde structs into [`EventKind`]s.
 //!
 //! Payload structs borrow their strings from the message bytes where JSON allows it, and follow
 //! the schemas in `schemas/`: every listed field is required (`null` only where allowed), unknown
@@ -11,77 +12,13 @@
 
 mod fast;
 
-use super::schema;
+use super::{DecodeError, Decoded, Decoder, Registration, SchemaKind};
 use crate::model::{
     ActionKind, Addressee, AudioFrame, DecisionReason, EventKind, HeadPose, RobotAction,
     SessionInfo,
 };
 use serde::{Deserialize, Deserializer};
 use std::borrow::Cow;
-
-/// The section-1 schemas, as the reader routes them.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum SchemaKind {
-    AudioFeatures,
-    HeadPoses,
-    RobotGaze,
-    DecisionPoint,
-    RobotAction,
-    Topic,
-}
-
-impl SchemaKind {
-    /// The contract's schema of a schema name, if it is one.
-    pub fn from_name(name: &str) -> Option<SchemaKind> {
-        Some(match name {
-            schema::AUDIO_FEATURES => SchemaKind::AudioFeatures,
-            schema::HEAD_POSES => SchemaKind::HeadPoses,
-            schema::ROBOT_GAZE => SchemaKind::RobotGaze,
-            schema::DECISION_POINT => SchemaKind::DecisionPoint,
-            schema::ROBOT_ACTION => SchemaKind::RobotAction,
-            schema::TOPIC => SchemaKind::Topic,
-            _ => return None,
-        })
-    }
-}
-
-/// Why a payload was not turned into an event.
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-pub enum DecodeError {
-    /// Not JSON, a missing or unknown field, a wrong type, or a value outside the schema's bounds.
-    #[error("{0}")]
-    BadPayload(String),
-    /// `NaN`, `Infinity` or a number beyond the range of `f64`.
-    #[error("{0}")]
-    NonFinite(String),
-    /// A participant id that is not in the roster.
-    #[error("participant {0:?} is not in the roster")]
-    UnknownParticipant(String),
-}
-
-/// What one payload decodes to: the event, plus any head entries dropped because their
-/// participant is not in the roster (the rest of the tracker frame is still good).
-#[derive(Debug, Clone, PartialEq)]
-pub struct Decoded {
-    pub kind: EventKind,
-    pub unknown_heads: Vec<String>,
-    /// Fields the pipeline does not use that are missing, mistyped or unknown: worth a notice,
-    /// never the event.
-    pub unused_field_problems: Vec<String>,
-    /// The index a `tgm.Topic` payload gives, when it is an integer.
-    pub claimed_topic_index: Option<i64>,
-}
-
-impl Decoded {
-    fn plain(kind: EventKind) -> Decoded {
-        Decoded {
-            kind,
-            unknown_heads: Vec::new(),
-            unused_field_problems: Vec::new(),
-            claimed_topic_index: None,
-        }
-    }
-}
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -158,6 +95,29 @@ where
     T: Deserialize<'de>,
 {
     T::deserialize(deserializer).map(Some)
+}
+
+/// `jsonschema` schemas with `json` messages, the contract's encoding (SPEC section 1).
+pub(super) const REGISTRATION: Registration = Registration {
+    schema_encoding: "jsonschema",
+    message_encoding: "json",
+    build,
+};
+
+/// The payload structs below follow the contract's schemas (`schemas/`), so the schema text a
+/// file carries is not read.
+fn build(kind: SchemaKind, _schema_data: &[u8]) -> Box<dyn Decoder> {
+    Box::new(JsonDecoder { kind })
+}
+
+struct JsonDecoder {
+    kind: SchemaKind,
+}
+
+impl Decoder for JsonDecoder {
+    fn decode(&mut self, payload: &[u8], session: &SessionInfo) -> Result<Decoded, DecodeError> {
+        decode(self.kind, payload, session)
+    }
 }
 
 /// A field that must be present but may be `null` (serde would otherwise treat a missing
