@@ -48,7 +48,13 @@ fn given_facts_stand_in_for_a_missing_session_record() {
 #[test]
 fn given_facts_are_held_to_the_roster_rules() {
     let path = fixture("dyad.mcap");
-    for roster in [&["p0"][..], &["p0", "p0"], &["p0", "group"], &["p0", "p 1"], &["p0,p1", "p2"]] {
+    for roster in [
+        &["p0"][..],
+        &["p0", "p0"],
+        &["p0", "group"],
+        &["p0", "p 1"],
+        &["p0,p1", "p2"],
+    ] {
         let recording =
             Recording::open_with(&path, SessionSource::Given(session(roster))).expect("open");
         assert!(recording.session().is_none(), "{roster:?}");

@@ -1,5 +1,6 @@
 //! Per-channel facts (what `tgm inspect` shows) and the per-channel log-time checks.
 
+use super::DiagnosticKind;
 use crate::model::LogTime;
 use serde::Serialize;
 
@@ -86,6 +87,24 @@ pub enum Step {
     Backwards {
         latest: LogTime,
     },
+}
+
+impl Step {
+    /// `Ok` for a step forward, else the diagnostic that skips the message; `stream` names the
+    /// stream for the report and is only formatted when there is one.
+    pub fn check(self, stream: std::fmt::Arguments) -> Result<(), (DiagnosticKind, String)> {
+        match self {
+            Step::Forward => Ok(()),
+            Step::Duplicate => Err((
+                DiagnosticKind::DuplicateTimestamp,
+                format!("same log time as the previous message of {stream}; skipped"),
+            )),
+            Step::Backwards { latest } => Err((
+                DiagnosticKind::BackwardsTimestamp,
+                format!("log time is before the latest message of {stream} ({latest}); skipped"),
+            )),
+        }
+    }
 }
 
 /// The latest accepted log time of one stream.

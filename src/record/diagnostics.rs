@@ -294,6 +294,37 @@ impl Diagnostics {
     }
 }
 
+/// Builds the diagnostics of one file.
+pub(crate) struct Reporter {
+    file: String,
+    pub(crate) diagnostics: Diagnostics,
+}
+
+impl Reporter {
+    pub(crate) fn new(file: &str) -> Reporter {
+        Reporter {
+            file: file.to_owned(),
+            diagnostics: Diagnostics::new(),
+        }
+    }
+
+    pub(crate) fn emit(
+        &mut self,
+        kind: DiagnosticKind,
+        topic: Option<&str>,
+        log_time: Option<LogTime>,
+        detail: String,
+    ) {
+        self.diagnostics.report(Diagnostic {
+            kind,
+            file: self.file.clone(),
+            topic: topic.map(str::to_owned),
+            log_time,
+            detail,
+        });
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

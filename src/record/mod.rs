@@ -13,6 +13,7 @@ pub mod metadata;
 pub mod order;
 pub mod reader;
 mod replay;
+mod routing;
 pub mod schema;
 pub mod summary;
 pub mod wire;

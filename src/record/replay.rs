@@ -1,71 +1,23 @@
-//! The state of one replay of a recording: channel registry, per-channel checks, decoding,
-//! ordering and the diagnostics of everything that goes wrong on the way (the table is in
-//! `reader`).
+//! The state of one replay of a recording: framing (top-level records, chunks and their message
+//! indexes, the summary's counts), then for each message its channel's route ([`super::routing`]),
+//! the timestamp checks of its stream, its decoder ([`super::decode`]) and the reorder buffer
+//! ([`super::order`]), with the diagnostics of everything that goes wrong on the way (the table
+//! is in `reader`).
 
-use super::channels::{ChannelStats, Monotonic, Step};
 use super::chunk::{self, ChunkDecoder, ChunkProblem, Extent};
-use super::decode::{self, DecodeError, Decoder, SchemaKind};
+use super::decode::SchemaKind;
+use super::diagnostics::Reporter;
 use super::framing::{FrameError, Framer, MAX_RECORD_BYTES};
 use super::order::{Reorder, Unread, Watermark};
-use super::schema;
+use super::routing::{Route, Routing};
 use super::summary::{IndexedChunk, SummaryFacts};
 use super::wire::{self, op};
-use super::{Diagnostic, DiagnosticKind, Diagnostics};
+use super::{DiagnosticKind, Diagnostics};
 use crate::model::{Event, EventKind, LogTime, SessionInfo};
-use std::collections::{BTreeMap, HashMap};
+use crate::record::ChannelStats;
 use std::fs::File;
 use std::io::{Read, Seek, SeekFrom};
 use std::ops::ControlFlow;
-
-/// Builds diagnostics for one file.
-struct Reporter {
-    file: String,
-    diagnostics: Diagnostics,
-}
-
-impl Reporter {
-    fn emit(
-        &mut self,
-        kind: DiagnosticKind,
-        topic: Option<&str>,
-        log_time: Option<LogTime>,
-        detail: String,
-    ) {
-        self.diagnostics.report(Diagnostic {
-            kind,
-            file: self.file.clone(),
-            topic: topic.map(str::to_owned),
-            log_time,
-            detail,
-        });
-    }
-}
-
-struct SchemaEntry {
-    name: String,
-    encoding: String,
-    /// The schema text, for the channel's decoder.
-    data: Vec<u8>,
-}
-
-enum Route {
-    /// A contract schema in an encoding that has a decoder.
-    Contract {
-        kind: SchemaKind,
-        decoder: Box<dyn Decoder>,
-    },
-    Ignored,
-}
-
-struct ChannelState {
-    schema_id: u16,
-    /// Decided at the channel's first message, when its schema is known.
-    route: Option<Route>,
-    stats: ChannelStats,
-    stream: Monotonic,
-    /// Audio channels: one stream per node.
-    participants: Vec<Monotonic>,
-}
 
 /// Where a chunk lies in the reading sequence, as the reorder buffer's watermark counts it: file
 /// offsets when the file is read in file order, ranks when chunks are read in start-time order.
@@ -89,8 +41,7 @@ impl Place {
 pub(super) struct Pass<'a> {
     session: Option<&'a SessionInfo>,
     report: Reporter,
-    schemas: HashMap<u16, SchemaEntry>,
-    channels: BTreeMap<u16, ChannelState>,
+    routing: Routing,
     reorder: Reorder,
     chunks: ChunkDecoder,
     messages_read: u64,
@@ -115,12 +66,8 @@ impl<'a> Pass<'a> {
     ) -> Pass<'a> {
         Pass {
             session,
-            report: Reporter {
-                file: file.to_owned(),
-                diagnostics: Diagnostics::new(),
-            },
-            schemas: HashMap::new(),
-            channels: BTreeMap::new(),
+            report: Reporter::new(file),
+            routing: Routing::default(),
             reorder: Reorder::new(watermark),
             chunks: ChunkDecoder::default(),
             messages_read: 0,
@@ -439,8 +386,8 @@ impl<'a> Pass<'a> {
             return;
         }
         let topic = self
-            .channels
-            .get(&index.channel_id)
+            .routing
+            .channel(index.channel_id)
             .map(|channel| channel.stats.topic.clone());
         for &(log_time, inside) in &index.entries {
             let read = seen
@@ -573,77 +520,21 @@ impl<'a> Pass<'a> {
     }
 
     fn schema(&mut self, body: &[u8], offset: u64) {
-        let record = match wire::schema(body) {
-            Ok(record) => record,
-            Err(error) => {
-                self.unparsable("schema record", offset, error);
-                return;
-            }
-        };
-        match self.schemas.get(&record.id) {
-            None => {
-                let entry = SchemaEntry {
-                    name: record.name.to_owned(),
-                    encoding: record.encoding.to_owned(),
-                    data: record.data.to_vec(),
-                };
-                self.schemas.insert(record.id, entry);
-            }
-            Some(known) if known.name == record.name && known.encoding == record.encoding => {}
-            Some(known) => {
-                let detail = format!(
-                    "schema id {} is defined as {:?} and again as {:?}; the first is kept",
-                    record.id, known.name, record.name
-                );
-                self.report
-                    .emit(DiagnosticKind::CorruptRecord, None, None, detail);
-            }
+        match wire::schema(body) {
+            Ok(record) => self.routing.define_schema(record, &mut self.report),
+            Err(error) => self.unparsable("schema record", offset, error),
         }
     }
 
     fn channel(&mut self, body: &[u8], offset: u64) {
-        let record = match wire::channel(body) {
-            Ok(record) => record,
-            Err(error) => {
-                self.unparsable("channel record", offset, error);
-                return;
+        match wire::channel(body) {
+            Ok(record) => {
+                let group_size = self.session.map_or(0, SessionInfo::group_size);
+                self.routing
+                    .define_channel(record, group_size, &mut self.report)
             }
-        };
-        if let Some(known) = self.channels.get(&record.id) {
-            let same = known.schema_id == record.schema_id
-                && known.stats.topic == record.topic
-                && known.stats.message_encoding == record.message_encoding;
-            if !same {
-                let detail = format!(
-                    "channel id {} is defined again differently (topic {:?}); the first \
-                     definition is kept",
-                    record.id, record.topic
-                );
-                self.report.emit(
-                    DiagnosticKind::CorruptRecord,
-                    Some(&known.stats.topic),
-                    None,
-                    detail,
-                );
-            }
-            return;
+            Err(error) => self.unparsable("channel record", offset, error),
         }
-        let mut stats = ChannelStats::new(record.id, record.topic, record.message_encoding);
-        stats.schema_name = self
-            .schemas
-            .get(&record.schema_id)
-            .map(|schema| schema.name.clone());
-        let group_size = self.session.map_or(0, SessionInfo::group_size);
-        self.channels.insert(
-            record.id,
-            ChannelState {
-                schema_id: record.schema_id,
-                route: None,
-                stats,
-                stream: Monotonic::default(),
-                participants: vec![Monotonic::default(); group_size],
-            },
-        );
     }
 
     fn message(
@@ -664,19 +555,12 @@ impl<'a> Pass<'a> {
         let position = self.messages_read;
         let log_time = record.log_time;
         self.last_message_time = Some(log_time);
-        let Some(channel) = self.channels.get_mut(&record.channel_id) else {
-            let detail = format!(
-                "a message on channel id {}, which no channel record defines, was skipped",
-                record.channel_id
-            );
-            self.report
-                .emit(DiagnosticKind::CorruptRecord, None, Some(log_time), detail);
+        let Some(channel) =
+            self.routing
+                .channel_of_message(record.channel_id, log_time, &mut self.report)
+        else {
             return;
         };
-        channel.stats.observe(log_time);
-        if channel.route.is_none() {
-            channel.route = Some(decide_route(channel, &self.schemas, &mut self.report, log_time));
-        }
         let (Some(Route::Contract { kind, decoder }), Some(session)) =
             (&mut channel.route, self.session)
         else {
@@ -689,7 +573,7 @@ impl<'a> Pass<'a> {
         };
         if *kind != SchemaKind::AudioFeatures {
             if let Err((diagnostic, detail)) =
-                check_step(channel.stream.step(log_time), format_args!("this channel"))
+                (channel.stream.step(log_time)).check(format_args!("this channel"))
             {
                 skip(report, diagnostic, detail);
                 return;
@@ -698,7 +582,7 @@ impl<'a> Pass<'a> {
         let mut decoded = match decoder.decode(record.data, session) {
             Ok(decoded) => decoded,
             Err(error) => {
-                let (diagnostic, detail) = decode_diagnostic(error, session);
+                let (diagnostic, detail) = error.diagnostic(session);
                 skip(report, diagnostic, detail);
                 return;
             }
@@ -712,7 +596,7 @@ impl<'a> Pass<'a> {
                 .get(frame.participant)
                 .map_or("?", String::as_str);
             let stream_name = format_args!("participant {participant} on this channel");
-            if let Err((diagnostic, detail)) = check_step(stream.step(log_time), stream_name) {
+            if let Err((diagnostic, detail)) = stream.step(log_time).check(stream_name) {
                 skip(report, diagnostic, detail);
                 return;
             }
@@ -775,10 +659,7 @@ impl<'a> Pass<'a> {
     ) -> (Vec<ChannelStats>, u64, Diagnostics) {
         self.reorder.finish(on_event);
         self.check_statistics();
-        let contract_messages = self
-            .channels
-            .values()
-            .any(|channel| channel.stats.contract && channel.stats.messages > 0);
+        let contract_messages = self.routing.has_contract_messages();
         if is_mcap && !contract_messages {
             self.report.emit(
                 DiagnosticKind::NoTgmMessages,
@@ -788,11 +669,7 @@ impl<'a> Pass<'a> {
                     .into(),
             );
         }
-        let channels = self
-            .channels
-            .into_values()
-            .map(|channel| channel.stats)
-            .collect();
+        let channels = self.routing.into_stats();
         (channels, self.messages_read, self.report.diagnostics)
     }
 }
@@ -818,7 +695,7 @@ impl Pass<'_> {
         }
         let mut per_channel = false;
         for &(channel_id, counted) in &statistics.channel_message_counts {
-            let channel = self.channels.get(&channel_id);
+            let channel = self.routing.channel(channel_id);
             let read = channel.map_or(0, |channel| channel.stats.messages);
             if read < counted {
                 per_channel = true;
@@ -845,113 +722,5 @@ impl Pass<'_> {
                 ),
             );
         }
-    }
-}
-
-/// Decides, at a channel's first message, whether its messages are decoded.
-fn decide_route(
-    channel: &mut ChannelState,
-    schemas: &HashMap<u16, SchemaEntry>,
-    report: &mut Reporter,
-    log_time: LogTime,
-) -> Route {
-    let topic = channel.stats.topic.clone();
-    let mut emit = |kind, detail| report.emit(kind, Some(&topic), Some(log_time), detail);
-    if channel.schema_id == 0 {
-        emit(
-            DiagnosticKind::UnknownSchema,
-            "the channel has no schema; its messages are ignored".into(),
-        );
-        return Route::Ignored;
-    }
-    let Some(schema) = schemas.get(&channel.schema_id) else {
-        emit(
-            DiagnosticKind::CorruptRecord,
-            format!(
-                "the channel refers to schema id {}, which no schema record defines; its \
-                 messages were skipped",
-                channel.schema_id
-            ),
-        );
-        return Route::Ignored;
-    };
-    channel.stats.schema_name = Some(schema.name.clone());
-    let Some(kind) = SchemaKind::from_name(&schema.name) else {
-        if schema::looks_like_ours(&schema.name) {
-            emit(
-                DiagnosticKind::SuspiciousSchema,
-                format!(
-                    "schema {:?} is in the tgm. namespace but not part of the contract (a typo, \
-                     or a newer contract?); its messages were skipped",
-                    schema.name
-                ),
-            );
-        } else {
-            emit(
-                DiagnosticKind::UnknownSchema,
-                format!(
-                    "schema {:?} is not part of the contract; its messages are ignored",
-                    schema.name
-                ),
-            );
-        }
-        return Route::Ignored;
-    };
-    channel.stats.contract = true;
-    let decoder = decode::decoder_for(
-        kind,
-        &schema.encoding,
-        &channel.stats.message_encoding,
-        &schema.data,
-    );
-    let Some(decoder) = decoder else {
-        emit(
-            DiagnosticKind::WrongEncoding,
-            format!(
-                "schema {} comes with schema encoding {:?} and message encoding {:?}; the \
-                 reader decodes {}; its messages were skipped",
-                schema.name,
-                schema.encoding,
-                channel.stats.message_encoding,
-                decode::registered_encodings()
-            ),
-        );
-        return Route::Ignored;
-    };
-    Route::Contract { kind, decoder }
-}
-
-/// `stream` names the stream for the report; it is only formatted when there is one.
-fn check_step(step: Step, stream: std::fmt::Arguments) -> Result<(), (DiagnosticKind, String)> {
-    match step {
-        Step::Forward => Ok(()),
-        Step::Duplicate => Err((
-            DiagnosticKind::DuplicateTimestamp,
-            format!("same log time as the previous message of {stream}; skipped"),
-        )),
-        Step::Backwards { latest } => Err((
-            DiagnosticKind::BackwardsTimestamp,
-            format!("log time is before the latest message of {stream} ({latest}); skipped"),
-        )),
-    }
-}
-
-fn decode_diagnostic(error: DecodeError, session: &SessionInfo) -> (DiagnosticKind, String) {
-    match error {
-        DecodeError::BadPayload(detail) => (
-            DiagnosticKind::BadPayload,
-            format!("{detail}; message skipped"),
-        ),
-        DecodeError::NonFinite(detail) => (
-            DiagnosticKind::NonFiniteNumber,
-            format!("{detail}; message skipped"),
-        ),
-        DecodeError::UnknownParticipant(participant) => (
-            DiagnosticKind::UnknownParticipant,
-            format!(
-                "participant {participant:?} is not in the roster ({}); message skipped",
-                session.participants.join(", ")
-            ),
-        ),
     }
 }

@@ -10,6 +10,7 @@
 mod json;
 
 use super::schema;
+use super::DiagnosticKind;
 use crate::model::{EventKind, SessionInfo};
 
 /// The section-1 schemas, as the reader routes them.
@@ -50,6 +51,29 @@ pub enum DecodeError {
     /// A participant id that is not in the roster.
     #[error("participant {0:?} is not in the roster")]
     UnknownParticipant(String),
+}
+
+impl DecodeError {
+    /// The diagnostic that skips the message, and its detail.
+    pub fn diagnostic(self, session: &SessionInfo) -> (DiagnosticKind, String) {
+        match self {
+            DecodeError::BadPayload(detail) => (
+                DiagnosticKind::BadPayload,
+                format!("{detail}; message skipped"),
+            ),
+            DecodeError::NonFinite(detail) => (
+                DiagnosticKind::NonFiniteNumber,
+                format!("{detail}; message skipped"),
+            ),
+            DecodeError::UnknownParticipant(participant) => (
+                DiagnosticKind::UnknownParticipant,
+                format!(
+                    "participant {participant:?} is not in the roster ({}); message skipped",
+                    session.participants.join(", ")
+                ),
+            ),
+        }
+    }
 }
 
 /// What one payload decodes to: the event, plus any head entries dropped because their
@@ -116,7 +140,12 @@ pub fn decoder_for(
 pub fn registered_encodings() -> String {
     DECODERS
         .iter()
-        .map(|entry| format!("{:?} and {:?}", entry.schema_encoding, entry.message_encoding))
+        .map(|entry| {
+            format!(
+                "{:?} and {:?}",
+                entry.schema_encoding, entry.message_encoding
+            )
+        })
         .collect::<Vec<_>>()
         .join(", or ")
 }

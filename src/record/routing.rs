@@ -1,0 +1,235 @@
+//! Routing: the file's schema and channel definitions, and where each channel's messages go.
+//!
+//! A channel is routed once, at its first message, when its schema is known: by schema name to a
+//! contract schema (never by topic name, so rigs with other topic names work unchanged), then by
+//! the pair (schema encoding, message encoding) to a [`Decoder`] from [`decode::DECODERS`].
+//! Definitions come from the records as they are read and from the summary section, so a damaged
+//! chunk costs only its own messages, not the channels it was first to define.
+
+use super::channels::{ChannelStats, Monotonic};
+use super::decode::{self, Decoder, SchemaKind};
+use super::diagnostics::Reporter;
+use super::schema;
+use super::wire::{ChannelRecord, SchemaRecord};
+use super::DiagnosticKind;
+use crate::model::LogTime;
+use std::collections::{BTreeMap, HashMap};
+
+struct SchemaEntry {
+    name: String,
+    encoding: String,
+    /// The schema text, for the channel's decoder.
+    data: Vec<u8>,
+}
+
+/// Where a channel's messages go.
+pub(super) enum Route {
+    /// A contract schema in an encoding that has a decoder.
+    Contract {
+        kind: SchemaKind,
+        decoder: Box<dyn Decoder>,
+    },
+    Ignored,
+}
+
+/// One channel: its route, what was read of it, and the streams whose log times must advance.
+pub(super) struct ChannelState {
+    schema_id: u16,
+    /// Decided at the channel's first message, when its schema is known.
+    pub(super) route: Option<Route>,
+    pub(super) stats: ChannelStats,
+    pub(super) stream: Monotonic,
+    /// Audio channels: one stream per node.
+    pub(super) participants: Vec<Monotonic>,
+}
+
+/// The schema and channel definitions of one file.
+#[derive(Default)]
+pub(super) struct Routing {
+    schemas: HashMap<u16, SchemaEntry>,
+    channels: BTreeMap<u16, ChannelState>,
+}
+
+impl Routing {
+    /// Keeps a schema definition; a second, different definition of the same id is reported and
+    /// the first kept.
+    pub(super) fn define_schema(&mut self, record: SchemaRecord, report: &mut Reporter) {
+        match self.schemas.get(&record.id) {
+            None => {
+                let entry = SchemaEntry {
+                    name: record.name.to_owned(),
+                    encoding: record.encoding.to_owned(),
+                    data: record.data.to_vec(),
+                };
+                self.schemas.insert(record.id, entry);
+            }
+            Some(known) if known.name == record.name && known.encoding == record.encoding => {}
+            Some(known) => {
+                let detail = format!(
+                    "schema id {} is defined as {:?} and again as {:?}; the first is kept",
+                    record.id, known.name, record.name
+                );
+                report.emit(DiagnosticKind::CorruptRecord, None, None, detail);
+            }
+        }
+    }
+
+    /// Keeps a channel definition (with one timestamp stream per participant for audio); a
+    /// second, different definition of the same id is reported and the first kept.
+    pub(super) fn define_channel(
+        &mut self,
+        record: ChannelRecord,
+        group_size: usize,
+        report: &mut Reporter,
+    ) {
+        if let Some(known) = self.channels.get(&record.id) {
+            let same = known.schema_id == record.schema_id
+                && known.stats.topic == record.topic
+                && known.stats.message_encoding == record.message_encoding;
+            if !same {
+                let detail = format!(
+                    "channel id {} is defined again differently (topic {:?}); the first \
+                     definition is kept",
+                    record.id, record.topic
+                );
+                report.emit(
+                    DiagnosticKind::CorruptRecord,
+                    Some(&known.stats.topic),
+                    None,
+                    detail,
+                );
+            }
+            return;
+        }
+        let mut stats = ChannelStats::new(record.id, record.topic, record.message_encoding);
+        stats.schema_name = self
+            .schemas
+            .get(&record.schema_id)
+            .map(|schema| schema.name.clone());
+        self.channels.insert(
+            record.id,
+            ChannelState {
+                schema_id: record.schema_id,
+                route: None,
+                stats,
+                stream: Monotonic::default(),
+                participants: vec![Monotonic::default(); group_size],
+            },
+        );
+    }
+
+    /// The channel a message at `log_time` was sent on, counted and routed (at its first
+    /// message); `None`, reported, when no channel record defines the id.
+    pub(super) fn channel_of_message(
+        &mut self,
+        channel_id: u16,
+        log_time: LogTime,
+        report: &mut Reporter,
+    ) -> Option<&mut ChannelState> {
+        let Some(channel) = self.channels.get_mut(&channel_id) else {
+            let detail = format!(
+                "a message on channel id {channel_id}, which no channel record defines, was \
+                 skipped"
+            );
+            report.emit(DiagnosticKind::CorruptRecord, None, Some(log_time), detail);
+            return None;
+        };
+        channel.stats.observe(log_time);
+        if channel.route.is_none() {
+            channel.route = Some(decide_route(channel, &self.schemas, report, log_time));
+        }
+        Some(channel)
+    }
+
+    pub(super) fn channel(&self, channel_id: u16) -> Option<&ChannelState> {
+        self.channels.get(&channel_id)
+    }
+
+    /// Whether any message was read on a contract schema.
+    pub(super) fn has_contract_messages(&self) -> bool {
+        self.channels
+            .values()
+            .any(|channel| channel.stats.contract && channel.stats.messages > 0)
+    }
+
+    /// What was read of each channel, in channel-id order.
+    pub(super) fn into_stats(self) -> Vec<ChannelStats> {
+        self.channels
+            .into_values()
+            .map(|channel| channel.stats)
+            .collect()
+    }
+}
+
+/// Decides, at a channel's first message, whether its messages are decoded.
+fn decide_route(
+    channel: &mut ChannelState,
+    schemas: &HashMap<u16, SchemaEntry>,
+    report: &mut Reporter,
+    log_time: LogTime,
+) -> Route {
+    let topic = channel.stats.topic.clone();
+    let mut emit = |kind, detail| report.emit(kind, Some(&topic), Some(log_time), detail);
+    if channel.schema_id == 0 {
+        emit(
+            DiagnosticKind::UnknownSchema,
+            "the channel has no schema; its messages are ignored".into(),
+        );
+        return Route::Ignored;
+    }
+    let Some(schema) = schemas.get(&channel.schema_id) else {
+        emit(
+            DiagnosticKind::CorruptRecord,
+            format!(
+                "the channel refers to schema id {}, which no schema record defines; its \
+                 messages were skipped",
+                channel.schema_id
+            ),
+        );
+        return Route::Ignored;
+    };
+    channel.stats.schema_name = Some(schema.name.clone());
+    let Some(kind) = SchemaKind::from_name(&schema.name) else {
+        if schema::looks_like_ours(&schema.name) {
+            emit(
+                DiagnosticKind::SuspiciousSchema,
+                format!(
+                    "schema {:?} is in the tgm. namespace but not part of the contract (a typo, \
+                     or a newer contract?); its messages were skipped",
+                    schema.name
+                ),
+            );
+        } else {
+            emit(
+                DiagnosticKind::UnknownSchema,
+                format!(
+                    "schema {:?} is not part of the contract; its messages are ignored",
+                    schema.name
+                ),
+            );
+        }
+        return Route::Ignored;
+    };
+    channel.stats.contract = true;
+    let decoder = decode::decoder_for(
+        kind,
+        &schema.encoding,
+        &channel.stats.message_encoding,
+        &schema.data,
+    );
+    let Some(decoder) = decoder else {
+        emit(
+            DiagnosticKind::WrongEncoding,
+            format!(
+                "schema {} comes with schema encoding {:?} and message encoding {:?}; the \
+                 reader decodes {}; its messages were skipped",
+                schema.name,
+                schema.encoding,
+                channel.stats.message_encoding,
+                decode::registered_encodings()
+            ),
+        );
+        return Route::Ignored;
+    };
+    Route::Contract { kind, decoder }
+}
