@@ -7,6 +7,7 @@
 pub mod channels;
 pub mod chunk;
 pub mod decode;
+mod delivery;
 pub mod diagnostics;
 pub mod framing;
 pub mod metadata;

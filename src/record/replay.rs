@@ -1,20 +1,17 @@
 //! The state of one replay of a recording: framing (top-level records, chunks and their message
-//! indexes, the summary's counts), then for each message its channel's route ([`super::routing`]),
-//! the timestamp checks of its stream, its decoder ([`super::decode`]) and the reorder buffer
-//! ([`super::order`]), with the diagnostics of everything that goes wrong on the way (the table
-//! is in `reader`).
+//! indexes, checked against the summary's counts), each message handed to [`super::delivery`],
+//! and the diagnostics of everything that goes wrong on the way (the table is in `reader`).
 
+use super::channels::ChannelStats;
 use super::chunk::{self, ChunkDecoder, ChunkProblem, Extent};
-use super::decode::SchemaKind;
+use super::delivery::Delivery;
 use super::diagnostics::Reporter;
 use super::framing::{FrameError, Framer, MAX_RECORD_BYTES};
-use super::order::{Reorder, Unread, Watermark};
-use super::routing::{Route, Routing};
+use super::order::{Unread, Watermark};
 use super::summary::{IndexedChunk, SummaryFacts};
 use super::wire::{self, op};
 use super::{DiagnosticKind, Diagnostics};
-use crate::model::{Event, EventKind, LogTime, SessionInfo};
-use crate::record::ChannelStats;
+use crate::model::{Event, SessionInfo};
 use std::fs::File;
 use std::io::{Read, Seek, SeekFrom};
 use std::ops::ControlFlow;
@@ -39,22 +36,15 @@ impl Place {
 
 /// The state of one replay.
 pub(super) struct Pass<'a> {
-    session: Option<&'a SessionInfo>,
     report: Reporter,
-    routing: Routing,
-    reorder: Reorder,
+    delivery: Delivery<'a>,
     chunks: ChunkDecoder,
-    messages_read: u64,
     /// Messages of the latest chunk, `(channel id, offset inside the chunk)`, while its message
     /// indexes may still come; `None` when there is no complete, intact chunk to check them
     /// against.
     chunk_messages: Option<(u64, Vec<(u16, usize)>)>,
     /// The Statistics record of the summary, checked at the end.
     statistics: Option<wire::StatisticsRecord>,
-    /// `tgm.Topic` messages passed on so far: the number of the next topic is one more.
-    topics: i64,
-    /// Log time of the latest message read, in file order (for the truncation report).
-    last_message_time: Option<LogTime>,
     data_end_seen: bool,
 }
 
@@ -65,16 +55,11 @@ impl<'a> Pass<'a> {
         watermark: Watermark,
     ) -> Pass<'a> {
         Pass {
-            session,
             report: Reporter::new(file),
-            routing: Routing::default(),
-            reorder: Reorder::new(watermark),
+            delivery: Delivery::new(session, watermark),
             chunks: ChunkDecoder::default(),
-            messages_read: 0,
             chunk_messages: None,
             statistics: None,
-            topics: 0,
-            last_message_time: None,
             data_end_seen: false,
         }
     }
@@ -221,7 +206,7 @@ impl<'a> Pass<'a> {
                     }
                 }
             }
-            self.reorder.release(place.next, on_event);
+            self.delivery.release(place.next, on_event);
         }
     }
 
@@ -278,7 +263,7 @@ impl<'a> Pass<'a> {
         self.report.emit(
             DiagnosticKind::CorruptRecord,
             None,
-            self.last_message_time,
+            self.delivery.last_message_time,
             format!("at offset {failed_at}: {detail}; {consequence}"),
         );
         resume_at
@@ -292,7 +277,7 @@ impl<'a> Pass<'a> {
         framer: &mut Framer,
         on_event: &mut impl FnMut(Event),
     ) {
-        let read_before = self.messages_read;
+        let read_before = self.delivery.messages_read;
         let mut what = String::from("a record");
         if (10..=9 + MAX_RECORD_BYTES as u64).contains(&present) {
             if let Ok(bytes) = framer.read_at(offset, present as usize) {
@@ -304,7 +289,7 @@ impl<'a> Pass<'a> {
                 }
             }
         }
-        let salvaged = self.messages_read - read_before;
+        let salvaged = self.delivery.messages_read - read_before;
         let detail = if present == 0 {
             format!(
                 "the file ends at offset {offset}, right after a complete record, without the \
@@ -321,7 +306,7 @@ impl<'a> Pass<'a> {
         self.report.emit(
             DiagnosticKind::Truncated,
             None,
-            self.last_message_time,
+            self.delivery.last_message_time,
             format!("{detail}; the last message read has the log time given here"),
         );
     }
@@ -345,7 +330,7 @@ impl<'a> Pass<'a> {
             op::CHUNK => {
                 let place = Place::in_file(offset, end - offset);
                 self.chunk(body, offset, place, Extent::Complete, on_event);
-                self.reorder.release(end, on_event);
+                self.delivery.release(end, on_event);
             }
             op::MESSAGE_INDEX => self.message_index(body, offset),
             op::DATA_END => self.data_end_seen = true,
@@ -386,6 +371,7 @@ impl<'a> Pass<'a> {
             return;
         }
         let topic = self
+            .delivery
             .routing
             .channel(index.channel_id)
             .map(|channel| channel.stats.topic.clone());
@@ -418,7 +404,7 @@ impl<'a> Pass<'a> {
         extent: Extent,
         on_event: &mut impl FnMut(Event),
     ) {
-        let read_before = self.messages_read;
+        let read_before = self.delivery.messages_read;
         let mut seen = self
             .chunk_messages
             .take()
@@ -496,7 +482,7 @@ impl<'a> Pass<'a> {
                 ),
             ),
             Err(ChunkProblem::Corrupt(detail)) => {
-                let read = self.messages_read - read_before;
+                let read = self.delivery.messages_read - read_before;
                 let consequence = if read == 0 {
                     "all its messages were skipped".to_owned()
                 } else {
@@ -521,7 +507,10 @@ impl<'a> Pass<'a> {
 
     fn schema(&mut self, body: &[u8], offset: u64) {
         match wire::schema(body) {
-            Ok(record) => self.routing.define_schema(record, &mut self.report),
+            Ok(record) => self
+                .delivery
+                .routing
+                .define_schema(record, &mut self.report),
             Err(error) => self.unparsable("schema record", offset, error),
         }
     }
@@ -529,8 +518,9 @@ impl<'a> Pass<'a> {
     fn channel(&mut self, body: &[u8], offset: u64) {
         match wire::channel(body) {
             Ok(record) => {
-                let group_size = self.session.map_or(0, SessionInfo::group_size);
-                self.routing
+                let group_size = self.delivery.session.map_or(0, SessionInfo::group_size);
+                self.delivery
+                    .routing
                     .define_channel(record, group_size, &mut self.report)
             }
             Err(error) => self.unparsable("channel record", offset, error),
@@ -551,104 +541,8 @@ impl<'a> Pass<'a> {
                 return;
             }
         };
-        self.messages_read += 1;
-        let position = self.messages_read;
-        let log_time = record.log_time;
-        self.last_message_time = Some(log_time);
-        let Some(channel) =
-            self.routing
-                .channel_of_message(record.channel_id, log_time, &mut self.report)
-        else {
-            return;
-        };
-        let (Some(Route::Contract { kind, decoder }), Some(session)) =
-            (&mut channel.route, self.session)
-        else {
-            return;
-        };
-        let report = &mut self.report;
-        let topic = channel.stats.topic.as_str();
-        let skip = |report: &mut Reporter, kind: DiagnosticKind, detail: String| {
-            report.emit(kind, Some(topic), Some(log_time), detail);
-        };
-        if *kind != SchemaKind::AudioFeatures {
-            if let Err((diagnostic, detail)) =
-                (channel.stream.step(log_time)).check(format_args!("this channel"))
-            {
-                skip(report, diagnostic, detail);
-                return;
-            }
-        }
-        let mut decoded = match decoder.decode(record.data, session) {
-            Ok(decoded) => decoded,
-            Err(error) => {
-                let (diagnostic, detail) = error.diagnostic(session);
-                skip(report, diagnostic, detail);
-                return;
-            }
-        };
-        if let EventKind::Audio(frame) = &decoded.kind {
-            let Some(stream) = channel.participants.get_mut(frame.participant) else {
-                return;
-            };
-            let participant = session
-                .participants
-                .get(frame.participant)
-                .map_or("?", String::as_str);
-            let stream_name = format_args!("participant {participant} on this channel");
-            if let Err((diagnostic, detail)) = stream.step(log_time).check(stream_name) {
-                skip(report, diagnostic, detail);
-                return;
-            }
-            stream.accept(log_time);
-        } else {
-            channel.stream.accept(log_time);
-        }
-        if let EventKind::Topic { index, .. } = &mut decoded.kind {
-            self.topics += 1;
-            if let Some(claimed) = decoded.claimed_topic_index.filter(|&c| c != self.topics) {
-                decoded.unused_field_problems.push(format!(
-                    "index {claimed}, but this is tgm.Topic message {} of the session (the \
-                     pipeline counts topic messages)",
-                    self.topics
-                ));
-            }
-            *index = self.topics;
-        }
-        for problem in &decoded.unused_field_problems {
-            skip(
-                report,
-                DiagnosticKind::InformationalField,
-                format!("{problem}; a field the pipeline does not use, the message is used"),
-            );
-        }
-        for participant in &decoded.unknown_heads {
-            skip(
-                report,
-                DiagnosticKind::UnknownParticipant,
-                format!(
-                    "head of {participant:?}, who is not in the roster ({}), dropped from the \
-                     tracker frame",
-                    session.participants.join(", ")
-                ),
-            );
-        }
-        let event = Event {
-            log_time,
-            kind: decoded.kind,
-        };
-        match self.reorder.push(event, position, unread, on_event) {
-            Ok(()) => channel.stats.used += 1,
-            Err(too_late) => skip(
-                report,
-                DiagnosticKind::OutOfOrder,
-                format!(
-                    "the message came after events up to log time {} had been passed on \
-                     (chunks too far out of log-time order to reorder); skipped",
-                    too_late.released_up_to
-                ),
-            ),
-        }
+        self.delivery
+            .message(record, unread, &mut self.report, on_event);
     }
 
     /// Passes on what still waits; returns the channels, the messages read and the diagnostics.
@@ -657,9 +551,9 @@ impl<'a> Pass<'a> {
         is_mcap: bool,
         on_event: &mut impl FnMut(Event),
     ) -> (Vec<ChannelStats>, u64, Diagnostics) {
-        self.reorder.finish(on_event);
+        self.delivery.finish(on_event);
         self.check_statistics();
-        let contract_messages = self.routing.has_contract_messages();
+        let contract_messages = self.delivery.routing.has_contract_messages();
         if is_mcap && !contract_messages {
             self.report.emit(
                 DiagnosticKind::NoTgmMessages,
@@ -669,8 +563,9 @@ impl<'a> Pass<'a> {
                     .into(),
             );
         }
-        let channels = self.routing.into_stats();
-        (channels, self.messages_read, self.report.diagnostics)
+        let messages_read = self.delivery.messages_read;
+        let channels = self.delivery.routing.into_stats();
+        (channels, messages_read, self.report.diagnostics)
     }
 }
 
@@ -690,12 +585,12 @@ impl Pass<'_> {
         ]
         .iter()
         .any(|&kind| self.report.diagnostics.count(kind) > 0);
-        if explained || self.messages_read >= statistics.message_count {
+        if explained || self.delivery.messages_read >= statistics.message_count {
             return;
         }
         let mut per_channel = false;
         for &(channel_id, counted) in &statistics.channel_message_counts {
-            let channel = self.routing.channel(channel_id);
+            let channel = self.delivery.routing.channel(channel_id);
             let read = channel.map_or(0, |channel| channel.stats.messages);
             if read < counted {
                 per_channel = true;
@@ -715,10 +610,10 @@ impl Pass<'_> {
             self.report.emit(
                 DiagnosticKind::CountMismatch,
                 None,
-                self.last_message_time,
+                self.delivery.last_message_time,
                 format!(
                     "the file's Statistics record counts {} messages, {} were read",
-                    statistics.message_count, self.messages_read
+                    statistics.message_count, self.delivery.messages_read
                 ),
             );
         }
