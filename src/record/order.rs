@@ -659,5 +659,66 @@ mod tests {
                 .collect();
             proptest::prop_assert_eq!(got, expected);
         }
+
+        /// Chunks read in start-time order (the reader's order when file order is not, with
+        /// ranks as places): events come out in log-time order, and while chunk k is read no
+        /// more events wait than the chunks so far that reach its start time hold, whatever
+        /// order the file had them in.
+        #[test]
+        fn in_start_time_order_only_overlapping_chunks_wait(
+            chunks in proptest::collection::vec(
+                (proptest::collection::vec(0u64..50, 1..12), proptest::bool::ANY, 0u64..200),
+                1..8,
+            )
+        ) {
+            let mut chunks: Vec<(Vec<u64>, bool)> = chunks
+                .into_iter()
+                .map(|(mut times, sort, shift)| {
+                    if sort {
+                        times.sort_unstable();
+                    }
+                    let in_order = times.windows(2).all(|pair| pair[0] <= pair[1]);
+                    (times.into_iter().map(|t| t + shift).collect(), in_order)
+                })
+                .collect();
+            let start = |times: &Vec<u64>| *times.iter().min().unwrap();
+            let end = |times: &Vec<u64>| *times.iter().max().unwrap();
+            chunks.sort_by_key(|(times, _)| start(times));
+            let watermark = Watermark::from_chunks(
+                (0u64..).zip(&chunks).map(|(rank, (times, _))| (rank, start(times))),
+            );
+            let mut reorder = Reorder::new(watermark);
+            let mut released = Vec::new();
+            let mut position = 0u64;
+            for (rank, (times, in_order)) in (0u64..).zip(&chunks) {
+                let reaching: usize = chunks[..=rank as usize]
+                    .iter()
+                    .filter(|(earlier, _)| end(earlier) >= start(times))
+                    .map(|(earlier, _)| earlier.len())
+                    .sum();
+                let unread = if *in_order {
+                    Unread::after_chunk_in_order(rank + 1)
+                } else {
+                    Unread::at(rank)
+                };
+                for &time in times {
+                    position += 1;
+                    let pushed = reorder.push(event(time), position, unread, &mut |e| {
+                        released.push(e.log_time)
+                    });
+                    proptest::prop_assert!(pushed.is_ok());
+                    proptest::prop_assert!(
+                        reorder.len() <= reaching,
+                        "{} events wait while chunk {rank} is read; {reaching} reach its start",
+                        reorder.len()
+                    );
+                }
+                reorder.release(rank + 1, &mut |e| released.push(e.log_time));
+            }
+            reorder.finish(&mut |e| released.push(e.log_time));
+            let mut expected: Vec<u64> = chunks.iter().flat_map(|(times, _)| times.clone()).collect();
+            expected.sort_unstable();
+            proptest::prop_assert_eq!(released, expected);
+        }
     }
 }
