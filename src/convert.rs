@@ -15,6 +15,7 @@ use crate::dataset::staging::{Staging, DATASET};
 use crate::dataset::{DatasetWriter, Manifest, SessionGraphs};
 use crate::model::LogTime;
 use crate::record::reader::require_regular_file;
+use crate::record::topic_map::TopicMap;
 use crate::record::{Diagnostics, Recording, Severity};
 use crate::session::SessionState;
 use crate::status::Outcome;
@@ -24,6 +25,7 @@ use std::cmp::Reverse;
 use std::collections::BTreeMap;
 use std::fs;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 /// Everything that decides what a batch turns into, plus how to run it.
 #[derive(Debug, Clone)]
@@ -37,6 +39,8 @@ pub struct ConvertOptions {
     pub strict: bool,
     /// Replace an existing dataset at the destination.
     pub replace: bool,
+    /// The topic map the recordings are read through, if any.
+    pub map: Option<Arc<TopicMap>>,
 }
 
 /// Callbacks for a progress display; called from worker threads.
@@ -178,6 +182,12 @@ pub fn convert(
     options: &ConvertOptions,
     progress: &ProgressHooks,
 ) -> Result<ConvertReport> {
+    // A map that does not fit a recording is the user's to fix before anything is written.
+    if let Some(map) = &options.map {
+        for input in inputs {
+            map.check(input)?;
+        }
+    }
     let staging = Staging::begin(destination, &DATASET, options.replace)?;
     let parts_dir = staging.dir().join(".parts");
     fs::create_dir(&parts_dir).with_context(|| format!("creating {}", parts_dir.display()))?;
@@ -258,7 +268,16 @@ pub fn convert(
     let rows = merged.rows;
     fs::remove_dir_all(&parts_dir).with_context(|| format!("removing {}", parts_dir.display()))?;
 
-    let mut manifest = Manifest::new("mcap", serde_json::to_value(&options.config)?)?;
+    let mut configuration = serde_json::to_value(&options.config)?;
+    if let (Some(map), serde_json::Value::Object(fields)) = (&options.map, &mut configuration) {
+        // The map decides what the recordings become, so it is part of the configuration: its
+        // text and hash (not its path, which says nothing about its content).
+        fields.insert(
+            "topic_map".into(),
+            serde_json::json!({ "blake3": map.blake3, "text": map.text }),
+        );
+    }
+    let mut manifest = Manifest::new("mcap", configuration)?;
     manifest.labels = Some(merged.labels);
     let lost = parts.iter().any(|part| part.lost_data);
     manifest.inputs = parts.into_iter().map(|part| part.entry).collect();
@@ -341,8 +360,11 @@ fn replay_session(
     let (size, blake3) = hash_file(path)?;
     entry.size = size;
     entry.blake3 = blake3;
-    let mut recording =
-        Recording::open(path).with_context(|| format!("opening {}", path.display()))?;
+    let opened = match &options.map {
+        Some(map) => Recording::open_mapped(path, Arc::clone(map)),
+        None => Recording::open(path),
+    };
+    let mut recording = opened.with_context(|| format!("opening {}", path.display()))?;
     let info = recording.session().cloned();
     if let Some(info) = &info {
         entry.session_id = Some(info.session_id.clone());

@@ -11,12 +11,14 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
 use tgm::annotate::Rule;
 use tgm::config::{DecisionSource, PipelineConfig};
 use tgm::convert::{convert, find_inputs, ConvertOptions, ConvertReport, ProgressHooks};
 use tgm::dataset::manifest::InputStatus;
 use tgm::dataset::relabel::Threshold;
 use tgm::record::diagnostics::escape;
+use tgm::record::topic_map::TopicMap;
 use tgm::status::Outcome;
 
 /// Where the no-argument demo writes its recordings, and its dataset.
@@ -29,6 +31,7 @@ pub const AFTER_HELP: &str = concat!(
   tgm convert recordings/ -o dataset            # every .mcap under recordings/, searched recursively
   tgm convert a.mcap b.mcap -o dataset --jobs 2 --strict
   tgm convert recordings/ -o dataset --force --decision-points speech --min-pause 1.5
+  tgm convert bags/ -o dataset --map rig.toml        # ROS 2 / ROS 1 recordings through a topic map
 
 ",
     exit_codes!()
@@ -71,6 +74,10 @@ pub struct Args {
     /// Seconds of pause before a new speaker makes a speech-derived decision point, 0 to 60.
     #[arg(long, default_value_t = 1.0, value_name = "SECONDS", value_parser = arguments::seconds)]
     min_pause: f64,
+    /// Read the recordings through a topic map (TOML): ROS 2 / ROS 1 bags, or any recording of
+    /// the rig's own message types (README: Topic maps).
+    #[arg(long, value_name = "MAP.toml")]
+    map: Option<PathBuf>,
     /// Print the summary as JSON (the manifest) on stdout.
     #[arg(long)]
     json: bool,
@@ -91,6 +98,10 @@ pub fn run(args: Args) -> Result<Outcome> {
         .clone()
         .unwrap_or_else(|| PathBuf::from(DEMO_OUTPUT));
     let inputs = find_inputs(&input_paths)?;
+    let map = match &args.map {
+        Some(path) => Some(Arc::new(TopicMap::read(path)?)),
+        None => None,
+    };
     let options = ConvertOptions {
         config: PipelineConfig {
             frame_rate: args.frame_rate,
@@ -108,6 +119,7 @@ pub fn run(args: Args) -> Result<Outcome> {
         ),
         strict: args.strict,
         replace: args.force || (demo && args.out.is_none()),
+        map,
     };
 
     let bar = progress_bar(inputs.len() as u64);

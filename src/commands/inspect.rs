@@ -1,6 +1,7 @@
-//! `tgm inspect FILE... [--json]`: describe recordings — session, participants, duration, each
-//! channel (topic, schema, count, rate, first/last time, largest gap), decision points, topics,
-//! robot actions, then the diagnostics.
+//! `tgm inspect FILE... [--json] [--map MAP.toml]`: describe recordings — session, participants,
+//! duration, each channel (topic, schema, count, rate, first/last time, largest gap), decision
+//! points, topics, robot actions, then the diagnostics. With `--map`, the recordings are read
+//! through the topic map, as `tgm convert --map` reads them.
 //!
 //! Text goes to stdout; `--json` writes one JSON object per file and line (JSON Lines), so a
 //! script can stream it. Exit code: 0 when every file is clean, 3 when any file has a loss or
@@ -18,8 +19,10 @@ use serde::Serialize;
 use std::collections::BTreeMap;
 use std::io::{BufWriter, Write};
 use std::path::PathBuf;
+use std::sync::Arc;
 use tgm::model::{ActionKind, Addressee, Event, EventKind, LogTime, SessionInfo};
 use tgm::record::diagnostics::{escape, DiagnosticSummary};
+use tgm::record::topic_map::TopicMap;
 use tgm::record::{ChannelStats, DiagnosticKind, Recording, ReplayStats, Severity};
 use tgm::status::Outcome;
 
@@ -33,6 +36,7 @@ pub const AFTER_HELP: &str = concat!(
     "Examples:
   tgm inspect tgm-demo-recordings/dyad.mcap     # one of the demo's sessions (run `tgm convert`)
   tgm inspect recordings/*.mcap --json | jq .diagnostics
+  tgm inspect bag.mcap --map rig.toml              # a ROS recording through a topic map
 
 ",
     exit_codes!()
@@ -46,6 +50,10 @@ pub struct Args {
     /// One JSON object per file, one per line (JSON Lines), instead of text.
     #[arg(long)]
     json: bool,
+    /// Read the recordings through a topic map (TOML), as `tgm convert --map` does; a map that
+    /// does not fit a file is an error before anything is described.
+    #[arg(long, value_name = "MAP.toml")]
+    map: Option<PathBuf>,
 }
 
 pub fn run(args: Args) -> Result<Outcome> {
@@ -53,8 +61,23 @@ pub fn run(args: Args) -> Result<Outcome> {
     let mut out = BufWriter::new(stdout.lock());
     let mut outcome = Outcome::Clean;
     let mut unopened = Vec::new();
+    let map = match &args.map {
+        Some(path) => {
+            let map = TopicMap::read(path)?;
+            // A file that cannot be read is reported as such below, not as a map problem.
+            for file in args.files.iter().filter(|file| file.is_file()) {
+                map.check(file)?;
+            }
+            Some(Arc::new(map))
+        }
+        None => None,
+    };
     for path in &args.files {
-        match Recording::open(path) {
+        let opened = match &map {
+            Some(map) => Recording::open_mapped(path, Arc::clone(map)),
+            None => Recording::open(path),
+        };
+        match opened {
             Ok(mut recording) => {
                 let report = FileReport::of(&mut recording);
                 outcome = outcome.and(report.outcome);

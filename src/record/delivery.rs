@@ -2,13 +2,16 @@
 //! the timestamp checks of its stream, its decoder ([`super::decode`]) and the reorder buffer
 //! ([`super::order`]) that passes the events on in log-time order.
 
+use super::decode::mapped::MapState;
 use super::decode::SchemaKind;
 use super::diagnostics::Reporter;
 use super::order::{Reorder, Unread, Watermark};
-use super::routing::{Route, Routing};
+use super::routing::{ChannelState, Route, Routing};
+use super::topic_map::TopicMap;
 use super::wire::MessageRecord;
 use super::DiagnosticKind;
 use crate::model::{Event, EventKind, LogTime, SessionInfo};
+use std::sync::Arc;
 
 /// Where the messages of one replay go.
 pub(super) struct Delivery<'a> {
@@ -21,17 +24,24 @@ pub(super) struct Delivery<'a> {
     pub(super) last_message_time: Option<LogTime>,
     /// `tgm.Topic` messages passed on so far: the number of the next topic is one more.
     topics: i64,
+    /// What the topic map's rules share across channels.
+    map_state: MapState,
 }
 
 impl<'a> Delivery<'a> {
-    pub(super) fn new(session: Option<&'a SessionInfo>, watermark: Watermark) -> Delivery<'a> {
+    pub(super) fn new(
+        session: Option<&'a SessionInfo>,
+        map: Option<Arc<TopicMap>>,
+        watermark: Watermark,
+    ) -> Delivery<'a> {
         Delivery {
             session,
-            routing: Routing::default(),
+            routing: Routing::new(map),
             reorder: Reorder::new(watermark),
             messages_read: 0,
             last_message_time: None,
             topics: 0,
+            map_state: MapState::default(),
         }
     }
 
@@ -57,12 +67,30 @@ impl<'a> Delivery<'a> {
         let position = self.messages_read;
         let log_time = record.log_time;
         self.last_message_time = Some(log_time);
-        let Some(channel) = self
-            .routing
-            .channel_of_message(record.channel_id, log_time, report)
+        let map = self.routing.map.clone();
+        let Some(channel) =
+            self.routing
+                .channel_of_message(record.channel_id, log_time, self.session, report)
         else {
             return;
         };
+        if let (Some(Route::Mapped(_)), Some(session), Some(map)) =
+            (&channel.route, self.session, map)
+        {
+            deliver_mapped(
+                channel,
+                &record,
+                session,
+                &map,
+                &mut self.map_state,
+                &mut self.topics,
+                (position, unread),
+                &mut self.reorder,
+                report,
+                on_event,
+            );
+            return;
+        }
         let (Some(Route::Contract { kind, decoder }), Some(session)) =
             (&mut channel.route, self.session)
         else {
@@ -150,5 +178,66 @@ impl<'a> Delivery<'a> {
                 ),
             ),
         }
+    }
+}
+
+/// One message of a channel the topic map routes: the map's rules (with the timestamp checks of
+/// each rule's stream), then each event it makes to the reorder buffer (topics numbered as they
+/// come).
+#[allow(clippy::too_many_arguments)]
+fn deliver_mapped(
+    channel: &mut ChannelState,
+    record: &MessageRecord,
+    session: &SessionInfo,
+    map: &TopicMap,
+    state: &mut MapState,
+    topics: &mut i64,
+    (position, unread): (u64, Unread),
+    reorder: &mut Reorder,
+    report: &mut Reporter,
+    on_event: &mut impl FnMut(Event),
+) {
+    let log_time = record.log_time;
+    let Some(Route::Mapped(mapped)) = &mut channel.route else {
+        return;
+    };
+    let topic = channel.stats.topic.as_str();
+    let skip = |report: &mut Reporter, kind: DiagnosticKind, detail: String| {
+        report.emit(kind, Some(topic), Some(log_time), detail);
+    };
+    let mapped = match mapped.decode(record.data, log_time, session, map, state) {
+        Ok(mapped) => mapped,
+        Err((diagnostic, detail)) => {
+            skip(report, diagnostic, detail);
+            return;
+        }
+    };
+    // A message is used when a rule took it and none of its events came too late.
+    let mut used = mapped.used;
+    for (time, mut kind) in mapped.events {
+        if let EventKind::Topic { index, .. } = &mut kind {
+            *topics += 1;
+            *index = *topics;
+        }
+        let event = Event {
+            log_time: time.unwrap_or(log_time),
+            kind,
+        };
+        if let Err(too_late) = reorder.push(event, position, unread, on_event) {
+            used = false;
+            skip(
+                report,
+                DiagnosticKind::OutOfOrder,
+                format!(
+                    "the message's time came after events up to log time {} had been passed on \
+                     (a stamp too far behind the log time, or chunks too far out of order); \
+                     skipped",
+                    too_late.released_up_to
+                ),
+            );
+        }
+    }
+    if used {
+        channel.stats.used += 1;
     }
 }

@@ -1,7 +1,8 @@
 //! The `record` stage: MCAP in, time-ordered typed events out (contract section 1).
 //!
 //! Messages are routed by schema name, never by topic name, so rigs with other topic names work
-//! unchanged. Participant ids are resolved against the session's roster here, once: everything
+//! unchanged; a topic map (`topic_map`) routes the topics it names, for rigs that record their
+//! own message types (ROS 2 and ROS 1 bags). Participant ids are resolved against the session's roster here, once: everything
 //! downstream speaks in node indices (roster order = node order).
 
 pub mod channels;
@@ -17,6 +18,7 @@ mod replay;
 mod routing;
 pub mod schema;
 pub mod summary;
+pub mod topic_map;
 pub mod wire;
 
 pub use channels::ChannelStats;

@@ -53,6 +53,7 @@ use super::order::{Watermark, REORDER_WINDOW_NS};
 use super::replay::Pass;
 use super::schema::SESSION_METADATA;
 use super::summary::{self, SummaryFacts};
+use super::topic_map::TopicMap;
 use super::wire::{self, op};
 use super::{Diagnostic, DiagnosticKind, Diagnostics};
 use crate::model::{Event, LogTime, SessionInfo};
@@ -61,6 +62,7 @@ use std::fs::File;
 use std::io::Read;
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 /// Where a recording's session facts (its id and roster) come from.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -84,6 +86,8 @@ pub struct Recording {
     /// What opening found; every replay starts from these.
     open_diagnostics: Diagnostics,
     diagnostics: Diagnostics,
+    /// The topic map that routes the topics it names, if one was given.
+    map: Option<Arc<TopicMap>>,
 }
 
 /// What a replay read.
@@ -134,6 +138,7 @@ impl Recording {
             facts: SummaryFacts::default(),
             open_diagnostics: Diagnostics::new(),
             diagnostics: Diagnostics::new(),
+            map: None,
         };
         let mut magic = [0u8; MAGIC_LEN as usize];
         if file_len < MAGIC_LEN {
@@ -167,6 +172,14 @@ impl Recording {
             }
         }
         recording.diagnostics = recording.open_diagnostics.clone();
+        Ok(recording)
+    }
+
+    /// Opens the file with its session facts and its topics' routing from `map` (checked against
+    /// the file with [`TopicMap::check`] first).
+    pub fn open_mapped(path: &Path, map: Arc<TopicMap>) -> std::io::Result<Recording> {
+        let mut recording = Recording::open_with(path, SessionSource::Given(map.session_of(path)))?;
+        recording.map = Some(map);
         Ok(recording)
     }
 
@@ -205,7 +218,12 @@ impl Recording {
                     .map(|chunk| (chunk.offset, chunk.message_start_time)),
             ),
         };
-        let mut pass = Pass::new(&self.name, self.session.as_ref(), watermark);
+        let mut pass = Pass::new(
+            &self.name,
+            self.session.as_ref(),
+            self.map.clone(),
+            watermark,
+        );
         pass.learn_summary(&self.facts);
         if self.is_mcap {
             match (File::open(&self.path), &start_time_order) {

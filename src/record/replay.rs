@@ -9,12 +9,14 @@ use super::diagnostics::Reporter;
 use super::framing::{FrameError, Framer, MAX_RECORD_BYTES};
 use super::order::{Unread, Watermark};
 use super::summary::{IndexedChunk, SummaryFacts};
+use super::topic_map::TopicMap;
 use super::wire::{self, op};
 use super::{DiagnosticKind, Diagnostics};
 use crate::model::{Event, SessionInfo};
 use std::fs::File;
 use std::io::{Read, Seek, SeekFrom};
 use std::ops::ControlFlow;
+use std::sync::Arc;
 
 /// Where a chunk lies in the reading sequence, as the reorder buffer's watermark counts it: file
 /// offsets when the file is read in file order, ranks when chunks are read in start-time order.
@@ -52,11 +54,12 @@ impl<'a> Pass<'a> {
     pub(super) fn new(
         file: &str,
         session: Option<&'a SessionInfo>,
+        map: Option<Arc<TopicMap>>,
         watermark: Watermark,
     ) -> Pass<'a> {
         Pass {
             report: Reporter::new(file),
-            delivery: Delivery::new(session, watermark),
+            delivery: Delivery::new(session, map, watermark),
             chunks: ChunkDecoder::default(),
             chunk_messages: None,
             statistics: None,

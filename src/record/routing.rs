@@ -5,15 +5,21 @@
 //! the pair (schema encoding, message encoding) to a [`Decoder`] from [`decode::DECODERS`].
 //! Definitions come from the records as they are read and from the summary section, so a damaged
 //! chunk costs only its own messages, not the channels it was first to define.
+//!
+//! With a topic map, a channel whose topic one of the map's rules names is routed by the map
+//! instead ([`decode::mapped`]), whatever its schema; every other channel is routed as above.
 
 use super::channels::{ChannelStats, Monotonic};
+use super::decode::mapped::{ChannelSchema, MappedChannel};
 use super::decode::{self, Decoder, SchemaKind};
 use super::diagnostics::Reporter;
 use super::schema;
+use super::topic_map::TopicMap;
 use super::wire::{ChannelRecord, SchemaRecord};
 use super::DiagnosticKind;
-use crate::model::LogTime;
+use crate::model::{LogTime, SessionInfo};
 use std::collections::{BTreeMap, HashMap};
+use std::sync::Arc;
 
 struct SchemaEntry {
     name: String,
@@ -29,6 +35,8 @@ pub(super) enum Route {
         kind: SchemaKind,
         decoder: Box<dyn Decoder>,
     },
+    /// A topic the map names, decoded by its rules.
+    Mapped(MappedChannel),
     Ignored,
 }
 
@@ -48,9 +56,17 @@ pub(super) struct ChannelState {
 pub(super) struct Routing {
     schemas: HashMap<u16, SchemaEntry>,
     channels: BTreeMap<u16, ChannelState>,
+    pub(super) map: Option<Arc<TopicMap>>,
 }
 
 impl Routing {
+    pub(super) fn new(map: Option<Arc<TopicMap>>) -> Routing {
+        Routing {
+            map,
+            ..Routing::default()
+        }
+    }
+
     /// Keeps a schema definition; a second, different definition of the same id is reported and
     /// the first kept.
     pub(super) fn define_schema(&mut self, record: SchemaRecord, report: &mut Reporter) {
@@ -124,6 +140,7 @@ impl Routing {
         &mut self,
         channel_id: u16,
         log_time: LogTime,
+        session: Option<&SessionInfo>,
         report: &mut Reporter,
     ) -> Option<&mut ChannelState> {
         let Some(channel) = self.channels.get_mut(&channel_id) else {
@@ -136,7 +153,9 @@ impl Routing {
         };
         channel.stats.observe(log_time);
         if channel.route.is_none() {
-            channel.route = Some(decide_route(channel, &self.schemas, report, log_time));
+            let map = self.map.as_deref();
+            let route = decide_route(channel, &self.schemas, map, session, report, log_time);
+            channel.route = Some(route);
         }
         Some(channel)
     }
@@ -165,6 +184,8 @@ impl Routing {
 fn decide_route(
     channel: &mut ChannelState,
     schemas: &HashMap<u16, SchemaEntry>,
+    map: Option<&TopicMap>,
+    session: Option<&SessionInfo>,
     report: &mut Reporter,
     log_time: LogTime,
 ) -> Route {
@@ -189,6 +210,35 @@ fn decide_route(
         return Route::Ignored;
     };
     channel.stats.schema_name = Some(schema.name.clone());
+    if let Some(map) = map {
+        let channel_schema = ChannelSchema {
+            name: &schema.name,
+            encoding: &schema.encoding,
+            data: &schema.data,
+            message_encoding: &channel.stats.message_encoding,
+        };
+        let mapped = MappedChannel::build(map, &topic, channel_schema, session);
+        match mapped {
+            None => {}
+            Some(Ok(mapped)) => {
+                channel.stats.contract = true;
+                return Route::Mapped(mapped);
+            }
+            // The map was checked against the file's definitions before the replay; this is a
+            // channel defined again differently, or one the check could not see.
+            Some(Err(problem)) => {
+                emit(
+                    DiagnosticKind::WrongEncoding,
+                    format!(
+                        "the map's rules for this topic do not fit its schema {}: {problem}; its \
+                         messages were skipped",
+                        schema.name
+                    ),
+                );
+                return Route::Ignored;
+            }
+        }
+    }
     let Some(kind) = SchemaKind::from_name(&schema.name) else {
         if schema::looks_like_ours(&schema.name) {
             emit(

@@ -200,6 +200,8 @@ fn pip_packages(modules: &[&str]) -> String {
         .iter()
         .map(|module| match *module {
             "lz4" | "zstandard" => "mcap",
+            "mcap_ros2" => "mcap-ros2-support",
+            "mcap_ros1" => "mcap-ros1-support",
             other => other,
         })
         .collect();

@@ -6,8 +6,16 @@
 //! never looks at the encodings again. The contract's own encoding, `jsonschema` schemas with
 //! `json` messages, is the first entry ([`json`]). Another encoding is one more module here with
 //! its [`Registration`], and one row in [`DECODERS`].
+//!
+//! Recordings that do not use the contract's schemas (ROS 2 and ROS 1 bags) are read through a
+//! topic map instead: [`mapped`] decodes a channel by the ROS message definitions stored in the
+//! file ([`ros_definitions`], [`ros_wire`]) and picks the map's fields; the encodings it reads are
+//! listed in [`crate::record::topic_map::MAPPED_ENCODINGS`].
 
 mod json;
+pub mod mapped;
+pub mod ros_definitions;
+pub mod ros_wire;
 
 use super::schema;
 use super::DiagnosticKind;

@@ -1,0 +1,774 @@
+//! Decoding through a topic map ([`crate::record::topic_map`]): a channel's payloads are read by
+//! the schema text in the file ([`ros_definitions`], [`ros_wire`]) and the map's rules for the
+//! channel's topic pick the fields that make the contract's events.
+//!
+//! A rig publishes a person's voice-activity decision and their audio features on two topics
+//! (ROS4HRI: `is_speaking` and `features`), while the contract's audio frame carries both. The
+//! features message makes the frame; the speaking decision is the latest one received for that
+//! person before it ([`MapState`]), so one message per topic per audio frame gives the frames the
+//! contract's single message would.
+
+use super::ros_definitions::{Definitions, FieldType, Multiplicity, Primitive};
+use super::ros_wire::{self, Value, Wire};
+use super::DecodeError;
+use crate::model::{
+    ActionKind, Addressee, AudioFrame, DecisionReason, EventKind, HeadPose, LogTime, RobotAction,
+    SessionInfo,
+};
+use crate::record::channels::Monotonic;
+use crate::record::topic_map::{
+    EnergyUnit, Rule, RuleFields, TopicMap, TopicMatch, ENERGY_FLOOR_DBFS,
+};
+use crate::record::DiagnosticKind;
+
+/// What a field must hold for the rule that reads it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Leaf {
+    Bool,
+    Number,
+    Text,
+    /// `builtin_interfaces/Time` (`sec`, `nanosec`) or ROS 1 `time` (`secs`, `nsecs`).
+    Time,
+    /// `geometry_msgs/Pose`: `position` (x, y, z) and `orientation` (x, y, z, w).
+    Pose,
+    /// Anything single (a `when` field is compared with the map's value).
+    Any,
+}
+
+/// A field path bound to a schema: the field index at each step, and an element index where the
+/// path says `[N]`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct BoundPath {
+    steps: Vec<(usize, Option<usize>)>,
+}
+
+/// A bound leaf: a plain path, or the paths of the numbers a time or a pose is made of.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Bound {
+    Plain(BoundPath),
+    Time([BoundPath; 2]),
+    Pose([BoundPath; 7]),
+}
+
+/// Binds `path` (`.header.stamp`, `.poses[0].position`) to the root type of `definitions`,
+/// checking that what it reaches can be read as `leaf`.
+pub fn bind_path(definitions: &Definitions, path: &str, leaf: Leaf) -> Result<Bound, String> {
+    let Some(rest) = path.strip_prefix('.') else {
+        return Err(format!(
+            "a field path starts with '.' (.data, .header.stamp), not {path:?}"
+        ));
+    };
+    let mut steps = Vec::new();
+    let mut current = 0usize;
+    let mut reached: Option<(FieldType, Multiplicity)> = None;
+    for segment in rest.split('.') {
+        let (name, element) = match segment.split_once('[') {
+            None => (segment, None),
+            Some((name, index)) => {
+                let index = index
+                    .strip_suffix(']')
+                    .and_then(|index| index.parse::<usize>().ok())
+                    .ok_or_else(|| format!("{segment:?}: an element is [N]"))?;
+                (name, Some(index))
+            }
+        };
+        if let Some((field_type, multiplicity)) = reached {
+            match (field_type, multiplicity) {
+                (FieldType::Message(index), Multiplicity::One) => current = index,
+                _ => return Err(format!("the field before .{name} has no fields")),
+            }
+        }
+        let message = &definitions.types[current];
+        let Some(position) = message.fields.iter().position(|f| f.name == name) else {
+            let names: Vec<&str> = message.fields.iter().map(|f| f.name.as_str()).collect();
+            return Err(format!(
+                "{} has no field {name:?} (it has {})",
+                message.name,
+                names.join(", ")
+            ));
+        };
+        let field = &message.fields[position];
+        let multiplicity = match (element, field.multiplicity) {
+            (None, multiplicity) => multiplicity,
+            (Some(_), Multiplicity::One) => {
+                return Err(format!("{name} is not an array, so it has no [N]"))
+            }
+            (Some(index), Multiplicity::Fixed(count)) if index >= count => {
+                return Err(format!("{name} has {count} elements, so no [{index}]"))
+            }
+            (Some(_), _) => Multiplicity::One,
+        };
+        steps.push((position, element));
+        reached = Some((field.field_type, multiplicity));
+    }
+    let (field_type, multiplicity) = reached.expect("split yields a segment");
+    if multiplicity != Multiplicity::One {
+        return Err(format!("{path} is an array; name one element ({path}[0])"));
+    }
+    let base = BoundPath { steps };
+    let kind_problem = |what: &str| Err(format!("{path} is not {what}"));
+    match (leaf, field_type) {
+        (Leaf::Any, FieldType::Primitive(_)) => Ok(Bound::Plain(base)),
+        (Leaf::Bool, FieldType::Primitive(Primitive::Bool)) => Ok(Bound::Plain(base)),
+        (Leaf::Bool, _) => kind_problem("a bool"),
+        (Leaf::Number, FieldType::Primitive(p)) if p.is_number() => Ok(Bound::Plain(base)),
+        (Leaf::Number, _) => kind_problem("a number"),
+        (Leaf::Text, FieldType::Primitive(Primitive::String)) => Ok(Bound::Plain(base)),
+        (Leaf::Text, _) => kind_problem("a string"),
+        (Leaf::Time, FieldType::Message(index)) => {
+            let names: Vec<&str> = definitions.types[index]
+                .fields
+                .iter()
+                .map(|f| f.name.as_str())
+                .collect();
+            let (seconds, nanoseconds) = match names.as_slice() {
+                ["sec", "nanosec"] => ("sec", "nanosec"),
+                ["secs", "nsecs"] => ("secs", "nsecs"),
+                _ => return kind_problem("a time (sec and nanosec, or ROS 1 time)"),
+            };
+            let part = |name: &str| -> Result<BoundPath, String> {
+                match bind_path(definitions, &format!("{path}.{name}"), Leaf::Number)? {
+                    Bound::Plain(path) => Ok(path),
+                    _ => unreachable!("a number binds plain"),
+                }
+            };
+            Ok(Bound::Time([part(seconds)?, part(nanoseconds)?]))
+        }
+        (Leaf::Time, _) => kind_problem("a time (sec and nanosec, or ROS 1 time)"),
+        (Leaf::Pose, FieldType::Message(_)) => {
+            let part = |name: &str| match bind_path(
+                definitions,
+                &format!("{path}.{name}"),
+                Leaf::Number,
+            ) {
+                Ok(Bound::Plain(path)) => Ok(path),
+                _ => Err(format!(
+                    "{path} is not a pose (position x, y, z and orientation x, y, z, w numbers): \
+                     {path}.{name} is missing or not a number"
+                )),
+            };
+            Ok(Bound::Pose([
+                part("position.x")?,
+                part("position.y")?,
+                part("position.z")?,
+                part("orientation.x")?,
+                part("orientation.y")?,
+                part("orientation.z")?,
+                part("orientation.w")?,
+            ]))
+        }
+        (Leaf::Pose, _) => kind_problem("a pose"),
+        (Leaf::Any, _) => kind_problem("a single value (a bool, number or string)"),
+    }
+}
+
+impl BoundPath {
+    fn get<'v>(&self, mut value: &'v Value) -> Result<&'v Value, DecodeError> {
+        for &(field, element) in &self.steps {
+            let Value::Message(fields) = value else {
+                return Err(bad("the message does not have the schema's shape"));
+            };
+            value = &fields[field];
+            if let Some(element) = element {
+                value = match value {
+                    Value::List(elements) => elements.get(element),
+                    _ => None,
+                }
+                .ok_or_else(|| bad(&format!("no element [{element}] in this message")))?;
+            }
+        }
+        Ok(value)
+    }
+
+    fn number(&self, value: &Value) -> Result<f64, DecodeError> {
+        self.get(value)?
+            .as_f64()
+            .ok_or_else(|| bad("a number field holds no number"))
+    }
+
+    fn text<'v>(&self, value: &'v Value) -> Result<&'v str, DecodeError> {
+        match self.get(value)? {
+            Value::String(text) => Ok(text),
+            _ => Err(bad("a string field holds no string")),
+        }
+    }
+}
+
+fn bad(detail: &str) -> DecodeError {
+    DecodeError::BadPayload(detail.to_string())
+}
+
+impl Bound {
+    fn plain(&self) -> &BoundPath {
+        match self {
+            Bound::Plain(path) => path,
+            _ => unreachable!("only times and poses bind to several numbers"),
+        }
+    }
+}
+
+/// What the map's rules share across channels during one replay.
+#[derive(Debug, Clone, Default)]
+pub struct MapState {
+    /// The latest speaking decision of each node.
+    speaking: Vec<bool>,
+}
+
+/// Whose signal a message is.
+#[derive(Debug, Clone)]
+enum Participant {
+    None,
+    /// Captured from the topic name: the node, or the rig's id when it is not in the roster.
+    Captured(Result<usize, String>),
+    Field(BoundPath),
+}
+
+/// An event, with its time when the map takes it from a field (else the message's log time).
+pub type TimedEvent = (Option<LogTime>, EventKind);
+
+/// What one message gave.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Mapped {
+    pub events: Vec<TimedEvent>,
+    /// Whether any rule took the message (a speaking decision makes no event of its own).
+    pub used: bool,
+}
+
+/// A channel routed by the topic map.
+pub struct MappedChannel {
+    definitions: Definitions,
+    wire: Wire,
+    rules: Vec<OwnedRule>,
+    /// The log times of each rule's messages must increase (for per-participant rules: each
+    /// participant's), as each contract schema's on its own channel: one topic may carry several
+    /// signals (a decision and its action at one log time), told apart by `when`, and several
+    /// people's audio at one log time.
+    streams: Vec<Vec<Monotonic>>,
+}
+
+/// One rule of the map, bound to one channel's schema (the rule is cloned: a channel is built
+/// once per replay, and holding no borrow of the map keeps the routing free of lifetimes).
+struct OwnedRule {
+    rule: Rule,
+    participant: Participant,
+    when: Option<(Bound, toml::Value)>,
+    time: Option<Bound>,
+    fields: Vec<Bound>,
+}
+
+impl OwnedRule {
+    /// The node whose signal the message is, for a per-participant rule.
+    fn node(
+        &self,
+        value: &Value,
+        session: &SessionInfo,
+        map: &TopicMap,
+    ) -> Result<Option<usize>, DecodeError> {
+        match &self.participant {
+            Participant::None => Ok(None),
+            Participant::Captured(Ok(node)) => Ok(Some(*node)),
+            Participant::Captured(Err(id)) => Err(DecodeError::UnknownParticipant(id.clone())),
+            Participant::Field(path) => resolve(session, map, path.text(value)?).map(Some),
+        }
+    }
+}
+
+/// A channel's schema record and message encoding, as routing knows them.
+pub struct ChannelSchema<'a> {
+    pub name: &'a str,
+    pub encoding: &'a str,
+    pub data: &'a [u8],
+    pub message_encoding: &'a str,
+}
+
+impl MappedChannel {
+    /// The rules of `map` for `topic`, bound to its schema; `None` when no rule names the topic.
+    pub fn build(
+        map: &TopicMap,
+        topic: &str,
+        schema: ChannelSchema,
+        session: Option<&SessionInfo>,
+    ) -> Option<Result<MappedChannel, String>> {
+        let rules: Vec<&Rule> = map
+            .rules
+            .iter()
+            .filter(|rule| rule.topic.matches(topic) != TopicMatch::No)
+            .collect();
+        if rules.is_empty() {
+            return None;
+        }
+        Some(Self::bind(map, &rules, topic, schema, session))
+    }
+
+    fn bind(
+        map: &TopicMap,
+        rules: &[&Rule],
+        topic: &str,
+        schema: ChannelSchema,
+        session: Option<&SessionInfo>,
+    ) -> Result<MappedChannel, String> {
+        let ChannelSchema {
+            name: schema_name,
+            encoding: schema_encoding,
+            data: schema_data,
+            message_encoding,
+        } = schema;
+        let Some((dialect, wire)) =
+            crate::record::topic_map::mapped_encoding(schema_encoding, message_encoding)
+        else {
+            return Err(format!(
+                "schema encoding {schema_encoding:?} with message encoding {message_encoding:?} \
+                 is not read through a map"
+            ));
+        };
+        let definitions = Definitions::parse(schema_name, schema_data, dialect)?;
+        let mut bound = Vec::new();
+        for rule in rules {
+            let participant = match (rule.topic.matches(topic), &rule.participant) {
+                (TopicMatch::Participant(id), _) => {
+                    let id = map.roster_id(id);
+                    let node = session.and_then(|session| session.node_index(id));
+                    Participant::Captured(node.ok_or_else(|| id.to_string()))
+                }
+                (_, Some(field)) => Participant::Field(
+                    bind_path(&definitions, &field.path, Leaf::Text)?
+                        .plain()
+                        .clone(),
+                ),
+                _ => Participant::None,
+            };
+            let paths = rule.paths();
+            let mut fields = Vec::new();
+            for (path, leaf) in &paths {
+                fields.push(bind_path(&definitions, &path.path, *leaf)?);
+            }
+            // `paths` lists the participant, `when` and `time` fields first, then the signal's.
+            let mut fields = fields.into_iter();
+            if rule.participant.is_some() {
+                fields.next();
+            }
+            let when = (rule.when.as_ref())
+                .map(|when| (fields.next().expect("bound"), when.equals.clone()));
+            let time = match &rule.time {
+                Some(_) => fields.next(),
+                None => None,
+            };
+            let rest: Vec<Bound> = fields.collect();
+            bound.push(OwnedRule {
+                rule: (*rule).clone(),
+                participant,
+                when,
+                time,
+                fields: rest,
+            });
+        }
+        bound.sort_by_key(|rule| rule.rule.signal);
+        Ok(MappedChannel {
+            definitions,
+            wire,
+            streams: vec![Vec::new(); bound.len()],
+            rules: bound,
+        })
+    }
+
+    /// The events of one payload at `log_time`, or the diagnostic that skips the message. A
+    /// message that meets no rule's `when` gives none and is not used.
+    pub fn decode(
+        &mut self,
+        payload: &[u8],
+        log_time: LogTime,
+        session: &SessionInfo,
+        map: &TopicMap,
+        state: &mut MapState,
+    ) -> Result<Mapped, (DiagnosticKind, String)> {
+        let value = ros_wire::decode(&self.definitions, self.wire, payload).map_err(|problem| {
+            let type_name = &self.definitions.root().name;
+            DecodeError::BadPayload(format!("{type_name}: {problem}")).diagnostic(session)
+        })?;
+        let diagnostic = |error: DecodeError| error.diagnostic(session);
+        let mut matched = Vec::with_capacity(self.rules.len());
+        for (index, rule) in self.rules.iter().enumerate() {
+            let meets = match &rule.when {
+                None => true,
+                Some((field, equals)) => {
+                    equal(field.plain().get(&value).map_err(diagnostic)?, equals)
+                }
+            };
+            if !meets {
+                continue;
+            }
+            let node = rule.node(&value, session, map).map_err(diagnostic)?;
+            let streams = &mut self.streams[index];
+            let slot = node.unwrap_or(0);
+            if streams.len() <= slot {
+                streams.resize(slot + 1, Monotonic::default());
+            }
+            let signal = rule.rule.signal.table();
+            let step = streams[slot].step(log_time);
+            match node {
+                Some(node) => step.check(format_args!(
+                    "[{signal}] of {} on this channel",
+                    session.participants[node]
+                ))?,
+                None => step.check(format_args!("[{signal}] on this channel"))?,
+            }
+            matched.push((index, node));
+        }
+        let events = self
+            .events(&value, &matched, session, map, state)
+            .map_err(diagnostic)?;
+        for &(index, node) in &matched {
+            self.streams[index][node.unwrap_or(0)].accept(log_time);
+        }
+        Ok(Mapped {
+            events,
+            used: !matched.is_empty(),
+        })
+    }
+
+    fn events(
+        &self,
+        value: &Value,
+        matched: &[(usize, Option<usize>)],
+        session: &SessionInfo,
+        map: &TopicMap,
+        state: &mut MapState,
+    ) -> Result<Vec<TimedEvent>, DecodeError> {
+        if state.speaking.len() != session.group_size() {
+            state.speaking = vec![false; session.group_size()];
+        }
+        let mut events = Vec::new();
+        for &(index, node) in matched {
+            let rule = &self.rules[index];
+            let time = match &rule.time {
+                Some(Bound::Time([seconds, nanoseconds])) => {
+                    Some(stamp(seconds.number(value)?, nanoseconds.number(value)?)?)
+                }
+                _ => None,
+            };
+            let node =
+                || node.expect("per-participant rules have a participant (checked by the map)");
+            let event = match (&rule.rule.fields, rule.fields.as_slice()) {
+                (RuleFields::Speaking(_), [field]) => {
+                    let speaking = match field.plain().get(value)? {
+                        Value::Bool(speaking) => *speaking,
+                        _ => return Err(bad("a bool field holds no bool")),
+                    };
+                    state.speaking[node()] = speaking;
+                    continue;
+                }
+                (RuleFields::Energy { unit, pitch, .. }, [energy, rest @ ..]) => {
+                    let raw = finite("energy", energy.plain().number(value)?)?;
+                    let energy = match unit {
+                        EnergyUnit::Dbfs => raw,
+                        EnergyUnit::LinearRms if raw < 0.0 => {
+                            return Err(bad(&format!("linear RMS {raw} is negative")))
+                        }
+                        EnergyUnit::LinearRms => (20.0 * raw.log10()).max(ENERGY_FLOOR_DBFS),
+                    };
+                    let pitch = match (pitch, rest) {
+                        (Some((_, scale)), [field]) => {
+                            let pitch = field.plain().number(value)? * scale;
+                            // A rig's float field cannot be null: 0 (or NaN, or below) is unvoiced.
+                            (pitch.is_finite() && pitch > 0.0).then_some(pitch)
+                        }
+                        _ => None,
+                    };
+                    EventKind::Audio(AudioFrame {
+                        participant: node(),
+                        energy,
+                        pitch,
+                        speaking: state.speaking[node()],
+                    })
+                }
+                (RuleFields::HeadPose(_), [Bound::Pose(parts)]) => {
+                    let mut numbers = [0.0; 7];
+                    for (number, path) in numbers.iter_mut().zip(parts) {
+                        *number = finite("pose", path.number(value)?)?;
+                    }
+                    let orientation = [numbers[3], numbers[4], numbers[5], numbers[6]];
+                    if orientation.iter().any(|c| !(-1.0..=1.0).contains(c)) {
+                        return Err(bad("an orientation component is outside [-1, 1]"));
+                    }
+                    if orientation.iter().map(|c| c * c).sum::<f64>() < 1e-12 {
+                        return Err(bad("the orientation is the zero quaternion"));
+                    }
+                    EventKind::HeadPoses(vec![HeadPose {
+                        participant: node(),
+                        position: [numbers[0], numbers[1], numbers[2]],
+                        orientation,
+                    }])
+                }
+                (RuleFields::RobotGaze(_), [field]) => {
+                    let id = field.plain().text(value)?;
+                    // An empty id is nobody, as ROS4HRI's empty gaze sender is the robot.
+                    let target = match id {
+                        "" => None,
+                        id => Some(resolve(session, map, id)?),
+                    };
+                    EventKind::RobotGaze { target }
+                }
+                (RuleFields::DecisionPoint { values, .. }, [field]) => {
+                    let text = field.plain().text(value)?;
+                    let reason = match values.get(text) {
+                        Some(reason) => *reason,
+                        None => match text {
+                            "robot_turn" => DecisionReason::RobotTurn,
+                            "participant_turn" => DecisionReason::ParticipantTurn,
+                            _ => return Err(not_mapped("decision_point", text, values.keys())),
+                        },
+                    };
+                    EventKind::DecisionPoint { reason }
+                }
+                (RuleFields::RobotAction { values, .. }, [who, what, utterance @ ..]) => {
+                    let who = match who.plain().text(value)? {
+                        "group" => Addressee::Group,
+                        id => Addressee::Participant(resolve(session, map, id)?),
+                    };
+                    let name = what.plain().text(value)?;
+                    let what = match values.get(name) {
+                        Some(action) => *action,
+                        None => ActionKind::from_name(name)
+                            .ok_or_else(|| not_mapped("robot_action", name, values.keys()))?,
+                    };
+                    let utterance = match utterance {
+                        [field] => Some(field.plain().text(value)?.to_string())
+                            .filter(|text| !text.is_empty()),
+                        _ => None,
+                    };
+                    EventKind::RobotAction(RobotAction {
+                        who,
+                        what,
+                        utterance,
+                    })
+                }
+                (RuleFields::TopicStart(_), [field]) => EventKind::Topic {
+                    index: 0,
+                    question: field.plain().text(value)?.to_string(),
+                },
+                _ => unreachable!("a rule binds the fields its signal reads"),
+            };
+            events.push((time, event));
+        }
+        Ok(events)
+    }
+}
+
+fn resolve(session: &SessionInfo, map: &TopicMap, id: &str) -> Result<usize, DecodeError> {
+    let id = map.roster_id(id);
+    session
+        .node_index(id)
+        .ok_or_else(|| DecodeError::UnknownParticipant(id.to_string()))
+}
+
+fn finite(what: &str, number: f64) -> Result<f64, DecodeError> {
+    if number.is_finite() {
+        Ok(number)
+    } else {
+        Err(DecodeError::NonFinite(format!("{what} is {number}")))
+    }
+}
+
+fn not_mapped<'a>(table: &str, text: &str, known: impl Iterator<Item = &'a String>) -> DecodeError {
+    let known: Vec<&str> = known.map(String::as_str).collect();
+    DecodeError::BadPayload(format!(
+        "{text:?} is neither a contract name nor in the map's [{table}] values ({})",
+        if known.is_empty() {
+            "none".into()
+        } else {
+            known.join(", ")
+        }
+    ))
+}
+
+/// A `Time` as nanoseconds of log time.
+fn stamp(seconds: f64, nanoseconds: f64) -> Result<LogTime, DecodeError> {
+    if seconds < 0.0 || !(0.0..1e9).contains(&nanoseconds) {
+        return Err(bad(&format!(
+            "the stamp {seconds} s {nanoseconds} ns is not a time after 1970"
+        )));
+    }
+    Ok(seconds as u64 * 1_000_000_000 + nanoseconds as u64)
+}
+
+/// Whether a decoded field equals the map's `when` value.
+fn equal(value: &Value, wanted: &toml::Value) -> bool {
+    match (value, wanted) {
+        (Value::String(text), toml::Value::String(wanted)) => text == wanted,
+        (Value::Bool(flag), toml::Value::Boolean(wanted)) => flag == wanted,
+        (Value::Int(number), toml::Value::Integer(wanted)) => number == wanted,
+        (Value::UInt(number), toml::Value::Integer(wanted)) => {
+            i64::try_from(*number).is_ok_and(|number| number == *wanted)
+        }
+        (Value::Float(number), toml::Value::Float(wanted)) => number == wanted,
+        _ => false,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::ros_definitions::Dialect;
+    use super::*;
+
+    const MAP: &str = r#"[session]
+id = "s"
+participants = ["ann", "bo"]
+
+[energy]
+topic = "/audio"
+participant = ".who"
+when = { field = ".kind", equals = "frame" }
+field = ".db"
+"#;
+
+    /// `string who`, `string kind`, `float64 db` in little-endian CDR, laid out by hand: each
+    /// string a u32 length counting its NUL, the float64 at a body offset that is a multiple of 8.
+    fn payload(who: &str, kind: &str, db: f64) -> Vec<u8> {
+        let mut body = Vec::new();
+        for text in [who, kind] {
+            while body.len() % 4 != 0 {
+                body.push(0);
+            }
+            body.extend((text.len() as u32 + 1).to_le_bytes());
+            body.extend(text.as_bytes());
+            body.push(0);
+        }
+        while body.len() % 8 != 0 {
+            body.push(0);
+        }
+        body.extend(db.to_le_bytes());
+        let mut bytes = vec![0, 1, 0, 0];
+        bytes.extend(body);
+        bytes
+    }
+
+    #[test]
+    fn a_participant_field_and_a_condition_pick_the_events() {
+        let map = TopicMap::parse("m.toml", MAP).unwrap();
+        let schema = ChannelSchema {
+            name: "rig/Audio",
+            encoding: "ros2msg",
+            data: b"string who\nstring kind\nfloat64 db\n",
+            message_encoding: "cdr",
+        };
+        let session = map.session.clone();
+        let mut channel = MappedChannel::build(&map, "/audio", schema, Some(&session))
+            .expect("the map names /audio")
+            .unwrap();
+        let mut state = MapState::default();
+        let mut decode = |payload: Vec<u8>, time: u64| {
+            channel.decode(&payload, time, &session, &map, &mut state)
+        };
+        let frame = AudioFrame {
+            participant: 1,
+            energy: -30.5,
+            pitch: None,
+            speaking: false,
+        };
+        assert_eq!(
+            decode(payload("bo", "frame", -30.5), 1).unwrap(),
+            Mapped {
+                events: vec![(None, EventKind::Audio(frame))],
+                used: true
+            }
+        );
+        let noise = decode(payload("bo", "noise", -30.5), 2).unwrap();
+        assert_eq!((noise.events.len(), noise.used), (0, false));
+        let (kind, _) = decode(payload("zed", "frame", -30.5), 3).unwrap_err();
+        assert_eq!(kind, DiagnosticKind::UnknownParticipant);
+        // A skipped message does not take its log time; another person's may share it.
+        let ann = decode(payload("ann", "frame", -20.0), 3).unwrap();
+        assert!(matches!(
+            ann.events[0].1,
+            EventKind::Audio(AudioFrame { participant: 0, .. })
+        ));
+        assert_eq!(
+            decode(payload("bo", "frame", -20.0), 3)
+                .unwrap()
+                .events
+                .len(),
+            1
+        );
+        let (kind, _) = decode(payload("bo", "frame", -20.0), 3).unwrap_err();
+        assert_eq!(
+            kind,
+            DiagnosticKind::DuplicateTimestamp,
+            "bo's log time 3 was taken"
+        );
+        let (kind, _) = decode(payload("ann", "frame", f64::NAN), 4).unwrap_err();
+        assert_eq!(kind, DiagnosticKind::NonFiniteNumber);
+    }
+
+    #[test]
+    fn a_head_pose_takes_its_time_from_the_stamp() {
+        let map = TopicMap::parse(
+            "m.toml",
+            "[session]\nid = \"s\"\nparticipants = [\"ann\", \"bo\"]\n[head_pose]\n\
+             topic = \"/heads/{participant}\"\nfield = \".pose\"\ntime = \".header.stamp\"\n",
+        )
+        .unwrap();
+        let definition = "std_msgs/Header header\ngeometry_msgs/Pose pose\n===\n\
+            MSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id\n===\n\
+            MSG: geometry_msgs/Pose\nPoint position\nQuaternion orientation\n===\n\
+            MSG: geometry_msgs/Point\nfloat64 x\nfloat64 y\nfloat64 z\n===\n\
+            MSG: geometry_msgs/Quaternion\nfloat64 x\nfloat64 y\nfloat64 z\nfloat64 w\n";
+        let schema = ChannelSchema {
+            name: "geometry_msgs/msg/PoseStamped",
+            encoding: "ros2msg",
+            data: definition.as_bytes(),
+            message_encoding: "cdr",
+        };
+        let session = map.session.clone();
+        let mut channel = MappedChannel::build(&map, "/heads/bo", schema, Some(&session))
+            .unwrap()
+            .unwrap();
+        // Stamp 12 s 500 ns, frame id "" (length 1: its NUL), 3 bytes of padding to body offset
+        // 16, then position (1, 2, 3) and the identity rotation.
+        let mut payload = vec![0, 1, 0, 0];
+        payload.extend(12i32.to_le_bytes());
+        payload.extend(500u32.to_le_bytes());
+        payload.extend(1u32.to_le_bytes());
+        payload.extend([0, 0, 0, 0]);
+        for number in [1.0f64, 2.0, 3.0, 0.0, 0.0, 0.0, 1.0] {
+            payload.extend(number.to_le_bytes());
+        }
+        let mapped = channel
+            .decode(&payload, 99, &session, &map, &mut MapState::default())
+            .unwrap();
+        let head = HeadPose {
+            participant: 1,
+            position: [1.0, 2.0, 3.0],
+            orientation: [0.0, 0.0, 0.0, 1.0],
+        };
+        assert_eq!(
+            mapped.events,
+            [(Some(12_000_000_500), EventKind::HeadPoses(vec![head]))]
+        );
+    }
+
+    #[test]
+    fn paths_reach_elements_times_and_poses_only_where_the_schema_has_them() {
+        let text = "rig/P[] ps\nfloat32[2] pair\ntime t\n===\nMSG: rig/P\nfloat32 x\n";
+        let definitions = Definitions::parse("rig/A", text.as_bytes(), Dialect::Ros1).unwrap();
+        let element = bind_path(&definitions, ".ps[1].x", Leaf::Number).unwrap();
+        assert_eq!(
+            element,
+            Bound::Plain(BoundPath {
+                steps: vec![(0, Some(1)), (0, None)]
+            })
+        );
+        assert!(bind_path(&definitions, ".pair[1]", Leaf::Number).is_ok());
+        let beyond = bind_path(&definitions, ".pair[2]", Leaf::Number).unwrap_err();
+        assert!(beyond.contains("2 elements"), "{beyond}");
+        let whole = bind_path(&definitions, ".ps", Leaf::Number).unwrap_err();
+        assert!(whole.contains("is an array"), "{whole}");
+        assert!(matches!(
+            bind_path(&definitions, ".t", Leaf::Time),
+            Ok(Bound::Time(_))
+        ));
+        let pose = bind_path(&definitions, ".t", Leaf::Pose).unwrap_err();
+        assert!(pose.contains("not a pose"), "{pose}");
+        let missing = bind_path(&definitions, ".q", Leaf::Number).unwrap_err();
+        assert_eq!(missing, "rig/A has no field \"q\" (it has ps, pair, t)");
+    }
+}

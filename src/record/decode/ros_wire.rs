@@ -1,0 +1,417 @@
+//! ROS payloads read by their [`Definitions`]: ROS 2's CDR (`cdr`) and ROS 1's serialization
+//! (`ros1`), into a [`Value`] tree the topic map picks fields from.
+//!
+//! CDR (OMG XCDR version 1, what rosbag2 records): a 4-byte encapsulation header whose second
+//! byte says the byte order (0 big-endian, 1 little-endian), then the fields in order, each
+//! primitive aligned to its own size (8 at most) counted from the end of that header; a string is
+//! a `u32` length that includes the terminating NUL, then the bytes; a sequence is a `u32` count,
+//! then the elements. ROS 1: the same order, little-endian, nothing aligned, strings without NUL.
+//!
+//! Every length is checked against the bytes that remain before anything is allocated, so a
+//! corrupt count costs its message, never the process's memory.
+
+use super::ros_definitions::{Definitions, Field, FieldType, Multiplicity, Primitive};
+
+/// How the payload's bytes are laid out.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Wire {
+    Cdr,
+    Ros1,
+}
+
+/// One decoded field.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Value {
+    Bool(bool),
+    Int(i64),
+    UInt(u64),
+    Float(f64),
+    String(String),
+    /// A `uint8`/`int8`/`byte`/`char` array or sequence, kept as bytes.
+    Bytes(Vec<u8>),
+    List(Vec<Value>),
+    /// A message's fields, in definition order.
+    Message(Vec<Value>),
+}
+
+impl Value {
+    pub fn as_f64(&self) -> Option<f64> {
+        match *self {
+            Value::Int(value) => Some(value as f64),
+            Value::UInt(value) => Some(value as f64),
+            Value::Float(value) => Some(value),
+            _ => None,
+        }
+    }
+}
+
+/// Decodes one payload of the root type of `definitions`.
+pub fn decode(definitions: &Definitions, wire: Wire, payload: &[u8]) -> Result<Value, String> {
+    let mut reader = match wire {
+        Wire::Cdr => {
+            let Some(header) = payload.get(..4) else {
+                return Err(format!(
+                    "{} bytes, shorter than the 4-byte CDR encapsulation header",
+                    payload.len()
+                ));
+            };
+            let little_endian = match (header[0], header[1]) {
+                (0, 0) => false,
+                (0, 1) => true,
+                _ => {
+                    return Err(format!(
+                        "CDR encapsulation {:#04x}{:02x} is not plain CDR (big- or \
+                         little-endian); parameter lists and XCDR2 are not decoded",
+                        header[0], header[1]
+                    ))
+                }
+            };
+            Reader {
+                data: payload,
+                position: 4,
+                origin: 4,
+                little_endian,
+                aligned: true,
+            }
+        }
+        Wire::Ros1 => Reader {
+            data: payload,
+            position: 0,
+            origin: 0,
+            little_endian: true,
+            aligned: false,
+        },
+    };
+    let value = reader.message(definitions, 0)?;
+    // Trailing bytes are allowed: CDR pads messages to 4 bytes, and writers may append.
+    Ok(value)
+}
+
+struct Reader<'a> {
+    data: &'a [u8],
+    position: usize,
+    /// Where alignment is counted from: the end of the CDR encapsulation header.
+    origin: usize,
+    little_endian: bool,
+    aligned: bool,
+}
+
+impl<'a> Reader<'a> {
+    fn remaining(&self) -> usize {
+        self.data.len() - self.position
+    }
+
+    fn align(&mut self, size: usize) -> Result<(), String> {
+        if self.aligned && size > 1 {
+            let padding = (size - (self.position - self.origin) % size) % size;
+            self.take(padding)?;
+        }
+        Ok(())
+    }
+
+    fn take(&mut self, count: usize) -> Result<&'a [u8], String> {
+        if count > self.remaining() {
+            return Err(format!(
+                "the payload ends at byte {} where {count} more bytes are needed at byte {}",
+                self.data.len(),
+                self.position
+            ));
+        }
+        let bytes = &self.data[self.position..self.position + count];
+        self.position += count;
+        Ok(bytes)
+    }
+
+    fn fixed<const N: usize>(&mut self) -> Result<[u8; N], String> {
+        self.align(N)?;
+        let mut bytes: [u8; N] = self.take(N)?.try_into().expect("N bytes");
+        if self.little_endian != cfg!(target_endian = "little") {
+            bytes.reverse();
+        }
+        Ok(bytes)
+    }
+
+    fn u32(&mut self) -> Result<u32, String> {
+        Ok(u32::from_ne_bytes(self.fixed()?))
+    }
+
+    fn message(&mut self, definitions: &Definitions, index: usize) -> Result<Value, String> {
+        let fields = &definitions.types[index].fields;
+        let mut values = Vec::with_capacity(fields.len());
+        for field in fields {
+            values.push(
+                self.field(definitions, field)
+                    .map_err(|problem| format!("{}: {problem}", field.name))?,
+            );
+        }
+        Ok(Value::Message(values))
+    }
+
+    fn field(&mut self, definitions: &Definitions, field: &Field) -> Result<Value, String> {
+        let count = match field.multiplicity {
+            Multiplicity::One => return self.one(definitions, field),
+            Multiplicity::Fixed(count) => count,
+            Multiplicity::Sequence { bound } => {
+                let count = self.u32()? as usize;
+                if let Some(bound) = bound.filter(|&bound| count > bound) {
+                    return Err(format!("{count} elements in a sequence of at most {bound}"));
+                }
+                count
+            }
+        };
+        let least = least_size(definitions, field.field_type).max(1);
+        if count > self.remaining() / least {
+            return Err(format!(
+                "{count} elements of at least {least} bytes, but {} bytes remain",
+                self.remaining()
+            ));
+        }
+        if let FieldType::Primitive(Primitive::UInt8 | Primitive::Int8) = field.field_type {
+            return Ok(Value::Bytes(self.take(count)?.to_vec()));
+        }
+        let mut elements = Vec::with_capacity(count);
+        for _ in 0..count {
+            elements.push(self.one(definitions, field)?);
+        }
+        Ok(Value::List(elements))
+    }
+
+    fn one(&mut self, definitions: &Definitions, field: &Field) -> Result<Value, String> {
+        let primitive = match field.field_type {
+            FieldType::Message(index) => return self.message(definitions, index),
+            FieldType::Primitive(primitive) => primitive,
+        };
+        Ok(match primitive {
+            Primitive::Bool => Value::Bool(self.fixed::<1>()?[0] != 0),
+            Primitive::Int8 => Value::Int(i8::from_ne_bytes(self.fixed()?).into()),
+            Primitive::UInt8 => Value::UInt(u8::from_ne_bytes(self.fixed()?).into()),
+            Primitive::Int16 => Value::Int(i16::from_ne_bytes(self.fixed()?).into()),
+            Primitive::UInt16 => Value::UInt(u16::from_ne_bytes(self.fixed()?).into()),
+            Primitive::Int32 => Value::Int(i32::from_ne_bytes(self.fixed()?).into()),
+            Primitive::UInt32 => Value::UInt(self.u32()?.into()),
+            Primitive::Int64 => Value::Int(i64::from_ne_bytes(self.fixed()?)),
+            Primitive::UInt64 => Value::UInt(u64::from_ne_bytes(self.fixed()?)),
+            Primitive::Float32 => Value::Float(f32::from_ne_bytes(self.fixed()?).into()),
+            Primitive::Float64 => Value::Float(f64::from_ne_bytes(self.fixed()?)),
+            Primitive::String => Value::String(self.string(field.string_bound)?),
+        })
+    }
+
+    fn string(&mut self, bound: Option<usize>) -> Result<String, String> {
+        let length = self.u32()? as usize;
+        let mut bytes = self.take(length)?;
+        if self.aligned {
+            // CDR counts the NUL; an empty string may be written with length 0 or 1.
+            match bytes.split_last() {
+                Some((0, text)) => bytes = text,
+                Some(_) => return Err("a CDR string without its terminating NUL".into()),
+                None => {}
+            }
+        }
+        if let Some(bound) = bound.filter(|&bound| bytes.len() > bound) {
+            return Err(format!(
+                "a string of {} bytes, bounded to {bound}",
+                bytes.len()
+            ));
+        }
+        String::from_utf8(bytes.to_vec()).map_err(|_| "a string that is not UTF-8".into())
+    }
+}
+
+/// The fewest bytes one element of `field_type` takes, for checking a count against what remains.
+fn least_size(definitions: &Definitions, field_type: FieldType) -> usize {
+    least_size_at(definitions, field_type, 0)
+}
+
+fn least_size_at(definitions: &Definitions, field_type: FieldType, depth: usize) -> usize {
+    match field_type {
+        FieldType::Primitive(primitive) => primitive.size(),
+        // Resolution refuses cycles, so the depth is bounded; the guard keeps it so regardless.
+        FieldType::Message(_) if depth > 64 => 0,
+        FieldType::Message(index) => definitions.types[index]
+            .fields
+            .iter()
+            .map(|field| match field.multiplicity {
+                Multiplicity::One => least_size_at(definitions, field.field_type, depth + 1),
+                Multiplicity::Fixed(count) => {
+                    count.saturating_mul(least_size_at(definitions, field.field_type, depth + 1))
+                }
+                Multiplicity::Sequence { .. } => 4,
+            })
+            .fold(0usize, usize::saturating_add),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::ros_definitions::Dialect;
+    use super::*;
+    use proptest::prelude::*;
+
+    const POSE_STAMPED: &str = "std_msgs/Header header\ngeometry_msgs/Pose pose\n\
+        ================================================================================\n\
+        MSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id\n\
+        ================================================================================\n\
+        MSG: geometry_msgs/Pose\nPoint position\nQuaternion orientation\n\
+        ================================================================================\n\
+        MSG: geometry_msgs/Point\nfloat64 x\nfloat64 y\nfloat64 z\n\
+        ================================================================================\n\
+        MSG: geometry_msgs/Quaternion\nfloat64 x 0\nfloat64 y 0\nfloat64 z 0\nfloat64 w 1\n";
+
+    fn pose_stamped() -> Definitions {
+        Definitions::parse(
+            "geometry_msgs/msg/PoseStamped",
+            POSE_STAMPED.as_bytes(),
+            Dialect::Ros2,
+        )
+        .unwrap()
+    }
+
+    /// A PoseStamped laid out by hand from the CDR rules: stamp (8), frame_id "w" (length 2 with
+    /// the NUL, 2 bytes, then 2 bytes of padding so the first float64 sits at offset 16 of the
+    /// body, a multiple of 8), then seven float64.
+    fn pose_stamped_bytes(little: bool) -> Vec<u8> {
+        let mut bytes = vec![0, u8::from(little), 0, 0];
+        let int = |v: u32| {
+            if little {
+                v.to_le_bytes()
+            } else {
+                v.to_be_bytes()
+            }
+        };
+        let float = |v: f64| {
+            if little {
+                v.to_le_bytes()
+            } else {
+                v.to_be_bytes()
+            }
+        };
+        bytes.extend(int(12)); // sec
+        bytes.extend(int(500)); // nanosec
+        bytes.extend(int(2)); // frame_id length
+        bytes.extend(b"w\0");
+        bytes.extend([0; 2]); // body offset 14 → 16
+        for v in [1.0, -2.0, 0.25, 0.0, 0.0, 0.5f64.sqrt(), 0.5f64.sqrt()] {
+            bytes.extend(float(v));
+        }
+        bytes
+    }
+
+    #[test]
+    fn pose_stamped_in_both_byte_orders_with_8_byte_alignment() {
+        let definitions = pose_stamped();
+        for little in [true, false] {
+            let value = decode(&definitions, Wire::Cdr, &pose_stamped_bytes(little)).unwrap();
+            let Value::Message(fields) = value else {
+                panic!()
+            };
+            let Value::Message(header) = &fields[0] else {
+                panic!()
+            };
+            assert_eq!(
+                header[0],
+                Value::Message(vec![Value::Int(12), Value::UInt(500)])
+            );
+            assert_eq!(header[1], Value::String("w".into()));
+            let Value::Message(pose) = &fields[1] else {
+                panic!()
+            };
+            let Value::Message(position) = &pose[0] else {
+                panic!()
+            };
+            assert_eq!(
+                position,
+                &[Value::Float(1.0), Value::Float(-2.0), Value::Float(0.25)]
+            );
+        }
+    }
+
+    #[test]
+    fn ros1_is_packed_little_endian_with_unterminated_strings() {
+        let text = "time stamp\nstring who\nfloat32[] xs\n";
+        let definitions = Definitions::parse("rig/A", text.as_bytes(), Dialect::Ros1).unwrap();
+        let mut bytes = Vec::new();
+        bytes.extend(7u32.to_le_bytes());
+        bytes.extend(9u32.to_le_bytes());
+        bytes.extend(3u32.to_le_bytes());
+        bytes.extend(b"bob");
+        bytes.extend(2u32.to_le_bytes());
+        bytes.extend(1.5f32.to_le_bytes());
+        bytes.extend((-4.0f32).to_le_bytes());
+        let value = decode(&definitions, Wire::Ros1, &bytes).unwrap();
+        assert_eq!(
+            value,
+            Value::Message(vec![
+                Value::Message(vec![Value::UInt(7), Value::UInt(9)]),
+                Value::String("bob".into()),
+                Value::List(vec![Value::Float(1.5), Value::Float(-4.0)]),
+            ])
+        );
+    }
+
+    #[test]
+    fn an_absurd_count_is_refused_before_allocating() {
+        let definitions = Definitions::parse("rig/A", b"float64[] xs\n", Dialect::Ros2).unwrap();
+        let mut bytes = vec![0, 1, 0, 0];
+        bytes.extend(u32::MAX.to_le_bytes());
+        let error = decode(&definitions, Wire::Cdr, &bytes).unwrap_err();
+        assert!(error.contains("4294967295 elements"), "{error}");
+    }
+
+    #[test]
+    fn bounds_and_terminators_are_checked() {
+        let definitions = Definitions::parse("rig/A", b"string<=2 s\n", Dialect::Ros2).unwrap();
+        let mut long = vec![0, 1, 0, 0];
+        long.extend(4u32.to_le_bytes());
+        long.extend(b"abc\0");
+        assert!(decode(&definitions, Wire::Cdr, &long)
+            .unwrap_err()
+            .contains("bounded"));
+        let mut unterminated = vec![0, 1, 0, 0];
+        unterminated.extend(2u32.to_le_bytes());
+        unterminated.extend(b"ab");
+        assert!(decode(&definitions, Wire::Cdr, &unterminated).is_err());
+        assert!(decode(&definitions, Wire::Cdr, &[0, 2, 0, 0, 1, 0, 0, 0, 0]).is_err());
+    }
+
+    proptest! {
+        #[test]
+        fn random_bytes_never_panic(bytes in proptest::collection::vec(any::<u8>(), 0..200)) {
+            let definitions = pose_stamped();
+            let _ = decode(&definitions, Wire::Cdr, &bytes);
+            let _ = decode(&definitions, Wire::Ros1, &bytes);
+        }
+
+        #[test]
+        fn mutations_of_a_valid_message_never_panic(
+            edits in proptest::collection::vec((any::<prop::sample::Index>(), any::<u8>()), 1..8),
+            cut in any::<prop::sample::Index>(),
+            little in any::<bool>(),
+        ) {
+            let definitions = Definitions::parse(
+                "rig/A",
+                b"string[] words\nfloat64[<=3] xs\nrig/B[] bs\n===\nMSG: rig/B\nuint16 n\nstring s\n",
+                Dialect::Ros2,
+            ).unwrap();
+            let mut bytes = vec![0, u8::from(little), 0, 0];
+            let int = |v: u32| if little { v.to_le_bytes() } else { v.to_be_bytes() };
+            bytes.extend(int(1));
+            bytes.extend(int(3));
+            bytes.extend(b"hi\0\0"); // "hi", NUL, padding
+            bytes.extend(int(1));
+            bytes.extend(if little { 2.5f64.to_le_bytes() } else { 2.5f64.to_be_bytes() });
+            bytes.extend(int(1));
+            bytes.extend(if little { 7u16.to_le_bytes() } else { 7u16.to_be_bytes() });
+            bytes.extend([0, 0]);
+            bytes.extend(int(1));
+            bytes.push(0);
+            prop_assert!(decode(&definitions, Wire::Cdr, &bytes).is_ok());
+            for (place, byte) in edits {
+                let at = place.index(bytes.len());
+                bytes[at] = byte;
+            }
+            bytes.truncate(cut.index(bytes.len() + 1));
+            let _ = decode(&definitions, Wire::Cdr, &bytes);
+        }
+    }
+}

@@ -1,0 +1,853 @@
+//! The topic map (`--map rig.toml`): how a rig's own topics and message types become the
+//! contract's events (section 1), for recordings that do not use the `tgm.*` schemas, such as
+//! ROS 2 and ROS 1 bags.
+//!
+//! The map names, per signal, the topic (`{participant}` in it captures the participant id),
+//! the field of the message (`.data`, `.header.stamp`, `.pose`), an optional condition (`when`),
+//! the value names the rig uses for the contract's (`values`) and unit conversions; and the
+//! session facts the recording does not carry (id, roster in seat order, task). It is checked
+//! against each recording's topics and schemas before anything is converted ([`TopicMap::check`]):
+//! a topic that no channel matches, or a field its schema does not have, is an error naming the
+//! map's line. The README's "Topic maps" section documents the format with a full example.
+
+use super::decode::mapped::{bind_path, Leaf};
+use super::decode::ros_definitions::{Definitions, Dialect};
+use super::decode::ros_wire::Wire;
+use super::metadata;
+use super::schema::SESSION_METADATA;
+use super::summary;
+use super::wire::{self, op};
+use crate::model::{ActionKind, DecisionReason, SessionInfo};
+use serde::Deserialize;
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::Read;
+use std::path::Path;
+use toml::Spanned;
+
+/// The pairs of encodings a topic map reads, decoded from the schema text in the file.
+pub const MAPPED_ENCODINGS: &[(&str, &str, Dialect, Wire)] = &[
+    ("ros2msg", "cdr", Dialect::Ros2, Wire::Cdr),
+    ("ros1msg", "ros1", Dialect::Ros1, Wire::Ros1),
+];
+
+/// The dialect and wire format of a channel's encodings, if a map can read them.
+pub fn mapped_encoding(schema_encoding: &str, message_encoding: &str) -> Option<(Dialect, Wire)> {
+    MAPPED_ENCODINGS
+        .iter()
+        .find(|(schema, message, ..)| *schema == schema_encoding && *message == message_encoding)
+        .map(|&(_, _, dialect, wire)| (dialect, wire))
+}
+
+/// A map that cannot be used, naming the file and line.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct MapError(pub String);
+
+/// What a signal becomes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Signal {
+    // In this order on a channel that carries several, so that a speaking decision on the
+    // features topic is known before that message's audio frame is made.
+    Speaking,
+    Energy,
+    HeadPose,
+    RobotGaze,
+    DecisionPoint,
+    RobotAction,
+    TopicStart,
+}
+
+impl Signal {
+    pub fn table(self) -> &'static str {
+        match self {
+            Signal::Speaking => "speaking",
+            Signal::Energy => "energy",
+            Signal::HeadPose => "head_pose",
+            Signal::RobotGaze => "robot_gaze",
+            Signal::DecisionPoint => "decision_point",
+            Signal::RobotAction => "robot_action",
+            Signal::TopicStart => "topic_start",
+        }
+    }
+}
+
+/// How a linear energy is turned into the contract's dBFS.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EnergyUnit {
+    Dbfs,
+    /// Linear RMS of full-scale 1: 20·log10(rms), floored at [`ENERGY_FLOOR_DBFS`].
+    LinearRms,
+}
+
+/// The dBFS of a linear RMS of 0 (digital silence), which has no logarithm: below the noise floor
+/// of any 24-bit converter (−144 dBFS is its theoretical limit, real ones reach about −120).
+pub const ENERGY_FLOOR_DBFS: f64 = -120.0;
+
+/// A field path written in the map, with the line it is on.
+#[derive(Debug, Clone)]
+pub struct MapPath {
+    pub path: String,
+    pub line: usize,
+}
+
+/// `when = { field = ".kind", equals = "decision" }`.
+#[derive(Debug, Clone)]
+pub struct When {
+    pub field: MapPath,
+    pub equals: toml::Value,
+}
+
+/// One signal's rule, as the map gives it.
+#[derive(Debug, Clone)]
+pub struct Rule {
+    pub signal: Signal,
+    pub topic: TopicPattern,
+    /// The line of the signal's `topic`.
+    pub line: usize,
+    /// The message's field holding the participant id, when the topic does not capture it.
+    pub participant: Option<MapPath>,
+    pub when: Option<When>,
+    /// `None`: the MCAP log time; else a field holding a `Time` (`.header.stamp`).
+    pub time: Option<MapPath>,
+    pub fields: RuleFields,
+}
+
+#[derive(Debug, Clone)]
+pub enum RuleFields {
+    Speaking(MapPath),
+    Energy {
+        energy: MapPath,
+        unit: EnergyUnit,
+        /// The pitch field of the same message and the Hz per unit of it.
+        pitch: Option<(MapPath, f64)>,
+    },
+    HeadPose(MapPath),
+    RobotGaze(MapPath),
+    DecisionPoint {
+        field: MapPath,
+        values: BTreeMap<String, DecisionReason>,
+    },
+    RobotAction {
+        who: MapPath,
+        what: MapPath,
+        utterance: Option<MapPath>,
+        values: BTreeMap<String, ActionKind>,
+    },
+    TopicStart(MapPath),
+}
+
+/// A topic name, possibly with one `{participant}` in it.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct TopicPattern {
+    pub text: String,
+    /// The text before and after `{participant}`, when there is one.
+    capture: Option<(String, String)>,
+}
+
+/// What a pattern says of a topic name.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum TopicMatch<'a> {
+    No,
+    Exact,
+    /// The captured participant id.
+    Participant(&'a str),
+}
+
+impl TopicPattern {
+    fn new(text: &str) -> Result<TopicPattern, String> {
+        const CAPTURE: &str = "{participant}";
+        let capture = match text.split_once(CAPTURE) {
+            None => None,
+            Some((before, after)) if !after.contains(CAPTURE) => {
+                Some((before.to_string(), after.to_string()))
+            }
+            Some(_) => return Err(format!("{text:?} has {CAPTURE} more than once")),
+        };
+        if text.replace(CAPTURE, "").contains(['{', '}']) {
+            return Err(format!("{text:?}: the only capture is {CAPTURE}"));
+        }
+        Ok(TopicPattern {
+            text: text.to_string(),
+            capture,
+        })
+    }
+
+    pub fn captures(&self) -> bool {
+        self.capture.is_some()
+    }
+
+    pub fn matches<'a>(&self, topic: &'a str) -> TopicMatch<'a> {
+        match &self.capture {
+            None if topic == self.text => TopicMatch::Exact,
+            None => TopicMatch::No,
+            Some((before, after)) => match topic
+                .strip_prefix(before.as_str())
+                .and_then(|rest| rest.strip_suffix(after.as_str()))
+            {
+                Some(id) if !id.is_empty() && !id.contains('/') => TopicMatch::Participant(id),
+                _ => TopicMatch::No,
+            },
+        }
+    }
+}
+
+/// A parsed, checked topic map.
+#[derive(Debug, Clone)]
+pub struct TopicMap {
+    /// The map file, as errors name it.
+    pub name: String,
+    /// The session facts; an empty `session_id` means the recording's file name (without
+    /// `.mcap`) is the id, so one map serves every session of a rig.
+    pub session: SessionInfo,
+    /// Rig ids (as topics and fields give them) → roster ids.
+    pub aliases: BTreeMap<String, String>,
+    pub rules: Vec<Rule>,
+    /// The map's text and its BLAKE3, for the manifest.
+    pub text: String,
+    pub blake3: String,
+}
+
+/// What every signal table may say besides its fields (each table repeats them: serde's
+/// `flatten` would lose both `deny_unknown_fields` and the spans that name lines).
+struct Common {
+    topic: Spanned<String>,
+    participant: Option<Spanned<String>>,
+    when: Option<WhenTable>,
+    time: Option<Spanned<String>>,
+}
+
+macro_rules! common {
+    ($table:expr) => {
+        Common {
+            topic: $table.topic,
+            participant: $table.participant,
+            when: $table.when,
+            time: $table.time,
+        }
+    };
+}
+
+impl TopicMap {
+    pub fn read(path: &Path) -> Result<TopicMap, MapError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|error| MapError(format!("reading the map {}: {error}", path.display())))?;
+        TopicMap::parse(&path.display().to_string(), &text)
+    }
+
+    pub fn parse(name: &str, text: &str) -> Result<TopicMap, MapError> {
+        let file: MapFile =
+            toml::from_str(text).map_err(|error| MapError(format!("{name}: {error}")))?;
+        let line_of = |span: std::ops::Range<usize>| line_at(text, span.start);
+        let at = |line: usize, problem: String| MapError(format!("{name} line {line}: {problem}"));
+        let session = SessionInfo {
+            session_id: file.session.id.unwrap_or_default(),
+            participants: file.session.participants,
+            task: file.session.task,
+            site: file.session.site,
+        };
+        let checked = SessionInfo {
+            session_id: "the file name".into(),
+            ..session.clone()
+        };
+        metadata::check(&checked)
+            .map_err(|problem| MapError(format!("{name} [session]: {problem}")))?;
+        for (alias, id) in &file.session.aliases {
+            if session.node_index(id).is_none() {
+                return Err(MapError(format!(
+                    "{name} [session.aliases]: {alias:?} names {id:?}, who is not in participants"
+                )));
+            }
+        }
+        let path = |spanned: Spanned<String>| MapPath {
+            line: line_of(spanned.span()),
+            path: spanned.into_inner(),
+        };
+        let mut rules = Vec::new();
+        let mut push =
+            |signal: Signal, common: Common, fields: RuleFields| -> Result<(), MapError> {
+                let line = line_of(common.topic.span());
+                let topic = TopicPattern::new(common.topic.get_ref()).map_err(|p| at(line, p))?;
+                let per_person =
+                    matches!(signal, Signal::Speaking | Signal::Energy | Signal::HeadPose);
+                let participant = common.participant.map(path);
+                let table = signal.table();
+                match (per_person, topic.captures(), &participant) {
+                    (true, false, None) => {
+                        let advice = "put {participant} in the topic or name the field with \
+                                      `participant`";
+                        return Err(at(line, format!("[{table}] is per participant: {advice}")));
+                    }
+                    (true, true, Some(field)) => {
+                        return Err(at(
+                            field.line,
+                            "the topic captures the participant already".into(),
+                        ))
+                    }
+                    (false, true, _) | (false, _, Some(_)) => {
+                        return Err(at(line, format!("[{table}] is not per participant")))
+                    }
+                    _ => {}
+                }
+                let when = common.when.map(|when| When {
+                    field: path(when.field),
+                    equals: when.equals,
+                });
+                rules.push(Rule {
+                    signal,
+                    topic,
+                    line,
+                    participant,
+                    when,
+                    time: common.time.map(path).filter(|time| time.path != "log_time"),
+                    fields,
+                });
+                Ok(())
+            };
+        if let Some(table) = file.speaking {
+            push(
+                Signal::Speaking,
+                common!(table),
+                RuleFields::Speaking(path(table.field)),
+            )?;
+        }
+        if let Some(table) = file.energy {
+            let pitch = match file.pitch {
+                None => None,
+                Some(pitch) => {
+                    let line = line_of(pitch.topic.span());
+                    if pitch.topic.get_ref() != table.topic.get_ref() {
+                        return Err(at(
+                            line,
+                            "[pitch] must be on the topic of [energy] (an audio frame is one \
+                             message with both)"
+                                .into(),
+                        ));
+                    }
+                    let scale = pitch.scale.unwrap_or(1.0);
+                    if !(scale.is_finite() && scale > 0.0) {
+                        return Err(at(line, format!("pitch scale {scale} is not positive")));
+                    }
+                    Some((path(pitch.field), scale))
+                }
+            };
+            let unit = table.unit.unwrap_or(EnergyUnit::Dbfs);
+            let energy = path(table.field);
+            push(
+                Signal::Energy,
+                common!(table),
+                RuleFields::Energy {
+                    energy,
+                    unit,
+                    pitch,
+                },
+            )?;
+        } else if let Some(pitch) = file.pitch {
+            return Err(at(
+                line_of(pitch.topic.span()),
+                "[pitch] without [energy]: audio frames come from the energy topic".into(),
+            ));
+        }
+        if let Some(table) = file.head_pose {
+            push(
+                Signal::HeadPose,
+                common!(table),
+                RuleFields::HeadPose(path(table.field)),
+            )?;
+        }
+        if let Some(table) = file.robot_gaze {
+            push(
+                Signal::RobotGaze,
+                common!(table),
+                RuleFields::RobotGaze(path(table.field)),
+            )?;
+        }
+        if let Some(table) = file.decision_point {
+            let mut values = BTreeMap::new();
+            for (rig, ours) in table.values {
+                let reason = match ours.get_ref().as_str() {
+                    "robot_turn" => DecisionReason::RobotTurn,
+                    "participant_turn" => DecisionReason::ParticipantTurn,
+                    other => {
+                        return Err(at(
+                            line_of(ours.span()),
+                            format!("{other:?} is not a reason (robot_turn, participant_turn)"),
+                        ))
+                    }
+                };
+                values.insert(rig, reason);
+            }
+            let field = path(table.field);
+            push(
+                Signal::DecisionPoint,
+                common!(table),
+                RuleFields::DecisionPoint { field, values },
+            )?;
+        }
+        if let Some(table) = file.robot_action {
+            let mut values = BTreeMap::new();
+            for (rig, ours) in table.values {
+                let Some(action) = ActionKind::from_name(ours.get_ref()) else {
+                    return Err(at(
+                        line_of(ours.span()),
+                        format!(
+                            "{:?} is not an action (look, opinion, ideas, concerns, topic)",
+                            ours.get_ref()
+                        ),
+                    ));
+                };
+                values.insert(rig, action);
+            }
+            let fields = RuleFields::RobotAction {
+                who: path(table.who),
+                what: path(table.what),
+                utterance: table.utterance.map(path),
+                values,
+            };
+            push(Signal::RobotAction, common!(table), fields)?;
+        }
+        if let Some(table) = file.topic_start {
+            push(
+                Signal::TopicStart,
+                common!(table),
+                RuleFields::TopicStart(path(table.field)),
+            )?;
+        }
+        if rules.is_empty() {
+            return Err(MapError(format!("{name}: the map maps no signal")));
+        }
+        Ok(TopicMap {
+            name: name.to_string(),
+            session,
+            aliases: file.session.aliases,
+            rules,
+            text: text.to_string(),
+            blake3: blake3::hash(text.as_bytes()).to_hex().to_string(),
+        })
+    }
+
+    /// The session facts of `recording`.
+    pub fn session_of(&self, recording: &Path) -> SessionInfo {
+        let mut session = self.session.clone();
+        if session.session_id.is_empty() {
+            let stem = recording.file_stem().unwrap_or(recording.as_os_str());
+            session.session_id = stem.to_string_lossy().into_owned();
+        }
+        session
+    }
+
+    /// The roster id of a rig's participant id (through the aliases).
+    pub fn roster_id<'a>(&'a self, rig_id: &'a str) -> &'a str {
+        self.aliases.get(rig_id).map_or(rig_id, String::as_str)
+    }
+
+    /// Checks the map against a recording's channels and schemas, before anything is converted:
+    /// every rule's topic must match a channel whose encodings a map reads, and every field must
+    /// be in that channel's schema, of a type the signal can use.
+    pub fn check(&self, recording: &Path) -> Result<(), MapError> {
+        let channels = channel_definitions(recording)
+            .map_err(|error| MapError(format!("reading {}: {error}", recording.display())))?;
+        let file = recording.display();
+        for rule in &self.rules {
+            let at = |line: usize, problem: String| {
+                MapError(format!("{} line {line}: {problem} ({file})", self.name))
+            };
+            let matching: Vec<&ChannelDefinition> = channels
+                .iter()
+                .filter(|channel| rule.topic.matches(&channel.topic) != TopicMatch::No)
+                .collect();
+            if matching.is_empty() {
+                let topics: Vec<&str> = channels.iter().map(|c| c.topic.as_str()).collect();
+                return Err(at(
+                    rule.line,
+                    format!(
+                        "[{}] topic {:?} matches no channel of the recording (it has {})",
+                        rule.signal.table(),
+                        rule.topic.text,
+                        if topics.is_empty() {
+                            "none".into()
+                        } else {
+                            topics.join(", ")
+                        }
+                    ),
+                ));
+            }
+            for channel in matching {
+                let Some((dialect, _)) =
+                    mapped_encoding(&channel.schema_encoding, &channel.message_encoding)
+                else {
+                    return Err(at(
+                        rule.line,
+                        format!(
+                            "topic {} has schema encoding {:?} and message encoding {:?}; a map \
+                             reads {}",
+                            channel.topic,
+                            channel.schema_encoding,
+                            channel.message_encoding,
+                            mapped_encodings()
+                        ),
+                    ));
+                };
+                let definitions =
+                    Definitions::parse(&channel.schema_name, &channel.schema_data, dialect)
+                        .map_err(|problem| {
+                            at(
+                                rule.line,
+                                format!(
+                                    "the schema {} of topic {}: {problem}",
+                                    channel.schema_name, channel.topic
+                                ),
+                            )
+                        })?;
+                for (path, leaf) in rule.paths() {
+                    bind_path(&definitions, &path.path, leaf).map_err(|problem| {
+                        at(
+                            path.line,
+                            format!("field {} on topic {}: {problem}", path.path, channel.topic),
+                        )
+                    })?;
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Rule {
+    /// Every field the rule reads, with what it must hold.
+    pub fn paths(&self) -> Vec<(&MapPath, Leaf)> {
+        let mut paths = Vec::new();
+        if let Some(participant) = &self.participant {
+            paths.push((participant, Leaf::Text));
+        }
+        if let Some(when) = &self.when {
+            paths.push((&when.field, Leaf::Any));
+        }
+        if let Some(time) = &self.time {
+            paths.push((time, Leaf::Time));
+        }
+        match &self.fields {
+            RuleFields::Speaking(field) => paths.push((field, Leaf::Bool)),
+            RuleFields::Energy { energy, pitch, .. } => {
+                paths.push((energy, Leaf::Number));
+                if let Some((pitch, _)) = pitch {
+                    paths.push((pitch, Leaf::Number));
+                }
+            }
+            RuleFields::HeadPose(field) => paths.push((field, Leaf::Pose)),
+            RuleFields::RobotGaze(field)
+            | RuleFields::TopicStart(field)
+            | RuleFields::DecisionPoint { field, .. } => paths.push((field, Leaf::Text)),
+            RuleFields::RobotAction {
+                who,
+                what,
+                utterance,
+                ..
+            } => {
+                paths.push((who, Leaf::Text));
+                paths.push((what, Leaf::Text));
+                if let Some(utterance) = utterance {
+                    paths.push((utterance, Leaf::Text));
+                }
+            }
+        }
+        paths
+    }
+}
+
+fn mapped_encodings() -> String {
+    MAPPED_ENCODINGS
+        .iter()
+        .map(|(schema, message, ..)| format!("{schema:?} with {message:?}"))
+        .collect::<Vec<_>>()
+        .join(" or ")
+}
+
+/// The 1-based line of byte `offset` of `text`.
+fn line_at(text: &str, offset: usize) -> usize {
+    1 + text.as_bytes()[..offset.min(text.len())]
+        .iter()
+        .filter(|&&b| b == b'\n')
+        .count()
+}
+
+/// One channel a recording defines, with its schema.
+#[derive(Debug, Clone)]
+pub struct ChannelDefinition {
+    pub topic: String,
+    pub message_encoding: String,
+    pub schema_name: String,
+    pub schema_encoding: String,
+    pub schema_data: Vec<u8>,
+}
+
+/// The channels a recording defines: from its summary section when it has one (one read of the
+/// file's tail), else from a pass over its records (chunks decompressed). Damage ends the pass
+/// quietly with what was found: the replay reports it.
+pub fn channel_definitions(path: &Path) -> std::io::Result<Vec<ChannelDefinition>> {
+    super::reader::require_regular_file(path)?;
+    let mut file = File::open(path)?;
+    let length = file.metadata()?.len();
+    let facts = summary::read(&mut file, length, SESSION_METADATA)?;
+    let mut records: Vec<(u8, Vec<u8>)> = Vec::new();
+    if facts.has_summary && !facts.definitions.is_empty() {
+        records.extend(
+            facts
+                .definitions
+                .iter()
+                .map(|(opcode, _, body)| (*opcode, body.clone())),
+        );
+    } else {
+        let file = File::open(path)?;
+        scan_definitions(file, &mut records);
+    }
+    let mut schemas: BTreeMap<u16, (String, String, Vec<u8>)> = BTreeMap::new();
+    let mut channels = Vec::new();
+    for (opcode, body) in &records {
+        if *opcode == op::SCHEMA {
+            if let Ok(schema) = wire::schema(body) {
+                schemas.entry(schema.id).or_insert_with(|| {
+                    (
+                        schema.name.into(),
+                        schema.encoding.into(),
+                        schema.data.to_vec(),
+                    )
+                });
+            }
+        }
+    }
+    for (opcode, body) in &records {
+        if *opcode == op::CHANNEL {
+            if let Ok(channel) = wire::channel(body) {
+                let (schema_name, schema_encoding, schema_data) =
+                    schemas.get(&channel.schema_id).cloned().unwrap_or_default();
+                channels.push(ChannelDefinition {
+                    topic: channel.topic.into(),
+                    message_encoding: channel.message_encoding.into(),
+                    schema_name,
+                    schema_encoding,
+                    schema_data,
+                });
+            }
+        }
+    }
+    Ok(channels)
+}
+
+/// Schema and channel records of a file without a summary, chunks included.
+fn scan_definitions(mut file: File, records: &mut Vec<(u8, Vec<u8>)>) {
+    let mut reader = mcap::sans_io::LinearReader::new();
+    while let Some(event) = reader.next_event() {
+        match event {
+            Ok(mcap::sans_io::LinearReadEvent::ReadRequest(wanted)) => {
+                let buffer = reader.insert(wanted);
+                match file.read(buffer) {
+                    Ok(read) => reader.notify_read(read),
+                    Err(_) => return,
+                }
+            }
+            Ok(mcap::sans_io::LinearReadEvent::Record { data, opcode }) => {
+                if opcode == op::SCHEMA || opcode == op::CHANNEL {
+                    records.push((opcode, data.to_vec()));
+                }
+            }
+            Err(_) => return,
+        }
+    }
+}
+
+// The map's TOML, as written. Each signal has its own table type, so a key that means nothing
+// for a signal is refused by name.
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct MapFile {
+    session: SessionTable,
+    speaking: Option<FieldTable>,
+    energy: Option<EnergyTable>,
+    pitch: Option<PitchTable>,
+    head_pose: Option<FieldTable>,
+    robot_gaze: Option<FieldTable>,
+    decision_point: Option<ValuesTable>,
+    robot_action: Option<ActionTable>,
+    topic_start: Option<FieldTable>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SessionTable {
+    /// Absent: the recording's file name.
+    id: Option<String>,
+    /// In seat order.
+    participants: Vec<String>,
+    task: Option<String>,
+    site: Option<String>,
+    #[serde(default)]
+    aliases: BTreeMap<String, String>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct WhenTable {
+    field: Spanned<String>,
+    equals: toml::Value,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FieldTable {
+    topic: Spanned<String>,
+    participant: Option<Spanned<String>>,
+    when: Option<WhenTable>,
+    time: Option<Spanned<String>>,
+    field: Spanned<String>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct EnergyTable {
+    topic: Spanned<String>,
+    participant: Option<Spanned<String>>,
+    when: Option<WhenTable>,
+    time: Option<Spanned<String>>,
+    field: Spanned<String>,
+    unit: Option<EnergyUnit>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PitchTable {
+    topic: Spanned<String>,
+    field: Spanned<String>,
+    /// Hz per unit of the field (ROS4HRI normalises pitch to 500 Hz: scale 500).
+    scale: Option<f64>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ValuesTable {
+    topic: Spanned<String>,
+    participant: Option<Spanned<String>>,
+    when: Option<WhenTable>,
+    time: Option<Spanned<String>>,
+    field: Spanned<String>,
+    #[serde(default)]
+    values: BTreeMap<String, Spanned<String>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ActionTable {
+    topic: Spanned<String>,
+    participant: Option<Spanned<String>>,
+    when: Option<WhenTable>,
+    time: Option<Spanned<String>>,
+    who: Spanned<String>,
+    what: Spanned<String>,
+    utterance: Option<Spanned<String>>,
+    #[serde(default)]
+    values: BTreeMap<String, Spanned<String>>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MAP: &str = r#"[session]
+id = "s1"
+participants = ["ann", "bo"]
+
+[speaking]
+topic = "/voice/{participant}/speaking"
+field = ".data"
+
+[energy]
+topic = "/voice/{participant}/features"
+field = ".rms"
+unit = "linear_rms"
+
+[pitch]
+topic = "/voice/{participant}/features"
+field = ".pitch"
+scale = 500.0
+
+[robot_action]
+topic = "/robot/events"
+when = { field = ".kind", equals = "action" }
+who = ".target"
+what = ".name"
+values = { ask_opinion = "opinion" }
+"#;
+
+    #[test]
+    fn a_map_parses_with_its_lines() {
+        let map = TopicMap::parse("rig.toml", MAP).unwrap();
+        assert_eq!(map.session.participants, ["ann", "bo"]);
+        let lines: Vec<(Signal, usize)> = map.rules.iter().map(|r| (r.signal, r.line)).collect();
+        assert_eq!(
+            lines,
+            [
+                (Signal::Speaking, 6),
+                (Signal::Energy, 10),
+                (Signal::RobotAction, 20)
+            ]
+        );
+        let RuleFields::Energy {
+            pitch: Some((pitch, scale)),
+            ..
+        } = &map.rules[1].fields
+        else {
+            panic!("{:?}", map.rules[1].fields)
+        };
+        assert_eq!(
+            (pitch.path.as_str(), pitch.line, *scale),
+            (".pitch", 16, 500.0)
+        );
+        assert_eq!(map.rules[2].when.as_ref().unwrap().field.line, 21);
+    }
+
+    #[test]
+    fn bad_maps_name_the_line() {
+        let wrong_action = MAP.replace("\"opinion\"", "\"dance\"");
+        let error = TopicMap::parse("rig.toml", &wrong_action)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            error.starts_with("rig.toml line 24: \"dance\" is not an action"),
+            "{error}"
+        );
+        let unknown_key = MAP.replace("unit = ", "units = ");
+        let error = TopicMap::parse("rig.toml", &unknown_key)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            error.contains("units") && error.contains("line 12"),
+            "{error}"
+        );
+        let no_capture = MAP.replace("/voice/{participant}/speaking", "/voice/speaking");
+        let error = TopicMap::parse("rig.toml", &no_capture)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            error.starts_with("rig.toml line 6: [speaking] is per participant"),
+            "{error}"
+        );
+    }
+
+    #[test]
+    fn topic_patterns_capture_one_segment() {
+        let pattern = TopicPattern::new("/voice/{participant}/features").unwrap();
+        assert_eq!(
+            pattern.matches("/voice/ann/features"),
+            TopicMatch::Participant("ann")
+        );
+        assert_eq!(pattern.matches("/voice/a/b/features"), TopicMatch::No);
+        assert_eq!(pattern.matches("/voice//features"), TopicMatch::No);
+        assert_eq!(
+            TopicPattern::new("/tf").unwrap().matches("/tf"),
+            TopicMatch::Exact
+        );
+        assert!(TopicPattern::new("/{id}/x").is_err());
+    }
+}

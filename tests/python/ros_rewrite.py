@@ -1,0 +1,214 @@
+"""Rewrite a tgm recording (JSON messages, `tgm.*` schemas) as a ROS 2 or ROS 1 rig would record
+it.
+
+An independent writer for tests/ros.rs: the messages are serialised by Foxglove's Python
+writers, `mcap-ros2-support` (CDR) and `mcap-ros1-support` (ROS 1, through its vendored genpy),
+not by anything in tgm, with rig-like types and topics that tests/data/rig.toml maps back onto
+the contract (the same map serves both: the field names are the same):
+
+- per participant `/rig/voice/<id>/is_speaking` (`std_msgs/msg/Bool`) and
+  `/rig/voice/<id>/features` (`rig_msgs/msg/VoiceFeatures`: float32 `rms`, linear of full scale 1,
+  and float32 `pitch`, normalised to 500 Hz, 0 when unvoiced);
+- per participant `/rig/heads/<id>/pose` (`geometry_msgs/msg/PoseStamped`, stamped with the log
+  time);
+- `/rig/robot/gaze_target` (`std_msgs/msg/String`, empty for nobody);
+- `/rig/robot/events` (`rig_msgs/msg/RobotEvent`): decisions, actions and topics in the rig's own
+  words, told apart by `kind`.
+
+The session facts are not written: the map carries them, as a rig's recordings do not.
+
+Usage: python3 ros_rewrite.py ros2|ros1 IN.mcap OUT.mcap
+"""
+
+import json
+import sys
+
+from mcap.reader import make_reader
+
+SEPARATOR = "=" * 80 + "\n"
+
+BOOL = "bool data\n"
+STRING = "string data\n"
+VOICE = "float32 rms\nfloat32 pitch\n"
+POSE_STAMPED = (
+    "std_msgs/Header header\ngeometry_msgs/Pose pose\n"
+    + SEPARATOR
+    + "MSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id\n"
+    + SEPARATOR
+    + "MSG: geometry_msgs/Pose\nPoint position\nQuaternion orientation\n"
+    + SEPARATOR
+    + "MSG: geometry_msgs/Point\nfloat64 x\nfloat64 y\nfloat64 z\n"
+    + SEPARATOR
+    + "MSG: geometry_msgs/Quaternion\nfloat64 x 0\nfloat64 y 0\nfloat64 z 0\nfloat64 w 1\n"
+)
+# A bounded string (ROS 2 only) and a fixed array, so the test covers both.
+ROBOT_EVENT = (
+    "builtin_interfaces/Time stamp\nstring<=16 kind\nstring reason\nstring target\n"
+    "string action\nstring utterance\nstring question\nuint8[4] spare\n"
+)
+
+# ROS 1 spells the header and the time its own way (`Header` has a `seq`, `time` is built in).
+ROS1_POSE_STAMPED = (
+    "Header header\ngeometry_msgs/Pose pose\n"
+    + SEPARATOR
+    + "MSG: std_msgs/Header\nuint32 seq\ntime stamp\nstring frame_id\n"
+    + SEPARATOR
+    + "MSG: geometry_msgs/Pose\nPoint position\nQuaternion orientation\n"
+    + SEPARATOR
+    + "MSG: geometry_msgs/Point\nfloat64 x\nfloat64 y\nfloat64 z\n"
+    + SEPARATOR
+    + "MSG: geometry_msgs/Quaternion\nfloat64 x\nfloat64 y\nfloat64 z\nfloat64 w\n"
+)
+ROS1_ROBOT_EVENT = (
+    "time stamp\nstring kind\nstring reason\nstring target\n"
+    "string action\nstring utterance\nstring question\nuint8[4] spare\n"
+)
+
+DEFINITIONS = {
+    "ros2": {
+        "bool": ("std_msgs/msg/Bool", BOOL),
+        "string": ("std_msgs/msg/String", STRING),
+        "voice": ("rig_msgs/msg/VoiceFeatures", VOICE),
+        "pose": ("geometry_msgs/msg/PoseStamped", POSE_STAMPED),
+        "event": ("rig_msgs/msg/RobotEvent", ROBOT_EVENT),
+    },
+    "ros1": {
+        "bool": ("std_msgs/Bool", BOOL),
+        "string": ("std_msgs/String", STRING),
+        "voice": ("rig_msgs/VoiceFeatures", VOICE),
+        "pose": ("geometry_msgs/PoseStamped", ROS1_POSE_STAMPED),
+        "event": ("rig_msgs/RobotEvent", ROS1_ROBOT_EVENT),
+    },
+}
+
+
+class Ros2:
+    def __init__(self, output):
+        from mcap_ros2.writer import Writer
+
+        self.writer = Writer(output)
+        self.schemas = {
+            key: self.writer.register_msgdef(name, text)
+            for key, (name, text) in DEFINITIONS["ros2"].items()
+        }
+
+    def write(self, topic, schema, message, log_time):
+        self.writer.write_message(
+            topic, self.schemas[schema], message, log_time=log_time, publish_time=log_time
+        )
+
+    def finish(self):
+        self.writer.finish()
+
+
+class Ros1:
+    """Messages as genpy objects made from the definitions, serialised by genpy."""
+
+    def __init__(self, output):
+        from mcap_ros1._vendor.genpy.dynamic import generate_dynamic
+        from mcap_ros1.writer import Writer
+
+        self.writer = Writer(output)
+        self.classes = {
+            key: generate_dynamic(name, text)[name]
+            for key, (name, text) in DEFINITIONS["ros1"].items()
+        }
+
+    def write(self, topic, schema, message, log_time):
+        instance = self.classes[schema]()
+        fill(instance, ros1_fields(message))
+        self.writer.write_message(topic, instance, log_time=log_time, publish_time=log_time)
+
+    def finish(self):
+        self.writer.finish()
+
+
+def ros1_fields(message):
+    """ROS 2 field names as ROS 1 has them: `sec`/`nanosec` are `secs`/`nsecs`."""
+    if not isinstance(message, dict):
+        return message
+    if set(message) == {"sec", "nanosec"}:
+        return {"secs": message["sec"], "nsecs": message["nanosec"]}
+    return {name: ros1_fields(value) for name, value in message.items()}
+
+
+def fill(instance, fields):
+    for name, value in fields.items():
+        if isinstance(value, dict):
+            fill(getattr(instance, name), value)
+        else:
+            setattr(instance, name, bytes(value) if name == "spare" else value)
+
+REASONS = {"robot_turn": "robot", "participant_turn": "human"}
+ACTIONS = {
+    "look": "look_at",
+    "opinion": "ask_opinion",
+    "ideas": "ask_ideas",
+    "concerns": "ask_concerns",
+    "topic": "new_topic",
+}
+
+
+def stamp(log_time):
+    return {"sec": log_time // 1_000_000_000, "nanosec": log_time % 1_000_000_000}
+
+
+def main(ros, source, destination):
+    with open(source, "rb") as input_file, open(destination, "wb") as output_file:
+        reader = make_reader(input_file)
+        writer = {"ros2": Ros2, "ros1": Ros1}[ros](output_file)
+        write = writer.write
+
+        def event(log_time, **fields):
+            message = {
+                "stamp": stamp(log_time),
+                "kind": "",
+                "reason": "",
+                "target": "",
+                "action": "",
+                "utterance": "",
+                "question": "",
+                "spare": [0, 0, 0, 0],
+            }
+            message.update(fields)
+            write("/rig/robot/events", "event", message, log_time)
+
+        for schema, _channel, message in reader.iter_messages(log_time_order=False):
+            payload = json.loads(message.data)
+            time = message.log_time
+            if schema.name == "tgm.AudioFeatures":
+                person = payload["participant"]
+                write(f"/rig/voice/{person}/is_speaking", "bool", {"data": payload["speaking"]}, time)
+                pitch = payload["pitch"]
+                features = {
+                    "rms": 10.0 ** (payload["energy"] / 20.0),
+                    "pitch": 0.0 if pitch is None else pitch / 500.0,
+                }
+                write(f"/rig/voice/{person}/features", "voice", features, time)
+            elif schema.name == "tgm.HeadPoses":
+                for head in payload["heads"]:
+                    pose = {
+                        "header": {"stamp": stamp(time), "frame_id": "world"},
+                        "pose": {"position": head["position"], "orientation": head["orientation"]},
+                    }
+                    write(f"/rig/heads/{head['participant']}/pose", "pose", pose, time)
+            elif schema.name == "tgm.RobotGaze":
+                target = payload["target"] or ""
+                write("/rig/robot/gaze_target", "string", {"data": target}, time)
+            elif schema.name == "tgm.DecisionPoint":
+                event(time, kind="decision", reason=REASONS[payload["reason"]])
+            elif schema.name == "tgm.RobotAction":
+                event(
+                    time,
+                    kind="action",
+                    target=payload["who"],
+                    action=ACTIONS[payload["what"]],
+                    utterance=payload["utterance"] or "",
+                )
+            elif schema.name == "tgm.Topic":
+                event(time, kind="topic", question=payload["question"])
+        writer.finish()
+
+
+if __name__ == "__main__":
+    main(sys.argv[1], sys.argv[2], sys.argv[3])
