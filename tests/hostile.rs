@@ -148,10 +148,7 @@ fn a_fifo_met_in_a_folder_is_skipped_with_a_warning_and_a_symlink_to_a_file_is_r
 /// Rewrites a recording with Python's `mcap` writer (zstd chunks of 16 KiB; `none` compression
 /// for the modes that patch chunk bytes), or damages it in place, and prints facts as JSON.
 /// Modes: `copy`; `second_half_first` (the later half of the messages, by log time, written
-/// before the earlier half, a chunk boundary between them); `quarters_back_to_front` (the
-/// messages in four quarters of the session, each quarter as two sets of chunks, one for the
-/// channels with even ids and one for the odd, which overlap in time; the last quarter written
-/// first); `one_at_zero` (the first message
+/// before the earlier half, a chunk boundary between them); `one_at_zero` (the first message
 /// moved to log time 0); `decade` (the later half moved ten years on); `topics_from_zero`
 /// (each `tgm.Topic` index one less); `unknown_opcode` (uncompressed chunks, then one message
 /// inside the middle chunk given opcode 0x42, with the chunk and data CRCs made to match);
@@ -213,19 +210,11 @@ with open(target, "wb") as stream:
         writer.add_metadata(name, entries)
     schemas = {s.id: writer.register_schema(s.name, s.encoding, s.data) for s in summary.schemas.values()}
     channels = {c.id: writer.register_channel(c.topic, c.message_encoding, schemas[c.schema_id], dict(c.metadata)) for c in summary.channels.values()}
-    if mode == "second_half_first":
-        blocks = [messages[half:], messages[:half]]
-    elif mode == "quarters_back_to_front":
-        span = messages[-1][1] - first + 1
-        quarter = lambda t: min(3, (t - first) * 4 // span)
-        blocks = [[m for m in messages if quarter(m[1]) == q and m[0] % 2 == parity]
-                  for q in reversed(range(4)) for parity in (0, 1)]
-    else:
-        blocks = [messages]
-    for block in blocks:
-        for c, t, p, d in block:
-            writer.add_message(channels[c], t, d, p)
-        writer.flush()
+    order = messages[half:] + messages[:half] if mode == "second_half_first" else messages
+    for i, (c, t, p, d) in enumerate(order):
+        if mode == "second_half_first" and i == len(messages) - half:
+            writer.flush()
+        writer.add_message(channels[c], t, d, p)
     writer.finish()
 facts = {"messages": len(messages), "first": first}
 
@@ -504,30 +493,27 @@ fn chunks_written_out_of_log_time_order_read_like_the_same_file_in_order() {
     let dir = tempfile::tempdir().expect("tempdir");
     let simulated = simulate(dir.path(), "3");
     let in_order = dir.path().join("in-order.mcap");
+    let swapped = dir.path().join("second-half-first.mcap");
     python_rewrite(&simulated, &in_order, &["copy"]);
+    let facts = python_rewrite(&simulated, &swapped, &["second_half_first"]);
+    let total = facts["messages"].as_u64().expect("count");
     let (code, expected) = inspect_json(&in_order);
     assert_eq!((code, counts(&expected)), (0, vec![]));
+    let (code, report) = inspect_json(&swapped);
+    assert_eq!((code, counts(&report)), (0, vec![]), "{report}");
+    assert_eq!(report["messages_read"], total);
+    assert_eq!(report["messages_used"], total);
+    let duration = report["duration_s"].as_f64().expect("duration");
+    assert!((179.0..=180.0).contains(&duration), "{duration} s");
+    assert_eq!(report["duration_s"], expected["duration_s"]);
+    assert_eq!(report["topics"], expected["topics"]);
+
     let (code, _) = convert_one(&in_order, &dir.path().join("in-order"));
     assert_eq!(code, 0);
-    // Disjoint halves, and quarters whose chunks overlap in time (the two sets of channels).
-    for mode in ["second_half_first", "quarters_back_to_front"] {
-        let rewritten = dir.path().join(format!("{mode}.mcap"));
-        let facts = python_rewrite(&simulated, &rewritten, &[mode]);
-        let total = facts["messages"].as_u64().expect("count");
-        let (code, report) = inspect_json(&rewritten);
-        assert_eq!((code, counts(&report)), (0, vec![]), "{mode}: {report}");
-        assert_eq!(report["messages_read"], total, "{mode}");
-        assert_eq!(report["messages_used"], total, "{mode}");
-        let duration = report["duration_s"].as_f64().expect("duration");
-        assert!((179.0..=180.0).contains(&duration), "{mode}: {duration} s");
-        assert_eq!(report["duration_s"], expected["duration_s"], "{mode}");
-        assert_eq!(report["topics"], expected["topics"], "{mode}");
-        let (code, manifest) = convert_one(&rewritten, &dir.path().join(mode));
-        assert_eq!(code, 0, "{mode}: {manifest}");
-        assert_eq!(
-            table_bytes(&dir.path().join(mode)),
-            table_bytes(&dir.path().join("in-order")),
-            "{mode}"
-        );
-    }
+    let (code, manifest) = convert_one(&swapped, &dir.path().join("swapped"));
+    assert_eq!(code, 0, "{manifest}");
+    assert_eq!(
+        table_bytes(&dir.path().join("swapped")),
+        table_bytes(&dir.path().join("in-order"))
+    );
 }

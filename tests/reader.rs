@@ -336,35 +336,6 @@ fn the_chunk_index_orders_chunks_written_out_of_log_time_order() {
     assert!(replayed.recording.diagnostics().is_empty());
 }
 
-/// A session's two chunks written back to front, overlapping in time: the first in log time
-/// (gaze at 10 s, decision at 20 s) comes after the second (gaze at 15 s, decision at 30 s).
-/// Read in file order, each channel would step back from 15 s to 10 s and from 30 s to 20 s.
-#[test]
-fn overlapping_chunks_written_back_to_front_are_read_in_start_time_order() {
-    let mut session = Session::new(WriteOptions::new().chunk_size(None), Some("p0,p1"));
-    session
-        .message(GAZE, T0 + 15 * SECOND, &gaze(Some("p1")))
-        .message(DECISION, T0 + 30 * SECOND, &decision())
-        .flush()
-        .message(GAZE, T0 + 10 * SECOND, &gaze(Some("p0")))
-        .message(DECISION, T0 + 20 * SECOND, &decision());
-    let replayed = replay_bytes(&session.finish().0);
-    assert_eq!(
-        replayed.events,
-        vec![
-            gaze_event(T0 + 10 * SECOND, Some(0)),
-            gaze_event(T0 + 15 * SECOND, Some(1)),
-            decision_event(T0 + 20 * SECOND),
-            decision_event(T0 + 30 * SECOND),
-        ]
-    );
-    assert!(
-        replayed.recording.diagnostics().is_empty(),
-        "{:?}",
-        replayed.diagnostics()
-    );
-}
-
 #[test]
 fn without_a_chunk_index_a_straggler_beyond_the_window_is_reported_not_misordered() {
     // The window is 120 s: reading 260 s passes on 130 s; then 100 s cannot be placed, 250 s can.

@@ -660,10 +660,10 @@ mod tests {
             proptest::prop_assert_eq!(got, expected);
         }
 
-        /// Chunks read in start-time order (the reader's order when file order is not, with
-        /// ranks as places): events come out in log-time order, and while chunk k is read no
-        /// more events wait than the chunks so far that reach its start time hold, whatever
-        /// order the file had them in.
+        /// Chunks read in start-time order, with ranks as places (as the reader reads disjoint
+        /// chunks written out of order): events come out in log-time order, and while chunk k
+        /// is read no more events wait than the chunks so far that reach its start time hold,
+        /// overlapping or not.
         #[test]
         fn in_start_time_order_only_overlapping_chunks_wait(
             chunks in proptest::collection::vec(

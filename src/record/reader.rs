@@ -25,20 +25,20 @@
 //! | `no_tgm_messages` | reported at the end of a replay |
 //!
 //! Chunks are read in *reading order*: file order, unless the summary's chunk index shows chunks
-//! written out of log-time order (some chunk starts before one earlier in the file). Then the
-//! indexed chunks are read by seeking, in order of their `message_start_time` (ties: file order),
-//! each chunk's records in file order, and the summary's schema and channel records stand in for
-//! the data section's. A chunk's events go on once nothing in the chunks still unread can come
-//! before them (the next chunk's start time), so the reorder buffer (`order`) holds only the
-//! events of chunks that overlap in time, whatever order the file has them in.
+//! written out of log-time order (some chunk starts before one earlier in the file) whose time
+//! ranges do not overlap. Then the indexed chunks are read by seeking, in order of their
+//! `message_start_time` (ties: file order), each chunk's records in file order, and the summary's
+//! schema and channel records stand in for the data section's; each chunk's events go on once the
+//! next chunk is read, so memory stays one chunk. Chunks that overlap in time are read in file
+//! order and merged by the reorder buffer (`order`).
 //!
 //! Log times must strictly increase in reading order on each channel (on audio channels: for each
 //! participant, since one channel carries every participant's frames at the same log time). A
 //! message that repeats the latest accepted log time is a duplicate; one before it is backwards.
 //! Both are skipped rather than reordered: a channel's own clock going back means its times cannot
 //! be trusted, and passing such a message on would put a stale value into a later frame. So a
-//! step back inside a chunk, or between chunks in reading order, is the channel's; chunks written
-//! in another order than their times are not. Between channels, any order is legal
+//! step back inside a chunk, or between chunks read in file order, is the channel's; disjoint
+//! chunks written in another order than their times are not. Between channels, any order is legal
 //! MCAP and is reordered.
 //!
 //! What the file counts itself is checked: every message a chunk's message indexes list must be

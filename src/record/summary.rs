@@ -214,13 +214,11 @@ fn parse_summary(
 }
 
 /// The indexed chunks in the order they are read when file order is not log-time order: by
-/// `message_start_time`, ties in file order. Read in this order, with the next chunk's start
-/// time as the watermark, a chunk's events wait only for the chunks that overlap it in time, so
-/// the reorder buffer holds the overlap, not everything written before the earliest chunk (read
-/// in file order, a session written back to front would wait whole in the buffer). `None` when
-/// file order already is that order (the file is then read as a stream), or when the summary
-/// does not define the channels, since chunks read out of file order may use channels that a
-/// later chunk in the file defines.
+/// `message_start_time`, ties in file order. Only when their time ranges do not overlap (they
+/// may touch), so that this order is log-time order chunk by chunk; chunks that overlap are read
+/// in file order, and the reorder buffer merges them. `None` when file order already is that
+/// order (the file is then read as a stream), or when the summary does not define the channels,
+/// since chunks read out of file order may use channels that a later chunk in the file defines.
 pub fn start_time_order(facts: &SummaryFacts) -> Option<Vec<IndexedChunk>> {
     let in_order = facts
         .chunks
@@ -235,7 +233,10 @@ pub fn start_time_order(facts: &SummaryFacts) -> Option<Vec<IndexedChunk>> {
     }
     let mut order = facts.chunks.clone();
     order.sort_by_key(|chunk| (chunk.message_start_time, chunk.offset));
-    Some(order)
+    let disjoint = order
+        .windows(2)
+        .all(|pair| pair[1].message_start_time >= pair[0].message_end_time);
+    disjoint.then_some(order)
 }
 
 /// Reads one indexed record whole (bounded by the summary's own checks and [`MAX_RECORD_BYTES`])
