@@ -16,24 +16,32 @@ What it does (issue 7):
    series rewritten by Python's `mcap` writer (`bench/python_writer.py`), with JSON payloads in the
    compact layout and in `json.dumps`' default spaced layout, against tgm's own writer: CPU times
    of the bare scan and of convert in paired rounds, and instruction counts;
-6. writes the tables, the machine, date and commit and a pass/miss column per target into
+6. raw audio (issue 16): `tgm audio` on three simulated close-talk microphones at 16 kHz
+   (`bench/bench.py` writes them with the standard library, cached like the corpora), CPU time
+   as a multiple of real time per microphone, and peak memory for two session lengths;
+7. writes the tables, the machine, date and commit and a pass/miss column per target into
    BENCHMARKS.md between the `bench:begin`/`bench:end` markers (the prose around them is kept),
    and every raw timing into `target/bench/results.json`.
 
 `--quick` uses fewer runs and shorter sessions for trying the harness out; its report goes to
 `target/bench/BENCHMARKS.quick.md` unless `--out` says otherwise, so quick numbers never pose as
-the benchmark. Standard library only.
+the benchmark. `--only audio` measures step 6 alone and writes its section to
+`target/bench/BENCHMARKS.audio.md`. Standard library only.
 """
 
 import argparse
+import array
 import datetime
 import hashlib
 import importlib.metadata
 import importlib.util
+import inspect
 import json
+import math
 import os
 import pathlib
 import platform
+import random
 import re
 import shutil
 import statistics
@@ -41,6 +49,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import wave
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 TARGET = ROOT / "target"
@@ -67,6 +76,11 @@ MIN_LENGTH_THROUGHPUT_RATIO = 0.9
 # Issue 12: convert close to the scan whoever wrote the file, and whatever the JSON layout.
 GOAL_CONVERT_TO_SCAN = 1.3
 GOAL_SPACED_TO_COMPACT = 1.1
+# Issue 16: raw audio extracted at least this many times faster than real time per microphone on
+# one core; memory flat in session length (the longer session's peak within MAX_MEMORY_GROWTH).
+GOAL_AUDIO_REAL_TIME = 200.0
+AUDIO_RATE = 16000
+AUDIO_MICROPHONES = 3
 
 PROFILES = {
     "full": {
@@ -82,6 +96,7 @@ PROFILES = {
         "size_minutes": 20,
         "instruction_lengths": [20, 80],
         "writer_sizes": [3, 4],
+        "audio_minutes": [10, 40],
     },
     "quick": {
         "runs": 3,
@@ -96,6 +111,7 @@ PROFILES = {
         "size_minutes": 2,
         "instruction_lengths": [2, 8],
         "writer_sizes": [3, 4],
+        "audio_minutes": [1, 4],
     },
 }
 MAIN_SEED = 1
@@ -507,6 +523,101 @@ def instruction_counts(short, long, converter):
                                   ("convert_long", converter.command(long, 1)))}
 
 
+def audio_block(seconds, seed):
+    """`seconds` of three close-talk microphones, as lists of 16-bit samples: the wearers speak in
+    turn (a pulse train through two formants, its F0 gliding, with short pauses), and each
+    microphone hears the others 16 dB down over its own noise floor (-60 dBFS). A sessions's
+    files repeat such a block: extraction does the same work on any signal of this kind."""
+    rng = random.Random(seed)
+    n = int(seconds * AUDIO_RATE)
+    own = [[0.0] * n for _ in range(AUDIO_MICROPHONES)]
+    turn = n // AUDIO_MICROPHONES
+    for speaker in range(AUDIO_MICROPHONES):
+        f0 = 100.0 + 60.0 * speaker
+        phase = 0.0
+        start = speaker * turn
+        for i in range(start, start + turn):
+            t = (i - start) / AUDIO_RATE
+            if t % 1.0 > 0.8:  # a pause between words
+                phase = 0.0
+                continue
+            phase += (f0 + 20.0 * math.sin(2 * math.pi * 0.5 * t)) / AUDIO_RATE
+            ring = (phase % 1.0) / (f0 / AUDIO_RATE) / AUDIO_RATE  # seconds since the pulse
+            own[speaker][i] = 0.3 * math.exp(-ring / 0.003) * (
+                math.sin(2 * math.pi * 700 * ring) + 0.6 * math.sin(2 * math.pi * 1200 * ring))
+    bleed = 10 ** (-16 / 20)
+    noise = 10 ** (-60 / 20)
+    microphones = []
+    for i in range(AUDIO_MICROPHONES):
+        samples = array.array("h")
+        for k in range(n):
+            value = own[i][k] + bleed * sum(own[j][k] for j in range(AUDIO_MICROPHONES) if j != i)
+            value += rng.gauss(0.0, noise)
+            samples.append(max(-32768, min(32767, int(round(value * 32767)))))
+        microphones.append(samples)
+    return microphones
+
+
+def audio_corpus(minutes):
+    """Three 16-bit mono WAV files of `minutes` each, cached under target/bench-corpus/ and keyed
+    by the generator's own source, so that a change to the signal writes them anew."""
+    block_seconds = 30
+    key = hashlib.sha256(json.dumps([minutes, block_seconds, AUDIO_RATE, AUDIO_MICROPHONES,
+                                     inspect.getsource(audio_block)]).encode()).hexdigest()[:16]
+    folder = CORPUS_ROOT / f"audio-m{minutes}-{key}"
+    files = [folder / f"microphone-{i}.wav" for i in range(AUDIO_MICROPHONES)]
+    if not (folder / "done").exists():
+        print(f"writing {AUDIO_MICROPHONES} microphones of {minutes} min at {AUDIO_RATE} Hz",
+              flush=True)
+        staging = folder.with_name(folder.name + ".partial")
+        shutil.rmtree(staging, ignore_errors=True)
+        staging.mkdir(parents=True)
+        block = [samples.tobytes() for samples in audio_block(block_seconds, seed=16)]
+        repeats = math.ceil(minutes * 60 / block_seconds)
+        for path, data in zip(files, block):
+            with wave.open(str(staging / path.name), "wb") as out:
+                out.setnchannels(1)
+                out.setsampwidth(2)
+                out.setframerate(AUDIO_RATE)
+                for _ in range(repeats):
+                    out.writeframes(data)
+        (staging / "done").write_text("")
+        shutil.rmtree(folder, ignore_errors=True)
+        staging.rename(folder)
+        for stale in CORPUS_ROOT.glob(f"audio-m{minutes}-*"):
+            if stale != folder and stale.is_dir():
+                shutil.rmtree(stale, ignore_errors=True)
+    with wave.open(str(files[0]), "rb") as first:
+        seconds = first.getnframes() / first.getframerate()
+    return {"files": files, "seconds": seconds}
+
+
+def measure_audio(profile):
+    """`tgm audio` (the table, to /dev/null as a pipe would take it) on each length: CPU time of
+    `runs` runs after a warm-up, as a multiple of real time per microphone; then max RSS."""
+    rows = []
+    for minutes in profile["audio_minutes"]:
+        session = audio_corpus(minutes)
+        command = [str(TGM), "-q", "audio", *map(str, session["files"])]
+        print(f"tgm audio: {minutes}-min session of {AUDIO_MICROPHONES} microphones, warm-up + "
+              f"{profile['runs']} runs", flush=True)
+        checked(run_timed(command), "tgm audio")
+        runs = [checked(run_timed(command), "tgm audio") for _ in range(profile["runs"])]
+        audio = session["seconds"] * AUDIO_MICROPHONES
+        rows.append({
+            "minutes": minutes,
+            "microphones": AUDIO_MICROPHONES,
+            "sample_rate": AUDIO_RATE,
+            "seconds": session["seconds"],
+            "wall_s": summary([run["wall_s"] for run in runs]),
+            "cpu_s": summary([run["cpu_s"] for run in runs]),
+            "real_time_per_microphone": summary([audio / run["cpu_s"] for run in runs]),
+            "max_rss_kib": summary([max_rss_kib(command)
+                                    for _ in range(profile["memory_runs"])]),
+        })
+    return rows
+
+
 def linear_fit(xs, ys):
     """Least squares y = a + b x; returns a, b and R^2."""
     mean_x, mean_y = statistics.fmean(xs), statistics.fmean(ys)
@@ -803,6 +914,7 @@ def render(results):
     for name, row in readers.items():
         lines.append(f"| `{name}` | {'yes' if row['checks_chunk_crcs'] else 'no'} | "
                      f"{seconds(row['wall_s'])} | {rate(row['messages'], row['wall_s']) / 1e6:.2f} M |")
+    lines += render_audio(results)
     lines += ["", END_MARKER]
     return "\n".join(lines) + "\n"
 
@@ -860,6 +972,65 @@ def render_writers(results, profile):
     return lines
 
 
+def render_audio(results):
+    """The section on raw audio (issue 16), or nothing for results measured before it."""
+    rows = results.get("audio")
+    if not rows:
+        return []
+    short, long = rows[0], rows[-1]
+    slowest = min(row["real_time_per_microphone"]["median"] for row in rows)
+    growth = long["max_rss_kib"]["median"] / short["max_rss_kib"]["median"]
+    lines = [
+        "",
+        f"### Raw audio extraction (`tgm audio`, {short['microphones']} close-talk microphones at "
+        f"{short['sample_rate'] // 1000} kHz, one core)",
+        "",
+        "Energy, YIN pitch and voice activity every 10 ms, written as the tab-separated table "
+        "(to a file, as a pipe would take it). Real time per microphone = seconds of audio × "
+        "microphones / CPU seconds (user + sys); the files are 16-bit WAV written by "
+        "`bench/bench.py` (three wearers taking turns, each heard by the others' microphones "
+        "16 dB down, over a -60 dBFS noise floor).",
+        "",
+        "| session | audio | wall time | CPU time | × real time per microphone | max RSS |",
+        "|---|---|---|---|---|---|",
+    ]
+    for row in rows:
+        speed = row["real_time_per_microphone"]
+        rss = row["max_rss_kib"]
+        lines.append(
+            f"| {row['minutes']} min × {row['microphones']} | "
+            f"{row['seconds'] * row['microphones'] / 60:.0f} min | {seconds(row['wall_s'])} | "
+            f"{seconds(row['cpu_s'])} | {speed['median']:.0f}× ({speed['min']:.0f}–"
+            f"{speed['max']:.0f}) | {mb(rss['median']):.1f} MB |")
+    lines += [
+        "",
+        "| target | measured | result |",
+        "|---|---|---|",
+        f"| extraction ≥ {GOAL_AUDIO_REAL_TIME:g}× real time per microphone on one core "
+        f"(slowest median) | {slowest:.0f}× | {verdict(slowest >= GOAL_AUDIO_REAL_TIME)} |",
+        f"| memory flat in session length: {long['minutes']}-min peak within "
+        f"{MAX_MEMORY_GROWTH:g}× the {short['minutes']}-min | "
+        f"{mb(long['max_rss_kib']['median']):.1f} / {mb(short['max_rss_kib']['median']):.1f} MB "
+        f"= {growth:.2f}× | {verdict(growth <= MAX_MEMORY_GROWTH)} |",
+    ]
+    return lines
+
+
+def render_audio_only(results):
+    """The report of `--only audio`: the machine, then the audio section."""
+    info = results["machine"]
+    lines = [
+        f"Measured {info['date']} at commit `{info['commit']}` with profile "
+        f"`{results['profile']['name']}`, `--only audio` ({results['profile']['runs']} runs per "
+        "figure after a warm-up run; medians, min–max in brackets).",
+        "",
+        f"Machine: {info['nproc']} CPUs ({info['cpu']}), {info['memory']} RAM, Linux "
+        f"{info['kernel']}, {info['rustc']}; load average {results['load_before']} before, "
+        f"{results['load_after']} after.",
+    ]
+    return "\n".join(lines + render_audio(results)) + "\n"
+
+
 DEFAULT_DOCUMENT = """# Benchmarks
 
 Produced by `make bench` (`bench/bench.py`); see the notes below the generated section.
@@ -897,6 +1068,8 @@ def main():
                         help="report file (default BENCHMARKS.md, quick: target/bench/...)")
     parser.add_argument("--from-results", type=pathlib.Path,
                         help="measure nothing: render the report from a results.json")
+    parser.add_argument("--only", choices=["audio"],
+                        help="measure one section alone (report: target/bench/BENCHMARKS.audio.md)")
     args = parser.parse_args()
 
     if args.from_results:
@@ -911,6 +1084,9 @@ def main():
     profile = dict(PROFILES[name], name=name)
     if args.runs:
         profile["runs"] = max(1, args.runs)
+    if args.only == "audio":
+        measure_audio_only(profile, args)
+        return
     out = args.out or (TARGET / "bench" / "BENCHMARKS.quick.md" if args.quick
                        else ROOT / "BENCHMARKS.md")
     try:
@@ -955,6 +1131,7 @@ def main():
             results["instructions"] = instruction_counts(by_length[short]["files"],
                                                          by_length[long]["files"], converter)
             results["instruction_lengths"] = [short, long]
+            results["audio"] = measure_audio(profile)
         results["load_before"] = load_before
         results["load_after"] = " ".join(pathlib.Path("/proc/loadavg").read_text().split()[:3])
         results["machine"] = machine()
@@ -967,6 +1144,28 @@ def main():
     section = render(results)
     write_report(out, section)
     print(section)
+    print(f"wrote {out} and {raw}")
+
+
+def measure_audio_only(profile, args):
+    """`--only audio`: the raw-audio section alone, never written into BENCHMARKS.md."""
+    out = args.out or TARGET / "bench" / "BENCHMARKS.audio.md"
+    try:
+        build(args.no_build)
+        results = {"profile": profile,
+                   "load_before": " ".join(pathlib.Path("/proc/loadavg").read_text().split()[:3])}
+        results["audio"] = measure_audio(profile)
+        results["load_after"] = " ".join(pathlib.Path("/proc/loadavg").read_text().split()[:3])
+        results["machine"] = machine()
+    except (BenchError, subprocess.CalledProcessError) as error:
+        sys.exit(f"bench: {error}")
+    raw = TARGET / "bench" / "results.audio.json"
+    raw.parent.mkdir(parents=True, exist_ok=True)
+    raw.write_text(json.dumps(results, indent=1, default=str))
+    report = render_audio_only(results)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(report)
+    print(report)
     print(f"wrote {out} and {raw}")
 
 

@@ -17,6 +17,7 @@
 //! into; neither depends on any stage.
 
 pub mod annotate;
+pub mod audio;
 pub mod config;
 pub mod convert;
 pub mod dataset;

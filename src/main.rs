@@ -72,6 +72,9 @@ enum Command {
     /// Dataset statistics: labels per group size and session, features, theta, diagnostics.
     #[command(after_help = commands::stats::AFTER_HELP)]
     Stats(commands::stats::Args),
+    /// Energy, F0 and voice activity, every 10 ms, from close-talk microphones' WAV files.
+    #[command(after_help = commands::audio::AFTER_HELP)]
+    Audio(commands::audio::Args),
 }
 
 fn main() -> ExitCode {
@@ -86,6 +89,7 @@ fn main() -> ExitCode {
     let parsed = Cli::try_parse().and_then(|cli| match &cli.command {
         // A rule between options that clap cannot state is still a usage error.
         Command::Split(args) => args.check().map(|()| cli),
+        Command::Audio(args) => args.check().map(|()| cli),
         _ => Ok(cli),
     });
     let cli = match parsed {
@@ -106,6 +110,7 @@ fn main() -> ExitCode {
         Command::Import(command) => commands::import::run(command),
         Command::Split(args) => commands::split::run(args),
         Command::Stats(args) => commands::stats::run(args),
+        Command::Audio(args) => commands::audio::run(args),
     };
     match result {
         Ok(outcome) => ExitCode::from(outcome.exit_code() as u8),

@@ -175,6 +175,11 @@ fn out_of_range_options_are_usage_errors_that_state_the_range() {
         (vec!["simulate", "-o", out, "--groups", "0"], "2..=12"),
         (vec!["simulate", "-o", out, "--groups", "2,13"], "2..=12"),
         (vec!["simulate", "--groups", "2"], "--out"),
+        (vec!["audio", missing, "--f0-max", "2500"], "40 to 2000 Hz"),
+        (
+            vec!["audio", missing, "--f0-min", "300", "--f0-max", "200"],
+            "must be below --f0-max",
+        ),
         (
             vec![
                 "split", out, "--scheme", "kfold", "--seed", "1", "--folds", "1",
@@ -212,6 +217,10 @@ fn help_states_each_range() {
     }
     assert!(stdout(&run(["split", "--help"])).contains("at least 2"));
     assert!(stdout(&run(["annotate", "--help"])).contains("any finite number"));
+    let audio = stdout(&run(["audio", "--help"]));
+    for range in ["from 20 to 1000", "from 40 to 2000"] {
+        assert!(audio.contains(range), "audio --help lacks {range:?}");
+    }
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -376,7 +385,7 @@ fn control_characters_from_a_recording_or_a_file_name_are_escaped() {
 // ---------------------------------------------------------------------------------------------
 // Item 17: help, -o, annotate's report.
 
-const COMMANDS: [&[&str]; 8] = [
+const COMMANDS: [&[&str]; 9] = [
     &[],
     &["simulate"],
     &["inspect"],
@@ -385,6 +394,7 @@ const COMMANDS: [&[&str]; 8] = [
     &["export", "legacy"],
     &["import", "legacy"],
     &["split"],
+    &["audio"],
 ];
 
 #[test]

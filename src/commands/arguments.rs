@@ -14,6 +14,11 @@ pub const SECONDS: (f64, f64) = (0.0, 60.0);
 /// Simulated session length and mean topic length, in minutes: more than 0, at most a day.
 pub const MAX_MINUTES: f64 = 1440.0;
 
+/// `tgm audio --f0-min` and `--f0-max`, Hz: the ranges `tgm::audio::ExtractionConfig::validate`
+/// accepts.
+pub const F0_MIN_HZ: (f64, f64) = (20.0, 1000.0);
+pub const F0_MAX_HZ: (f64, f64) = (40.0, 2000.0);
+
 fn number(text: &str) -> Result<f64, String> {
     let value: f64 = text
         .trim()
@@ -48,6 +53,14 @@ pub fn seconds(text: &str) -> Result<f64, String> {
     within(text, SECONDS, "s")
 }
 
+pub fn f0_min(text: &str) -> Result<f64, String> {
+    within(text, F0_MIN_HZ, "Hz")
+}
+
+pub fn f0_max(text: &str) -> Result<f64, String> {
+    within(text, F0_MAX_HZ, "Hz")
+}
+
 /// More than 0 and at most [`MAX_MINUTES`].
 pub fn minutes(text: &str) -> Result<f64, String> {
     let value = number(text)?;
@@ -79,6 +92,12 @@ mod tests {
         for bad in ["0", "-1", "1441", "NaN"] {
             assert!(minutes(bad).is_err(), "{bad:?}");
         }
+        assert_eq!(f0_min("20"), Ok(20.0));
+        assert_eq!(f0_max("2000"), Ok(2000.0));
+        for bad in ["19.9", "1001", "NaN"] {
+            assert!(f0_min(bad).is_err(), "{bad:?}");
+        }
+        assert!(f0_max("39").is_err());
         assert_eq!(finite("-3.5"), Ok(-3.5));
         for bad in ["NaN", "-inf", "infinity", "x"] {
             assert!(finite(bad).is_err(), "{bad:?}");

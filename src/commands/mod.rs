@@ -10,8 +10,8 @@ macro_rules! exit_codes {
     () => {
         "Exit codes:
   0  clean: every input read whole, every message used
-  3  finished with data loss (inspect, convert): messages skipped or sessions left out, each
-     reported with file, topic and log time
+  3  finished with data loss: messages skipped or sessions left out (inspect, convert), each
+     reported with file, topic and log time; a file ending early (audio)
   1  failed: the command could not do its job (nothing half-written is left behind)
   2  usage: the command line was wrong"
     };
@@ -40,6 +40,7 @@ impl<'a, T: Serialize> Versioned<'a, T> {
 
 pub mod annotate;
 pub mod arguments;
+pub mod audio;
 pub mod convert;
 pub mod export;
 pub mod import;

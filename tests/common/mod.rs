@@ -194,7 +194,8 @@ pub fn python_with(modules: &[&str]) -> bool {
     false
 }
 
-/// The pip packages that provide `modules` (`lz4` and `zstandard` come with `mcap`).
+/// The pip packages that provide `modules` (`lz4` and `zstandard` come with `mcap`; Praat's
+/// module is `praat-parselmouth`'s, WebRTC's VAD the wheels' build of `webrtcvad`).
 fn pip_packages(modules: &[&str]) -> String {
     let mut packages: Vec<&str> = modules
         .iter()
@@ -202,6 +203,8 @@ fn pip_packages(modules: &[&str]) -> String {
             "lz4" | "zstandard" => "mcap",
             "mcap_ros2" => "mcap-ros2-support",
             "mcap_ros1" => "mcap-ros1-support",
+            "parselmouth" => "praat-parselmouth",
+            "webrtcvad" => "webrtcvad-wheels",
             other => other,
         })
         .collect();
