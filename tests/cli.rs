@@ -385,7 +385,7 @@ fn control_characters_from_a_recording_or_a_file_name_are_escaped() {
 // ---------------------------------------------------------------------------------------------
 // Item 17: help, -o, annotate's report.
 
-const COMMANDS: [&[&str]; 9] = [
+const COMMANDS: [&[&str]; 10] = [
     &[],
     &["simulate"],
     &["inspect"],
@@ -394,6 +394,7 @@ const COMMANDS: [&[&str]; 9] = [
     &["export", "legacy"],
     &["import", "legacy"],
     &["split"],
+    &["stats"],
     &["audio"],
 ];
 
