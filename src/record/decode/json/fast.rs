@@ -13,7 +13,40 @@ use super::{AudioPayload, HeadPayload, HeadPosesPayload, Quaternion, Vector3};
 use std::borrow::Cow;
 
 /// The `tgm.AudioFeatures` payload, if the fast path reads it.
+///
+/// The layout tgm's simulator and serde_json write (members in schema order, no whitespace) is
+/// matched first, by its literal punctuation: the general reader below costs some 800 more
+/// instructions per message on it (BENCHMARKS.md), and nearly every message of a tgm recording
+/// is in that layout.
 pub(super) fn audio(payload: &[u8]) -> Option<AudioPayload<'_>> {
+    canonical_audio(payload).or_else(|| any_layout_audio(payload))
+}
+
+fn canonical_audio(payload: &[u8]) -> Option<AudioPayload<'_>> {
+    let mut cursor = Cursor::new(payload);
+    cursor.literal(br#"{"participant":"#)?;
+    let participant = cursor.string()?;
+    cursor.literal(br#","energy":"#)?;
+    let energy = cursor.number()?;
+    cursor.literal(br#","pitch":"#)?;
+    let pitch = if cursor.literal(b"null").is_some() {
+        None
+    } else {
+        Some(cursor.number()?)
+    };
+    cursor.literal(br#","speaking":"#)?;
+    let speaking = cursor.boolean()?;
+    cursor.literal(b"}")?;
+    cursor.end()?;
+    Some(AudioPayload {
+        participant: Cow::Borrowed(participant),
+        energy,
+        pitch,
+        speaking,
+    })
+}
+
+fn any_layout_audio(payload: &[u8]) -> Option<AudioPayload<'_>> {
     let mut cursor = Cursor::new(payload);
     let mut participant = None;
     let mut energy = None;
@@ -46,8 +79,57 @@ pub(super) fn audio(payload: &[u8]) -> Option<AudioPayload<'_>> {
     })
 }
 
-/// The `tgm.HeadPoses` payload, if the fast path reads it.
+/// The `tgm.HeadPoses` payload, if the fast path reads it; the canonical layout first, as for
+/// [`audio`].
 pub(super) fn head_poses(payload: &[u8]) -> Option<HeadPosesPayload<'_>> {
+    canonical_head_poses(payload).or_else(|| any_layout_head_poses(payload))
+}
+
+fn canonical_head_poses(payload: &[u8]) -> Option<HeadPosesPayload<'_>> {
+    let mut cursor = Cursor::new(payload);
+    cursor.literal(br#"{"heads":["#)?;
+    let mut heads = Vec::new();
+    if cursor.literal(b"]").is_none() {
+        loop {
+            heads.push(canonical_head(&mut cursor)?);
+            if cursor.literal(b",").is_none() {
+                cursor.literal(b"]")?;
+                break;
+            }
+        }
+    }
+    cursor.literal(b"}")?;
+    cursor.end()?;
+    Some(HeadPosesPayload { heads })
+}
+
+fn canonical_head<'a>(cursor: &mut Cursor<'a>) -> Option<HeadPayload<'a>> {
+    cursor.literal(br#"{"participant":"#)?;
+    let participant = cursor.string()?;
+    cursor.literal(br#","position":{"x":"#)?;
+    let x = cursor.number()?;
+    cursor.literal(br#","y":"#)?;
+    let y = cursor.number()?;
+    cursor.literal(br#","z":"#)?;
+    let z = cursor.number()?;
+    let position = Vector3 { x, y, z };
+    cursor.literal(br#"},"orientation":{"x":"#)?;
+    let x = cursor.number()?;
+    cursor.literal(br#","y":"#)?;
+    let y = cursor.number()?;
+    cursor.literal(br#","z":"#)?;
+    let z = cursor.number()?;
+    cursor.literal(br#","w":"#)?;
+    let w = cursor.number()?;
+    cursor.literal(b"}}")?;
+    Some(HeadPayload {
+        participant: Cow::Borrowed(participant),
+        position,
+        orientation: Quaternion { x, y, z, w },
+    })
+}
+
+fn any_layout_head_poses(payload: &[u8]) -> Option<HeadPosesPayload<'_>> {
     let mut cursor = Cursor::new(payload);
     let mut heads = None;
     cursor.object(|cursor, key| {
