@@ -364,7 +364,7 @@ impl Resolver<'_> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     /// geometry_msgs/PoseStamped as rosbag2 stores it (the layout of `ros2 bag record`).

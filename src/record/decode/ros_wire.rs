@@ -244,19 +244,10 @@ fn least_size_at(definitions: &Definitions, field_type: FieldType, depth: usize)
 
 #[cfg(test)]
 mod tests {
+    use super::super::ros_definitions::tests::POSE_STAMPED;
     use super::super::ros_definitions::Dialect;
     use super::*;
     use proptest::prelude::*;
-
-    const POSE_STAMPED: &str = "std_msgs/Header header\ngeometry_msgs/Pose pose\n\
-        ================================================================================\n\
-        MSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id\n\
-        ================================================================================\n\
-        MSG: geometry_msgs/Pose\nPoint position\nQuaternion orientation\n\
-        ================================================================================\n\
-        MSG: geometry_msgs/Point\nfloat64 x\nfloat64 y\nfloat64 z\n\
-        ================================================================================\n\
-        MSG: geometry_msgs/Quaternion\nfloat64 x 0\nfloat64 y 0\nfloat64 z 0\nfloat64 w 1\n";
 
     fn pose_stamped() -> Definitions {
         Definitions::parse(
