@@ -15,6 +15,7 @@ use crate::dataset::staging::{Staging, DATASET};
 use crate::dataset::{DatasetWriter, Manifest, SessionGraphs};
 use crate::model::LogTime;
 use crate::record::reader::require_regular_file;
+use crate::record::rosbag2;
 use crate::record::topic_map::TopicMap;
 use crate::record::{Diagnostics, Recording, Severity};
 use crate::session::SessionState;
@@ -81,8 +82,9 @@ impl ConvertReport {
     }
 }
 
-/// The `.mcap` files named by `paths`: files as given, folders searched recursively. Sorted by
-/// path, each file once, so the batch does not depend on the order the inputs were given in.
+/// The `.mcap` files named by `paths`: files as given, folders searched recursively, a rosbag2 bag
+/// (a folder with `metadata.yaml`) its one MCAP file. Sorted by path, each file once, so the
+/// batch does not depend on the order the inputs were given in.
 /// Anything named that is neither a folder nor a regular file (a FIFO, a device) is an error
 /// before any work; met in a folder, it is skipped with a warning.
 pub fn find_inputs(paths: &[PathBuf]) -> Result<Vec<PathBuf>> {
@@ -115,6 +117,10 @@ fn collect_mcap_files(dir: &Path, found: &mut BTreeMap<PathBuf, PathBuf>) -> Res
         .with_context(|| format!("reading folder {}", dir.display()))?
         .collect::<std::io::Result<_>>()
         .with_context(|| format!("reading folder {}", dir.display()))?;
+    if rosbag2::is_bag(dir) {
+        let recording = rosbag2::recording_of(dir).map_err(anyhow::Error::msg)?;
+        return add_input(&recording, found);
+    }
     entries.sort_by_key(|entry| entry.file_name());
     for entry in entries {
         let path = entry.path();

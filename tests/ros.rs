@@ -205,6 +205,11 @@ fn a_map_that_does_not_fit_the_recording_names_its_line_before_any_work() {
 /// feature message, one of which is cut short; `summary`: with the summary section (the map is
 /// then checked against it), else without (the check reads the definitions in the chunks).
 fn small_recording(path: &Path, summary: bool) {
+    small_recording_with_session(path, summary, None);
+}
+
+/// [`small_recording`], with a `tgm.session` record of these (key, value) pairs.
+fn small_recording_with_session(path: &Path, summary: bool, session: Option<&[(&str, &str)]>) {
     let file = std::io::BufWriter::new(std::fs::File::create(path).unwrap());
     let mut writer = mcap::WriteOptions::new()
         .emit_summary_records(summary)
@@ -249,6 +254,16 @@ fn small_recording(path: &Path, summary: bool) {
     write(b_features, 1_010_000_000, &little(0.01, 0.0));
     // Cut after the encapsulation header and two bytes of `rms`.
     write(a_features, 1_020_000_000, &[0, 1, 0, 0, 0xcd, 0xcc]);
+    if let Some(entries) = session {
+        let metadata = mcap::records::Metadata {
+            name: "tgm.session".into(),
+            metadata: entries
+                .iter()
+                .map(|(key, value)| (key.to_string(), value.to_string()))
+                .collect(),
+        };
+        writer.write_metadata(&metadata).unwrap();
+    }
     writer.finish().unwrap();
 }
 
@@ -360,5 +375,364 @@ fn without_a_summary_the_map_is_checked_against_the_definitions_in_the_chunks() 
     assert!(
         error.starts_with("small.toml line 17: field .f0 on topic /v/a/features: rig_msgs/Voice has no field \"f0\""),
         "{error}"
+    );
+}
+
+/// `tgm inspect` without a map on a ROS rewrite: exit 1, with what a map would find; then
+/// `--suggest-map`'s draft, checked table by table against the topics tests/python/ros_rewrite.py
+/// writes, and completed with what no name could tell (the pitch scale, the robot's events),
+/// converts to the JSON recording's tables with the roster captured from the topics.
+fn the_draft_map(flavour: &str, encodings: &str) {
+    let dir = tempfile::tempdir().unwrap();
+    let Some((original, ros)) = simulated_and_rewritten(dir.path(), flavour) else {
+        return;
+    };
+    let plain = run(["inspect".as_ref(), ros.as_os_str()]);
+    assert_eq!(exit_code(&plain), 1, "{}", stderr(&plain));
+    let message = stderr(&plain);
+    for expected in [
+        format!("a recording in {encodings} without the contract's schemas"),
+        "--suggest-map > rig.toml".to_string(),
+        "candidates for speaking, energy, pitch, head_pose, robot_gaze; none for decision_point, \
+         robot_action, topic_start"
+            .to_string(),
+    ] {
+        assert!(message.contains(&expected), "{expected:?} in {message}");
+    }
+    let text = common::stdout(&plain);
+    assert!(
+        text.contains("/rig/voice/p1/features")
+            && text.contains("head_pose      /rig/heads/{participant}/pose .pose"),
+        "{text}"
+    );
+
+    let json = run(["inspect".as_ref(), ros.as_os_str(), "--json".as_ref()]);
+    assert_eq!(exit_code(&json), 1);
+    let report: serde_json::Value = serde_json::from_str(common::stdout(&json).trim()).unwrap();
+    let advice = &report["map_advice"];
+    assert_eq!(
+        advice["encodings"],
+        serde_json::json!([encodings]),
+        "{advice}"
+    );
+    let found: Vec<&str> = advice["found"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|found| found["signal"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        found,
+        ["speaking", "energy", "pitch", "head_pose", "robot_gaze"]
+    );
+    assert_eq!(
+        advice["missing"],
+        serde_json::json!(["decision_point", "robot_action", "topic_start"])
+    );
+
+    let suggested = run([
+        "inspect".as_ref(),
+        ros.as_os_str(),
+        "--suggest-map".as_ref(),
+    ]);
+    assert_eq!(exit_code(&suggested), 0, "{}", stderr(&suggested));
+    let draft = common::stdout(&suggested);
+    assert!(
+        draft.contains("# participants = [\"p0\", \"p1\", \"p2\"]"),
+        "{draft}"
+    );
+    let table: toml::Table = toml::from_str(&draft).expect("the draft is TOML");
+    let get = |signal: &str, key: &str| {
+        table[signal][key]
+            .as_str()
+            .unwrap_or_else(|| panic!("{signal}.{key}"))
+            .to_string()
+    };
+    let expected = [
+        ("speaking", "topic", "/rig/voice/{participant}/is_speaking"),
+        ("speaking", "field", ".data"),
+        ("energy", "topic", "/rig/voice/{participant}/features"),
+        ("energy", "field", ".rms"),
+        ("energy", "unit", "linear_rms"),
+        ("pitch", "topic", "/rig/voice/{participant}/features"),
+        ("pitch", "field", ".pitch"),
+        ("head_pose", "topic", "/rig/heads/{participant}/pose"),
+        ("head_pose", "field", ".pose"),
+        ("head_pose", "time", ".header.stamp"),
+        ("robot_gaze", "topic", "/rig/robot/gaze_target"),
+        ("robot_gaze", "field", ".data"),
+    ];
+    for (signal, key, value) in expected {
+        assert_eq!(get(signal, key), value, "{signal}.{key} in\n{draft}");
+    }
+    for missing in ["decision_point", "robot_action", "topic_start"] {
+        assert!(!table.contains_key(missing), "{missing}");
+        assert!(draft.contains(&format!("# [{missing}]   no candidate found")));
+    }
+    let session = table["session"].as_table().unwrap();
+    assert!(session.is_empty(), "the roster is left to each recording");
+
+    let rig = std::fs::read_to_string(rig_map()).unwrap();
+    let events = &rig[rig.find("[decision_point]").unwrap()..];
+    let completed = format!(
+        "{}\n{events}",
+        draft.replace("scale = 1.0", "scale = 500.0")
+    );
+    let map = dir.path().join("completed.toml");
+    std::fs::write(&map, completed).unwrap();
+    let from_json = dir.path().join("from-json");
+    let from_draft = dir.path().join("from-draft");
+    let output = convert(&[&original], &from_json, &[]);
+    assert_eq!(exit_code(&output), 0, "{}", stderr(&output));
+    let output = convert(&[&ros], &from_draft, &["--map", map.to_str().unwrap()]);
+    assert_eq!(exit_code(&output), 0, "{}", stderr(&output));
+    for table in ["graphs", "nodes", "edges"] {
+        let file = format!("{table}.parquet");
+        let json = read_table(&from_json.join(&file));
+        let ros = read_table(&from_draft.join(&file));
+        assert_tables_match(table, &json, &ros);
+    }
+}
+
+#[test]
+fn a_ros2_recording_without_a_map_gets_advice_and_a_draft_map_that_converts() {
+    the_draft_map("ros2", "ros2msg/cdr");
+}
+
+#[test]
+fn a_ros1_recording_without_a_map_gets_advice_and_a_draft_map_that_converts() {
+    the_draft_map("ros1", "ros1msg/ros1");
+}
+
+#[test]
+fn suggest_map_refuses_a_recording_of_the_contract() {
+    let dir = tempfile::tempdir().unwrap();
+    let output = run([
+        "simulate".as_ref(),
+        "--out".as_ref(),
+        dir.path().as_os_str(),
+        "--groups".as_ref(),
+        "2".as_ref(),
+        "--minutes".as_ref(),
+        "1".as_ref(),
+    ]);
+    assert_eq!(exit_code(&output), 0, "{}", stderr(&output));
+    let file = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|entry| entry.unwrap().path())
+        .find(|path| path.extension().is_some_and(|ext| ext == "mcap"))
+        .unwrap();
+    let output = run([
+        "inspect".as_ref(),
+        file.as_os_str(),
+        "--suggest-map".as_ref(),
+    ]);
+    assert_eq!(exit_code(&output), 1);
+    assert!(
+        stderr(&output).contains("no channel is in an encoding a topic map reads"),
+        "{}",
+        stderr(&output)
+    );
+    // Its own schemas need no map: inspect describes it and exits 0 as before.
+    let output = run(["inspect".as_ref(), file.as_os_str()]);
+    assert_eq!(exit_code(&output), 0, "{}", stderr(&output));
+}
+
+/// SMALL_MAP without its `[session]` table (and so without the aliases: the ids are the
+/// topics' own).
+fn small_map_without_session() -> String {
+    let rest = SMALL_MAP.find("[speaking]").unwrap();
+    SMALL_MAP[rest..].to_string()
+}
+
+fn inspected_session(recording: &Path, map_text: &str) -> (i32, serde_json::Value, String) {
+    let map = recording.with_extension("toml");
+    std::fs::write(&map, map_text).unwrap();
+    let output = run([
+        "inspect".as_ref(),
+        recording.as_os_str(),
+        "--json".as_ref(),
+        "--map".as_ref(),
+        map.as_os_str(),
+    ]);
+    let report = serde_json::from_str(common::stdout(&output).trim()).unwrap_or_default();
+    (exit_code(&output), report, stderr(&output))
+}
+
+#[test]
+fn what_the_map_leaves_out_comes_from_the_files_session_record() {
+    let dir = tempfile::tempdir().unwrap();
+    let recording = dir.path().join("small.mcap");
+    // Seat order b before a: the record's, not the sorted ids.
+    let entries = [
+        ("session_id", "lab-7"),
+        ("participants", "b,a"),
+        ("task", "brainstorming"),
+    ];
+    small_recording_with_session(&recording, true, Some(&entries));
+    let (_, report, message) = inspected_session(&recording, &small_map_without_session());
+    let session = &report["session"];
+    assert_eq!(
+        session,
+        &serde_json::json!({"session_id": "lab-7", "participants": ["b", "a"],
+            "task": "brainstorming", "site": null}),
+        "{message}"
+    );
+    // The map's own facts win; the record fills in the rest.
+    let with_id = format!(
+        "[session]\nid = \"from-map\"\n{}",
+        small_map_without_session()
+    );
+    let (_, report, _) = inspected_session(&recording, &with_id);
+    assert_eq!(report["session"]["session_id"], "from-map");
+    assert_eq!(
+        report["session"]["participants"],
+        serde_json::json!(["b", "a"])
+    );
+    assert_eq!(report["session"]["task"], "brainstorming");
+}
+
+#[test]
+fn without_a_roster_anywhere_the_ids_the_topics_capture_are_the_roster() {
+    let dir = tempfile::tempdir().unwrap();
+    let recording = dir.path().join("small.mcap");
+    small_recording(&recording, true);
+    let (_, report, message) = inspected_session(&recording, &small_map_without_session());
+    // The channels are /v/a/speaking, /v/a/features, /v/b/features: ids a and b, sorted; the
+    // id is the file name.
+    assert_eq!(
+        report["session"],
+        serde_json::json!({"session_id": "small", "participants": ["a", "b"],
+            "task": null, "site": null}),
+        "{message}"
+    );
+    let counts = diagnostic_counts(&report);
+    assert_eq!(counts.get("bad_payload"), Some(&1), "{report}");
+
+    // A roster only a message field could give is known too late: an error before any work.
+    let by_field =
+        "[energy]\ntopic = \"/v/a/features\"\nparticipant = \".who\"\nfield = \".rms\"\n";
+    let (code, _, message) = inspected_session(&recording, by_field);
+    assert_eq!(code, 1);
+    assert!(
+        message.contains("small.toml [session]: no participants") && message.contains("small.mcap"),
+        "{message}"
+    );
+}
+
+/// A rosbag2 bag written by the rosbags package (tests/python/rosbag2_tf.py, whose docstring
+/// lists its transforms); `None` (after a visible skip) without it.
+fn rosbag2_tf_bag(dir: &Path) -> Option<PathBuf> {
+    if !python_with(&["rosbags"]) {
+        return None;
+    }
+    let bag = dir.join("lab-session-3");
+    let script = common::repo().join("tests/python/rosbag2_tf.py");
+    let written = std::process::Command::new("python3")
+        .arg(&script)
+        .arg(&bag)
+        .output()
+        .expect("python3 runs");
+    assert!(
+        written.status.success(),
+        "{}",
+        String::from_utf8_lossy(&written.stderr)
+    );
+    Some(bag)
+}
+
+const TF_MAP: &str = r#"[session]
+participants = ["a", "b"]
+
+[head_pose]
+topic = "/tf"
+static_topic = "/tf_static"
+frame = "face_{participant}"
+relative_to = "world"
+time = ".header.stamp"
+"#;
+
+#[test]
+fn head_frames_on_tf_are_chained_to_the_world_through_tf_static() {
+    let dir = tempfile::tempdir().unwrap();
+    let Some(bag) = rosbag2_tf_bag(dir.path()) else {
+        return;
+    };
+    let recording = tgm::record::rosbag2::recording_of(&bag).unwrap();
+    let map = Arc::new(TopicMap::parse("tf.toml", TF_MAP).unwrap());
+    map.check(&recording).unwrap();
+    let mut opened = Recording::open_mapped(&recording, map).unwrap();
+    assert_eq!(
+        opened.session().unwrap().session_id,
+        "lab-session-3",
+        "a bag's id is its folder's name"
+    );
+    let mut heads = Vec::new();
+    opened.replay(|event| match event.kind {
+        EventKind::HeadPoses(poses) => {
+            for pose in poses {
+                heads.push((
+                    event.log_time,
+                    pose.participant,
+                    pose.position,
+                    pose.orientation,
+                ));
+            }
+        }
+        other => panic!("{other:?}"),
+    });
+    // Worked by hand: the camera is at (1, 0, 0), turned a quarter about z, so a point (x, y, z)
+    // of the camera is (1 − y, x, z) in the world, and its rotation comes after the camera's.
+    // face_a at (2, 0, 0), a half turn: (1, 2, 0), a quarter then a half turn = three quarters,
+    // (0, 0, sin 135°, cos 135°); face_b at (1, 0, 0.5): (1, 1, 0.5), the camera's quarter turn;
+    // face_a again at (3, 0, 0), stamped 1.15 s: (1, 3, 0), a quarter turn.
+    let half = std::f64::consts::FRAC_1_SQRT_2;
+    let expected = [
+        (1_100_000_000, 0, [1.0, 2.0, 0.0], [0.0, 0.0, half, -half]),
+        (1_100_000_000, 1, [1.0, 1.0, 0.5], [0.0, 0.0, half, half]),
+        (1_150_000_000, 0, [1.0, 3.0, 0.0], [0.0, 0.0, half, half]),
+    ];
+    assert_eq!(heads.len(), expected.len(), "{heads:?}");
+    for ((time, node, position, orientation), (t, n, p, o)) in heads.iter().zip(expected) {
+        assert_eq!((*time, *node), (t, n), "{heads:?}");
+        let near = |a: &[f64], b: &[f64]| a.iter().zip(b).all(|(a, b)| (a - b).abs() < 1e-12);
+        assert!(near(position, &p) && near(orientation, &o), "{heads:?}");
+    }
+
+    // The same through the binary, given the bag folder: face_a before /tf_static is not
+    // connected to the world, face_zed is nobody on the roster; each counted with its time.
+    let map_file = dir.path().join("tf.toml");
+    std::fs::write(&map_file, TF_MAP).unwrap();
+    let output = run([
+        "inspect".as_ref(),
+        bag.as_os_str(),
+        "--json".as_ref(),
+        "--map".as_ref(),
+        map_file.as_os_str(),
+    ]);
+    let report: serde_json::Value =
+        serde_json::from_str(common::stdout(&output).trim()).expect("one JSON line");
+    assert_eq!(report["session"]["session_id"], "lab-session-3");
+    let first = |kind: &str| {
+        report["diagnostics"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|d| d["kind"] == kind)
+            .unwrap_or_else(|| panic!("{kind} in {report}"))["first"]
+            .clone()
+    };
+    let counts = diagnostic_counts(&report);
+    assert_eq!(counts.get("bad_payload"), Some(&1), "{report}");
+    assert_eq!(counts.get("unknown_participant"), Some(&1), "{report}");
+    assert_eq!(first("bad_payload")["log_time"], 900_000_000u64);
+    assert_eq!(first("bad_payload")["topic"], "/tf");
+    assert_eq!(first("unknown_participant")["log_time"], 1_100_000_000u64);
+    assert!(
+        first("unknown_participant")["detail"]
+            .as_str()
+            .unwrap()
+            .contains("face_zed"),
+        "{report}"
     );
 }

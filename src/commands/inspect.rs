@@ -5,16 +5,22 @@
 //!
 //! Text goes to stdout; `--json` writes one JSON object per file and line (JSON Lines), so a
 //! script can stream it. Exit code: 0 when every file is clean, 3 when any file has a loss or
-//! fatal diagnostic, 1 when a file cannot be opened at all (the others are still inspected).
+//! fatal diagnostic, 1 when a file cannot be opened at all or is a ROS recording read without a
+//! map (the others are still inspected).
 //!
 //! A valid MCAP file that is not a TGM recording (no `tgm.session` metadata and no channel of the
 //! contract's schemas, e.g. the MCAP conformance files) is described with one line saying so and
 //! its generic channel facts. Its missing session and contract messages are fatal diagnostics like
 //! any other, so it exits 3: `convert` would leave it out, and a script checking recordings
 //! before a conversion must not be told such a file is clean.
+//!
+//! A file of that kind whose channels a topic map can read (a ROS 2 or ROS 1 bag) is the user's
+//! to map: inspect says which of the contract's signals a draft map would find where, which it
+//! would not, and exits 1, since nothing in the file can be converted as it is. `--suggest-map`
+//! prints that draft map, with every topic, type and field listed, to edit.
 
 use super::Versioned;
-use anyhow::Result;
+use anyhow::{Context, Result};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::io::{BufWriter, Write};
@@ -22,7 +28,9 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use tgm::model::{ActionKind, Addressee, Event, EventKind, LogTime, SessionInfo};
 use tgm::record::diagnostics::{escape, DiagnosticSummary};
-use tgm::record::topic_map::TopicMap;
+use tgm::record::rosbag2;
+use tgm::record::suggest::{Candidate, Draft};
+use tgm::record::topic_map::{channel_definitions, mapped_encodings, TopicMap};
 use tgm::record::{ChannelStats, DiagnosticKind, Recording, ReplayStats, Severity};
 use tgm::status::Outcome;
 
@@ -36,6 +44,7 @@ pub const AFTER_HELP: &str = concat!(
     "Examples:
   tgm inspect tgm-demo-recordings/dyad.mcap     # one of the demo's sessions (run `tgm convert`)
   tgm inspect recordings/*.mcap --json | jq .diagnostics
+  tgm inspect bag.mcap --suggest-map > rig.toml   # draft a topic map for a ROS recording
   tgm inspect bag.mcap --map rig.toml              # a ROS recording through a topic map
 
 ",
@@ -44,7 +53,7 @@ pub const AFTER_HELP: &str = concat!(
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// MCAP recordings to describe.
+    /// MCAP recordings to describe (a rosbag2 bag folder: its MCAP file).
     #[arg(required = true)]
     files: Vec<PathBuf>,
     /// One JSON object per file, one per line (JSON Lines), instead of text.
@@ -54,32 +63,62 @@ pub struct Args {
     /// does not fit a file is an error before anything is described.
     #[arg(long, value_name = "MAP.toml")]
     map: Option<PathBuf>,
+    /// Print a draft topic map (TOML) for the recordings' topics instead of describing them:
+    /// every topic, type and field, and a table for each signal it finds a candidate for.
+    #[arg(long, conflicts_with_all = ["json", "map"])]
+    suggest_map: bool,
 }
 
 pub fn run(args: Args) -> Result<Outcome> {
+    // A rosbag2 bag (a folder with metadata.yaml) is its MCAP file; a bag that is not one MCAP
+    // file cannot be opened, as a file that is not there cannot.
+    let files: Vec<Result<PathBuf, String>> = args
+        .files
+        .iter()
+        .map(|path| match rosbag2::is_bag(path) {
+            true => rosbag2::recording_of(path),
+            false => Ok(path.clone()),
+        })
+        .collect();
+    if args.suggest_map {
+        let files = files
+            .into_iter()
+            .collect::<Result<Vec<PathBuf>, String>>()
+            .map_err(anyhow::Error::msg)?;
+        return suggest_map(&files);
+    }
     let stdout = std::io::stdout();
     let mut out = BufWriter::new(stdout.lock());
     let mut outcome = Outcome::Clean;
     let mut unopened = Vec::new();
+    let mut unmapped = Vec::new();
     let map = match &args.map {
         Some(path) => {
             let map = TopicMap::read(path)?;
             // A file that cannot be read is reported as such below, not as a map problem.
-            for file in args.files.iter().filter(|file| file.is_file()) {
+            for file in files.iter().flatten().filter(|file| file.is_file()) {
                 map.check(file)?;
             }
             Some(Arc::new(map))
         }
         None => None,
     };
-    for path in &args.files {
-        let opened = match &map {
-            Some(map) => Recording::open_mapped(path, Arc::clone(map)),
-            None => Recording::open(path),
+    for (given, file) in args.files.iter().zip(&files) {
+        let path = file.as_ref().unwrap_or(given);
+        let opened = match (file, &map) {
+            (Err(problem), _) => Err(std::io::Error::other(problem.clone())),
+            (Ok(_), Some(map)) => Recording::open_mapped(path, Arc::clone(map)),
+            (Ok(_), None) => Recording::open(path),
         };
         match opened {
             Ok(mut recording) => {
-                let report = FileReport::of(&mut recording);
+                let mut report = FileReport::of(&mut recording);
+                if map.is_none() && !report.tgm && !has(&report, DiagnosticKind::NotMcap) {
+                    report.map_advice = MapAdvice::of(path);
+                }
+                if let Some(advice) = &report.map_advice {
+                    unmapped.push(advice.error(path));
+                }
                 outcome = outcome.and(report.outcome);
                 if args.json {
                     serde_json::to_writer(&mut out, &Versioned::new(FORMAT, &report))?;
@@ -106,15 +145,89 @@ pub fn run(args: Args) -> Result<Outcome> {
         }
         out.flush()?;
     }
+    let mut failures = Vec::new();
     if !unopened.is_empty() {
-        anyhow::bail!(
+        failures.push(format!(
             "{} of {} files could not be opened: {}",
             unopened.len(),
             args.files.len(),
             unopened.join("; ")
-        );
+        ));
+    }
+    failures.extend(unmapped);
+    if !failures.is_empty() {
+        anyhow::bail!("{}", failures.join("\n"));
     }
     Ok(outcome)
+}
+
+/// `--suggest-map`: one draft for every file's topics (the recordings of one rig).
+fn suggest_map(files: &[PathBuf]) -> Result<Outcome> {
+    let mut channels = Vec::new();
+    for file in files {
+        let found = channel_definitions(file)
+            .with_context(|| format!("cannot read {}", super::shown(file)))?;
+        channels.extend(found);
+    }
+    let names: Vec<String> = files.iter().map(|file| super::shown(file)).collect();
+    let names = names.join(", ");
+    let draft = Draft::of(&channels);
+    if !draft.has_readable_topics() {
+        anyhow::bail!(
+            "{names}: no channel is in an encoding a topic map reads ({}), so there is nothing to \
+             draft a map for (recordings of the contract's tgm.* schemas need none)",
+            mapped_encodings()
+        );
+    }
+    let mut out = std::io::stdout().lock();
+    out.write_all(draft.to_toml(&names, env!("CARGO_PKG_VERSION")).as_bytes())?;
+    out.flush()?;
+    Ok(Outcome::Clean)
+}
+
+/// What inspect says of a recording a topic map can read, inspected without one.
+#[derive(Serialize)]
+struct MapAdvice {
+    /// The encoding pairs of its channels that a map reads (`ros2msg/cdr`).
+    encodings: Vec<String>,
+    /// The signals a draft map finds a candidate for.
+    found: Vec<Candidate>,
+    /// The signals it does not.
+    missing: Vec<&'static str>,
+}
+
+impl MapAdvice {
+    /// `None` when no channel of the file is one a map reads.
+    fn of(path: &std::path::Path) -> Option<MapAdvice> {
+        let draft = Draft::of(&channel_definitions(path).ok()?);
+        draft.has_readable_topics().then_some(MapAdvice {
+            encodings: draft.encodings,
+            found: draft.found,
+            missing: draft.missing,
+        })
+    }
+
+    /// The error that makes the exit code 1.
+    fn error(&self, path: &std::path::Path) -> String {
+        let file = super::shown(path);
+        let found: Vec<&str> = self.found.iter().map(|found| found.signal).collect();
+        let list = |names: &[&str]| {
+            if names.is_empty() {
+                "none".to_string()
+            } else {
+                names.join(", ")
+            }
+        };
+        format!(
+            "{file}: a recording in {} without the contract's schemas, inspected without a topic \
+             map: nothing in it can be converted as it is. `tgm inspect {file} --suggest-map > \
+             rig.toml` drafts a map (with candidates for {}; none for {}); edit it, then pass \
+             --map rig.toml to inspect and convert",
+            self.encodings.join(", "),
+            list(&found),
+            list(&self.missing)
+        )
+    }
 }
 
 /// Everything `inspect` says about one file.
@@ -141,6 +254,8 @@ struct FileReport {
     diagnostics: Vec<DiagnosticSummary>,
     #[serde(serialize_with = "outcome_name")]
     outcome: Outcome,
+    /// For a recording a topic map can read, inspected without one: what a map would find.
+    map_advice: Option<MapAdvice>,
 }
 
 #[derive(Serialize)]
@@ -268,6 +383,7 @@ impl FileReport {
             robot_actions_to_group: tally.robot_actions_to_group,
             diagnostics: diagnostics.summaries().cloned().collect(),
             outcome,
+            map_advice: None,
         }
     }
 }
@@ -346,12 +462,21 @@ fn write_text(out: &mut impl Write, report: &FileReport) -> std::io::Result<()> 
             file,
             escape(&first_detail(report, DiagnosticKind::NotMcap))
         )?,
-        (None, false) => writeln!(
-            out,
-            "{}: not a TGM recording (no tgm.session metadata and no channel with a schema of \
-             the contract); generic channel facts follow",
-            file
-        )?,
+        (None, false) => match &report.map_advice {
+            Some(advice) => writeln!(
+                out,
+                "{}: a recording in {} without the contract's schemas: it is read through a topic \
+                 map (--map MAP.toml); channel facts follow",
+                file,
+                advice.encodings.join(", ")
+            )?,
+            None => writeln!(
+                out,
+                "{}: not a TGM recording (no tgm.session metadata and no channel with a schema \
+                 of the contract); generic channel facts follow",
+                file
+            )?,
+        },
     }
     if let (Some(start), Some(end), Some(duration)) = (
         report.start_log_time,
@@ -377,6 +502,9 @@ fn write_text(out: &mut impl Write, report: &FileReport) -> std::io::Result<()> 
             "  decision points, topics, robot actions: not decoded without usable session facts"
         )?,
         (None, false) => {}
+    }
+    if let Some(advice) = &report.map_advice {
+        write_advice(out, &file, advice)?;
     }
     write_diagnostics(out, report)?;
     writeln!(out)
@@ -514,6 +642,32 @@ fn write_diagnostics(out: &mut impl Write, report: &FileReport) -> std::io::Resu
             escape(&first.file),
             escape(topic),
             escape(&first.detail)
+        )?;
+    }
+    Ok(())
+}
+
+fn write_advice(out: &mut impl Write, file: &str, advice: &MapAdvice) -> std::io::Result<()> {
+    writeln!(
+        out,
+        "  topic map        none given; a draft (tgm inspect {file} --suggest-map) would map"
+    )?;
+    for found in &advice.found {
+        writeln!(
+            out,
+            "    {:14} {} {} ({})",
+            found.signal,
+            escape(&found.topic),
+            escape(&found.field),
+            escape(&found.schema)
+        )?;
+    }
+    if !advice.missing.is_empty() {
+        writeln!(
+            out,
+            "    {:14} {}: no topic or field looks like one; the map names the rig's own",
+            "missing",
+            advice.missing.join(", ")
         )?;
     }
     Ok(())

@@ -212,6 +212,9 @@ fn deliver_mapped(
             return;
         }
     };
+    for (kind, detail) in mapped.dropped {
+        skip(report, kind, detail);
+    }
     // A message is used when a rule took it and none of its events came too late.
     let mut used = mapped.used;
     for (time, mut kind) in mapped.events {

@@ -72,6 +72,8 @@ pub enum SessionSource {
     /// Facts from outside the file, for a rig that records none (a topic map can carry them);
     /// they are held to the same roster rules, and the file's own record is not read.
     Given(SessionInfo),
+    /// No usable facts, for the reason given (reported as `bad_roster`).
+    Unusable(String),
 }
 
 /// One recording: opened once, replayed as often as needed.
@@ -168,6 +170,10 @@ impl Recording {
                 recording.session = match source {
                     SessionSource::MetadataRecord => recording.find_session(file)?,
                     SessionSource::Given(session) => recording.given_session(session),
+                    SessionSource::Unusable(problem) => {
+                        recording.report(DiagnosticKind::BadRoster, problem);
+                        None
+                    }
                 };
             }
         }
@@ -176,9 +182,14 @@ impl Recording {
     }
 
     /// Opens the file with its session facts and its topics' routing from `map` (checked against
-    /// the file with [`TopicMap::check`] first).
+    /// the file with [`TopicMap::check`] first); the facts the map leaves out come from the file
+    /// ([`TopicMap::session_for`]).
     pub fn open_mapped(path: &Path, map: Arc<TopicMap>) -> std::io::Result<Recording> {
-        let mut recording = Recording::open_with(path, SessionSource::Given(map.session_of(path)))?;
+        let source = match map.session_for(path) {
+            Ok(session) => SessionSource::Given(session),
+            Err(problem) => SessionSource::Unusable(format!("{}: {problem}", map.name)),
+        };
+        let mut recording = Recording::open_with(path, source)?;
         recording.map = Some(map);
         Ok(recording)
     }

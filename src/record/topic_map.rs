@@ -5,7 +5,8 @@
 //! The map names, per signal, the topic (`{participant}` in it captures the participant id),
 //! the field of the message (`.data`, `.header.stamp`, `.pose`), an optional condition (`when`),
 //! the value names the rig uses for the contract's (`values`) and unit conversions; and the
-//! session facts the recording does not carry (id, roster in seat order, task). It is checked
+//! session facts the recording does not carry (id, roster in seat order, task), the rest of them
+//! taken from the recording ([`TopicMap::session_for`]). It is checked
 //! against each recording's topics and schemas before anything is converted ([`TopicMap::check`]):
 //! a topic that no channel matches, or a field its schema does not have, is an error naming the
 //! map's line. The README's "Topic maps" section documents the format with a full example.
@@ -14,9 +15,11 @@ use super::decode::mapped::{bind_path, Leaf};
 use super::decode::ros_definitions::{Definitions, Dialect};
 use super::decode::ros_wire::Wire;
 use super::metadata;
+use super::rosbag2;
 use super::schema::SESSION_METADATA;
 use super::summary;
 use super::wire::{self, op};
+use super::{DiagnosticKind, Recording};
 use crate::model::{ActionKind, DecisionReason, SessionInfo};
 use serde::Deserialize;
 use std::collections::BTreeMap;
@@ -109,8 +112,11 @@ pub struct Rule {
     /// The message's field holding the participant id, when the topic does not capture it.
     pub participant: Option<MapPath>,
     pub when: Option<When>,
-    /// `None`: the MCAP log time; else a field holding a `Time` (`.header.stamp`).
+    /// `None`: the MCAP log time; else a field holding a `Time` (`.header.stamp`; for head
+    /// frames, each transform's own).
     pub time: Option<MapPath>,
+    /// A second topic of the same rule: `/tf_static` beside `/tf`, read when the recording has it.
+    pub static_topic: Option<TopicPattern>,
     pub fields: RuleFields,
 }
 
@@ -124,6 +130,13 @@ pub enum RuleFields {
         pitch: Option<(MapPath, f64)>,
     },
     HeadPose(MapPath),
+    /// Heads as frames of a tf tree (`tf2_msgs/TFMessage`): the field with the transforms, the
+    /// head frame's name with `{participant}` in it, and the frame every head is placed in.
+    HeadFrames {
+        transforms: MapPath,
+        frame: TopicPattern,
+        relative_to: String,
+    },
     RobotGaze(MapPath),
     DecisionPoint {
         field: MapPath,
@@ -241,75 +254,99 @@ impl TopicMap {
             toml::from_str(text).map_err(|error| MapError(format!("{name}: {error}")))?;
         let line_of = |span: std::ops::Range<usize>| line_at(text, span.start);
         let at = |line: usize, problem: String| MapError(format!("{name} line {line}: {problem}"));
+        let session_table = file.session;
         let session = SessionInfo {
-            session_id: file.session.id.unwrap_or_default(),
-            participants: file.session.participants,
-            task: file.session.task,
-            site: file.session.site,
+            session_id: session_table.id.unwrap_or_default(),
+            participants: session_table.participants.unwrap_or_default(),
+            task: session_table.task,
+            site: session_table.site,
         };
-        let checked = SessionInfo {
-            session_id: "the file name".into(),
-            ..session.clone()
-        };
-        metadata::check(&checked)
-            .map_err(|problem| MapError(format!("{name} [session]: {problem}")))?;
-        for (alias, id) in &file.session.aliases {
-            if session.node_index(id).is_none() {
-                return Err(MapError(format!(
-                    "{name} [session.aliases]: {alias:?} names {id:?}, who is not in participants"
-                )));
-            }
+        // Without `participants` the roster comes from each recording ([`TopicMap::session_for`]),
+        // and the aliases are checked against it there.
+        if !session.participants.is_empty() {
+            let checked = SessionInfo {
+                session_id: "the file name".into(),
+                ..session.clone()
+            };
+            metadata::check(&checked)
+                .map_err(|problem| MapError(format!("{name} [session]: {problem}")))?;
+            check_aliases(&session_table.aliases, &session)
+                .map_err(|problem| MapError(format!("{name} [session.aliases]: {problem}")))?;
         }
         let path = |spanned: Spanned<String>| MapPath {
             line: line_of(spanned.span()),
             path: spanned.into_inner(),
         };
         let mut rules = Vec::new();
-        let mut push =
-            |signal: Signal, common: Common, fields: RuleFields| -> Result<(), MapError> {
-                let line = line_of(common.topic.span());
-                let topic = TopicPattern::new(common.topic.get_ref()).map_err(|p| at(line, p))?;
-                let per_person =
-                    matches!(signal, Signal::Speaking | Signal::Energy | Signal::HeadPose);
-                let participant = common.participant.map(path);
-                let table = signal.table();
-                match (per_person, topic.captures(), &participant) {
-                    (true, false, None) => {
-                        let advice = "put {participant} in the topic or name the field with \
-                                      `participant`";
-                        return Err(at(line, format!("[{table}] is per participant: {advice}")));
-                    }
-                    (true, true, Some(field)) => {
-                        return Err(at(
-                            field.line,
-                            "the topic captures the participant already".into(),
-                        ))
-                    }
-                    (false, true, _) | (false, _, Some(_)) => {
-                        return Err(at(line, format!("[{table}] is not per participant")))
-                    }
-                    _ => {}
-                }
-                let when = common.when.map(|when| When {
-                    field: path(when.field),
-                    equals: when.equals,
-                });
-                rules.push(Rule {
-                    signal,
-                    topic,
+        let mut push_with = |signal: Signal,
+                             common: Common,
+                             fields: RuleFields,
+                             static_topic: Option<String>|
+         -> Result<(), MapError> {
+            let line = line_of(common.topic.span());
+            let topic = TopicPattern::new(common.topic.get_ref()).map_err(|p| at(line, p))?;
+            let per_person = matches!(signal, Signal::Speaking | Signal::Energy | Signal::HeadPose);
+            let participant = common.participant.map(path);
+            let table = signal.table();
+            let frames = matches!(fields, RuleFields::HeadFrames { .. });
+            if frames && (topic.captures() || participant.is_some()) {
+                return Err(at(
                     line,
-                    participant,
-                    when,
-                    time: common.time.map(path).filter(|time| time.path != "log_time"),
-                    fields,
-                });
-                Ok(())
+                    "[head_pose] with `frame`: the frame name captures the participant, so \
+                         neither the topic nor a `participant` field does"
+                        .into(),
+                ));
+            }
+            match (per_person, topic.captures(), &participant) {
+                _ if frames => {}
+                (true, false, None) => {
+                    let advice = "put {participant} in the topic or name the field with \
+                                      `participant`";
+                    return Err(at(line, format!("[{table}] is per participant: {advice}")));
+                }
+                (true, true, Some(field)) => {
+                    return Err(at(
+                        field.line,
+                        "the topic captures the participant already".into(),
+                    ))
+                }
+                (false, true, _) | (false, _, Some(_)) => {
+                    return Err(at(line, format!("[{table}] is not per participant")))
+                }
+                _ => {}
+            }
+            let when = common.when.map(|when| When {
+                field: path(when.field),
+                equals: when.equals,
+            });
+            let static_topic = match static_topic {
+                Some(text) => {
+                    let pattern = TopicPattern::new(&text).map_err(|p| at(line, p))?;
+                    if pattern.captures() {
+                        return Err(at(line, "a static topic captures no participant".into()));
+                    }
+                    Some(pattern)
+                }
+                None => None,
             };
+            rules.push(Rule {
+                signal,
+                topic,
+                line,
+                participant,
+                when,
+                time: common.time.map(path).filter(|time| time.path != "log_time"),
+                static_topic,
+                fields,
+            });
+            Ok(())
+        };
         if let Some(table) = file.speaking {
-            push(
+            push_with(
                 Signal::Speaking,
                 common!(table),
                 RuleFields::Speaking(path(table.field)),
+                None,
             )?;
         }
         if let Some(table) = file.energy {
@@ -334,7 +371,7 @@ impl TopicMap {
             };
             let unit = table.unit.unwrap_or(EnergyUnit::Dbfs);
             let energy = path(table.field);
-            push(
+            push_with(
                 Signal::Energy,
                 common!(table),
                 RuleFields::Energy {
@@ -342,6 +379,7 @@ impl TopicMap {
                     unit,
                     pitch,
                 },
+                None,
             )?;
         } else if let Some(pitch) = file.pitch {
             return Err(at(
@@ -350,17 +388,87 @@ impl TopicMap {
             ));
         }
         if let Some(table) = file.head_pose {
-            push(
-                Signal::HeadPose,
-                common!(table),
-                RuleFields::HeadPose(path(table.field)),
-            )?;
+            let line = line_of(table.topic.span());
+            let fields = match (table.frame, table.field) {
+                (None, Some(field)) => {
+                    if let Some(extra) = table.relative_to.or(table.static_topic.clone()) {
+                        return Err(at(
+                            line_of(extra.span()),
+                            "`relative_to` and `static_topic` go with `frame` (heads in a tf \
+                             tree)"
+                                .into(),
+                        ));
+                    }
+                    RuleFields::HeadPose(path(field))
+                }
+                (None, None) => {
+                    return Err(at(
+                        line,
+                        "[head_pose] needs `field` (a pose, such as PoseStamped's .pose) or \
+                         `frame` (a head frame of a tf tree, such as \"face_{participant}\")"
+                            .into(),
+                    ))
+                }
+                (Some(frame), field) => {
+                    let frame_line = line_of(frame.span());
+                    let pattern =
+                        TopicPattern::new(frame.get_ref()).map_err(|p| at(frame_line, p))?;
+                    if !pattern.captures() {
+                        return Err(at(
+                            frame_line,
+                            format!(
+                                "frame {:?} has no {{participant}}: it names whose head it is",
+                                frame.get_ref()
+                            ),
+                        ));
+                    }
+                    let Some(relative_to) = table.relative_to else {
+                        return Err(at(
+                            frame_line,
+                            "`frame` needs `relative_to`, the frame every head is placed in \
+                             (the camera's or the world's)"
+                                .into(),
+                        ));
+                    };
+                    if let Some(time) = &table.time {
+                        if !matches!(time.get_ref().as_str(), "log_time" | ".header.stamp") {
+                            return Err(at(
+                                line_of(time.span()),
+                                "with `frame`, `time` is \"log_time\" or \".header.stamp\", \
+                                 each transform's own stamp"
+                                    .into(),
+                            ));
+                        }
+                    }
+                    let transforms = match field {
+                        Some(field) => path(field),
+                        None => MapPath {
+                            path: ".transforms".into(),
+                            line,
+                        },
+                    };
+                    RuleFields::HeadFrames {
+                        transforms,
+                        frame: pattern,
+                        relative_to: relative_to.into_inner(),
+                    }
+                }
+            };
+            let static_topic = table.static_topic.map(Spanned::into_inner);
+            let common = Common {
+                topic: table.topic,
+                participant: table.participant,
+                when: table.when,
+                time: table.time,
+            };
+            push_with(Signal::HeadPose, common, fields, static_topic)?;
         }
         if let Some(table) = file.robot_gaze {
-            push(
+            push_with(
                 Signal::RobotGaze,
                 common!(table),
                 RuleFields::RobotGaze(path(table.field)),
+                None,
             )?;
         }
         if let Some(table) = file.decision_point {
@@ -379,10 +487,11 @@ impl TopicMap {
                 values.insert(rig, reason);
             }
             let field = path(table.field);
-            push(
+            push_with(
                 Signal::DecisionPoint,
                 common!(table),
                 RuleFields::DecisionPoint { field, values },
+                None,
             )?;
         }
         if let Some(table) = file.robot_action {
@@ -405,13 +514,14 @@ impl TopicMap {
                 utterance: table.utterance.map(path),
                 values,
             };
-            push(Signal::RobotAction, common!(table), fields)?;
+            push_with(Signal::RobotAction, common!(table), fields, None)?;
         }
         if let Some(table) = file.topic_start {
-            push(
+            push_with(
                 Signal::TopicStart,
                 common!(table),
                 RuleFields::TopicStart(path(table.field)),
+                None,
             )?;
         }
         if rules.is_empty() {
@@ -420,21 +530,87 @@ impl TopicMap {
         Ok(TopicMap {
             name: name.to_string(),
             session,
-            aliases: file.session.aliases,
+            aliases: session_table.aliases,
             rules,
             text: text.to_string(),
             blake3: blake3::hash(text.as_bytes()).to_hex().to_string(),
         })
     }
 
-    /// The session facts of `recording`.
-    pub fn session_of(&self, recording: &Path) -> SessionInfo {
+    /// The session facts of `recording`. What the map's `[session]` leaves out comes from the
+    /// recording: its own `tgm.session` record when it has a usable one (id, roster, and the task
+    /// and site the map does not give), else the roster is the ids the map's topics capture from
+    /// the recording's channels (after the aliases, sorted: a topic name says nothing of seats)
+    /// and the id is the file name without `.mcap` (a rosbag2 bag's: the bag folder's name). `Err`
+    /// says why there is no roster.
+    pub fn session_for(&self, recording: &Path) -> Result<SessionInfo, String> {
         let mut session = self.session.clone();
-        if session.session_id.is_empty() {
-            let stem = recording.file_stem().unwrap_or(recording.as_os_str());
-            session.session_id = stem.to_string_lossy().into_owned();
+        if session.participants.is_empty() || session.session_id.is_empty() {
+            let opened = Recording::open(recording).map_err(|error| error.to_string())?;
+            if let Some(bad) = opened
+                .diagnostics()
+                .summaries()
+                .find(|summary| summary.kind == DiagnosticKind::BadRoster)
+            {
+                return Err(format!(
+                    "the map leaves session facts to the recording, and its are unusable: {}",
+                    bad.first.detail
+                ));
+            }
+            if let Some(recorded) = opened.session() {
+                if session.participants.is_empty() {
+                    session.participants = recorded.participants.clone();
+                }
+                if session.session_id.is_empty() {
+                    session.session_id = recorded.session_id.clone();
+                }
+                session.task = session.task.or_else(|| recorded.task.clone());
+                session.site = session.site.or_else(|| recorded.site.clone());
+            }
         }
-        session
+        // A roster made of the captured ids holds every alias's target that occurs: an alias of a
+        // rig id this recording lacks (a dyad of a rig with three microphones) is no error.
+        let captured = session.participants.is_empty();
+        if captured {
+            session.participants = self
+                .captured_participants(recording)
+                .map_err(|error| format!("reading {}: {error}", recording.display()))?;
+            if session.participants.is_empty() {
+                return Err(format!(
+                    "no participants: [session] names none, the recording has no {SESSION_METADATA} \
+                     record, and no topic of the map captures {{participant}} on its channels \
+                     (a `participant` field is only known once messages are read: list the \
+                     roster in [session] participants)"
+                ));
+            }
+        }
+        if session.session_id.is_empty() {
+            session.session_id = rosbag2::bag_name(recording).unwrap_or_else(|| {
+                let stem = recording.file_stem().unwrap_or(recording.as_os_str());
+                stem.to_string_lossy().into_owned()
+            });
+        }
+        metadata::check(&session).map_err(|problem| format!("the roster: {problem}"))?;
+        if !captured {
+            check_aliases(&self.aliases, &session)
+                .map_err(|problem| format!("[session.aliases]: {problem}"))?;
+        }
+        Ok(session)
+    }
+
+    /// The roster ids (through the aliases) the map's capturing topics find among the
+    /// recording's channels, sorted and each once.
+    fn captured_participants(&self, recording: &Path) -> std::io::Result<Vec<String>> {
+        let channels = channel_definitions(recording)?;
+        let mut ids = std::collections::BTreeSet::new();
+        for rule in &self.rules {
+            for channel in &channels {
+                if let TopicMatch::Participant(id) = rule.topic_match(&channel.topic) {
+                    ids.insert(self.roster_id(id).to_string());
+                }
+            }
+        }
+        Ok(ids.into_iter().collect())
     }
 
     /// The roster id of a rig's participant id (through the aliases).
@@ -449,6 +625,8 @@ impl TopicMap {
         let channels = channel_definitions(recording)
             .map_err(|error| MapError(format!("reading {}: {error}", recording.display())))?;
         let file = recording.display();
+        self.session_for(recording)
+            .map_err(|problem| MapError(format!("{} [session]: {problem} ({file})", self.name)))?;
         for rule in &self.rules {
             let at = |line: usize, problem: String| {
                 MapError(format!("{} line {line}: {problem} ({file})", self.name))
@@ -473,7 +651,11 @@ impl TopicMap {
                     ),
                 ));
             }
-            for channel in matching {
+            let statics = channels.iter().filter(|channel| {
+                rule.topic.matches(&channel.topic) == TopicMatch::No
+                    && rule.topic_match(&channel.topic) != TopicMatch::No
+            });
+            for channel in matching.into_iter().chain(statics) {
                 let Some((dialect, _)) =
                     mapped_encoding(&channel.schema_encoding, &channel.message_encoding)
                 else {
@@ -515,6 +697,26 @@ impl TopicMap {
 }
 
 impl Rule {
+    /// What the rule's topics say of `topic`: its own (which may capture a participant), or its
+    /// static topic (which never does).
+    pub fn topic_match<'a>(&self, topic: &'a str) -> TopicMatch<'a> {
+        match self.topic.matches(topic) {
+            TopicMatch::No => match &self.static_topic {
+                Some(static_topic) => static_topic.matches(topic),
+                None => TopicMatch::No,
+            },
+            matched => matched,
+        }
+    }
+
+    /// The time field read from the message's root; head frames read each transform's own.
+    pub fn time_at_root(&self) -> Option<&MapPath> {
+        match self.fields {
+            RuleFields::HeadFrames { .. } => None,
+            _ => self.time.as_ref(),
+        }
+    }
+
     /// Every field the rule reads, with what it must hold.
     pub fn paths(&self) -> Vec<(&MapPath, Leaf)> {
         let mut paths = Vec::new();
@@ -524,7 +726,7 @@ impl Rule {
         if let Some(when) = &self.when {
             paths.push((&when.field, Leaf::Any));
         }
-        if let Some(time) = &self.time {
+        if let Some(time) = self.time_at_root() {
             paths.push((time, Leaf::Time));
         }
         match &self.fields {
@@ -536,6 +738,12 @@ impl Rule {
                 }
             }
             RuleFields::HeadPose(field) => paths.push((field, Leaf::Pose)),
+            RuleFields::HeadFrames { transforms, .. } => paths.push((
+                transforms,
+                Leaf::Transforms {
+                    stamped: self.time.is_some(),
+                },
+            )),
             RuleFields::RobotGaze(field)
             | RuleFields::TopicStart(field)
             | RuleFields::DecisionPoint { field, .. } => paths.push((field, Leaf::Text)),
@@ -556,7 +764,21 @@ impl Rule {
     }
 }
 
-fn mapped_encodings() -> String {
+/// Every alias must name someone on the roster.
+fn check_aliases(aliases: &BTreeMap<String, String>, session: &SessionInfo) -> Result<(), String> {
+    for (alias, id) in aliases {
+        if session.node_index(id).is_none() {
+            return Err(format!(
+                "{alias:?} names {id:?}, who is not among the participants ({})",
+                session.participants.join(", ")
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The pairs a map reads, for a message: `"ros2msg" with "cdr" or …`.
+pub fn mapped_encodings() -> String {
     MAPPED_ENCODINGS
         .iter()
         .map(|(schema, message, ..)| format!("{schema:?} with {message:?}"))
@@ -663,24 +885,26 @@ fn scan_definitions(mut file: File, records: &mut Vec<(u8, Vec<u8>)>) {
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct MapFile {
+    #[serde(default)]
     session: SessionTable,
     speaking: Option<FieldTable>,
     energy: Option<EnergyTable>,
     pitch: Option<PitchTable>,
-    head_pose: Option<FieldTable>,
+    head_pose: Option<HeadPoseTable>,
     robot_gaze: Option<FieldTable>,
     decision_point: Option<ValuesTable>,
     robot_action: Option<ActionTable>,
     topic_start: Option<FieldTable>,
 }
 
-#[derive(Deserialize)]
+#[derive(Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 struct SessionTable {
-    /// Absent: the recording's file name.
+    /// Absent: the recording's `tgm.session` record, else its file name.
     id: Option<String>,
-    /// In seat order.
-    participants: Vec<String>,
+    /// In seat order. Absent: the recording's `tgm.session` record, else the ids the topics
+    /// capture.
+    participants: Option<Vec<String>>,
     task: Option<String>,
     site: Option<String>,
     #[serde(default)]
@@ -702,6 +926,21 @@ struct FieldTable {
     when: Option<WhenTable>,
     time: Option<Spanned<String>>,
     field: Spanned<String>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct HeadPoseTable {
+    topic: Spanned<String>,
+    participant: Option<Spanned<String>>,
+    when: Option<WhenTable>,
+    time: Option<Spanned<String>>,
+    /// A pose; with `frame`, the transforms (default `.transforms`).
+    field: Option<Spanned<String>>,
+    /// The head frame of a tf tree, with `{participant}` in it.
+    frame: Option<Spanned<String>>,
+    relative_to: Option<Spanned<String>>,
+    static_topic: Option<Spanned<String>>,
 }
 
 #[derive(Deserialize)]
@@ -832,6 +1071,72 @@ values = { ask_opinion = "opinion" }
         assert!(
             error.starts_with("rig.toml line 6: [speaking] is per participant"),
             "{error}"
+        );
+    }
+
+    #[test]
+    fn head_frames_need_a_capturing_frame_and_a_common_frame() {
+        let map = |head: &str| {
+            let text = format!("[session]\nparticipants = [\"a\", \"b\"]\n[head_pose]\n{head}");
+            TopicMap::parse("tf.toml", &text).map_err(|error| error.to_string())
+        };
+        let good =
+            map("topic = \"/tf\"\nframe = \"face_{participant}\"\nrelative_to = \"world\"\n")
+                .unwrap();
+        let rule = &good.rules[0];
+        let RuleFields::HeadFrames {
+            transforms,
+            relative_to,
+            ..
+        } = &rule.fields
+        else {
+            panic!("{:?}", rule.fields)
+        };
+        assert_eq!(
+            (transforms.path.as_str(), relative_to.as_str()),
+            (".transforms", "world")
+        );
+        assert_eq!(
+            rule.topic_match("/tf_static"),
+            TopicMatch::No,
+            "no static topic named"
+        );
+        let cases = [
+            (
+                "topic = \"/tf\"\nframe = \"face\"\nrelative_to = \"world\"\n",
+                "tf.toml line 5: frame \"face\" has no {participant}",
+            ),
+            (
+                "topic = \"/tf\"\nframe = \"face_{participant}\"\n",
+                "tf.toml line 5: `frame` needs `relative_to`",
+            ),
+            (
+                "topic = \"/tf\"\nframe = \"face_{participant}\"\nrelative_to = \"w\"\n\
+                 time = \".stamp\"\n",
+                "tf.toml line 7: with `frame`, `time` is",
+            ),
+            (
+                "topic = \"/h/{participant}\"\nframe = \"face_{participant}\"\n\
+                 relative_to = \"w\"\n",
+                "tf.toml line 4: [head_pose] with `frame`: the frame name captures",
+            ),
+            (
+                "topic = \"/h/{participant}\"\nfield = \".pose\"\nrelative_to = \"w\"\n",
+                "tf.toml line 6: `relative_to` and `static_topic` go with `frame`",
+            ),
+        ];
+        for (head, expected) in cases {
+            let error = map(head).unwrap_err();
+            assert!(error.starts_with(expected), "{expected:?}: {error}");
+        }
+        let with_static = map(
+            "topic = \"/tf\"\nstatic_topic = \"/tf_static\"\nframe = \"face_{participant}\"\n\
+             relative_to = \"world\"\n",
+        )
+        .unwrap();
+        assert_eq!(
+            with_static.rules[0].topic_match("/tf_static"),
+            TopicMatch::Exact
         );
     }
 

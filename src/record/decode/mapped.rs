@@ -10,6 +10,7 @@
 
 use super::ros_definitions::{Definitions, FieldType, Multiplicity, Primitive};
 use super::ros_wire::{self, Value, Wire};
+use super::transforms::{TfTree, Transform};
 use super::DecodeError;
 use crate::model::{
     ActionKind, Addressee, AudioFrame, DecisionReason, EventKind, HeadPose, LogTime, RobotAction,
@@ -17,7 +18,7 @@ use crate::model::{
 };
 use crate::record::channels::Monotonic;
 use crate::record::topic_map::{
-    EnergyUnit, Rule, RuleFields, TopicMap, TopicMatch, ENERGY_FLOOR_DBFS,
+    EnergyUnit, Rule, RuleFields, TopicMap, TopicMatch, TopicPattern, ENERGY_FLOOR_DBFS,
 };
 use crate::record::DiagnosticKind;
 
@@ -33,6 +34,12 @@ pub enum Leaf {
     Pose,
     /// Anything single (a `when` field is compared with the map's value).
     Any,
+    /// A list of `geometry_msgs/TransformStamped` (tf2_msgs/TFMessage's `.transforms`): each
+    /// with `header.frame_id`, `child_frame_id`, `transform.translation` and `.rotation`, and
+    /// `header.stamp` when `stamped`.
+    Transforms {
+        stamped: bool,
+    },
 }
 
 /// A field path bound to a schema: the field index at each step, and an element index where the
@@ -48,18 +55,40 @@ pub enum Bound {
     Plain(BoundPath),
     Time([BoundPath; 2]),
     Pose([BoundPath; 7]),
+    Transforms(Box<TransformPaths>),
+}
+
+/// The paths of a list of transforms, each part's relative to one element.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct TransformPaths {
+    list: BoundPath,
+    parent: BoundPath,
+    child: BoundPath,
+    /// Translation x, y, z, rotation x, y, z, w.
+    numbers: [BoundPath; 7],
+    stamp: Option<[BoundPath; 2]>,
 }
 
 /// Binds `path` (`.header.stamp`, `.poses[0].position`) to the root type of `definitions`,
 /// checking that what it reaches can be read as `leaf`.
 pub fn bind_path(definitions: &Definitions, path: &str, leaf: Leaf) -> Result<Bound, String> {
+    bind_at(definitions, 0, path, leaf)
+}
+
+/// [`bind_path`] from the type `root` of `definitions`.
+fn bind_at(
+    definitions: &Definitions,
+    root: usize,
+    path: &str,
+    leaf: Leaf,
+) -> Result<Bound, String> {
     let Some(rest) = path.strip_prefix('.') else {
         return Err(format!(
             "a field path starts with '.' (.data, .header.stamp), not {path:?}"
         ));
     };
     let mut steps = Vec::new();
-    let mut current = 0usize;
+    let mut current = root;
     let mut reached: Option<(FieldType, Multiplicity)> = None;
     for segment in rest.split('.') {
         let (name, element) = match segment.split_once('[') {
@@ -102,6 +131,10 @@ pub fn bind_path(definitions: &Definitions, path: &str, leaf: Leaf) -> Result<Bo
         reached = Some((field.field_type, multiplicity));
     }
     let (field_type, multiplicity) = reached.expect("split yields a segment");
+    if let Leaf::Transforms { stamped } = leaf {
+        let base = BoundPath { steps };
+        return bind_transforms(definitions, path, base, field_type, multiplicity, stamped);
+    }
     if multiplicity != Multiplicity::One {
         return Err(format!("{path} is an array; name one element ({path}[0])"));
     }
@@ -127,7 +160,7 @@ pub fn bind_path(definitions: &Definitions, path: &str, leaf: Leaf) -> Result<Bo
                 _ => return kind_problem("a time (sec and nanosec, or ROS 1 time)"),
             };
             let part = |name: &str| -> Result<BoundPath, String> {
-                match bind_path(definitions, &format!("{path}.{name}"), Leaf::Number)? {
+                match bind_at(definitions, root, &format!("{path}.{name}"), Leaf::Number)? {
                     Bound::Plain(path) => Ok(path),
                     _ => unreachable!("a number binds plain"),
                 }
@@ -136,8 +169,9 @@ pub fn bind_path(definitions: &Definitions, path: &str, leaf: Leaf) -> Result<Bo
         }
         (Leaf::Time, _) => kind_problem("a time (sec and nanosec, or ROS 1 time)"),
         (Leaf::Pose, FieldType::Message(_)) => {
-            let part = |name: &str| match bind_path(
+            let part = |name: &str| match bind_at(
                 definitions,
+                root,
                 &format!("{path}.{name}"),
                 Leaf::Number,
             ) {
@@ -159,7 +193,65 @@ pub fn bind_path(definitions: &Definitions, path: &str, leaf: Leaf) -> Result<Bo
         }
         (Leaf::Pose, _) => kind_problem("a pose"),
         (Leaf::Any, _) => kind_problem("a single value (a bool, number or string)"),
+        (Leaf::Transforms { .. }, _) => unreachable!("bound above"),
     }
+}
+
+fn bind_transforms(
+    definitions: &Definitions,
+    path: &str,
+    list: BoundPath,
+    field_type: FieldType,
+    multiplicity: Multiplicity,
+    stamped: bool,
+) -> Result<Bound, String> {
+    let element = match (field_type, multiplicity) {
+        (FieldType::Message(element), Multiplicity::Fixed(_) | Multiplicity::Sequence { .. }) => {
+            element
+        }
+        _ => {
+            return Err(format!(
+                "{path} is not a list of transforms (tf2_msgs/TFMessage's .transforms)"
+            ))
+        }
+    };
+    let element_name = &definitions.types[element].name;
+    let part = |name: &str, leaf: Leaf| -> Result<Bound, String> {
+        bind_at(definitions, element, name, leaf).map_err(|problem| {
+            format!("{path} is not a list of transforms: in {element_name}, {problem}")
+        })
+    };
+    let plain = |name: &str, leaf: Leaf| -> Result<BoundPath, String> {
+        match part(name, leaf)? {
+            Bound::Plain(path) => Ok(path),
+            _ => unreachable!("a number or a string binds plain"),
+        }
+    };
+    let numbers = [
+        ".transform.translation.x",
+        ".transform.translation.y",
+        ".transform.translation.z",
+        ".transform.rotation.x",
+        ".transform.rotation.y",
+        ".transform.rotation.z",
+        ".transform.rotation.w",
+    ]
+    .map(|name| plain(name, Leaf::Number));
+    let [tx, ty, tz, rx, ry, rz, rw] = numbers;
+    let stamp = match stamped {
+        false => None,
+        true => match part(".header.stamp", Leaf::Time)? {
+            Bound::Time(parts) => Some(parts),
+            _ => unreachable!("a time binds as a time"),
+        },
+    };
+    Ok(Bound::Transforms(Box::new(TransformPaths {
+        list,
+        parent: plain(".header.frame_id", Leaf::Text)?,
+        child: plain(".child_frame_id", Leaf::Text)?,
+        numbers: [tx?, ty?, tz?, rx?, ry?, rz?, rw?],
+        stamp,
+    })))
 }
 
 impl BoundPath {
@@ -212,6 +304,8 @@ impl Bound {
 pub struct MapState {
     /// The latest speaking decision of each node.
     speaking: Vec<bool>,
+    /// Every transform received on the map's tf topics.
+    tf: TfTree,
 }
 
 /// Whose signal a message is.
@@ -232,6 +326,9 @@ pub struct Mapped {
     pub events: Vec<TimedEvent>,
     /// Whether any rule took the message (a speaking decision makes no event of its own).
     pub used: bool,
+    /// Parts of the message left out while the rest was used (a head frame of someone not on
+    /// the roster, or one the tf tree does not yet connect to the common frame), to report.
+    pub dropped: Vec<(DiagnosticKind, String)>,
 }
 
 /// A channel routed by the topic map.
@@ -292,7 +389,7 @@ impl MappedChannel {
         let rules: Vec<&Rule> = map
             .rules
             .iter()
-            .filter(|rule| rule.topic.matches(topic) != TopicMatch::No)
+            .filter(|rule| rule.topic_match(topic) != TopicMatch::No)
             .collect();
         if rules.is_empty() {
             return None;
@@ -324,7 +421,7 @@ impl MappedChannel {
         let definitions = Definitions::parse(schema_name, schema_data, dialect)?;
         let mut bound = Vec::new();
         for rule in rules {
-            let participant = match (rule.topic.matches(topic), &rule.participant) {
+            let participant = match (rule.topic_match(topic), &rule.participant) {
                 (TopicMatch::Participant(id), _) => {
                     let id = map.roster_id(id);
                     let node = session.and_then(|session| session.node_index(id));
@@ -349,7 +446,7 @@ impl MappedChannel {
             }
             let when = (rule.when.as_ref())
                 .map(|when| (fields.next().expect("bound"), when.equals.clone()));
-            let time = match &rule.time {
+            let time = match rule.time_at_root() {
                 Some(_) => fields.next(),
                 None => None,
             };
@@ -414,8 +511,9 @@ impl MappedChannel {
             }
             matched.push((index, node));
         }
+        let mut dropped = Vec::new();
         let events = self
-            .events(&value, &matched, session, map, state)
+            .events(&value, &matched, session, map, state, &mut dropped)
             .map_err(diagnostic)?;
         for &(index, node) in &matched {
             self.streams[index][node.unwrap_or(0)].accept(log_time);
@@ -423,6 +521,7 @@ impl MappedChannel {
         Ok(Mapped {
             events,
             used: !matched.is_empty(),
+            dropped,
         })
     }
 
@@ -433,6 +532,7 @@ impl MappedChannel {
         session: &SessionInfo,
         map: &TopicMap,
         state: &mut MapState,
+        dropped: &mut Vec<(DiagnosticKind, String)>,
     ) -> Result<Vec<TimedEvent>, DecodeError> {
         if state.speaking.len() != session.group_size() {
             state.speaking = vec![false; session.group_size()];
@@ -499,6 +599,34 @@ impl MappedChannel {
                         orientation,
                     }])
                 }
+                (
+                    RuleFields::HeadFrames {
+                        frame, relative_to, ..
+                    },
+                    [Bound::Transforms(paths)],
+                ) => {
+                    let heads = tf_heads(value, paths, frame, session, map, state, dropped)?;
+                    for (node, child, time) in heads {
+                        match state.tf.pose(&child, relative_to) {
+                            Some(pose) => events.push((
+                                time,
+                                EventKind::HeadPoses(vec![HeadPose {
+                                    participant: node,
+                                    position: pose.translation,
+                                    orientation: pose.rotation,
+                                }]),
+                            )),
+                            None => dropped.push((
+                                DiagnosticKind::BadPayload,
+                                format!(
+                                    "frame {child:?} is not connected to {relative_to:?} by the \
+                                     transforms received so far; that head is skipped"
+                                ),
+                            )),
+                        }
+                    }
+                    continue;
+                }
                 (RuleFields::RobotGaze(_), [field]) => {
                     let id = field.plain().text(value)?;
                     // An empty id is nobody, as ROS4HRI's empty gaze sender is the robot.
@@ -552,6 +680,70 @@ impl MappedChannel {
         }
         Ok(events)
     }
+}
+
+/// The transforms of one message, into the tf tree; then the heads they moved: each head's
+/// node, frame and time (its transform's stamp, when the map reads stamps), once per message
+/// (its last transform counts, as it does in the tree).
+fn tf_heads(
+    value: &Value,
+    paths: &TransformPaths,
+    frame: &TopicPattern,
+    session: &SessionInfo,
+    map: &TopicMap,
+    state: &mut MapState,
+    dropped: &mut Vec<(DiagnosticKind, String)>,
+) -> Result<Vec<(usize, String, Option<LogTime>)>, DecodeError> {
+    let Value::List(elements) = paths.list.get(value)? else {
+        return Err(bad("the transforms are not a list"));
+    };
+    // Every transform is read before the tree changes, so a bad one costs the message whole.
+    let mut read = Vec::with_capacity(elements.len());
+    for element in elements {
+        let parent = paths.parent.text(element)?;
+        let child = paths.child.text(element)?;
+        let mut numbers = [0.0; 7];
+        for (number, path) in numbers.iter_mut().zip(&paths.numbers) {
+            *number = finite("a transform", path.number(element)?)?;
+        }
+        let [x, y, z, qx, qy, qz, qw] = numbers;
+        let transform = Transform::new([x, y, z], [qx, qy, qz, qw]).ok_or_else(|| {
+            bad(&format!(
+                "the transform of {child:?} has the zero quaternion, no rotation"
+            ))
+        })?;
+        let time = match &paths.stamp {
+            Some([seconds, nanoseconds]) => Some(stamp(
+                seconds.number(element)?,
+                nanoseconds.number(element)?,
+            )?),
+            None => None,
+        };
+        read.push((parent, child, transform, time));
+    }
+    let mut heads: Vec<(usize, String, Option<LogTime>)> = Vec::new();
+    for (parent, child, transform, time) in read {
+        state.tf.insert(parent, child, transform);
+        let TopicMatch::Participant(id) = frame.matches(child.trim_start_matches('/')) else {
+            continue;
+        };
+        match resolve(session, map, id) {
+            Ok(node) => {
+                heads.retain(|(known, ..)| *known != node);
+                heads.push((node, child.to_string(), time));
+            }
+            Err(_) => dropped.push((
+                DiagnosticKind::UnknownParticipant,
+                format!(
+                    "frame {child:?} is the head of {:?}, who is not in the roster ({}); that \
+                     head is skipped",
+                    map.roster_id(id),
+                    session.participants.join(", ")
+                ),
+            )),
+        }
+    }
+    Ok(heads)
 }
 
 fn resolve(session: &SessionInfo, map: &TopicMap, id: &str) -> Result<usize, DecodeError> {
@@ -669,7 +861,8 @@ field = ".db"
             decode(payload("bo", "frame", -30.5), 1).unwrap(),
             Mapped {
                 events: vec![(None, EventKind::Audio(frame))],
-                used: true
+                used: true,
+                dropped: Vec::new()
             }
         );
         let noise = decode(payload("bo", "noise", -30.5), 2).unwrap();

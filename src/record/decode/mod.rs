@@ -16,6 +16,7 @@ mod json;
 pub mod mapped;
 pub mod ros_definitions;
 pub mod ros_wire;
+pub mod transforms;
 
 use super::schema;
 use super::DiagnosticKind;

@@ -52,6 +52,24 @@ impl Primitive {
         }
     }
 
+    /// The name a definition writes it by (ROS 2's; ROS 1's aliases are read, never written).
+    pub fn name(self) -> &'static str {
+        match self {
+            Primitive::Bool => "bool",
+            Primitive::Int8 => "int8",
+            Primitive::UInt8 => "uint8",
+            Primitive::Int16 => "int16",
+            Primitive::UInt16 => "uint16",
+            Primitive::Int32 => "int32",
+            Primitive::UInt32 => "uint32",
+            Primitive::Int64 => "int64",
+            Primitive::UInt64 => "uint64",
+            Primitive::Float32 => "float32",
+            Primitive::Float64 => "float64",
+            Primitive::String => "string",
+        }
+    }
+
     pub fn is_number(self) -> bool {
         !matches!(self, Primitive::Bool | Primitive::String)
     }
