@@ -20,10 +20,10 @@ use tgm::record::Recording;
 /// A triad session, simulated, and its rewrite for `ros` (`ros2` or `ros1`); `None` (after a
 /// visible skip) without the Python writer.
 fn simulated_and_rewritten(dir: &Path, ros: &str) -> Option<(PathBuf, PathBuf)> {
-    let writer = if ros == "ros2" {
-        "mcap_ros2"
-    } else {
+    let writer = if ros == "ros1" {
         "mcap_ros1"
+    } else {
+        "mcap_ros2"
     };
     if !python_with(&["mcap", writer]) {
         return None;
@@ -103,24 +103,76 @@ fn assert_tables_match(table: &str, json: &RecordBatch, ros: &RecordBatch) {
 
 #[test]
 fn a_ros2_rewrite_through_the_map_gives_the_json_recordings_tables() {
-    same_tables_through_the_map("ros2");
+    let dir = tempfile::tempdir().unwrap();
+    same_tables_through_the_map(dir.path(), "ros2", &rig_map());
 }
 
 #[test]
 fn a_ros1_rewrite_through_the_map_gives_the_json_recordings_tables() {
-    same_tables_through_the_map("ros1");
+    let dir = tempfile::tempdir().unwrap();
+    same_tables_through_the_map(dir.path(), "ros1", &rig_map());
 }
 
-fn same_tables_through_the_map(flavour: &str) {
+/// The built-in ROS4HRI map, with the rig's own events (decisions, actions and topics have no
+/// ROS4HRI standard) appended from tests/data/rig.toml, as a user extends the preset.
+#[test]
+fn a_ros4hri_rewrite_through_the_built_in_map_gives_the_json_recordings_tables() {
     let dir = tempfile::tempdir().unwrap();
-    let Some((original, ros)) = simulated_and_rewritten(dir.path(), flavour) else {
+    let preset = std::fs::read_to_string(common::repo().join("maps/ros4hri.toml")).unwrap();
+    let rig = std::fs::read_to_string(rig_map()).unwrap();
+    let events = &rig[rig.find("[decision_point]").unwrap()..];
+    let map = dir.path().join("ros4hri-rig.toml");
+    std::fs::write(&map, format!("{preset}\n{events}")).unwrap();
+    same_tables_through_the_map(dir.path(), "ros4hri", &map);
+}
+
+#[test]
+fn the_ros4hri_map_is_built_in_and_its_roster_is_the_linked_persons() {
+    let dir = tempfile::tempdir().unwrap();
+    let Some((_, ros)) = simulated_and_rewritten(dir.path(), "ros4hri") else {
         return;
     };
-    let from_json = dir.path().join("from-json");
-    let from_ros = dir.path().join("from-ros");
+    let output = run([
+        "inspect".as_ref(),
+        ros.as_os_str(),
+        "--json".as_ref(),
+        "--map".as_ref(),
+        "ros4hri".as_ref(),
+    ]);
+    let report: serde_json::Value =
+        serde_json::from_str(common::stdout(&output).trim()).expect("one JSON line");
+    // The persons p0..p2 of /humans/persons/*/voice_id, not the voices v0..v2 or faces f0..f2.
+    assert_eq!(
+        report["session"]["participants"],
+        serde_json::json!(["p0", "p1", "p2"]),
+        "{report}"
+    );
+    // Only the robot's events are left unmapped (a notice): every voice, face and gaze message
+    // resolved to a person.
+    let counts = diagnostic_counts(&report);
+    assert_eq!(
+        counts.keys().collect::<Vec<_>>(),
+        ["unknown_schema"],
+        "{report}"
+    );
+    assert_eq!(exit_code(&output), 0, "{}", stderr(&output));
+    let channels = report["channels"].as_array().unwrap();
+    for channel in channels {
+        let topic = channel["topic"].as_str().unwrap();
+        if topic != "/rig/robot/events" {
+            assert_eq!(channel["used"], channel["messages"], "{channel}");
+        }
+    }
+}
+
+fn same_tables_through_the_map(dir: &Path, flavour: &str, map: &Path) {
+    let Some((original, ros)) = simulated_and_rewritten(dir, flavour) else {
+        return;
+    };
+    let from_json = dir.join("from-json");
+    let from_ros = dir.join("from-ros");
     let output = convert(&[&original], &from_json, &[]);
     assert_eq!(exit_code(&output), 0, "{}", stderr(&output));
-    let map = rig_map();
     let output = convert(&[&ros], &from_ros, &["--map", map.to_str().unwrap()]);
     assert_eq!(exit_code(&output), 0, "{}", stderr(&output));
 
@@ -133,7 +185,7 @@ fn same_tables_through_the_map(flavour: &str) {
     }
 
     let manifest = read_json(&from_ros.join("manifest.json"));
-    let text = std::fs::read_to_string(&map).unwrap();
+    let text = std::fs::read_to_string(map).unwrap();
     let recorded = &manifest["configuration"]["topic_map"];
     assert_eq!(recorded["text"], text.as_str());
     assert_eq!(

@@ -28,6 +28,9 @@ use std::io::Read;
 use std::path::Path;
 use toml::Spanned;
 
+/// The maps built in, by name (`--map ros4hri`): the text of each file under `maps/`.
+pub const PRESETS: &[(&str, &str)] = &[("ros4hri", include_str!("../../maps/ros4hri.toml"))];
+
 /// The pairs of encodings a topic map reads, decoded from the schema text in the file.
 pub const MAPPED_ENCODINGS: &[(&str, &str, Dialect, Wire)] = &[
     ("ros2msg", "cdr", Dialect::Ros2, Wire::Cdr),
@@ -50,8 +53,10 @@ pub struct MapError(pub String);
 /// What a signal becomes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
 pub enum Signal {
-    // In this order on a channel that carries several, so that a speaking decision on the
-    // features topic is known before that message's audio frame is made.
+    // In this order on a channel that carries several, so that a link is known before the
+    // signals it resolves and a speaking decision on the features topic before that message's
+    // audio frame is made.
+    Link,
     Speaking,
     Energy,
     HeadPose,
@@ -64,6 +69,7 @@ pub enum Signal {
 impl Signal {
     pub fn table(self) -> &'static str {
         match self {
+            Signal::Link => "links",
             Signal::Speaking => "speaking",
             Signal::Energy => "energy",
             Signal::HeadPose => "head_pose",
@@ -122,6 +128,8 @@ pub struct Rule {
 
 #[derive(Debug, Clone)]
 pub enum RuleFields {
+    /// A rig id (a voice's, a face's) that from this message on stands for the topic's person.
+    Link(MapPath),
     Speaking(MapPath),
     Energy {
         energy: MapPath,
@@ -243,9 +251,22 @@ macro_rules! common {
 }
 
 impl TopicMap {
+    /// Reads the map file at `path`, or, when there is no such file, the built-in map of that
+    /// name ([`PRESETS`]).
     pub fn read(path: &Path) -> Result<TopicMap, MapError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|error| MapError(format!("reading the map {}: {error}", path.display())))?;
+        if !path.exists() {
+            if let Some((name, text)) = PRESETS.iter().find(|(name, _)| path == Path::new(name)) {
+                return TopicMap::parse(&format!("the built-in map {name}"), text);
+            }
+        }
+        let text = std::fs::read_to_string(path).map_err(|error| {
+            let presets: Vec<&str> = PRESETS.iter().map(|(name, _)| *name).collect();
+            MapError(format!(
+                "reading the map {}: {error} (built-in maps: {})",
+                path.display(),
+                presets.join(", ")
+            ))
+        })?;
         TopicMap::parse(&path.display().to_string(), &text)
     }
 
@@ -285,7 +306,10 @@ impl TopicMap {
          -> Result<(), MapError> {
             let line = line_of(common.topic.span());
             let topic = TopicPattern::new(common.topic.get_ref()).map_err(|p| at(line, p))?;
-            let per_person = matches!(signal, Signal::Speaking | Signal::Energy | Signal::HeadPose);
+            let per_person = matches!(
+                signal,
+                Signal::Link | Signal::Speaking | Signal::Energy | Signal::HeadPose
+            );
             let participant = common.participant.map(path);
             let table = signal.table();
             let frames = matches!(fields, RuleFields::HeadFrames { .. });
@@ -341,6 +365,14 @@ impl TopicMap {
             });
             Ok(())
         };
+        for table in file.links {
+            push_with(
+                Signal::Link,
+                common!(table),
+                RuleFields::Link(path(table.field)),
+                None,
+            )?;
+        }
         if let Some(table) = file.speaking {
             push_with(
                 Signal::Speaking,
@@ -603,7 +635,10 @@ impl TopicMap {
     fn captured_participants(&self, recording: &Path) -> std::io::Result<Vec<String>> {
         let channels = channel_definitions(recording)?;
         let mut ids = std::collections::BTreeSet::new();
-        for rule in &self.rules {
+        // With links the persons are the links' topics' captures; the other topics capture the
+        // rig ids (voices, faces) the links name.
+        let linked = self.rules.iter().any(|rule| rule.signal == Signal::Link);
+        for rule in (self.rules.iter()).filter(|rule| !linked || rule.signal == Signal::Link) {
             for channel in &channels {
                 if let TopicMatch::Participant(id) = rule.topic_match(&channel.topic) {
                     ids.insert(self.roster_id(id).to_string());
@@ -730,6 +765,7 @@ impl Rule {
             paths.push((time, Leaf::Time));
         }
         match &self.fields {
+            RuleFields::Link(field) => paths.push((field, Leaf::Text)),
             RuleFields::Speaking(field) => paths.push((field, Leaf::Bool)),
             RuleFields::Energy { energy, pitch, .. } => {
                 paths.push((energy, Leaf::Number));
@@ -887,6 +923,8 @@ fn scan_definitions(mut file: File, records: &mut Vec<(u8, Vec<u8>)>) {
 struct MapFile {
     #[serde(default)]
     session: SessionTable,
+    #[serde(default)]
+    links: Vec<FieldTable>,
     speaking: Option<FieldTable>,
     energy: Option<EnergyTable>,
     pitch: Option<PitchTable>,

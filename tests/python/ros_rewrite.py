@@ -17,8 +17,23 @@ the contract (the same map serves both: the field names are the same):
 
 The session facts are not written: the map carries them, as a rig's recordings do not.
 
-Usage: python3 ros_rewrite.py ros2|ros1 IN.mcap OUT.mcap
+`ros4hri` writes ROS 2 as a ROS4HRI rig (REP 155) publishes it, for the built-in map `ros4hri`
+(maps/ros4hri.toml): voices and faces have ids of their own (`v<n>`, `f<n>` for person `p<n>`),
+which the latched `/humans/persons/<id>/voice_id` and `/face_id` (`std_msgs/msg/String`) link to
+the persons; `/humans/voices/<voice>/is_speaking` (`std_msgs/msg/Bool`) and `/features`
+(`hri_msgs/msg/AudioFeatures`); each head is the tf frame `face_<face>`, placed on `/tf` in the
+frame of a camera that `/tf_static` places in `base_link` (the simulator's world), so tgm must
+chain the two to get the head back; the robot's gaze is `/humans/interactions/gazing`
+(`hri_msgs/msg/Gaze`, an empty sender for the robot, an empty receiver for nobody). The robot's
+events are `/rig/robot/events`, as for `ros2`.
+
+The hri_msgs definitions are ROS4HRI's (github.com/ros4hri/hri_msgs, the ROS 2 branch), written
+out here.
+
+Usage: python3 ros_rewrite.py ros2|ros1|ros4hri IN.mcap OUT.mcap
 """
+
+import math
 
 import json
 import sys
@@ -64,6 +79,24 @@ ROS1_ROBOT_EVENT = (
     "string action\nstring utterance\nstring question\nuint8[4] spare\n"
 )
 
+AUDIO_FEATURES = "float32 zcr\nfloat32 rms\nfloat32 pitch\nfloat32 hnr\nfloat32[] mfcc\n"
+HEADER = "MSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id\n"
+GAZE = "std_msgs/Header header\nstring sender\nstring receiver\n" + SEPARATOR + HEADER
+TF_MESSAGE = (
+    "geometry_msgs/TransformStamped[] transforms\n"
+    + SEPARATOR
+    + "MSG: geometry_msgs/TransformStamped\nstd_msgs/Header header\nstring child_frame_id\n"
+    "geometry_msgs/Transform transform\n"
+    + SEPARATOR
+    + HEADER
+    + SEPARATOR
+    + "MSG: geometry_msgs/Transform\nVector3 translation\nQuaternion rotation\n"
+    + SEPARATOR
+    + "MSG: geometry_msgs/Vector3\nfloat64 x\nfloat64 y\nfloat64 z\n"
+    + SEPARATOR
+    + "MSG: geometry_msgs/Quaternion\nfloat64 x 0\nfloat64 y 0\nfloat64 z 0\nfloat64 w 1\n"
+)
+
 DEFINITIONS = {
     "ros2": {
         "bool": ("std_msgs/msg/Bool", BOOL),
@@ -99,6 +132,81 @@ class Ros2:
 
     def finish(self):
         self.writer.finish()
+
+
+class Ros4hri(Ros2):
+    """ROS 2 with ROS4HRI's types registered beside the rig's."""
+
+    def __init__(self, output):
+        super().__init__(output)
+        for key, name, text in [
+            ("features", "hri_msgs/msg/AudioFeatures", AUDIO_FEATURES),
+            ("gaze", "hri_msgs/msg/Gaze", GAZE),
+            ("tf", "tf2_msgs/msg/TFMessage", TF_MESSAGE),
+        ]:
+            self.schemas[key] = self.writer.register_msgdef(name, text)
+
+
+# The camera: at (0.4, -0.3, 1.1) in base_link, turned 30 degrees about z and tilted down 10
+# degrees (a rotation about its own y), so that every head's transform differs from its pose.
+def quaternion_about(axis, angle):
+    half = angle / 2.0
+    return [c * math.sin(half) for c in axis] + [math.cos(half)]
+
+
+def multiply(a, b):
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b
+    return [
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+        aw * bw - ax * bx - ay * by - az * bz,
+    ]
+
+
+def rotate(q, v):
+    """v rotated by the unit quaternion q, as the matrix of q times v."""
+    x, y, z, w = q
+    matrix = [
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ]
+    return [sum(row[i] * v[i] for i in range(3)) for row in matrix]
+
+
+CAMERA_TRANSLATION = [0.4, -0.3, 1.1]
+CAMERA_ROTATION = multiply(
+    quaternion_about([0.0, 0.0, 1.0], math.radians(30)),
+    quaternion_about([0.0, 1.0, 0.0], math.radians(10)),
+)
+
+
+def in_camera(position, orientation):
+    """A pose in base_link as the camera sees it: the camera's inverse, then the pose."""
+    conjugate = [-CAMERA_ROTATION[0], -CAMERA_ROTATION[1], -CAMERA_ROTATION[2], CAMERA_ROTATION[3]]
+    offset = [p - c for p, c in zip(position, CAMERA_TRANSLATION)]
+    return rotate(conjugate, offset), multiply(conjugate, orientation)
+
+
+def transform(parent, child, translation, rotation, log_time):
+    return {
+        "header": {"stamp": stamp(log_time), "frame_id": parent},
+        "child_frame_id": child,
+        "transform": {
+            "translation": dict(zip("xyz", translation)),
+            "rotation": dict(zip("xyzw", rotation)),
+        },
+    }
+
+
+def voice(person):
+    return "v" + person[1:]
+
+
+def face(person):
+    return "f" + person[1:]
 
 
 class Ros1:
@@ -156,8 +264,14 @@ def stamp(log_time):
 def main(ros, source, destination):
     with open(source, "rb") as input_file, open(destination, "wb") as output_file:
         reader = make_reader(input_file)
-        writer = {"ros2": Ros2, "ros1": Ros1}[ros](output_file)
+        writer = {"ros2": Ros2, "ros1": Ros1, "ros4hri": Ros4hri}[ros](output_file)
         write = writer.write
+        hri = ros == "ros4hri"
+        roster = []
+        for record in reader.iter_metadata():
+            if record.name == "tgm.session":
+                roster = record.metadata["participants"].split(",")
+        started = False
 
         def event(log_time, **fields):
             message = {
@@ -176,7 +290,42 @@ def main(ros, source, destination):
         for schema, _channel, message in reader.iter_messages(log_time_order=False):
             payload = json.loads(message.data)
             time = message.log_time
-            if schema.name == "tgm.AudioFeatures":
+            if hri and not started:
+                started = True
+                for person in roster:
+                    for kind, rig_id in (("voice_id", voice(person)), ("face_id", face(person))):
+                        write(f"/humans/persons/{person}/{kind}", "string", {"data": rig_id}, time)
+                static = transform("base_link", "camera", CAMERA_TRANSLATION, CAMERA_ROTATION, time)
+                write("/tf_static", "tf", {"transforms": [static]}, time)
+            if hri and schema.name == "tgm.AudioFeatures":
+                person = voice(payload["participant"])
+                write(f"/humans/voices/{person}/is_speaking", "bool", {"data": payload["speaking"]}, time)
+                pitch = payload["pitch"]
+                features = {
+                    "zcr": 0.0,
+                    "rms": 10.0 ** (payload["energy"] / 20.0),
+                    "pitch": 0.0 if pitch is None else pitch / 500.0,
+                    "hnr": 0.0,
+                    "mfcc": [],
+                }
+                write(f"/humans/voices/{person}/features", "features", features, time)
+            elif hri and schema.name == "tgm.HeadPoses":
+                transforms = []
+                for head in payload["heads"]:
+                    position = [head["position"][axis] for axis in "xyz"]
+                    orientation = [head["orientation"][axis] for axis in "xyzw"]
+                    translation, rotation = in_camera(position, orientation)
+                    child = "face_" + face(head["participant"])
+                    transforms.append(transform("camera", child, translation, rotation, time))
+                write("/tf", "tf", {"transforms": transforms}, time)
+            elif hri and schema.name == "tgm.RobotGaze":
+                gaze = {
+                    "header": {"stamp": stamp(time), "frame_id": ""},
+                    "sender": "",
+                    "receiver": payload["target"] or "",
+                }
+                write("/humans/interactions/gazing", "gaze", gaze, time)
+            elif schema.name == "tgm.AudioFeatures":
                 person = payload["participant"]
                 write(f"/rig/voice/{person}/is_speaking", "bool", {"data": payload["speaking"]}, time)
                 pitch = payload["pitch"]

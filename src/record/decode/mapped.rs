@@ -21,6 +21,7 @@ use crate::record::topic_map::{
     EnergyUnit, Rule, RuleFields, TopicMap, TopicMatch, TopicPattern, ENERGY_FLOOR_DBFS,
 };
 use crate::record::DiagnosticKind;
+use std::collections::HashMap;
 
 /// What a field must hold for the rule that reads it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -306,7 +307,12 @@ pub struct MapState {
     speaking: Vec<bool>,
     /// Every transform received on the map's tf topics.
     tf: TfTree,
+    /// The rig ids the map's links have named so far, with the roster id of each one's person.
+    links: Links,
 }
+
+/// Rig id → roster id, as the map's links give them during a replay.
+type Links = HashMap<String, String>;
 
 /// Whose signal a message is.
 #[derive(Debug, Clone)]
@@ -360,12 +366,14 @@ impl OwnedRule {
         value: &Value,
         session: &SessionInfo,
         map: &TopicMap,
+        links: &Links,
     ) -> Result<Option<usize>, DecodeError> {
         match &self.participant {
             Participant::None => Ok(None),
             Participant::Captured(Ok(node)) => Ok(Some(*node)),
-            Participant::Captured(Err(id)) => Err(DecodeError::UnknownParticipant(id.clone())),
-            Participant::Field(path) => resolve(session, map, path.text(value)?).map(Some),
+            // Not on the roster when the channel was routed; a link may name its person since.
+            Participant::Captured(Err(id)) => resolve(session, map, links, id).map(Some),
+            Participant::Field(path) => resolve(session, map, links, path.text(value)?).map(Some),
         }
     }
 }
@@ -494,7 +502,9 @@ impl MappedChannel {
             if !meets {
                 continue;
             }
-            let node = rule.node(&value, session, map).map_err(diagnostic)?;
+            let node = rule
+                .node(&value, session, map, &state.links)
+                .map_err(diagnostic)?;
             let streams = &mut self.streams[index];
             let slot = node.unwrap_or(0);
             if streams.len() <= slot {
@@ -549,6 +559,16 @@ impl MappedChannel {
             let node =
                 || node.expect("per-participant rules have a participant (checked by the map)");
             let event = match (&rule.rule.fields, rule.fields.as_slice()) {
+                (RuleFields::Link(_), [field]) => {
+                    // An empty id unlinks nothing: the person has no voice or face right now,
+                    // and the ids they had still name them.
+                    let rig = field.plain().text(value)?;
+                    if !rig.is_empty() {
+                        let person = session.participants[node()].clone();
+                        state.links.insert(rig.to_string(), person);
+                    }
+                    continue;
+                }
                 (RuleFields::Speaking(_), [field]) => {
                     let speaking = match field.plain().get(value)? {
                         Value::Bool(speaking) => *speaking,
@@ -632,7 +652,7 @@ impl MappedChannel {
                     // An empty id is nobody, as ROS4HRI's empty gaze sender is the robot.
                     let target = match id {
                         "" => None,
-                        id => Some(resolve(session, map, id)?),
+                        id => Some(resolve(session, map, &state.links, id)?),
                     };
                     EventKind::RobotGaze { target }
                 }
@@ -651,7 +671,7 @@ impl MappedChannel {
                 (RuleFields::RobotAction { values, .. }, [who, what, utterance @ ..]) => {
                     let who = match who.plain().text(value)? {
                         "group" => Addressee::Group,
-                        id => Addressee::Participant(resolve(session, map, id)?),
+                        id => Addressee::Participant(resolve(session, map, &state.links, id)?),
                     };
                     let name = what.plain().text(value)?;
                     let what = match values.get(name) {
@@ -727,7 +747,7 @@ fn tf_heads(
         let TopicMatch::Participant(id) = frame.matches(child.trim_start_matches('/')) else {
             continue;
         };
-        match resolve(session, map, id) {
+        match resolve(session, map, &state.links, id) {
             Ok(node) => {
                 heads.retain(|(known, ..)| *known != node);
                 heads.push((node, child.to_string(), time));
@@ -746,10 +766,17 @@ fn tf_heads(
     Ok(heads)
 }
 
-fn resolve(session: &SessionInfo, map: &TopicMap, id: &str) -> Result<usize, DecodeError> {
+/// The node of a rig's id: through the map's aliases, then the links received so far.
+fn resolve(
+    session: &SessionInfo,
+    map: &TopicMap,
+    links: &Links,
+    id: &str,
+) -> Result<usize, DecodeError> {
     let id = map.roster_id(id);
     session
         .node_index(id)
+        .or_else(|| links.get(id).and_then(|person| session.node_index(person)))
         .ok_or_else(|| DecodeError::UnknownParticipant(id.to_string()))
 }
 
@@ -890,6 +917,46 @@ field = ".db"
         );
         let (kind, _) = decode(payload("ann", "frame", f64::NAN), 4).unwrap_err();
         assert_eq!(kind, DiagnosticKind::NonFiniteNumber);
+    }
+
+    #[test]
+    fn a_voice_is_its_person_once_a_link_names_it() {
+        let map = TopicMap::parse(
+            "m.toml",
+            "[session]\nparticipants = [\"ann\", \"bo\"]\n[[links]]\n\
+             topic = \"/persons/{participant}/voice_id\"\nfield = \".data\"\n[speaking]\n\
+             topic = \"/voices/{participant}/speaking\"\nfield = \".data\"\n",
+        )
+        .unwrap();
+        let session = map.session.clone();
+        let channel = |topic: &str, name: &'static str, text: &'static str| {
+            let schema = ChannelSchema {
+                name,
+                encoding: "ros2msg",
+                data: text.as_bytes(),
+                message_encoding: "cdr",
+            };
+            MappedChannel::build(&map, topic, schema, Some(&session))
+                .unwrap()
+                .unwrap()
+        };
+        let mut voice = channel("/voices/v7/speaking", "std_msgs/Bool", "bool data\n");
+        let mut link = channel("/persons/bo/voice_id", "std_msgs/String", "string data\n");
+        let mut state = MapState::default();
+        let speaking = [0, 1, 0, 0, 1];
+        let (kind, detail) = voice
+            .decode(&speaking, 1, &session, &map, &mut state)
+            .unwrap_err();
+        assert_eq!(kind, DiagnosticKind::UnknownParticipant, "{detail}");
+        // "v7": a u32 length of 3 (with the NUL), then the bytes.
+        let v7 = [0, 1, 0, 0, 3, 0, 0, 0, b'v', b'7', 0];
+        let linked = link.decode(&v7, 2, &session, &map, &mut state).unwrap();
+        assert_eq!((linked.events.len(), linked.used), (0, true));
+        let heard = voice
+            .decode(&speaking, 3, &session, &map, &mut state)
+            .unwrap();
+        assert!(heard.used);
+        assert_eq!(state.speaking, [false, true], "bo speaks");
     }
 
     #[test]
