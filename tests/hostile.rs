@@ -148,7 +148,12 @@ fn a_fifo_met_in_a_folder_is_skipped_with_a_warning_and_a_symlink_to_a_file_is_r
 /// Rewrites a recording with Python's `mcap` writer (zstd chunks of 16 KiB; `none` compression
 /// for the modes that patch chunk bytes), or damages it in place, and prints facts as JSON.
 /// Modes: `copy`; `second_half_first` (the later half of the messages, by log time, written
-/// before the earlier half, a chunk boundary between them); `one_at_zero` (the first message
+/// before the earlier half, a chunk boundary between them); `quarters_back_to_front` (the
+/// messages in four quarters of the session, the last quarter written first, each quarter as two
+/// sets of chunks that overlap in time: its messages dealt to the two in turn, so every channel,
+/// and every participant's audio, has messages in both); `a_block_twice` (the same, with the
+/// third quarter's first set written again at the end, as a writer that flushed a chunk twice
+/// would; `repeated` counts its messages); `one_at_zero` (the first message
 /// moved to log time 0); `decade` (the later half moved ten years on); `topics_from_zero`
 /// (each `tgm.Topic` index one less); `unknown_opcode` (uncompressed chunks, then one message
 /// inside the middle chunk given opcode 0x42, with the chunk and data CRCs made to match);
@@ -210,13 +215,26 @@ with open(target, "wb") as stream:
         writer.add_metadata(name, entries)
     schemas = {s.id: writer.register_schema(s.name, s.encoding, s.data) for s in summary.schemas.values()}
     channels = {c.id: writer.register_channel(c.topic, c.message_encoding, schemas[c.schema_id], dict(c.metadata)) for c in summary.channels.values()}
-    order = messages[half:] + messages[:half] if mode == "second_half_first" else messages
-    for i, (c, t, p, d) in enumerate(order):
-        if mode == "second_half_first" and i == len(messages) - half:
+    if mode == "second_half_first":
+        blocks = [messages[half:], messages[:half]]
+    elif mode in ("quarters_back_to_front", "a_block_twice"):
+        span = messages[-1][1] - first + 1
+        quarter = lambda t: min(3, (t - first) * 4 // span)
+        blocks = [[m for i, m in enumerate(messages) if quarter(m[1]) == q and i % 2 == side]
+                  for q in reversed(range(4)) for side in (0, 1)]
+        if mode == "a_block_twice":
+            blocks.append(blocks[2])
+    else:
+        blocks = [messages]
+    for i, block in enumerate(blocks):
+        if i > 0:
             writer.flush()
-        writer.add_message(channels[c], t, d, p)
+        for c, t, p, d in block:
+            writer.add_message(channels[c], t, d, p)
     writer.finish()
 facts = {"messages": len(messages), "first": first}
+if mode == "a_block_twice":
+    facts["repeated"] = len(blocks[2])
 
 if mode == "unknown_opcode":
     data = bytearray(open(target, "rb").read())
@@ -493,27 +511,71 @@ fn chunks_written_out_of_log_time_order_read_like_the_same_file_in_order() {
     let dir = tempfile::tempdir().expect("tempdir");
     let simulated = simulate(dir.path(), "3");
     let in_order = dir.path().join("in-order.mcap");
-    let swapped = dir.path().join("second-half-first.mcap");
     python_rewrite(&simulated, &in_order, &["copy"]);
-    let facts = python_rewrite(&simulated, &swapped, &["second_half_first"]);
-    let total = facts["messages"].as_u64().expect("count");
     let (code, expected) = inspect_json(&in_order);
     assert_eq!((code, counts(&expected)), (0, vec![]));
-    let (code, report) = inspect_json(&swapped);
-    assert_eq!((code, counts(&report)), (0, vec![]), "{report}");
-    assert_eq!(report["messages_read"], total);
-    assert_eq!(report["messages_used"], total);
-    let duration = report["duration_s"].as_f64().expect("duration");
-    assert!((179.0..=180.0).contains(&duration), "{duration} s");
-    assert_eq!(report["duration_s"], expected["duration_s"]);
-    assert_eq!(report["topics"], expected["topics"]);
-
     let (code, _) = convert_one(&in_order, &dir.path().join("in-order"));
     assert_eq!(code, 0);
-    let (code, manifest) = convert_one(&swapped, &dir.path().join("swapped"));
-    assert_eq!(code, 0, "{manifest}");
+    // Disjoint halves; and quarters back to front, each of two sets of chunks that overlap in
+    // time, every channel's messages dealt to both (read in file order, every channel would step
+    // back at each quarter; read chunk by chunk in start-time order without merging, at each
+    // chunk of the other set).
+    for mode in ["second_half_first", "quarters_back_to_front"] {
+        let rewritten = dir.path().join(format!("{mode}.mcap"));
+        let facts = python_rewrite(&simulated, &rewritten, &[mode]);
+        let total = facts["messages"].as_u64().expect("count");
+        let (code, mut report) = inspect_json(&rewritten);
+        assert_eq!((code, counts(&report)), (0, vec![]), "{mode}: {report}");
+        assert_eq!(report["messages_read"], total, "{mode}");
+        assert_eq!(report["messages_used"], total, "{mode}");
+        let duration = report["duration_s"].as_f64().expect("duration");
+        assert!((179.0..=180.0).contains(&duration), "{mode}: {duration} s");
+        // Everything else too: each channel's counts, times, rate and largest gap, the
+        // decision points, topics and actions.
+        report["file"] = expected["file"].clone();
+        assert_eq!(report, expected, "{mode}");
+        let (code, manifest) = convert_one(&rewritten, &dir.path().join(mode));
+        assert_eq!(code, 0, "{mode}: {manifest}");
+        assert_eq!(
+            table_bytes(&dir.path().join(mode)),
+            table_bytes(&dir.path().join("in-order")),
+            "{mode}"
+        );
+    }
+}
+
+/// A set of chunks written twice, in a file whose chunks overlap and are out of order: each of
+/// its messages repeats a log time of its stream from an overlapping chunk, so the second copy is
+/// a duplicate, and what is used is the session once.
+#[test]
+fn a_chunk_written_twice_among_overlapping_chunks_is_used_once() {
+    if !python_mcap_available() {
+        return;
+    }
+    let dir = tempfile::tempdir().expect("tempdir");
+    let simulated = simulate(dir.path(), "2");
+    let in_order = dir.path().join("in-order.mcap");
+    let twice = dir.path().join("a-block-twice.mcap");
+    python_rewrite(&simulated, &in_order, &["copy"]);
+    let facts = python_rewrite(&simulated, &twice, &["a_block_twice"]);
+    let total = facts["messages"].as_u64().expect("count");
+    let repeated = facts["repeated"].as_u64().expect("repeated");
+    assert!(repeated > 0);
+    let (code, report) = inspect_json(&twice);
     assert_eq!(
-        table_bytes(&dir.path().join("swapped")),
+        (code, counts(&report)),
+        (3, vec![("duplicate_timestamp".to_owned(), repeated)]),
+        "{report}"
+    );
+    assert_eq!(report["messages_read"], total + repeated);
+    assert_eq!(report["messages_used"], total);
+    let (code, _) = convert_one(&in_order, &dir.path().join("in-order"));
+    assert_eq!(code, 0);
+    let (code, manifest) = convert_one(&twice, &dir.path().join("twice"));
+    assert_eq!(code, 3, "{manifest}");
+    assert_eq!(manifest["inputs"][0]["status"], "converted", "{manifest}");
+    assert_eq!(
+        table_bytes(&dir.path().join("twice")),
         table_bytes(&dir.path().join("in-order"))
     );
 }

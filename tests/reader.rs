@@ -336,6 +336,79 @@ fn the_chunk_index_orders_chunks_written_out_of_log_time_order() {
     assert!(replayed.recording.diagnostics().is_empty());
 }
 
+/// A session's two chunks written back to front, overlapping in time: the first in log time
+/// (gaze at 10 s, decision at 20 s) comes after the second (gaze at 15 s, decision at 30 s).
+/// Read in file order, each channel would step back from 15 s to 10 s and from 30 s to 20 s.
+#[test]
+fn overlapping_chunks_written_back_to_front_are_read_in_start_time_order() {
+    let mut session = Session::new(WriteOptions::new().chunk_size(None), Some("p0,p1"));
+    session
+        .message(GAZE, T0 + 15 * SECOND, &gaze(Some("p1")))
+        .message(DECISION, T0 + 30 * SECOND, &decision())
+        .flush()
+        .message(GAZE, T0 + 10 * SECOND, &gaze(Some("p0")))
+        .message(DECISION, T0 + 20 * SECOND, &decision());
+    let replayed = replay_bytes(&session.finish().0);
+    assert_eq!(
+        replayed.events,
+        vec![
+            gaze_event(T0 + 10 * SECOND, Some(0)),
+            gaze_event(T0 + 15 * SECOND, Some(1)),
+            decision_event(T0 + 20 * SECOND),
+            decision_event(T0 + 30 * SECOND),
+        ]
+    );
+    assert!(
+        replayed.recording.diagnostics().is_empty(),
+        "{:?}",
+        replayed.diagnostics()
+    );
+}
+
+/// One channel's messages in two chunks that overlap in time, the later-starting written first:
+/// A (gaze at 20, 30, 40 s, for p1) and B (gaze at 10, 30, 25 s, for p0). Read by start time,
+/// B then A: B's 25 s steps back from 30 s inside B (backwards); A's 20 s comes before B's 30 s
+/// in log time, which only the merge mends; A's 30 s repeats B's (a duplicate).
+#[test]
+fn one_channel_in_overlapping_chunks_written_out_of_order_is_merged_in_log_time() {
+    let mut session = Session::new(WriteOptions::new().chunk_size(None), Some("p0,p1"));
+    session
+        .message(GAZE, T0 + 20 * SECOND, &gaze(Some("p1")))
+        .message(GAZE, T0 + 30 * SECOND, &gaze(Some("p1")))
+        .message(GAZE, T0 + 40 * SECOND, &gaze(Some("p1")))
+        .flush()
+        .message(GAZE, T0 + 10 * SECOND, &gaze(Some("p0")))
+        .message(GAZE, T0 + 30 * SECOND, &gaze(Some("p0")))
+        .message(GAZE, T0 + 25 * SECOND, &gaze(Some("p0")));
+    let replayed = replay_bytes(&session.finish().0);
+    assert_eq!(
+        replayed.events,
+        vec![
+            gaze_event(T0 + 10 * SECOND, Some(0)),
+            gaze_event(T0 + 20 * SECOND, Some(1)),
+            gaze_event(T0 + 30 * SECOND, Some(0)),
+            gaze_event(T0 + 40 * SECOND, Some(1)),
+        ]
+    );
+    assert_eq!(
+        replayed.diagnostics(),
+        [
+            (DiagnosticKind::DuplicateTimestamp, 1),
+            (DiagnosticKind::BackwardsTimestamp, 1),
+        ]
+    );
+    let gaze_stats = &replayed.stats.channels[GAZE];
+    assert_eq!((gaze_stats.messages, gaze_stats.used), (6, 4));
+    // Over the six log times in order (10, 20, 25, 30, 30, 40 s) the largest step is 10 s, first
+    // after 10 s; in reading order (10, 30, …) it would look like 20 s.
+    assert_eq!(
+        gaze_stats
+            .largest_gap
+            .map(|gap| (gap.length_ns, gap.after_log_time)),
+        Some((10 * SECOND, T0 + 10 * SECOND))
+    );
+}
+
 #[test]
 fn without_a_chunk_index_a_straggler_beyond_the_window_is_reported_not_misordered() {
     // The window is 120 s: reading 260 s passes on 130 s; then 100 s cannot be placed, 250 s can.

@@ -1,7 +1,8 @@
-//! Delivery: each message record, in file order, to its channel's route ([`super::routing`]),
-//! the timestamp checks of its stream, its decoder ([`super::decode`]) and the reorder buffer
-//! ([`super::order`]) that passes the events on in log-time order.
+//! Delivery: each message record, in reading order, to its channel's route
+//! ([`super::routing`]), the timestamp checks of its stream, its decoder ([`super::decode`]) and
+//! the reorder buffer ([`super::order`]) that passes the events on in log-time order.
 
+use super::channels::Reading;
 use super::decode::mapped::MapState;
 use super::decode::SchemaKind;
 use super::diagnostics::Reporter;
@@ -18,9 +19,13 @@ pub(super) struct Delivery<'a> {
     pub(super) session: Option<&'a SessionInfo>,
     pub(super) routing: Routing,
     reorder: Reorder,
-    /// Message records read so far, in file order.
+    /// Where the messages now being read are (file order, or a chunk of the start-time order).
+    reading: Reading,
+    /// The reorder buffer's position of the latest message: its place in file order.
+    position: u64,
+    /// Message records read so far, in reading order.
     pub(super) messages_read: u64,
-    /// Log time of the latest message read, in file order (for the truncation report).
+    /// Log time of the latest message read, in reading order (for the truncation report).
     pub(super) last_message_time: Option<LogTime>,
     /// `tgm.Topic` messages passed on so far: the number of the next topic is one more.
     topics: i64,
@@ -38,11 +43,20 @@ impl<'a> Delivery<'a> {
             session,
             routing: Routing::new(map),
             reorder: Reorder::new(watermark),
+            reading: Reading::FileOrder,
+            position: 0,
             messages_read: 0,
             last_message_time: None,
             topics: 0,
             map_state: MapState::default(),
         }
+    }
+
+    /// The messages that follow are chunk `reading` of the start-time order, whose first message
+    /// is at position `position_before + 1` in file order.
+    pub(super) fn enter_chunk(&mut self, reading: Reading, position_before: u64) {
+        self.reading = reading;
+        self.position = position_before;
     }
 
     /// Passes on the events that wait for nothing read before `place`.
@@ -64,14 +78,19 @@ impl<'a> Delivery<'a> {
         on_event: &mut impl FnMut(Event),
     ) {
         self.messages_read += 1;
-        let position = self.messages_read;
+        self.position = self.position.saturating_add(1);
+        let position = self.position;
         let log_time = record.log_time;
         self.last_message_time = Some(log_time);
         let map = self.routing.map.clone();
-        let Some(channel) =
-            self.routing
-                .channel_of_message(record.channel_id, log_time, self.session, report)
-        else {
+        let reading = self.reading;
+        let Some(channel) = self.routing.channel_of_message(
+            record.channel_id,
+            log_time,
+            reading,
+            self.session,
+            report,
+        ) else {
             return;
         };
         if let (Some(Route::Mapped(_)), Some(session), Some(map)) =
@@ -84,7 +103,7 @@ impl<'a> Delivery<'a> {
                 &map,
                 &mut self.map_state,
                 &mut self.topics,
-                (position, unread),
+                (position, unread, reading),
                 &mut self.reorder,
                 report,
                 on_event,
@@ -102,7 +121,7 @@ impl<'a> Delivery<'a> {
         };
         if *kind != SchemaKind::AudioFeatures {
             if let Err((diagnostic, detail)) =
-                (channel.stream.step(log_time)).check(format_args!("this channel"))
+                (channel.stream.step(log_time, reading)).check(format_args!("this channel"))
             {
                 skip(report, diagnostic, detail);
                 return;
@@ -125,13 +144,13 @@ impl<'a> Delivery<'a> {
                 .get(frame.participant)
                 .map_or("?", String::as_str);
             let stream_name = format_args!("participant {participant} on this channel");
-            if let Err((diagnostic, detail)) = stream.step(log_time).check(stream_name) {
+            if let Err((diagnostic, detail)) = stream.step(log_time, reading).check(stream_name) {
                 skip(report, diagnostic, detail);
                 return;
             }
-            stream.accept(log_time);
+            stream.accept(log_time, reading);
         } else {
-            channel.stream.accept(log_time);
+            channel.stream.accept(log_time, reading);
         }
         if let EventKind::Topic { index, .. } = &mut decoded.kind {
             self.topics += 1;
@@ -192,7 +211,7 @@ fn deliver_mapped(
     map: &TopicMap,
     state: &mut MapState,
     topics: &mut i64,
-    (position, unread): (u64, Unread),
+    (position, unread, reading): (u64, Unread, Reading),
     reorder: &mut Reorder,
     report: &mut Reporter,
     on_event: &mut impl FnMut(Event),
@@ -205,7 +224,7 @@ fn deliver_mapped(
     let skip = |report: &mut Reporter, kind: DiagnosticKind, detail: String| {
         report.emit(kind, Some(topic), Some(log_time), detail);
     };
-    let mapped = match mapped.decode(record.data, log_time, session, map, state) {
+    let mapped = match mapped.decode(record.data, log_time, reading, session, map, state) {
         Ok(mapped) => mapped,
         Err((diagnostic, detail)) => {
             skip(report, diagnostic, detail);

@@ -1,14 +1,18 @@
-//! Log-time ordering of events read in file order.
+//! Log-time ordering of the events a replay reads (in file order, or chunks by start time).
 //!
 //! MCAP allows messages (and whole chunks) in any log-time order, so events wait, ordered by
-//! (log time, file position), until nothing still unread can come before them. That point, the
-//! *watermark*, comes from the summary's chunk indexes when they exist (the earliest
+//! (log time, position in the file), until nothing still unread can come before them. That point,
+//! the *watermark*, comes from the summary's chunk indexes when they exist (the earliest
 //! `message_start_time` of the chunks not read yet: exact, and memory stays about one chunk), and
 //! otherwise from a window: events more than [`REORDER_WINDOW_NS`] older than the latest one read
 //! are passed on. Either way at most [`MAX_BUFFERED_EVENTS`] wait; beyond that the oldest go.
 //!
 //! An event that arrives after a later one has already been passed on cannot be placed; it is
-//! refused (the caller reports it) rather than passed on out of order. Ties keep file order.
+//! refused (the caller reports it) rather than passed on out of order. Ties keep file order, also
+//! when chunks are read by start time: there positions are the chunk's place in file order, then
+//! the message's place in the chunk, so a position read later may be smaller, and an event at the
+//! next chunk's start time goes only if it comes before that chunk in the file
+//! ([`Watermark::in_start_time_order`]).
 //!
 //! Most files are written nearly in log-time order, so waiting events are kept as a run in arrival
 //! order (appending is O(1)) plus a min-heap for the few that arrive earlier than the run's end;
@@ -35,11 +39,16 @@ pub const MAX_BUFFERED_EVENTS: usize = 1 << 18;
 /// Where the watermark comes from.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Watermark {
-    /// `(chunk offset, message_start_time)` of every indexed chunk, sorted by offset, with the
-    /// minimum start time over each suffix precomputed.
+    /// `(place, message_start_time)` of every indexed chunk, sorted by place (the chunk's file
+    /// offset, or its rank in start-time order), with the minimum start time over each suffix
+    /// precomputed.
     ChunkIndex {
         offsets: Vec<u64>,
         suffix_min: Vec<u64>,
+        /// In start-time order, the position of each chunk's first message in file order, or
+        /// `None` when chunks are read in file order (every unread message then comes after
+        /// every waiting one).
+        first_positions: Option<Vec<u64>>,
     },
     /// No index: a fixed window behind the latest log time read.
     Window(u64),
@@ -49,15 +58,34 @@ impl Watermark {
     /// Builds the chunk-index watermark from `(offset, message_start_time)` pairs in file order.
     pub fn from_chunks(chunks: impl IntoIterator<Item = (u64, u64)>) -> Watermark {
         let (offsets, starts): (Vec<u64>, Vec<u64>) = chunks.into_iter().unzip();
-        let mut suffix_min = starts;
-        for i in (0..suffix_min.len().saturating_sub(1)).rev() {
-            suffix_min[i] = suffix_min[i].min(suffix_min[i + 1]);
-        }
         Watermark::ChunkIndex {
             offsets,
-            suffix_min,
+            suffix_min: suffix_minimum(starts),
+            first_positions: None,
         }
     }
+
+    /// The watermark of chunks read in start-time order, from `(message_start_time, position of
+    /// the chunk's first message)` in that order; chunk `rank` is at place `rank`. While chunk
+    /// `rank` is unread, nothing unread comes before its start time, and at that time only
+    /// events before its first message in file order may go (the chunks that start at the same
+    /// time come later in the file, being sorted so).
+    pub fn in_start_time_order(chunks: impl IntoIterator<Item = (u64, u64)>) -> Watermark {
+        let (starts, first_positions): (Vec<u64>, Vec<u64>) = chunks.into_iter().unzip();
+        Watermark::ChunkIndex {
+            offsets: (0..starts.len() as u64).collect(),
+            suffix_min: suffix_minimum(starts),
+            first_positions: Some(first_positions),
+        }
+    }
+}
+
+/// The minimum of each suffix of `starts`.
+fn suffix_minimum(mut starts: Vec<u64>) -> Vec<u64> {
+    for i in (0..starts.len().saturating_sub(1)).rev() {
+        starts[i] = starts[i].min(starts[i + 1]);
+    }
+    starts
 }
 
 /// What may still come after the event being pushed.
@@ -89,17 +117,37 @@ impl Unread {
     }
 }
 
-/// Which log times may be passed on: at most `up_to`, and before `before`.
+/// Which events may be passed on: log times at most `up_to` (at `up_to` itself, only positions
+/// before `at_up_to_before`, when set), and before `before`.
 #[derive(Debug, Clone, Copy)]
 struct Bound {
     up_to: Option<LogTime>,
+    at_up_to_before: Option<u64>,
     before: Option<LogTime>,
 }
 
 impl Bound {
-    fn admits(self, log_time: LogTime) -> bool {
-        self.up_to.is_none_or(|up_to| log_time <= up_to)
-            && self.before.is_none_or(|before| log_time < before)
+    fn admits(self, log_time: LogTime, position: u64) -> bool {
+        self.up_to.is_none_or(|up_to| {
+            log_time < up_to
+                || (log_time == up_to && self.at_up_to_before.is_none_or(|p| position < p))
+        }) && self.before.is_none_or(|before| log_time < before)
+    }
+
+    /// Narrows the bound to what comes before an unread event at (`log_time`, `position`) or
+    /// later ones.
+    fn limit(&mut self, log_time: LogTime, position: u64) {
+        match self.up_to {
+            Some(up_to) if up_to < log_time => {}
+            Some(up_to) if up_to == log_time => {
+                self.at_up_to_before =
+                    Some(self.at_up_to_before.map_or(position, |p| p.min(position)));
+            }
+            _ => {
+                self.up_to = Some(log_time);
+                self.at_up_to_before = Some(position);
+            }
+        }
     }
 }
 
@@ -148,9 +196,9 @@ pub struct Reorder {
     latest_read: Option<LogTime>,
     released_up_to: Option<LogTime>,
     capacity: usize,
-    /// The last chunk-index lookup, `(unread_from, up_to)`: every message of a chunk asks the
-    /// same question.
-    last_lookup: Option<(u64, LogTime)>,
+    /// The last chunk-index lookup, `(unread_from, up_to, at_up_to_before)`: every message of a
+    /// chunk asks the same question.
+    last_lookup: Option<(u64, LogTime, Option<u64>)>,
 }
 
 impl Reorder {
@@ -170,8 +218,9 @@ impl Reorder {
         }
     }
 
-    /// Adds an event read at file `position` (strictly increasing across calls) and passes on
-    /// whatever can no longer be preceded, given what is still `unread`.
+    /// Adds an event read at `position` (its place in file order: unique, and increasing across
+    /// calls while the file is read in file order) and passes on whatever can no longer be
+    /// preceded, given what is still `unread`.
     pub fn push(
         &mut self,
         event: Event,
@@ -193,13 +242,10 @@ impl Reorder {
         );
         let mut bound = self.bound(unread.from);
         if unread.rest_of_chunk_in_order {
-            bound.up_to = Some(
-                bound
-                    .up_to
-                    .map_or(event.log_time, |t| t.min(event.log_time)),
-            );
+            // The rest of the chunk comes at or after this event, in log time and in the file.
+            bound.limit(event.log_time, position.saturating_add(1));
         }
-        if self.is_empty() && bound.admits(event.log_time) {
+        if self.is_empty() && bound.admits(event.log_time, position) {
             self.released_up_to = Some(event.log_time);
             on_event(event);
             return Ok(());
@@ -224,31 +270,42 @@ impl Reorder {
         self.release_to(bound, on_event);
     }
 
-    /// What may go while everything from file offset `unread_from` on is unread.
+    /// What may go while everything from place `unread_from` on is unread.
     fn bound(&mut self, unread_from: u64) -> Bound {
         match &self.watermark {
-            // An unread event has a larger position than any waiting one, so a waiting event at
-            // the earliest unread log time still comes first: the bound is inclusive.
+            // In file order an unread event has a larger position than any waiting one, so a
+            // waiting event at the earliest unread log time still comes first: the bound is
+            // inclusive. In start-time order only the positions before the next chunk's are.
             Watermark::ChunkIndex {
                 offsets,
                 suffix_min,
+                first_positions,
             } => {
-                let up_to = match self.last_lookup {
-                    Some((from, up_to)) if from == unread_from => up_to,
+                let (up_to, at_up_to_before) = match self.last_lookup {
+                    Some((from, up_to, at_up_to_before)) if from == unread_from => {
+                        (up_to, at_up_to_before)
+                    }
                     _ => {
                         let unread = offsets.partition_point(|&offset| offset < unread_from);
                         let up_to = suffix_min.get(unread).copied().unwrap_or(u64::MAX);
-                        self.last_lookup = Some((unread_from, up_to));
-                        up_to
+                        // In start-time order the next chunk is the earliest unread one, and
+                        // the first in the file of those starting at its start time.
+                        let at_up_to_before = first_positions
+                            .as_ref()
+                            .and_then(|firsts| firsts.get(unread).copied());
+                        self.last_lookup = Some((unread_from, up_to, at_up_to_before));
+                        (up_to, at_up_to_before)
                     }
                 };
                 Bound {
                     up_to: Some(up_to),
+                    at_up_to_before,
                     before: None,
                 }
             }
             Watermark::Window(window) => Bound {
                 up_to: None,
+                at_up_to_before: None,
                 before: Some(
                     self.latest_read
                         .map_or(0, |latest| latest.saturating_sub(*window)),
@@ -258,8 +315,8 @@ impl Reorder {
     }
 
     fn release_to(&mut self, bound: Bound, on_event: &mut impl FnMut(Event)) {
-        while let Some(next) = self.next_log_time() {
-            if !bound.admits(next) && self.len() <= self.capacity {
+        while let Some((log_time, position)) = self.next_key() {
+            if !bound.admits(log_time, position) && self.len() <= self.capacity {
                 break;
             }
             self.pop(on_event);
@@ -280,14 +337,14 @@ impl Reorder {
         }
     }
 
-    fn next_log_time(&self) -> Option<LogTime> {
-        if self.run_first() {
-            self.run.front().map(|pending| pending.log_time)
+    /// `(log time, position)` of the next event out.
+    fn next_key(&self) -> Option<(LogTime, u64)> {
+        let next = if self.run_first() {
+            self.run.front()
         } else {
-            self.stragglers
-                .peek()
-                .map(|Reverse(pending)| pending.log_time)
-        }
+            self.stragglers.peek().map(|Reverse(pending)| pending)
+        };
+        next.map(|pending| (pending.log_time, pending.position))
     }
 
     fn pop(&mut self, on_event: &mut impl FnMut(Event)) {
@@ -660,10 +717,10 @@ mod tests {
             proptest::prop_assert_eq!(got, expected);
         }
 
-        /// Chunks read in start-time order, with ranks as places (as the reader reads disjoint
-        /// chunks written out of order): events come out in log-time order, and while chunk k
-        /// is read no more events wait than the chunks so far that reach its start time hold,
-        /// overlapping or not.
+        /// Chunks read in start-time order, with ranks as places and positions in file order
+        /// (as the reader reads chunks written out of log-time order): events come out in (log
+        /// time, file position) order, and while chunk k is read no more events wait than the
+        /// chunks so far that reach its start time hold, overlapping or not.
         #[test]
         fn in_start_time_order_only_overlapping_chunks_wait(
             chunks in proptest::collection::vec(
@@ -671,40 +728,49 @@ mod tests {
                 1..8,
             )
         ) {
-            let mut chunks: Vec<(Vec<u64>, bool)> = chunks
-                .into_iter()
-                .map(|(mut times, sort, shift)| {
+            // In file order: (times, in log-time order, position of the chunk's first message).
+            let chunks: Vec<(Vec<u64>, bool, u64)> = (0u64..)
+                .zip(chunks)
+                .map(|(place, (mut times, sort, shift))| {
                     if sort {
                         times.sort_unstable();
                     }
                     let in_order = times.windows(2).all(|pair| pair[0] <= pair[1]);
-                    (times.into_iter().map(|t| t + shift).collect(), in_order)
+                    (times.into_iter().map(|t| t + shift).collect(), in_order, place << 32)
                 })
                 .collect();
             let start = |times: &Vec<u64>| *times.iter().min().unwrap();
             let end = |times: &Vec<u64>| *times.iter().max().unwrap();
-            chunks.sort_by_key(|(times, _)| start(times));
-            let watermark = Watermark::from_chunks(
-                (0u64..).zip(&chunks).map(|(rank, (times, _))| (rank, start(times))),
+            let mut reading = chunks.clone();
+            // Ties in file order, which the first positions are.
+            reading.sort_by_key(|(times, _, first)| (start(times), *first));
+            let watermark = Watermark::in_start_time_order(
+                reading.iter().map(|(times, _, first)| (start(times), first + 1)),
             );
             let mut reorder = Reorder::new(watermark);
             let mut released = Vec::new();
-            let mut position = 0u64;
-            for (rank, (times, in_order)) in (0u64..).zip(&chunks) {
-                let reaching: usize = chunks[..=rank as usize]
+            let tagged = |time: u64, position: u64| Event {
+                log_time: time,
+                kind: EventKind::Topic { index: position as i64, question: String::new() },
+            };
+            let key = |e: Event| match e.kind {
+                EventKind::Topic { index, .. } => (e.log_time, index as u64),
+                _ => unreachable!("only topics are pushed"),
+            };
+            for (rank, (times, in_order, first)) in (0u64..).zip(&reading) {
+                let reaching: usize = reading[..=rank as usize]
                     .iter()
-                    .filter(|(earlier, _)| end(earlier) >= start(times))
-                    .map(|(earlier, _)| earlier.len())
+                    .filter(|(earlier, _, _)| end(earlier) >= start(times))
+                    .map(|(earlier, _, _)| earlier.len())
                     .sum();
                 let unread = if *in_order {
                     Unread::after_chunk_in_order(rank + 1)
                 } else {
                     Unread::at(rank)
                 };
-                for &time in times {
-                    position += 1;
-                    let pushed = reorder.push(event(time), position, unread, &mut |e| {
-                        released.push(e.log_time)
+                for (position, &time) in (first + 1..).zip(times) {
+                    let pushed = reorder.push(tagged(time, position), position, unread, &mut |e| {
+                        released.push(key(e))
                     });
                     proptest::prop_assert!(pushed.is_ok());
                     proptest::prop_assert!(
@@ -713,10 +779,13 @@ mod tests {
                         reorder.len()
                     );
                 }
-                reorder.release(rank + 1, &mut |e| released.push(e.log_time));
+                reorder.release(rank + 1, &mut |e| released.push(key(e)));
             }
-            reorder.finish(&mut |e| released.push(e.log_time));
-            let mut expected: Vec<u64> = chunks.iter().flat_map(|(times, _)| times.clone()).collect();
+            reorder.finish(&mut |e| released.push(key(e)));
+            let mut expected: Vec<(u64, u64)> = chunks
+                .iter()
+                .flat_map(|(times, _, first)| (first + 1..).zip(times).map(|(p, &t)| (t, p)))
+                .collect();
             expected.sort_unstable();
             proptest::prop_assert_eq!(released, expected);
         }

@@ -25,21 +25,25 @@
 //! | `no_tgm_messages` | reported at the end of a replay |
 //!
 //! Chunks are read in *reading order*: file order, unless the summary's chunk index shows chunks
-//! written out of log-time order (some chunk starts before one earlier in the file) whose time
-//! ranges do not overlap. Then the indexed chunks are read by seeking, in order of their
-//! `message_start_time` (ties: file order), each chunk's records in file order, and the summary's
-//! schema and channel records stand in for the data section's; each chunk's events go on once the
-//! next chunk is read, so memory stays one chunk. Chunks that overlap in time are read in file
-//! order and merged by the reorder buffer (`order`).
+//! written out of log-time order (some chunk starts before one earlier in the file). Then the
+//! indexed chunks are read by seeking, in order of their `message_start_time` (ties: file order),
+//! overlapping or not, each chunk's records in file order, and the summary's schema and channel
+//! records stand in for the data section's. A chunk's events go on once nothing in the chunks
+//! still unread can come before them (the next chunk's start time), so the reorder buffer
+//! (`order`) holds only the events of chunks that overlap in time, whatever order the file has
+//! them in. Events at one log time keep file order either way.
 //!
-//! Log times must strictly increase in reading order on each channel (on audio channels: for each
-//! participant, since one channel carries every participant's frames at the same log time). A
-//! message that repeats the latest accepted log time is a duplicate; one before it is backwards.
-//! Both are skipped rather than reordered: a channel's own clock going back means its times cannot
-//! be trusted, and passing such a message on would put a stale value into a later frame. So a
-//! step back inside a chunk, or between chunks read in file order, is the channel's; disjoint
-//! chunks written in another order than their times are not. Between channels, any order is legal
-//! MCAP and is reordered.
+//! Log times must strictly increase on each channel (on audio channels: for each participant,
+//! since one channel carries every participant's frames at the same log time). A message that
+//! repeats the latest accepted log time is a duplicate; one before it is backwards. Both are
+//! skipped rather than reordered: a channel's own clock going back means its times cannot be
+//! trusted, and passing such a message on would put a stale value into a later frame. In file
+//! order the file is the writer's sequence, so a step back inside a chunk or between chunks is
+//! the channel's. In start-time order only a chunk is: a step back inside a chunk is the
+//! channel's, while across chunks (which may overlap, so one channel's messages from two of them
+//! arrive interleaved) the reorder buffer puts them in log-time order and only a log time
+//! repeated from an overlapping chunk is a duplicate (`channels::Monotonic`). Between channels,
+//! any order is legal MCAP and is reordered.
 //!
 //! What the file counts itself is checked: every message a chunk's message indexes list must be
 //! read in that chunk, and, when no damage was reported, as many messages as the Statistics
@@ -216,11 +220,12 @@ impl Recording {
         let start_time_order = summary::start_time_order(&self.facts);
         let watermark = match &start_time_order {
             // Chunk `rank` of the reading order is at place `rank`.
-            Some(order) => Watermark::from_chunks(
-                (0u64..)
-                    .zip(order)
-                    .map(|(rank, chunk)| (rank, chunk.message_start_time)),
-            ),
+            Some(order) => Watermark::in_start_time_order(order.iter().map(|read| {
+                (
+                    read.chunk.message_start_time,
+                    read.position_before.saturating_add(1),
+                )
+            })),
             None if self.facts.chunks.is_empty() => Watermark::Window(REORDER_WINDOW_NS),
             None => Watermark::from_chunks(
                 self.facts

@@ -2,13 +2,13 @@
 //! indexes, checked against the summary's counts), each message handed to [`super::delivery`],
 //! and the diagnostics of everything that goes wrong on the way (the table is in `reader`).
 
-use super::channels::ChannelStats;
+use super::channels::{ChannelStats, Reading};
 use super::chunk::{self, ChunkDecoder, ChunkProblem, Extent};
 use super::delivery::Delivery;
 use super::diagnostics::Reporter;
 use super::framing::{FrameError, Framer, MAX_RECORD_BYTES};
 use super::order::{Unread, Watermark};
-use super::summary::{IndexedChunk, SummaryFacts};
+use super::summary::{ChunkToRead, SummaryFacts};
 use super::topic_map::TopicMap;
 use super::wire::{self, op};
 use super::{DiagnosticKind, Diagnostics};
@@ -133,14 +133,16 @@ impl<'a> Pass<'a> {
 
     /// Reads the indexed chunks in `order` (start-time order), each with the message indexes
     /// after it, by seeking; the records outside chunks are not read (the summary stands in for
-    /// their definitions). Chunk `rank` of the order is at place `rank` for the watermark.
+    /// their definitions). Chunk `rank` of the order is at place `rank` for the watermark, and
+    /// its messages' timestamp checks know which chunk they are in (`channels::Monotonic`).
     pub(super) fn read_chunks_in_order(
         &mut self,
         mut file: File,
-        order: &[IndexedChunk],
+        order: &[ChunkToRead],
         on_event: &mut impl FnMut(Event),
     ) {
-        for (rank, chunk) in (0u64..).zip(order) {
+        for (rank, to_read) in (0u64..).zip(order) {
+            let chunk = &to_read.chunk;
             let place = Place {
                 here: rank,
                 next: rank + 1,
@@ -175,6 +177,11 @@ impl<'a> Pass<'a> {
                 );
                 continue;
             }
+            let reading = Reading::Chunk {
+                rank,
+                start: chunk.message_start_time,
+            };
+            self.delivery.enter_chunk(reading, to_read.position_before);
             let mut records = wire::Records::new(&bytes);
             match records.next() {
                 Some(Ok(record))

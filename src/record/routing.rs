@@ -9,7 +9,7 @@
 //! With a topic map, a channel whose topic one of the map's rules names is routed by the map
 //! instead ([`decode::mapped`]), whatever its schema; every other channel is routed as above.
 
-use super::channels::{ChannelStats, Monotonic};
+use super::channels::{ChannelStats, GapsInLogTimeOrder, Monotonic, Reading};
 use super::decode::mapped::{ChannelSchema, MappedChannel};
 use super::decode::{self, Decoder, SchemaKind};
 use super::diagnostics::Reporter;
@@ -46,6 +46,8 @@ pub(super) struct ChannelState {
     /// Decided at the channel's first message, when its schema is known.
     pub(super) route: Option<Route>,
     pub(super) stats: ChannelStats,
+    /// The gaps of `stats` when chunks are read in start-time order.
+    gaps: GapsInLogTimeOrder,
     pub(super) stream: Monotonic,
     /// Audio channels: one stream per node.
     pub(super) participants: Vec<Monotonic>,
@@ -128,18 +130,20 @@ impl Routing {
                 schema_id: record.schema_id,
                 route: None,
                 stats,
+                gaps: GapsInLogTimeOrder::default(),
                 stream: Monotonic::default(),
                 participants: vec![Monotonic::default(); group_size],
             },
         );
     }
 
-    /// The channel a message at `log_time` was sent on, counted and routed (at its first
-    /// message); `None`, reported, when no channel record defines the id.
+    /// The channel a message at `log_time`, read as `reading` says, was sent on, counted and
+    /// routed (at its first message); `None`, reported, when no channel record defines the id.
     pub(super) fn channel_of_message(
         &mut self,
         channel_id: u16,
         log_time: LogTime,
+        reading: Reading,
         session: Option<&SessionInfo>,
         report: &mut Reporter,
     ) -> Option<&mut ChannelState> {
@@ -151,7 +155,14 @@ impl Routing {
             report.emit(DiagnosticKind::CorruptRecord, None, Some(log_time), detail);
             return None;
         };
-        channel.stats.observe(log_time);
+        match reading {
+            Reading::FileOrder => channel.stats.observe(log_time),
+            Reading::Chunk { rank, start } => {
+                channel
+                    .gaps
+                    .observe(&mut channel.stats, log_time, rank, start)
+            }
+        }
         if channel.route.is_none() {
             let map = self.map.as_deref();
             let route = decide_route(channel, &self.schemas, map, session, report, log_time);
@@ -175,7 +186,10 @@ impl Routing {
     pub(super) fn into_stats(self) -> Vec<ChannelStats> {
         self.channels
             .into_values()
-            .map(|channel| channel.stats)
+            .map(|mut channel| {
+                channel.gaps.finish(&mut channel.stats);
+                channel.stats
+            })
             .collect()
     }
 }

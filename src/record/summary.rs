@@ -213,13 +213,27 @@ fn parse_summary(
     Ok(parsed)
 }
 
+/// An indexed chunk in the order chunks are read when file order is not log-time order.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ChunkToRead {
+    pub chunk: IndexedChunk,
+    /// The reorder buffer's position just before the chunk's first message: the chunk's place
+    /// in file order times 2^32 (its records are at most `MAX_RECORD_BYTES`, 2^27 bytes, so it
+    /// holds fewer than 2^32 messages). Positions so follow file order, whatever order the chunks
+    /// are read in, and ties in log time keep file order.
+    pub position_before: u64,
+}
+
 /// The indexed chunks in the order they are read when file order is not log-time order: by
-/// `message_start_time`, ties in file order. Only when their time ranges do not overlap (they
-/// may touch), so that this order is log-time order chunk by chunk; chunks that overlap are read
-/// in file order, and the reorder buffer merges them. `None` when file order already is that
-/// order (the file is then read as a stream), or when the summary does not define the channels,
-/// since chunks read out of file order may use channels that a later chunk in the file defines.
-pub fn start_time_order(facts: &SummaryFacts) -> Option<Vec<IndexedChunk>> {
+/// `message_start_time`, ties in file order, whether or not they overlap. Read in this order,
+/// with the next chunk's start time as the watermark, a chunk's events wait only for the chunks
+/// that overlap it in time, so the reorder buffer holds the overlap, not everything written
+/// before the earliest chunk (read in file order, a session written back to front would wait
+/// whole in the buffer, and every channel would step back at each chunk). `None` when file order
+/// already is that order (the file is then read as a stream), or when the summary does not define
+/// the channels, since chunks read out of file order may use channels that a later chunk in the
+/// file defines.
+pub fn start_time_order(facts: &SummaryFacts) -> Option<Vec<ChunkToRead>> {
     let in_order = facts
         .chunks
         .windows(2)
@@ -231,12 +245,16 @@ pub fn start_time_order(facts: &SummaryFacts) -> Option<Vec<IndexedChunk>> {
     if in_order || !defines_channels {
         return None;
     }
-    let mut order = facts.chunks.clone();
-    order.sort_by_key(|chunk| (chunk.message_start_time, chunk.offset));
-    let disjoint = order
-        .windows(2)
-        .all(|pair| pair[1].message_start_time >= pair[0].message_end_time);
-    disjoint.then_some(order)
+    // `facts.chunks` is in file order.
+    let mut order: Vec<ChunkToRead> = (0u64..)
+        .zip(&facts.chunks)
+        .map(|(place, chunk)| ChunkToRead {
+            chunk: *chunk,
+            position_before: place.saturating_mul(1 << 32),
+        })
+        .collect();
+    order.sort_by_key(|read| (read.chunk.message_start_time, read.chunk.offset));
+    Some(order)
 }
 
 /// Reads one indexed record whole (bounded by the summary's own checks and [`MAX_RECORD_BYTES`])

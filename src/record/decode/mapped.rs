@@ -16,7 +16,7 @@ use crate::model::{
     ActionKind, Addressee, AudioFrame, DecisionReason, EventKind, HeadPose, LogTime, RobotAction,
     SessionInfo,
 };
-use crate::record::channels::Monotonic;
+use crate::record::channels::{Monotonic, Reading};
 use crate::record::topic_map::{
     EnergyUnit, Rule, RuleFields, TopicMap, TopicMatch, TopicPattern, ENERGY_FLOOR_DBFS,
 };
@@ -476,12 +476,13 @@ impl MappedChannel {
         })
     }
 
-    /// The events of one payload at `log_time`, or the diagnostic that skips the message. A
-    /// message that meets no rule's `when` gives none and is not used.
+    /// The events of one payload at `log_time`, read as `reading` says, or the diagnostic that
+    /// skips the message. A message that meets no rule's `when` gives none and is not used.
     pub fn decode(
         &mut self,
         payload: &[u8],
         log_time: LogTime,
+        reading: Reading,
         session: &SessionInfo,
         map: &TopicMap,
         state: &mut MapState,
@@ -511,7 +512,7 @@ impl MappedChannel {
                 streams.resize(slot + 1, Monotonic::default());
             }
             let signal = rule.rule.signal.table();
-            let step = streams[slot].step(log_time);
+            let step = streams[slot].step(log_time, reading);
             match node {
                 Some(node) => step.check(format_args!(
                     "[{signal}] of {} on this channel",
@@ -526,7 +527,7 @@ impl MappedChannel {
             .events(&value, &matched, session, map, state, &mut dropped)
             .map_err(diagnostic)?;
         for &(index, node) in &matched {
-            self.streams[index][node.unwrap_or(0)].accept(log_time);
+            self.streams[index][node.unwrap_or(0)].accept(log_time, reading);
         }
         Ok(Mapped {
             events,
@@ -876,7 +877,14 @@ field = ".db"
             .unwrap();
         let mut state = MapState::default();
         let mut decode = |payload: Vec<u8>, time: u64| {
-            channel.decode(&payload, time, &session, &map, &mut state)
+            channel.decode(
+                &payload,
+                time,
+                Reading::FileOrder,
+                &session,
+                &map,
+                &mut state,
+            )
         };
         let frame = AudioFrame {
             participant: 1,
@@ -945,15 +953,17 @@ field = ".db"
         let mut state = MapState::default();
         let speaking = [0, 1, 0, 0, 1];
         let (kind, detail) = voice
-            .decode(&speaking, 1, &session, &map, &mut state)
+            .decode(&speaking, 1, Reading::FileOrder, &session, &map, &mut state)
             .unwrap_err();
         assert_eq!(kind, DiagnosticKind::UnknownParticipant, "{detail}");
         // "v7": a u32 length of 3 (with the NUL), then the bytes.
         let v7 = [0, 1, 0, 0, 3, 0, 0, 0, b'v', b'7', 0];
-        let linked = link.decode(&v7, 2, &session, &map, &mut state).unwrap();
+        let linked = link
+            .decode(&v7, 2, Reading::FileOrder, &session, &map, &mut state)
+            .unwrap();
         assert_eq!((linked.events.len(), linked.used), (0, true));
         let heard = voice
-            .decode(&speaking, 3, &session, &map, &mut state)
+            .decode(&speaking, 3, Reading::FileOrder, &session, &map, &mut state)
             .unwrap();
         assert!(heard.used);
         assert_eq!(state.speaking, [false, true], "bo speaks");
@@ -993,7 +1003,14 @@ field = ".db"
             payload.extend(number.to_le_bytes());
         }
         let mapped = channel
-            .decode(&payload, 99, &session, &map, &mut MapState::default())
+            .decode(
+                &payload,
+                99,
+                Reading::FileOrder,
+                &session,
+                &map,
+                &mut MapState::default(),
+            )
             .unwrap();
         let head = HeadPose {
             participant: 1,
