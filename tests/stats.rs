@@ -422,3 +422,57 @@ fn diagnostics_totals_add_up_each_kind_over_the_inputs() {
     );
     assert!(card.contains("| truncated | loss | 2 | 2 |\n"), "{card}");
 }
+
+/// A label or group size no tgm dataset holds (a hand-edited or hostile `graphs.parquet`) is an
+/// error naming the file and the value, not an allocation sized by it.
+#[test]
+fn an_impossible_label_or_group_size_is_an_error_naming_it() {
+    if !python_with(&["pyarrow"]) {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let dataset = dir.path().join("dataset");
+    convert_fixtures(&dataset);
+    for (column, value, expected) in [
+        ("y_who", "2000000000", "y_who 2000000000"),
+        ("y_who", "-1", "y_who -1"),
+        ("y_what", "7", "y_what 7"),
+        ("group_size", "1000000000", "group_size 1000000000"),
+    ] {
+        let edited = dir.path().join(format!("edited-{column}-{value}"));
+        copy_dir(&dataset, &edited);
+        let graphs = edited.join("graphs.parquet");
+        let script = format!(
+            "import pyarrow as pa, pyarrow.parquet as pq, sys\n\
+             table = pq.read_table(sys.argv[1])\n\
+             column = table.column('{column}').to_pylist()\n\
+             column[0] = {value}\n\
+             index = table.schema.get_field_index('{column}')\n\
+             field = table.schema.field(index)\n\
+             table = table.set_column(index, field, pa.array(column, type=field.type))\n\
+             pq.write_table(table, sys.argv[1])\n"
+        );
+        let status = std::process::Command::new("python3")
+            .args(["-c", &script])
+            .arg(&graphs)
+            .status()
+            .expect("python3 runs");
+        assert!(status.success(), "rewriting {column}");
+        let output = run(["stats".as_ref(), edited.as_os_str()]);
+        let message = stderr(&output);
+        assert_eq!(exit_code(&output), 1, "{column} = {value}: {message}");
+        assert!(
+            message.contains("graphs.parquet") && message.contains(expected),
+            "{column} = {value}: {message}"
+        );
+    }
+}
+
+/// A copy of a dataset folder (its files are all at the top level).
+fn copy_dir(from: &Path, to: &Path) {
+    fs::create_dir_all(to).unwrap();
+    for entry in fs::read_dir(from).unwrap() {
+        let entry = entry.unwrap();
+        fs::copy(entry.path(), to.join(entry.file_name())).unwrap();
+    }
+}

@@ -6,8 +6,9 @@
 //! converting (the manifest's diagnostics, totalled). A `y_what` class that all but vanishes in
 //! some group size is named in `warnings`.
 //!
-//! Memory: label counts are grouped in the scan; a feature summary reads one column at a time
-//! (8 bytes a row), so memory follows the largest table's row count, not its width.
+//! Memory: label counts read four columns of `graphs.parquet` (about 40 bytes a decision); a
+//! feature summary reads one column at a time (8 bytes a row), so memory follows the largest
+//! table's row count, not its width.
 //!
 //! Determinism: every figure is a function of the tables' contents. Counts are exact; a float
 //! summary is computed over the column as one contiguous chunk (polars sums in fixed stripes), so
@@ -18,6 +19,7 @@ use super::staging::{restore_interrupted, DATASET};
 use super::{EDGES_FILE, GRAPHS_FILE, NODES_FILE};
 use crate::features::{EDGE_FEATURES, GLOBAL_FEATURES, NODE_FEATURES};
 use crate::record::diagnostics::{DiagnosticKind, Severity};
+use crate::record::metadata::MAX_GROUP_SIZE;
 use anyhow::{bail, Context, Result};
 use polars::prelude::{
     col, len, DataFrame, DataType, IntoLazy, LazyFrame, PlRefPath, ScanArgsParquet,
@@ -196,70 +198,80 @@ fn i64_values(frame: &DataFrame, name: &str) -> Result<Vec<Option<i64>>> {
     Ok(column.i64()?.iter().collect())
 }
 
-fn str_values(frame: &DataFrame, name: &str) -> Result<Vec<String>> {
-    frame
-        .column(name)?
-        .str()
-        .with_context(|| format!("{name} is not text"))?
-        .iter()
-        .map(|value| {
-            value
-                .map(str::to_string)
-                .with_context(|| format!("a null {name}"))
-        })
-        .collect()
-}
+type SessionLabels = BTreeMap<(String, usize), LabelCounts>;
+type GroupLabels = BTreeMap<usize, LabelCounts>;
 
-/// Decisions per (session id or "", group size, label value).
-type Counts = BTreeMap<(String, usize, Option<i64>), u64>;
-
-/// Decisions per (key, label value), from one grouped scan of `graphs.parquet`.
-fn grouped_counts(dir: &Path, keys: &[&str], label: &str) -> Result<Counts> {
-    let mut by: Vec<_> = keys.iter().map(|&key| col(key)).collect();
-    by.push(col(label));
+/// Label counts per session (key `(session_id, group_size)`) and per group size, from one scan
+/// of `graphs.parquet`'s key and label columns.
+///
+/// Counted here rather than by a polars group-by: the keys are a handful of sessions and sizes,
+/// and polars partitions any group-by of more than 1,000 rows into per-thread hash tables, about
+/// 9 MB on two cores (measured with massif on a 160-minute session's 1,101 decisions), which set
+/// convert's resident peak. Reading the four columns costs about 40 bytes a decision.
+fn label_counts(dir: &Path) -> Result<(SessionLabels, GroupLabels)> {
     let frame = collect(
-        scan(dir, GRAPHS_FILE)?
-            .group_by(by)
-            .agg([len().alias("decisions")]),
+        scan(dir, GRAPHS_FILE)?.select([
+            col("session_id"),
+            col("group_size"),
+            col("y_who"),
+            col("y_what"),
+        ]),
         dir,
         GRAPHS_FILE,
     )?;
-    let sessions = if keys.contains(&"session_id") {
-        str_values(&frame, "session_id")?
-    } else {
-        vec![String::new(); frame.height()]
-    };
+    let session_ids = frame
+        .column("session_id")?
+        .str()
+        .with_context(|| format!("{GRAPHS_FILE}: session_id is not text"))?;
     let sizes = u64_values(&frame, "group_size")?;
-    let labels = i64_values(&frame, label)?;
-    let decisions = u64_values(&frame, "decisions")?;
-    let mut counts = BTreeMap::new();
-    for (((session, size), label), decisions) in
-        sessions.into_iter().zip(sizes).zip(labels).zip(decisions)
-    {
-        counts.insert((session, size as usize, label), decisions);
+    let who = i64_values(&frame, "y_who")?;
+    let what = i64_values(&frame, "y_what")?;
+    let mut sessions = SessionLabels::new();
+    let mut groups = GroupLabels::new();
+    for (row, session_id) in session_ids.iter().enumerate() {
+        let session_id = session_id.with_context(|| format!("{GRAPHS_FILE}: a null session_id"))?;
+        let size = sizes[row] as usize;
+        if !(1..=MAX_GROUP_SIZE).contains(&size) {
+            bail!("{GRAPHS_FILE}: group_size {size} is outside 1 to {MAX_GROUP_SIZE}");
+        }
+        let session = sessions.entry((session_id.to_string(), size)).or_default();
+        session.add(who[row], what[row], size)?;
+        groups
+            .entry(size)
+            .or_default()
+            .add(who[row], what[row], size)?;
     }
-    Ok(counts)
+    for ((_, size), labels) in sessions.iter_mut() {
+        labels.finish(*size);
+    }
+    for (size, labels) in groups.iter_mut() {
+        labels.finish(*size);
+    }
+    Ok((sessions, groups))
 }
 
 impl LabelCounts {
-    fn add_who(&mut self, label: Option<i64>, decisions: u64) -> Result<()> {
-        match label {
-            None => self.y_who_null += decisions,
+    /// Counts one decision of a group of `group_size` with these labels.
+    fn add(&mut self, who: Option<i64>, what: Option<i64>, group_size: usize) -> Result<()> {
+        match who {
+            None => self.y_who_null += 1,
             Some(position) => {
-                let position = usize::try_from(position)
-                    .map_err(|_| anyhow::anyhow!("{GRAPHS_FILE}: y_who {position} is negative"))?;
+                let Some(position) = usize::try_from(position)
+                    .ok()
+                    .filter(|&position| position < group_size)
+                else {
+                    bail!(
+                        "{GRAPHS_FILE}: y_who {position} is not a node of a group of {group_size}"
+                    );
+                };
                 if self.y_who.len() <= position {
                     self.y_who.resize(position + 1, 0);
                 }
-                self.y_who[position] += decisions;
+                self.y_who[position] += 1;
             }
         }
-        Ok(())
-    }
-
-    fn add_what(&mut self, label: Option<i64>, decisions: u64) -> Result<()> {
-        match label {
-            None => self.y_what_null += decisions,
+        match what {
+            None => self.y_what_null += 1,
             Some(class) => {
                 let Some(slot) = usize::try_from(class)
                     .ok()
@@ -267,10 +279,10 @@ impl LabelCounts {
                 else {
                     bail!("{GRAPHS_FILE}: y_what {class} is not a class (0 to 3)");
                 };
-                *slot += decisions;
+                *slot += 1;
             }
         }
-        self.decisions += decisions;
+        self.decisions += 1;
         Ok(())
     }
 
@@ -286,49 +298,6 @@ impl LabelCounts {
             }
         }
     }
-}
-
-/// Label counts per session (key `(session_id, group_size)`).
-fn session_labels(dir: &Path) -> Result<BTreeMap<(String, usize), LabelCounts>> {
-    let mut sessions: BTreeMap<(String, usize), LabelCounts> = BTreeMap::new();
-    for ((session, size, class), decisions) in
-        grouped_counts(dir, &["session_id", "group_size"], "y_what")?
-    {
-        sessions
-            .entry((session, size))
-            .or_default()
-            .add_what(class, decisions)?;
-    }
-    for ((session, size, position), decisions) in
-        grouped_counts(dir, &["session_id", "group_size"], "y_who")?
-    {
-        sessions
-            .entry((session, size))
-            .or_default()
-            .add_who(position, decisions)?;
-    }
-    for ((_, size), labels) in sessions.iter_mut() {
-        labels.finish(*size);
-    }
-    Ok(sessions)
-}
-
-/// Label counts per group size.
-fn group_labels(dir: &Path) -> Result<BTreeMap<usize, LabelCounts>> {
-    let mut groups: BTreeMap<usize, LabelCounts> = BTreeMap::new();
-    for ((_, size, class), decisions) in grouped_counts(dir, &["group_size"], "y_what")? {
-        groups.entry(size).or_default().add_what(class, decisions)?;
-    }
-    for ((_, size, position), decisions) in grouped_counts(dir, &["group_size"], "y_who")? {
-        groups
-            .entry(size)
-            .or_default()
-            .add_who(position, decisions)?;
-    }
-    for (size, labels) in groups.iter_mut() {
-        labels.finish(*size);
-    }
-    Ok(groups)
 }
 
 /// Summary of one float column of a collected frame (one column, any number of chunks).
@@ -461,8 +430,7 @@ impl DatasetStats {
     /// The statistics of the dataset whose tables are in `dir` and whose manifest is `manifest`
     /// (`dir` may be a staging folder whose manifest is not written yet).
     pub fn compute(dir: &Path, manifest: &Manifest) -> Result<DatasetStats> {
-        let sessions = session_labels(dir)?;
-        let groups = group_labels(dir)?;
+        let (sessions, groups) = label_counts(dir)?;
         let mut sessions_per_size: BTreeMap<usize, u64> = BTreeMap::new();
         for (_, size) in sessions.keys() {
             *sessions_per_size.entry(*size).or_default() += 1;
