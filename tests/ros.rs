@@ -788,3 +788,36 @@ fn head_frames_on_tf_are_chained_to_the_world_through_tf_static() {
         "{report}"
     );
 }
+
+#[test]
+fn without_a_roster_the_head_frames_on_tf_name_the_participants() {
+    let dir = tempfile::tempdir().unwrap();
+    let Some(bag) = rosbag2_tf_bag(dir.path()) else {
+        return;
+    };
+    let map_file = dir.path().join("tf.toml");
+    let without_roster = &TF_MAP[TF_MAP.find("[head_pose]").unwrap()..];
+    std::fs::write(&map_file, without_roster).unwrap();
+    let output = run([
+        "inspect".as_ref(),
+        bag.as_os_str(),
+        "--json".as_ref(),
+        "--map".as_ref(),
+        map_file.as_os_str(),
+    ]);
+    let report: serde_json::Value =
+        serde_json::from_str(common::stdout(&output).trim()).expect("one JSON line");
+    // The bag's frames face_a, face_b and face_zed (arm and camera are no faces), sorted.
+    assert_eq!(
+        report["session"]["participants"],
+        serde_json::json!(["a", "b", "zed"]),
+        "{report}"
+    );
+    let counts = diagnostic_counts(&report);
+    assert_eq!(counts.get("unknown_participant"), None, "{report}");
+    assert_eq!(
+        counts.get("bad_payload"),
+        Some(&1),
+        "face_a before /tf_static: {report}"
+    );
+}

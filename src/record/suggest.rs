@@ -742,6 +742,7 @@ mod tests {
 
     fn channel(topic: &str, schema: &str, text: &str) -> ChannelDefinition {
         ChannelDefinition {
+            id: 1,
             topic: topic.into(),
             message_encoding: "cdr".into(),
             schema_name: schema.into(),

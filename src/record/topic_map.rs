@@ -11,8 +11,9 @@
 //! a topic that no channel matches, or a field its schema does not have, is an error naming the
 //! map's line. The README's "Topic maps" section documents the format with a full example.
 
-use super::decode::mapped::{bind_path, Leaf};
+use super::decode::mapped::{bind_path, child_frames, Leaf};
 use super::decode::ros_definitions::{Definitions, Dialect};
+use super::decode::ros_wire;
 use super::decode::ros_wire::Wire;
 use super::metadata;
 use super::rosbag2;
@@ -22,7 +23,7 @@ use super::wire::{self, op};
 use super::{DiagnosticKind, Recording};
 use crate::model::{ActionKind, DecisionReason, SessionInfo};
 use serde::Deserialize;
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashMap};
 use std::fs::File;
 use std::io::Read;
 use std::path::Path;
@@ -571,10 +572,12 @@ impl TopicMap {
 
     /// The session facts of `recording`. What the map's `[session]` leaves out comes from the
     /// recording: its own `tgm.session` record when it has a usable one (id, roster, and the task
-    /// and site the map does not give), else the roster is the ids the map's topics capture from
-    /// the recording's channels (after the aliases, sorted: a topic name says nothing of seats)
-    /// and the id is the file name without `.mcap` (a rosbag2 bag's: the bag folder's name). `Err`
-    /// says why there is no roster.
+    /// and site the map does not give); else the roster is the ids the map's topics capture from
+    /// the recording's channels (with links: the persons the links' topics capture), or, failing
+    /// those, the ids its head frames capture on its tf topics (a pass over the file), after the
+    /// aliases and sorted, since neither says anything of seats; and the id is the file name
+    /// without `.mcap` (a rosbag2 bag's: the bag folder's name). `Err` says why there is no
+    /// roster.
     pub fn session_for(&self, recording: &Path) -> Result<SessionInfo, String> {
         let mut session = self.session.clone();
         if session.participants.is_empty() || session.session_id.is_empty() {
@@ -604,15 +607,18 @@ impl TopicMap {
         // rig id this recording lacks (a dyad of a rig with three microphones) is no error.
         let captured = session.participants.is_empty();
         if captured {
-            session.participants = self
-                .captured_participants(recording)
-                .map_err(|error| format!("reading {}: {error}", recording.display()))?;
+            let reading =
+                |error: std::io::Error| format!("reading {}: {error}", recording.display());
+            session.participants = self.captured_participants(recording).map_err(reading)?;
+            if session.participants.is_empty() {
+                session.participants = self.frame_participants(recording).map_err(reading)?;
+            }
             if session.participants.is_empty() {
                 return Err(format!(
                     "no participants: [session] names none, the recording has no {SESSION_METADATA} \
-                     record, and no topic of the map captures {{participant}} on its channels \
-                     (a `participant` field is only known once messages are read: list the \
-                     roster in [session] participants)"
+                     record, no topic of the map captures {{participant}} on its channels and no \
+                     head frame does on its tf topics (a `participant` field is only known once \
+                     messages are read: list the roster in [session] participants)"
                 ));
             }
         }
@@ -645,6 +651,66 @@ impl TopicMap {
                 }
             }
         }
+        Ok(ids.into_iter().collect())
+    }
+
+    /// The roster ids (through the aliases) the map's head frames capture among the child
+    /// frames of the transforms on the recording's tf topics, sorted and each once: one pass
+    /// over the file, decoding only those topics' messages (one that does not decode is left to
+    /// the replay to report).
+    fn frame_participants(&self, recording: &Path) -> std::io::Result<Vec<String>> {
+        let channels = channel_definitions(recording)?;
+        let mut readers = HashMap::new();
+        for rule in &self.rules {
+            let RuleFields::HeadFrames {
+                transforms, frame, ..
+            } = &rule.fields
+            else {
+                continue;
+            };
+            for channel in &channels {
+                if rule.topic_match(&channel.topic) == TopicMatch::No {
+                    continue;
+                }
+                let Some((dialect, wire)) =
+                    mapped_encoding(&channel.schema_encoding, &channel.message_encoding)
+                else {
+                    continue;
+                };
+                let Ok(definitions) =
+                    Definitions::parse(&channel.schema_name, &channel.schema_data, dialect)
+                else {
+                    continue;
+                };
+                let leaf = Leaf::Transforms { stamped: false };
+                if let Ok(bound) = bind_path(&definitions, &transforms.path, leaf) {
+                    readers.insert(channel.id, (definitions, wire, bound, frame));
+                }
+            }
+        }
+        let mut ids = std::collections::BTreeSet::new();
+        if readers.is_empty() {
+            return Ok(Vec::new());
+        }
+        for_each_record(File::open(recording)?, |opcode, body| {
+            let Some(message) = (opcode == op::MESSAGE)
+                .then(|| wire::message(body).ok())
+                .flatten()
+            else {
+                return;
+            };
+            let Some((definitions, wire, bound, frame)) = readers.get(&message.channel_id) else {
+                return;
+            };
+            let Ok(value) = ros_wire::decode(definitions, *wire, message.data) else {
+                return;
+            };
+            for child in child_frames(bound, &value) {
+                if let TopicMatch::Participant(id) = frame.matches(child.trim_start_matches('/')) {
+                    ids.insert(self.roster_id(id).to_string());
+                }
+            }
+        });
         Ok(ids.into_iter().collect())
     }
 
@@ -833,6 +899,7 @@ fn line_at(text: &str, offset: usize) -> usize {
 /// One channel a recording defines, with its schema.
 #[derive(Debug, Clone)]
 pub struct ChannelDefinition {
+    pub id: u16,
     pub topic: String,
     pub message_encoding: String,
     pub schema_name: String,
@@ -881,6 +948,7 @@ pub fn channel_definitions(path: &Path) -> std::io::Result<Vec<ChannelDefinition
                 let (schema_name, schema_encoding, schema_data) =
                     schemas.get(&channel.schema_id).cloned().unwrap_or_default();
                 channels.push(ChannelDefinition {
+                    id: channel.id,
                     topic: channel.topic.into(),
                     message_encoding: channel.message_encoding.into(),
                     schema_name,
@@ -894,7 +962,17 @@ pub fn channel_definitions(path: &Path) -> std::io::Result<Vec<ChannelDefinition
 }
 
 /// Schema and channel records of a file without a summary, chunks included.
-fn scan_definitions(mut file: File, records: &mut Vec<(u8, Vec<u8>)>) {
+fn scan_definitions(file: File, records: &mut Vec<(u8, Vec<u8>)>) {
+    for_each_record(file, |opcode, data| {
+        if opcode == op::SCHEMA || opcode == op::CHANNEL {
+            records.push((opcode, data.to_vec()));
+        }
+    });
+}
+
+/// Every record of a file, chunks decompressed, in file order. Damage ends the pass quietly: the
+/// replay reports it.
+fn for_each_record(mut file: File, mut visit: impl FnMut(u8, &[u8])) {
     let mut reader = mcap::sans_io::LinearReader::new();
     while let Some(event) = reader.next_event() {
         match event {
@@ -905,11 +983,7 @@ fn scan_definitions(mut file: File, records: &mut Vec<(u8, Vec<u8>)>) {
                     Err(_) => return,
                 }
             }
-            Ok(mcap::sans_io::LinearReadEvent::Record { data, opcode }) => {
-                if opcode == op::SCHEMA || opcode == op::CHANNEL {
-                    records.push((opcode, data.to_vec()));
-                }
-            }
+            Ok(mcap::sans_io::LinearReadEvent::Record { data, opcode }) => visit(opcode, data),
             Err(_) => return,
         }
     }

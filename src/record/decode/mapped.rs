@@ -703,6 +703,21 @@ impl MappedChannel {
     }
 }
 
+/// The child frames of the transforms `bound` reaches in `value` (none when it reaches no list
+/// of transforms).
+pub fn child_frames<'v>(bound: &Bound, value: &'v Value) -> Vec<&'v str> {
+    let Bound::Transforms(paths) = bound else {
+        return Vec::new();
+    };
+    match paths.list.get(value) {
+        Ok(Value::List(elements)) => elements
+            .iter()
+            .filter_map(|element| paths.child.text(element).ok())
+            .collect(),
+        _ => Vec::new(),
+    }
+}
+
 /// The transforms of one message, into the tf tree; then the heads they moved: each head's
 /// node, frame and time (its transform's stamp, when the map reads stamps), once per message
 /// (its last transform counts, as it does in the tree).

@@ -110,8 +110,24 @@ impl TfTree {
     /// Keeps `transform` as `child`'s place in `parent` (ROS 1 names may start with `/`, which
     /// tf2 ignores).
     pub fn insert(&mut self, parent: &str, child: &str, transform: Transform) {
-        let name = |frame: &str| frame.trim_start_matches('/').to_string();
-        self.edges.insert(name(child), (name(parent), transform));
+        let (parent, child) = (
+            parent.trim_start_matches('/'),
+            child.trim_start_matches('/'),
+        );
+        // A tracker sends the same frames at its frame rate: update in place, allocating only
+        // for a frame not seen before.
+        match self.edges.get_mut(child) {
+            Some((known_parent, known)) => {
+                if known_parent != parent {
+                    *known_parent = parent.to_string();
+                }
+                *known = transform;
+            }
+            None => {
+                self.edges
+                    .insert(child.to_string(), (parent.to_string(), transform));
+            }
+        }
     }
 
     /// The pose of `frame` in `reference`: the transform from `frame` to `reference` through
