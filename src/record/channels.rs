@@ -248,12 +248,13 @@ pub struct Monotonic {
 }
 
 impl Monotonic {
+    // Every message of a well-written file steps in file order: that stays a few inlined
+    // comparisons (left to itself, the compiler called this function), and start-time order's
+    // bookkeeping is a call out of line.
+    #[inline(always)]
     pub fn step(&mut self, log_time: LogTime, reading: Reading) -> Step {
         if let Reading::Chunk { rank, start } = reading {
-            if self.accepted.enter(rank, start, |_| {}) {
-                self.latest = None;
-            }
-            if self.accepted.read_before(log_time) {
+            if self.repeats_an_earlier_chunk(log_time, rank, start) {
                 return Step::Repeat;
             }
         }
@@ -264,7 +265,18 @@ impl Monotonic {
         }
     }
 
+    /// Start-time order: moves on to chunk `rank` (the step inside it starts afresh), and
+    /// whether `log_time` was accepted from an earlier chunk.
+    #[inline(never)]
+    fn repeats_an_earlier_chunk(&mut self, log_time: LogTime, rank: u64, start: LogTime) -> bool {
+        if self.accepted.enter(rank, start, |_| {}) {
+            self.latest = None;
+        }
+        self.accepted.read_before(log_time)
+    }
+
     /// Accepts the message just stepped (with the same `reading`).
+    #[inline(always)]
     pub fn accept(&mut self, log_time: LogTime, reading: Reading) {
         self.latest = Some(log_time);
         if let Reading::Chunk { .. } = reading {

@@ -241,14 +241,15 @@ impl Reorder {
                 .map_or(event.log_time, |t| t.max(event.log_time)),
         );
         let mut bound = self.bound(unread.from);
-        if unread.rest_of_chunk_in_order {
-            // The rest of the chunk comes at or after this event, in log time and in the file.
-            bound.limit(event.log_time, position.saturating_add(1));
-        }
+        // What the rest of the chunk allows (below) never holds this event itself back.
         if self.is_empty() && bound.admits(event.log_time, position) {
             self.released_up_to = Some(event.log_time);
             on_event(event);
             return Ok(());
+        }
+        if unread.rest_of_chunk_in_order {
+            // The rest of the chunk comes at or after this event, in log time and in the file.
+            bound.limit(event.log_time, position.saturating_add(1));
         }
         let pending = Pending {
             log_time: event.log_time,
