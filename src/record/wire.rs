@@ -261,13 +261,33 @@ pub struct MessageIndexRecord {
     pub entries: Vec<(u64, u64)>,
 }
 
+/// Eight little-endian bytes, as the caller's `split_at(8)` of a 16-byte entry gives them.
+fn le_u64(bytes: &[u8]) -> u64 {
+    let mut array = [0u8; 8];
+    array.copy_from_slice(bytes);
+    u64::from_le_bytes(array)
+}
+
 pub fn message_index(body: &[u8]) -> Result<MessageIndexRecord> {
     let mut fields = Fields::new(body, "MessageIndex");
     let channel_id = fields.u16()?;
-    let mut inner = Fields::new(fields.bytes_u32()?, "MessageIndex");
-    let mut entries = Vec::with_capacity(inner.data.len() / 16);
-    while !inner.data.is_empty() {
-        entries.push((inner.u64()?, inner.u64()?));
+    let entry_bytes = fields.bytes_u32()?;
+    // Whole entries are read 16 bytes at a time, without a length check per field: a chunk's
+    // index has one entry per message, and reading them field by field cost some 30
+    // instructions each.
+    let whole = entry_bytes.chunks_exact(16);
+    let mut cut = Fields::new(whole.remainder(), "MessageIndex");
+    let entries = whole
+        .map(|entry| {
+            let (log_time, offset) = entry.split_at(8);
+            (le_u64(log_time), le_u64(offset))
+        })
+        .collect();
+    // A cut entry at the end is read field by field, so that it fails with the error it always
+    // did ("needs 8 more bytes").
+    if !cut.data.is_empty() {
+        cut.u64()?;
+        cut.u64()?;
     }
     Ok(MessageIndexRecord {
         channel_id,
@@ -496,5 +516,41 @@ mod tests {
         assert_eq!(record.data, b"{}");
         assert_eq!(message(&body[..22]).unwrap().data, b"");
         assert!(message(&body[..21]).is_err());
+    }
+
+    /// MCAP's MessageIndex: channel id (u16), then a u32 byte length of (log time u64, offset
+    /// u64) entries.
+    #[test]
+    fn a_message_index_is_read_entry_by_entry_and_a_cut_entry_is_an_error() {
+        let mut body = Vec::new();
+        body.extend_from_slice(&3u16.to_le_bytes());
+        body.extend_from_slice(&32u32.to_le_bytes());
+        for value in [10u64, 0, 20, 47] {
+            body.extend_from_slice(&value.to_le_bytes());
+        }
+        let index = message_index(&body).unwrap();
+        assert_eq!(
+            (index.channel_id, index.entries),
+            (3, vec![(10, 0), (20, 47)])
+        );
+        // One entry and 12 bytes of a second: its log time is there, its offset 4 bytes short.
+        let mut cut = body[..2].to_vec();
+        cut.extend_from_slice(&28u32.to_le_bytes());
+        cut.extend_from_slice(&body[6..34]);
+        assert_eq!(
+            message_index(&cut).map(|index| index.entries),
+            Err(WireError(
+                "MessageIndex record is too short: needs 8 more bytes, 4 left".into()
+            ))
+        );
+        let mut cut = body[..2].to_vec();
+        cut.extend_from_slice(&21u32.to_le_bytes());
+        cut.extend_from_slice(&body[6..27]);
+        assert_eq!(
+            message_index(&cut).map(|index| index.entries),
+            Err(WireError(
+                "MessageIndex record is too short: needs 8 more bytes, 5 left".into()
+            ))
+        );
     }
 }
