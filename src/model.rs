@@ -30,12 +30,21 @@ impl SessionInfo {
 
     /// Node index of a participant id, if it is in the roster.
     pub fn node_index(&self, participant: &str) -> Option<usize> {
+        self.roster_entry(participant.as_bytes())
+            .map(|(node, _)| node)
+    }
+
+    /// The node and the roster's text of an id given as bytes, if they are a roster entry's.
+    /// A payload reader can take ids this way before any UTF-8 check: bytes equal to an entry's
+    /// are that entry's text.
+    pub fn roster_entry(&self, wanted: &[u8]) -> Option<(usize, &str)> {
         // Ids are a few bytes and this runs for every audio frame and head: comparing byte by
         // byte in line is cheaper than a call to memcmp for each roster entry.
-        let wanted = participant.as_bytes();
         self.participants
             .iter()
-            .position(|p| p.len() == wanted.len() && p.bytes().zip(wanted).all(|(a, b)| a == *b))
+            .enumerate()
+            .find(|(_, p)| p.len() == wanted.len() && p.bytes().zip(wanted).all(|(a, b)| a == *b))
+            .map(|(node, p)| (node, p.as_str()))
     }
 }
 

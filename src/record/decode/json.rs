@@ -25,6 +25,10 @@ use std::borrow::Cow;
 struct AudioPayload<'a> {
     #[serde(borrow)]
     participant: Cow<'a, str>,
+    /// The participant's node, when the fast path found the id in the roster as it read it
+    /// (serde leaves it `None`; it is no member of the payload).
+    #[serde(skip)]
+    node: Option<usize>,
     energy: f64,
     #[serde(deserialize_with = "required_nullable")]
     pitch: Option<f64>,
@@ -43,6 +47,9 @@ struct HeadPosesPayload<'a> {
 struct HeadPayload<'a> {
     #[serde(borrow)]
     participant: Cow<'a, str>,
+    /// As [`AudioPayload::node`].
+    #[serde(skip)]
+    node: Option<usize>,
     position: Vector3,
     orientation: Quaternion,
 }
@@ -141,14 +148,14 @@ pub fn decode(
         // The two high-rate schemas try the byte-level reader first: serde_json dominated the
         // conversion's profile (issue 7), and the checks below run on either parser's result.
         SchemaKind::AudioFeatures => {
-            let parsed = match fast::audio(payload) {
+            let parsed = match fast::audio(payload, session) {
                 Some(parsed) => parsed,
                 None => parse(payload)?,
             };
             plain(audio(parsed, session)?)
         }
         SchemaKind::HeadPoses => {
-            let parsed = match fast::head_poses(payload) {
+            let parsed = match fast::head_poses(payload, session) {
                 Some(parsed) => parsed,
                 None => parse(payload)?,
             };
@@ -256,7 +263,10 @@ fn audio(payload: AudioPayload, session: &SessionInfo) -> Result<EventKind, Deco
         }
     };
     Ok(EventKind::Audio(AudioFrame {
-        participant: node(session, &payload.participant)?,
+        participant: match payload.node {
+            Some(node) => node,
+            None => node(session, &payload.participant)?,
+        },
         energy,
         pitch,
         speaking: payload.speaking,
@@ -292,7 +302,7 @@ fn head_poses(payload: HeadPosesPayload, session: &SessionInfo) -> Result<Decode
                 head.participant
             )));
         }
-        let Some(participant) = session.node_index(&head.participant) else {
+        let Some(participant) = head.node.or_else(|| session.node_index(&head.participant)) else {
             unknown_heads.push(head.participant.into_owned());
             continue;
         };

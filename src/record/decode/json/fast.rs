@@ -10,6 +10,7 @@
 //! rounded, as serde_json is with its `float_roundtrip` feature.
 
 use super::{AudioPayload, HeadPayload, HeadPosesPayload, Quaternion, Vector3};
+use crate::model::SessionInfo;
 use std::borrow::Cow;
 
 /// The `tgm.AudioFeatures` payload, if the fast path reads it.
@@ -18,14 +19,15 @@ use std::borrow::Cow;
 /// matched first, by its literal punctuation: the general reader below costs some 800 more
 /// instructions per message on it (BENCHMARKS.md), and nearly every message of a tgm recording
 /// is in that layout.
-pub(super) fn audio(payload: &[u8]) -> Option<AudioPayload<'_>> {
-    canonical_audio(payload).or_else(|| any_layout_audio(payload))
+/// Participant ids are looked up in `session`'s roster as they are read ([`Cursor::participant`]).
+pub(super) fn audio<'a>(payload: &'a [u8], session: &'a SessionInfo) -> Option<AudioPayload<'a>> {
+    canonical_audio(payload, session).or_else(|| any_layout_audio(payload, session))
 }
 
-fn canonical_audio(payload: &[u8]) -> Option<AudioPayload<'_>> {
+fn canonical_audio<'a>(payload: &'a [u8], session: &'a SessionInfo) -> Option<AudioPayload<'a>> {
     let mut cursor = Cursor::new(payload);
     cursor.literal(br#"{"participant":"#)?;
-    let participant = cursor.string()?;
+    let (participant, node) = cursor.participant(session)?;
     cursor.literal(br#","energy":"#)?;
     let energy = cursor.number()?;
     cursor.literal(br#","pitch":"#)?;
@@ -39,14 +41,15 @@ fn canonical_audio(payload: &[u8]) -> Option<AudioPayload<'_>> {
     cursor.literal(b"}")?;
     cursor.end()?;
     Some(AudioPayload {
-        participant: Cow::Borrowed(participant),
+        participant,
+        node,
         energy,
         pitch,
         speaking,
     })
 }
 
-fn any_layout_audio(payload: &[u8]) -> Option<AudioPayload<'_>> {
+fn any_layout_audio<'a>(payload: &'a [u8], session: &'a SessionInfo) -> Option<AudioPayload<'a>> {
     let mut cursor = Cursor::new(payload);
     let mut participant = None;
     let mut energy = None;
@@ -54,7 +57,7 @@ fn any_layout_audio(payload: &[u8]) -> Option<AudioPayload<'_>> {
     let mut speaking = None;
     cursor.object(|cursor, key| {
         if is(key, b"participant") {
-            once(&mut participant, cursor.string()?)
+            once(&mut participant, cursor.participant(session)?)
         } else if is(key, b"energy") {
             once(&mut energy, cursor.number()?)
         } else if is(key, b"pitch") {
@@ -71,8 +74,10 @@ fn any_layout_audio(payload: &[u8]) -> Option<AudioPayload<'_>> {
         }
     })?;
     cursor.end()?;
+    let (participant, node) = participant?;
     Some(AudioPayload {
-        participant: Cow::Borrowed(participant?),
+        participant,
+        node,
         energy: energy?,
         pitch: pitch?,
         speaking: speaking?,
@@ -81,17 +86,23 @@ fn any_layout_audio(payload: &[u8]) -> Option<AudioPayload<'_>> {
 
 /// The `tgm.HeadPoses` payload, if the fast path reads it; the canonical layout first, as for
 /// [`audio`].
-pub(super) fn head_poses(payload: &[u8]) -> Option<HeadPosesPayload<'_>> {
-    canonical_head_poses(payload).or_else(|| any_layout_head_poses(payload))
+pub(super) fn head_poses<'a>(
+    payload: &'a [u8],
+    session: &'a SessionInfo,
+) -> Option<HeadPosesPayload<'a>> {
+    canonical_head_poses(payload, session).or_else(|| any_layout_head_poses(payload, session))
 }
 
-fn canonical_head_poses(payload: &[u8]) -> Option<HeadPosesPayload<'_>> {
+fn canonical_head_poses<'a>(
+    payload: &'a [u8],
+    session: &'a SessionInfo,
+) -> Option<HeadPosesPayload<'a>> {
     let mut cursor = Cursor::new(payload);
     cursor.literal(br#"{"heads":["#)?;
     let mut heads = Vec::new();
     if cursor.literal(b"]").is_none() {
         loop {
-            heads.push(canonical_head(&mut cursor)?);
+            heads.push(canonical_head(&mut cursor, session)?);
             if cursor.literal(b",").is_none() {
                 cursor.literal(b"]")?;
                 break;
@@ -103,9 +114,12 @@ fn canonical_head_poses(payload: &[u8]) -> Option<HeadPosesPayload<'_>> {
     Some(HeadPosesPayload { heads })
 }
 
-fn canonical_head<'a>(cursor: &mut Cursor<'a>) -> Option<HeadPayload<'a>> {
+fn canonical_head<'a>(
+    cursor: &mut Cursor<'a>,
+    session: &'a SessionInfo,
+) -> Option<HeadPayload<'a>> {
     cursor.literal(br#"{"participant":"#)?;
-    let participant = cursor.string()?;
+    let (participant, node) = cursor.participant(session)?;
     cursor.literal(br#","position":{"x":"#)?;
     let x = cursor.number()?;
     cursor.literal(br#","y":"#)?;
@@ -123,13 +137,17 @@ fn canonical_head<'a>(cursor: &mut Cursor<'a>) -> Option<HeadPayload<'a>> {
     let w = cursor.number()?;
     cursor.literal(b"}}")?;
     Some(HeadPayload {
-        participant: Cow::Borrowed(participant),
+        participant,
+        node,
         position,
         orientation: Quaternion { x, y, z, w },
     })
 }
 
-fn any_layout_head_poses(payload: &[u8]) -> Option<HeadPosesPayload<'_>> {
+fn any_layout_head_poses<'a>(
+    payload: &'a [u8],
+    session: &'a SessionInfo,
+) -> Option<HeadPosesPayload<'a>> {
     let mut cursor = Cursor::new(payload);
     let mut heads = None;
     cursor.object(|cursor, key| {
@@ -138,7 +156,7 @@ fn any_layout_head_poses(payload: &[u8]) -> Option<HeadPosesPayload<'_>> {
         }
         let mut list = Vec::new();
         cursor.array(|cursor| {
-            list.push(head(cursor)?);
+            list.push(head(cursor, session)?);
             Some(())
         })?;
         once(&mut heads, list)
@@ -147,13 +165,13 @@ fn any_layout_head_poses(payload: &[u8]) -> Option<HeadPosesPayload<'_>> {
     Some(HeadPosesPayload { heads: heads? })
 }
 
-fn head<'a>(cursor: &mut Cursor<'a>) -> Option<HeadPayload<'a>> {
+fn head<'a>(cursor: &mut Cursor<'a>, session: &'a SessionInfo) -> Option<HeadPayload<'a>> {
     let mut participant = None;
     let mut position = None;
     let mut orientation = None;
     cursor.object(|cursor, key| {
         if is(key, b"participant") {
-            once(&mut participant, cursor.string()?)
+            once(&mut participant, cursor.participant(session)?)
         } else if is(key, b"position") {
             let [x, y, z] = cursor.components(*b"xyz")?;
             once(&mut position, Vector3 { x, y, z })
@@ -164,8 +182,10 @@ fn head<'a>(cursor: &mut Cursor<'a>) -> Option<HeadPayload<'a>> {
             None
         }
     })?;
+    let (participant, node) = participant?;
     Some(HeadPayload {
-        participant: Cow::Borrowed(participant?),
+        participant,
+        node,
         position: position?,
         orientation: orientation?,
     })
@@ -327,14 +347,21 @@ impl<'a> Cursor<'a> {
         Some(&rest[..length])
     }
 
-    /// A string value; without escapes its bytes are its text, if they are UTF-8.
+    /// A participant id (a string value), and its node if the roster has it. Without escapes
+    /// its bytes are its text; bytes equal to a roster entry's are that entry's text, so only
+    /// an id the roster lacks is checked for UTF-8 here (a call that cost some 50 instructions
+    /// per message), and the checks after the fast path need not look the id up again.
     #[inline(always)]
-    fn string(&mut self) -> Option<&'a str> {
+    fn participant(&mut self, session: &'a SessionInfo) -> Option<(Cow<'a, str>, Option<usize>)> {
         if self.peek() != b'"' {
             return None;
         }
         self.position += 1;
-        std::str::from_utf8(self.raw_string()?).ok()
+        let raw = self.raw_string()?;
+        Some(match session.roster_entry(raw) {
+            Some((node, text)) => (Cow::Borrowed(text), Some(node)),
+            None => (Cow::Borrowed(std::str::from_utf8(raw).ok()?), None),
+        })
     }
 
     fn boolean(&mut self) -> Option<bool> {
@@ -486,7 +513,7 @@ mod tests {
     fn canonical_audio_is_read_field_by_field() {
         let roster = session(&["p0", "p1"]);
         let payload = br#"{"participant":"p1","energy":-65.75,"pitch":182.5,"speaking":true}"#;
-        assert!(audio(payload).is_some());
+        assert!(audio(payload, &roster).is_some());
         assert_eq!(
             decode(SchemaKind::AudioFeatures, payload, &roster).map(|decoded| decoded.kind),
             Ok(EventKind::Audio(AudioFrame {
@@ -497,11 +524,16 @@ mod tests {
             }))
         );
         let unvoiced = br#"{"participant":"p0","energy":-60,"pitch":null,"speaking":false}"#;
-        let parsed = audio(unvoiced).expect("canonical");
+        let parsed = audio(unvoiced, &roster).expect("canonical");
         assert_eq!(
             (parsed.energy, parsed.pitch, parsed.speaking),
             (-60.0, None, false)
         );
+        // p0 is the roster's first entry; a stranger's id is kept as text, to be reported.
+        assert_eq!(parsed.node, Some(0));
+        let stranger = br#"{"participant":"p9","energy":-60,"pitch":null,"speaking":false}"#;
+        let parsed = audio(stranger, &roster).expect("canonical");
+        assert_eq!((parsed.participant.as_ref(), parsed.node), ("p9", None));
     }
 
     #[test]
@@ -513,7 +545,7 @@ mod tests {
             r#"{"participant":"p7","position":{"x":0,"y":0,"z":1},"#,
             r#""orientation":{"x":0,"y":0,"z":0,"w":1}}]}"#
         );
-        assert!(head_poses(payload.as_bytes()).is_some());
+        assert!(head_poses(payload.as_bytes(), &roster).is_some());
         assert_eq!(
             decode(SchemaKind::HeadPoses, payload.as_bytes(), &roster),
             Ok(Decoded {
@@ -525,7 +557,7 @@ mod tests {
                 }]))
             })
         );
-        let empty = head_poses(br#"{"heads":[]}"#).expect("canonical");
+        let empty = head_poses(br#"{"heads":[]}"#, &roster).expect("canonical");
         assert!(empty.heads.is_empty());
     }
 
@@ -540,7 +572,7 @@ mod tests {
             r#"{"speaking":true,"pitch":182.5,"participant":"pé","energy":-65.75}"#,
             " \r\n{\t\"energy\" :-65.75 ,\n  \"speaking\":\rtrue,\"pitch\"\n:\n1825e-1,\"participant\":\"p\u{e9}\"}\n ",
         ] {
-            assert!(audio(payload.as_bytes()).is_some(), "{payload}");
+            assert!(audio(payload.as_bytes(), &roster).is_some(), "{payload}");
             let Ok(Decoded {
                 kind: EventKind::Audio(frame),
                 ..
@@ -565,7 +597,10 @@ mod tests {
             "\"participant\":\"p0\" } ] }"
         );
         for payload in [spaced, shuffled] {
-            assert!(head_poses(payload.as_bytes()).is_some(), "{payload}");
+            assert!(
+                head_poses(payload.as_bytes(), &roster).is_some(),
+                "{payload}"
+            );
             assert_eq!(
                 decode(SchemaKind::HeadPoses, payload.as_bytes(), &roster),
                 Ok(Decoded::plain(EventKind::HeadPoses(vec![HeadPose {
@@ -576,7 +611,7 @@ mod tests {
                 "{payload}"
             );
         }
-        assert!(head_poses(b" {\"heads\" : [ \n ] } ").is_some_and(|p| p.heads.is_empty()));
+        assert!(head_poses(b" {\"heads\" : [ \n ] } ", &roster).is_some_and(|p| p.heads.is_empty()));
     }
 
     #[test]
@@ -606,12 +641,12 @@ mod tests {
             "{\"participant\":\"p0\",\"energy\":-30,\"pitch\":null,\"speaking\":false}\u{b}",
         ];
         for payload in audio_variants {
-            assert!(audio(payload.as_bytes()).is_none(), "{payload}");
+            assert!(audio(payload.as_bytes(), &roster).is_none(), "{payload}");
             assert_agrees(SchemaKind::AudioFeatures, payload.as_bytes(), &roster);
         }
         let invalid_utf8 =
             b"{\"participant\":\"p\xff\",\"energy\":-30,\"pitch\":null,\"speaking\":false}";
-        assert!(audio(invalid_utf8).is_none());
+        assert!(audio(invalid_utf8, &roster).is_none());
         assert_agrees(SchemaKind::AudioFeatures, invalid_utf8, &roster);
         let head = r#"{"participant":"p0","position":{"x":0,"y":0,"z":1},"orientation":{"x":0,"y":0,"z":0,"w":1}}"#;
         let head_variants = [
@@ -642,7 +677,10 @@ mod tests {
             r#"{}"#.to_string(),
         ];
         for payload in &head_variants {
-            assert!(head_poses(payload.as_bytes()).is_none(), "{payload}");
+            assert!(
+                head_poses(payload.as_bytes(), &roster).is_none(),
+                "{payload}"
+            );
             assert_agrees(SchemaKind::HeadPoses, payload.as_bytes(), &roster);
         }
     }
@@ -672,7 +710,7 @@ mod tests {
             "1 2",
         ] {
             let payload = audio_with_energy(number);
-            assert!(audio(payload.as_bytes()).is_none(), "{number}");
+            assert!(audio(payload.as_bytes(), &roster).is_none(), "{number}");
             assert_agrees(SchemaKind::AudioFeatures, payload.as_bytes(), &roster);
         }
         let overflow = audio_with_energy("1e999");
@@ -704,7 +742,7 @@ mod tests {
         ];
         for (number, expected) in cases {
             let payload = audio_with_energy(number);
-            let parsed = audio(payload.as_bytes()).expect(number);
+            let parsed = audio(payload.as_bytes(), &roster).expect(number);
             assert_eq!(parsed.energy.to_bits(), f64::to_bits(expected), "{number}");
             assert_agrees(SchemaKind::AudioFeatures, payload.as_bytes(), &roster);
         }
@@ -720,7 +758,7 @@ mod tests {
             r#"{"participant": "p9", "energy": -30, "pitch": null, "speaking": true}"#,
         ];
         for payload in audio_cases {
-            assert!(audio(payload.as_bytes()).is_some());
+            assert!(audio(payload.as_bytes(), &roster).is_some());
             assert_agrees(SchemaKind::AudioFeatures, payload.as_bytes(), &roster);
         }
         let head = |id: &str, w: &str| {
@@ -735,7 +773,7 @@ mod tests {
             format!(r#"{{"heads":[{}]}}"#, head("stranger", "0")),
         ];
         for payload in &head_cases {
-            assert!(head_poses(payload.as_bytes()).is_some());
+            assert!(head_poses(payload.as_bytes(), &roster).is_some());
             assert!(decode(SchemaKind::HeadPoses, payload.as_bytes(), &roster).is_err());
             assert_agrees(SchemaKind::HeadPoses, payload.as_bytes(), &roster);
         }
@@ -1001,9 +1039,10 @@ mod tests {
             (roster, payload) in audio_payload(),
             seed in prop::option::of(any::<u64>()),
         ) {
+            let roster = roster_session(&roster);
             let payload = Layout(seed).render(&payload);
-            prop_assert!(audio(payload.as_bytes()).is_some(), "{}", payload);
-            assert_agrees(SchemaKind::AudioFeatures, payload.as_bytes(), &roster_session(&roster));
+            prop_assert!(audio(payload.as_bytes(), &roster).is_some(), "{}", payload);
+            assert_agrees(SchemaKind::AudioFeatures, payload.as_bytes(), &roster);
         }
 
         #[test]
@@ -1011,9 +1050,10 @@ mod tests {
             (roster, payload) in head_poses_payload(),
             seed in prop::option::of(any::<u64>()),
         ) {
+            let roster = roster_session(&roster);
             let payload = Layout(seed).render(&payload);
-            prop_assert!(head_poses(payload.as_bytes()).is_some(), "{}", payload);
-            assert_agrees(SchemaKind::HeadPoses, payload.as_bytes(), &roster_session(&roster));
+            prop_assert!(head_poses(payload.as_bytes(), &roster).is_some(), "{}", payload);
+            assert_agrees(SchemaKind::HeadPoses, payload.as_bytes(), &roster);
         }
 
         #[test]
@@ -1025,10 +1065,10 @@ mod tests {
         ) {
             let roster = roster_session(&roster);
             let payload = escaped(&Layout(seed).render(&audio_payload), index);
-            prop_assert!(audio(payload.as_bytes()).is_none(), "{}", payload);
+            prop_assert!(audio(payload.as_bytes(), &roster).is_none(), "{}", payload);
             assert_agrees(SchemaKind::AudioFeatures, payload.as_bytes(), &roster);
             let payload = escaped(&Layout(seed).render(&heads_payload), index);
-            prop_assert!(head_poses(payload.as_bytes()).is_none(), "{}", payload);
+            prop_assert!(head_poses(payload.as_bytes(), &roster).is_none(), "{}", payload);
             assert_agrees(SchemaKind::HeadPoses, payload.as_bytes(), &roster);
         }
 
