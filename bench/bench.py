@@ -226,7 +226,13 @@ def bare_scan(files, reader="linear"):
 
 def build(skip):
     if skip:
-        if TGM.exists() and BARE_SCAN.exists():
+        # The copies stand unless a build is newer: copy2 keeps the build's modification time, so
+        # a newer one means target/release was rebuilt since, and measuring the copies would
+        # report an older binary under the current commit.
+        stale = any(built.exists() and (not copy.exists()
+                                        or built.stat().st_mtime > copy.stat().st_mtime)
+                    for built, copy in ((BUILT_TGM, TGM), (BUILT_BARE_SCAN, BARE_SCAN)))
+        if TGM.exists() and BARE_SCAN.exists() and not stale:
             print(f"--no-build: measuring the copies already in {BIN_DIR}", flush=True)
             return
         print("--no-build: copying the existing release build", flush=True)
