@@ -288,9 +288,9 @@ pub fn convert(
     let lost = parts.iter().any(|part| part.lost_data);
     manifest.inputs = parts.into_iter().map(|part| part.entry).collect();
     manifest.outputs = table_outputs(staging.dir(), [rows.graphs, rows.nodes, rows.edges])?;
-    manifest
-        .outputs
-        .extend(write_card(staging.dir(), &manifest)?);
+    // The card's queries run on the pool too, so `--jobs` bounds the threads of the whole run.
+    let card = pool.install(|| write_card(staging.dir(), &manifest))?;
+    manifest.outputs.extend(card);
     manifest.write(staging.dir())?;
     staging.commit()?;
 

@@ -24,6 +24,7 @@ use anyhow::{bail, Context, Result};
 use polars::prelude::{
     col, len, DataFrame, DataType, IntoLazy, LazyFrame, PlRefPath, ScanArgsParquet,
 };
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -302,6 +303,7 @@ impl LabelCounts {
 
 /// Summary of one float column of a collected frame (one column, any number of chunks).
 pub fn summarise(frame: DataFrame, name: &str) -> Result<FeatureSummary> {
+    // One chunk, so sums do not depend on how the reader cut the column.
     let mut frame = frame;
     frame.rechunk_mut();
     let column = col(name);
@@ -341,10 +343,12 @@ pub fn summarise(frame: DataFrame, name: &str) -> Result<FeatureSummary> {
     })
 }
 
-/// Each column of a table, read alone.
+/// Each column of a table, read alone (memory holds a column, not a table). The columns are
+/// read on the current rayon pool: each is two small queries, mostly polars' fixed cost of
+/// planning and opening the file, and at the end of a conversion nothing else is left to run.
 fn table_summaries(dir: &Path, file: &str, columns: &[&str]) -> Result<Vec<FeatureSummary>> {
     columns
-        .iter()
+        .par_iter()
         .map(|&name| {
             let frame = collect(scan(dir, file)?.select([col(name)]), dir, file)?;
             summarise(frame, name).with_context(|| format!("{}", dir.join(file).display()))

@@ -70,17 +70,18 @@ impl TableWriter {
         })
     }
 
-    fn write(&mut self, batch: &RecordBatch) -> Result<()> {
+    /// Write `batch`, then close the row group if `close_row_group`.
+    fn write(&mut self, batch: &RecordBatch, close_row_group: bool) -> Result<()> {
         self.rows += batch.num_rows() as u64;
         self.writer
             .write(batch)
-            .with_context(|| format!("writing {}", self.path.display()))
-    }
-
-    fn close_row_group(&mut self) -> Result<()> {
-        self.writer
-            .flush()
-            .with_context(|| format!("writing {}", self.path.display()))
+            .with_context(|| format!("writing {}", self.path.display()))?;
+        if close_row_group {
+            self.writer
+                .flush()
+                .with_context(|| format!("writing {}", self.path.display()))?;
+        }
+        Ok(())
     }
 
     fn finish(self) -> Result<u64> {
@@ -189,19 +190,26 @@ impl DatasetWriter {
             let take =
                 (ROW_GROUP_DECISIONS - self.in_row_group).min(session.decisions.len() - decision);
             let piece = &session.decisions[decision..decision + take];
-            let nodes: usize = piece.iter().map(|graph| graph.nodes.len()).sum();
-            let edges: usize = piece.iter().map(|graph| graph.edges.len()).sum();
-            self.graphs.write(&batches.graphs.slice(decision, take))?;
-            self.nodes.write(&batches.nodes.slice(node_row, nodes))?;
-            self.edges.write(&batches.edges.slice(edge_row, edges))?;
-            (decision, node_row, edge_row) = (decision + take, node_row + nodes, edge_row + edges);
-            self.in_row_group += take;
-            if self.in_row_group == ROW_GROUP_DECISIONS {
-                self.graphs.close_row_group()?;
-                self.nodes.close_row_group()?;
-                self.edges.close_row_group()?;
-                self.in_row_group = 0;
-            }
+            let node_rows: usize = piece.iter().map(|graph| graph.nodes.len()).sum();
+            let edge_rows: usize = piece.iter().map(|graph| graph.edges.len()).sum();
+            let graphs = batches.graphs.slice(decision, take);
+            let nodes = batches.nodes.slice(node_row, node_rows);
+            let edges = batches.edges.slice(edge_row, edge_rows);
+            let row_group_full = self.in_row_group + take == ROW_GROUP_DECISIONS;
+            // The tables are independent files; encoding and compressing them is most of a
+            // merge's work, and with the merge the only thing left to do, it has the pool.
+            let (graphs_and_nodes_written, edges_written) = rayon::join(
+                || -> Result<()> {
+                    self.graphs.write(&graphs, row_group_full)?;
+                    self.nodes.write(&nodes, row_group_full)
+                },
+                || self.edges.write(&edges, row_group_full),
+            );
+            graphs_and_nodes_written?;
+            edges_written?;
+            (decision, node_row, edge_row) =
+                (decision + take, node_row + node_rows, edge_row + edge_rows);
+            self.in_row_group = (self.in_row_group + take) % ROW_GROUP_DECISIONS;
         }
         self.next_graph_id += session.decisions.len() as i64;
         Ok(())
