@@ -12,8 +12,10 @@ use crate::dataset::card::write_card;
 use crate::dataset::manifest::{hash_file, table_outputs, InputEntry, InputStatus};
 use crate::dataset::relabel::{merge_and_label, Threshold, CHUNK_DECISIONS};
 use crate::dataset::staging::{Staging, DATASET};
+use crate::dataset::writer::TableRows;
 use crate::dataset::{DatasetWriter, Manifest, SessionGraphs};
 use crate::model::LogTime;
+use crate::record::diagnostics::DiagnosticSummary;
 use crate::record::reader::require_regular_file;
 use crate::record::rosbag2;
 use crate::record::topic_map::TopicMap;
@@ -25,7 +27,7 @@ use rayon::prelude::*;
 use std::cmp::Reverse;
 use std::collections::BTreeMap;
 use std::fs;
-use std::path::{Path, PathBuf};
+use std::path::{Component, Path, PathBuf};
 use std::sync::Arc;
 
 /// Everything that decides what a batch turns into, plus how to run it.
@@ -82,12 +84,25 @@ impl ConvertReport {
     }
 }
 
+/// One recording of a batch.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Input {
+    /// Where it is read from: as given, or found under a folder given.
+    pub path: PathBuf,
+    /// Its path relative to the input root, `/`-separated: the manifest's `path`, and what the
+    /// batch is sorted by. It does not depend on where the inputs are mounted.
+    pub name: String,
+    /// Its size when the inputs were listed.
+    pub size: u64,
+}
+
 /// The `.mcap` files named by `paths`: files as given, folders searched recursively, a rosbag2 bag
-/// (a folder with `metadata.yaml`) its one MCAP file. Sorted by path, each file once, so the
-/// batch does not depend on the order the inputs were given in.
+/// (a folder with `metadata.yaml`) its one MCAP file. Each file once, named relative to
+/// `input_root` (default: the deepest folder holding them all) and sorted by that name, so the
+/// batch depends neither on the order the inputs were given in nor on where they are mounted.
 /// Anything named that is neither a folder nor a regular file (a FIFO, a device) is an error
 /// before any work; met in a folder, it is skipped with a warning.
-pub fn find_inputs(paths: &[PathBuf]) -> Result<Vec<PathBuf>> {
+pub fn find_inputs(paths: &[PathBuf], input_root: Option<&Path>) -> Result<Vec<Input>> {
     let mut found = BTreeMap::new();
     for path in paths {
         let metadata = fs::metadata(path).with_context(|| format!("input {}", path.display()))?;
@@ -101,9 +116,110 @@ pub fn find_inputs(paths: &[PathBuf]) -> Result<Vec<PathBuf>> {
     if found.is_empty() {
         bail!("no .mcap recordings found in the inputs given");
     }
-    let mut inputs: Vec<PathBuf> = found.into_values().collect();
-    inputs.sort();
+    let files: Vec<PathBuf> = found.into_values().collect();
+    let absolute = files
+        .iter()
+        .map(|path| absolute_path(path))
+        .collect::<Result<Vec<PathBuf>>>()?;
+    let root = match input_root {
+        Some(root) => absolute_path(root)?,
+        None => common_parent(&absolute),
+    };
+    let mut inputs = Vec::with_capacity(files.len());
+    for (path, absolute) in files.into_iter().zip(&absolute) {
+        let name = name_under(&root, &path, absolute)?;
+        let size = fs::metadata(&path)
+            .with_context(|| format!("input {}", path.display()))?
+            .len();
+        inputs.push(Input { path, name, size });
+    }
+    inputs.sort_by(|a, b| a.name.cmp(&b.name));
+    for pair in inputs.windows(2) {
+        if pair[0].name == pair[1].name {
+            bail!(
+                "{} and {} are both {} under the input root {}",
+                pair[0].path.display(),
+                pair[1].path.display(),
+                pair[0].name,
+                root.display()
+            );
+        }
+    }
     Ok(inputs)
+}
+
+/// `path` made absolute against the working folder, its links kept: the path the user chose
+/// to the inputs is what names them. Only a `..` is resolved by the filesystem (with the part
+/// of the path before it), since after a link it leads up from where the link points.
+fn absolute_path(path: &Path) -> Result<PathBuf> {
+    let absolute = std::path::absolute(path).with_context(|| path.display().to_string())?;
+    let components: Vec<Component> = absolute.components().collect();
+    let (mut clean, rest) = match components
+        .iter()
+        .rposition(|component| *component == Component::ParentDir)
+    {
+        Some(last) => {
+            let head: PathBuf = components[..=last].iter().collect();
+            let real = fs::canonicalize(&head).with_context(|| head.display().to_string())?;
+            (real, &components[last + 1..])
+        }
+        None => (PathBuf::new(), &components[..]),
+    };
+    for component in rest {
+        if *component != Component::CurDir {
+            clean.push(component);
+        }
+    }
+    Ok(clean)
+}
+
+/// The deepest folder that holds every one of `files` (absolute paths).
+fn common_parent(files: &[PathBuf]) -> PathBuf {
+    let mut parents = files.iter().map(|file| parent_of(file));
+    let Some(first) = parents.next() else {
+        return PathBuf::from("/");
+    };
+    let mut common: Vec<Component> = first.components().collect();
+    for parent in parents {
+        let shared = common
+            .iter()
+            .zip(parent.components())
+            .take_while(|(a, b)| **a == *b)
+            .count();
+        common.truncate(shared);
+    }
+    common.iter().collect()
+}
+
+fn parent_of(file: &Path) -> &Path {
+    file.parent().unwrap_or(file)
+}
+
+/// An input's name under `root`: its path relative to it, by name, else (a link in one of the
+/// two) by where both really are.
+fn name_under(root: &Path, path: &Path, absolute: &Path) -> Result<String> {
+    let relative = match absolute.strip_prefix(root) {
+        Ok(relative) => relative.to_path_buf(),
+        Err(_) => {
+            let real_root = fs::canonicalize(root)
+                .with_context(|| format!("the input root {}", root.display()))?;
+            let real_path =
+                fs::canonicalize(path).with_context(|| format!("input {}", path.display()))?;
+            match real_path.strip_prefix(&real_root) {
+                Ok(relative) => relative.to_path_buf(),
+                Err(_) => bail!(
+                    "input {} is not under the input root {}",
+                    path.display(),
+                    root.display()
+                ),
+            }
+        }
+    };
+    let parts: Vec<String> = relative
+        .components()
+        .map(|component| component.as_os_str().to_string_lossy().into_owned())
+        .collect();
+    Ok(parts.join("/"))
 }
 
 fn add_input(path: &Path, found: &mut BTreeMap<PathBuf, PathBuf>) -> Result<()> {
@@ -145,17 +261,18 @@ fn collect_mcap_files(dir: &Path, found: &mut BTreeMap<PathBuf, PathBuf>) -> Res
 }
 
 /// One session's result: its manifest entry, and where its unlabelled tables are.
-struct SessionPart {
-    entry: InputEntry,
-    part: Option<PathBuf>,
-    /// Skipped, or converted with messages skipped.
-    lost_data: bool,
+pub(crate) struct SessionPart {
+    pub(crate) entry: InputEntry,
+    /// The folder of its unlabelled tables and their rows; `None` for a skipped session.
+    pub(crate) tables: Option<(PathBuf, TableRows)>,
     log: SessionLog,
 }
 
 /// What a session's log lines say, kept until every session is done.
 #[derive(Default)]
 struct SessionLog {
+    /// The input as the user knows it (the path found), which log lines name.
+    shown: String,
     diagnostics: Diagnostics,
     /// The session's first log time, for diagnostics' times in seconds.
     start: Option<LogTime>,
@@ -173,41 +290,109 @@ impl SessionPart {
             match self.log.diagnostics.worst() {
                 // The fatal diagnostic just logged is the reason.
                 Some(Severity::Fatal) => {
-                    tracing::warn!("{}: left out of the dataset", self.entry.path)
+                    tracing::warn!("{}: left out of the dataset", self.log.shown)
                 }
-                _ => tracing::warn!("{}: left out of the dataset: {reason}", self.entry.path),
+                _ => tracing::warn!("{}: left out of the dataset: {reason}", self.log.shown),
             }
         }
     }
 }
 
-/// Convert `inputs` (from [`find_inputs`]) into a dataset at `destination`.
+/// Whether an input cost data: left out, or converted with messages skipped (exit code 3).
+pub fn lost_data(entry: &InputEntry) -> bool {
+    entry.status == InputStatus::Skipped
+        || entry
+            .diagnostics
+            .iter()
+            .any(|summary| summary.severity >= Severity::Loss)
+}
+
+/// The manifest's `configuration`: what decides what the recordings become.
+pub fn configuration(options: &ConvertOptions) -> Result<serde_json::Value> {
+    let mut configuration = serde_json::to_value(&options.config)?;
+    if let (Some(map), serde_json::Value::Object(fields)) = (&options.map, &mut configuration) {
+        // The map decides what the recordings become, so it is part of the configuration: its
+        // text and hash (not its path, which says nothing about its content).
+        fields.insert(
+            "topic_map".into(),
+            serde_json::json!({ "blake3": map.blake3, "text": map.text }),
+        );
+    }
+    Ok(configuration)
+}
+
+/// The worker pool of `options.jobs` threads.
+pub(crate) fn worker_pool(options: &ConvertOptions) -> Result<rayon::ThreadPool> {
+    Ok(rayon::ThreadPoolBuilder::new()
+        .num_threads(options.jobs.max(1))
+        .build()?)
+}
+
+/// A map that does not fit a recording is the user's to fix before anything is written.
+pub(crate) fn check_map(inputs: &[&Input], options: &ConvertOptions) -> Result<()> {
+    if let Some(map) = &options.map {
+        for input in inputs {
+            map.check(&input.path)?;
+        }
+    }
+    Ok(())
+}
+
+/// Convert `inputs` into a dataset at `destination`: every session into a part folder inside
+/// the staging folder, then [`write_dataset`] over them.
 pub fn convert(
-    inputs: &[PathBuf],
+    inputs: &[Input],
     destination: &Path,
     options: &ConvertOptions,
     progress: &ProgressHooks,
 ) -> Result<ConvertReport> {
-    // A map that does not fit a recording is the user's to fix before anything is written.
-    if let Some(map) = &options.map {
-        for input in inputs {
-            map.check(input)?;
-        }
-    }
+    let inputs: Vec<&Input> = inputs.iter().collect();
+    check_map(&inputs, options)?;
     let staging = Staging::begin(destination, &DATASET, options.replace)?;
     let parts_dir = staging.dir().join(".parts");
     fs::create_dir(&parts_dir).with_context(|| format!("creating {}", parts_dir.display()))?;
+    let pool = worker_pool(options)?;
+    let parts = convert_sessions(&inputs, &parts_dir, options, progress, &pool);
+    let sessions = parts
+        .into_iter()
+        .map(|part| (part.entry, part.tables.map(|(dir, _)| dir)))
+        .collect();
+    let configuration = configuration(options)?;
+    // On the pool too: with one job the merge then reuses the memory its worker thread's
+    // allocator arena kept from the replay, instead of growing the main thread's arena as well
+    // (measured: the resident peak converting a 40-minute session fell from 20.8 to 18.1 MB);
+    // and the card's queries run there, so `--jobs` bounds the threads of the whole run.
+    let report = pool.install(|| {
+        write_dataset(
+            staging.dir(),
+            configuration,
+            sessions,
+            options.rule,
+            options.threshold,
+        )
+    })?;
+    fs::remove_dir_all(&parts_dir).with_context(|| format!("removing {}", parts_dir.display()))?;
+    staging.commit()?;
+    Ok(report)
+}
 
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(options.jobs.max(1))
-        .build()?;
+/// Replay each of `inputs` into a folder of unlabelled tables of its own under `parts_dir`
+/// (named by its place in `inputs`), on `pool`. The results come in the order of `inputs`, each
+/// session's diagnostics logged.
+pub(crate) fn convert_sessions(
+    inputs: &[&Input],
+    parts_dir: &Path,
+    options: &ConvertOptions,
+    progress: &ProgressHooks,
+    pool: &rayon::ThreadPool,
+) -> Vec<SessionPart> {
     // Largest files first, each to whichever worker is free next (`par_bridge` hands items out
     // in order, on demand): a long session that started last would keep one worker busy while
     // the others idle. The order of work never reaches the output (parts merge by session id).
     let mut order: Vec<(u64, usize)> = inputs
         .iter()
         .enumerate()
-        .map(|(ordinal, path)| (fs::metadata(path).map_or(0, |meta| meta.len()), ordinal))
+        .map(|(ordinal, input)| (input.size, ordinal))
         .collect();
     order.sort_by_key(|&(size, ordinal)| (Reverse(size), ordinal));
     let mut parts: Vec<(usize, SessionPart)> = pool.install(|| {
@@ -216,7 +401,7 @@ pub fn convert(
             .par_bridge()
             .map(|(_, ordinal)| {
                 let part = convert_session(
-                    &inputs[ordinal],
+                    inputs[ordinal],
                     &parts_dir.join(ordinal.to_string()),
                     options,
                     progress,
@@ -231,17 +416,33 @@ pub fn convert(
     for part in &parts {
         part.log();
     }
+    parts
+}
 
-    let mut converted: Vec<&SessionPart> = parts.iter().filter(|p| p.part.is_some()).collect();
+/// The tail `convert` and `merge` share: the converted sessions' tables (each a folder of
+/// unlabelled tables) labelled with theta taken over all of them and written in session-id
+/// order into `dir`, then the card and the manifest. `sessions` are every input's entry, in
+/// name order (the manifest's), with its tables' folder when it was converted.
+pub(crate) fn write_dataset(
+    dir: &Path,
+    configuration: serde_json::Value,
+    sessions: Vec<(InputEntry, Option<PathBuf>)>,
+    rule: Rule,
+    threshold: Threshold,
+) -> Result<ConvertReport> {
+    let mut converted: Vec<(&InputEntry, &Path)> = sessions
+        .iter()
+        .filter_map(|(entry, tables)| Some((entry, tables.as_deref()?)))
+        .collect();
     if converted.is_empty() {
         // An empty dataset would pass for a result; there is none, so nothing is written.
-        let reasons: Vec<String> = parts
+        let reasons: Vec<String> = sessions
             .iter()
-            .map(|part| {
+            .map(|(entry, _)| {
                 format!(
                     "{}: {}",
-                    part.entry.path,
-                    part.entry.skip_reason.as_deref().unwrap_or("skipped")
+                    entry.path,
+                    entry.skip_reason.as_deref().unwrap_or("skipped")
                 )
             })
             .collect();
@@ -250,50 +451,28 @@ pub fn convert(
             reasons.join("; ")
         );
     }
-    converted.sort_by(|a, b| a.entry.session_id.cmp(&b.entry.session_id));
+    converted.sort_by(|a, b| a.0.session_id.cmp(&b.0.session_id));
     for pair in converted.windows(2) {
-        if pair[0].entry.session_id == pair[1].entry.session_id {
+        if pair[0].0.session_id == pair[1].0.session_id {
             bail!(
                 "{} and {} have the same session id {:?}; a dataset holds each session once",
-                pair[0].entry.path,
-                pair[1].entry.path,
-                pair[0].entry.session_id.as_deref().unwrap_or_default()
+                pair[0].0.path,
+                pair[1].0.path,
+                pair[0].0.session_id.as_deref().unwrap_or_default()
             );
         }
     }
 
-    // On the pool too: with one job the merge then reuses the memory its worker thread's
-    // allocator arena kept from the replay, instead of growing the main thread's arena as well
-    // (measured: the resident peak converting a 40-minute session fell from 20.8 to 18.1 MB).
-    let sources = converted
-        .iter()
-        .map(|part| part_dir(part))
-        .collect::<Result<Vec<&Path>>>()?;
-    let merged =
-        pool.install(|| merge_and_label(&sources, staging.dir(), options.rule, options.threshold))?;
+    let sources: Vec<&Path> = converted.iter().map(|&(_, tables)| tables).collect();
+    let merged = merge_and_label(&sources, dir, rule, threshold)?;
     let rows = merged.rows;
-    fs::remove_dir_all(&parts_dir).with_context(|| format!("removing {}", parts_dir.display()))?;
-
-    let mut configuration = serde_json::to_value(&options.config)?;
-    if let (Some(map), serde_json::Value::Object(fields)) = (&options.map, &mut configuration) {
-        // The map decides what the recordings become, so it is part of the configuration: its
-        // text and hash (not its path, which says nothing about its content).
-        fields.insert(
-            "topic_map".into(),
-            serde_json::json!({ "blake3": map.blake3, "text": map.text }),
-        );
-    }
     let mut manifest = Manifest::new("mcap", configuration)?;
     manifest.labels = Some(merged.labels);
-    let lost = parts.iter().any(|part| part.lost_data);
-    manifest.inputs = parts.into_iter().map(|part| part.entry).collect();
-    manifest.outputs = table_outputs(staging.dir(), [rows.graphs, rows.nodes, rows.edges])?;
-    // The card's queries run on the pool too, so `--jobs` bounds the threads of the whole run.
-    let card = pool.install(|| write_card(staging.dir(), &manifest))?;
-    manifest.outputs.extend(card);
-    manifest.write(staging.dir())?;
-    staging.commit()?;
-
+    let lost = sessions.iter().any(|(entry, _)| lost_data(entry));
+    manifest.inputs = sessions.into_iter().map(|(entry, _)| entry).collect();
+    manifest.outputs = table_outputs(dir, [rows.graphs, rows.nodes, rows.edges])?;
+    manifest.outputs.extend(write_card(dir, &manifest)?);
+    manifest.write(dir)?;
     Ok(ConvertReport {
         manifest,
         outcome: if lost {
@@ -304,23 +483,17 @@ pub fn convert(
     })
 }
 
-/// A converted session's unlabelled tables.
-fn part_dir(part: &SessionPart) -> Result<&Path> {
-    part.part
-        .as_deref()
-        .context("a skipped session has no part")
-}
-
 /// Replay one recording through a session state and write its unlabelled tables to `part_dir`.
-/// Never fails: whatever goes wrong is the reason the session is skipped.
+/// Never fails: whatever goes wrong is the reason the session is skipped. The entry names the
+/// input, in its diagnostics and its skip reason too, by its name under the input root.
 fn convert_session(
-    path: &Path,
+    input: &Input,
     part_dir: &Path,
     options: &ConvertOptions,
     progress: &ProgressHooks,
 ) -> SessionPart {
     let mut entry = InputEntry {
-        path: path.display().to_string(),
+        path: input.name.clone(),
         size: 0,
         blake3: String::new(),
         session_id: None,
@@ -330,39 +503,42 @@ fn convert_session(
         skip_reason: None,
         diagnostics: Vec::new(),
     };
-    let mut log = SessionLog::default();
-    match replay_session(path, part_dir, options, progress, &mut entry, &mut log) {
-        Ok(lost_data) => {
+    let mut log = SessionLog {
+        shown: input.path.display().to_string(),
+        ..SessionLog::default()
+    };
+    match replay_session(input, part_dir, options, progress, &mut entry, &mut log) {
+        Ok(rows) => {
             entry.status = InputStatus::Converted;
             SessionPart {
                 entry,
-                part: Some(part_dir.to_path_buf()),
-                lost_data,
+                tables: Some((part_dir.to_path_buf(), rows)),
                 log,
             }
         }
         Err(reason) => {
-            entry.skip_reason = Some(format!("{reason:#}"));
+            // Errors name the path found; the manifest names the input by its name.
+            entry.skip_reason = Some(format!("{reason:#}").replace(&log.shown, &input.name));
             entry.decisions = 0;
             SessionPart {
                 entry,
-                part: None,
-                lost_data: true,
+                tables: None,
                 log,
             }
         }
     }
 }
 
-/// Returns whether the session lost messages (it is converted all the same).
+/// Returns the rows of the session's tables.
 fn replay_session(
-    path: &Path,
+    input: &Input,
     part_dir: &Path,
     options: &ConvertOptions,
     progress: &ProgressHooks,
     entry: &mut InputEntry,
     log: &mut SessionLog,
-) -> Result<bool> {
+) -> Result<TableRows> {
+    let path = input.path.as_path();
     let (size, blake3) = hash_file(path)?;
     entry.size = size;
     entry.blake3 = blake3;
@@ -378,7 +554,12 @@ fn replay_session(
     }
     let Some(info) = info else {
         log.diagnostics = recording.diagnostics().clone();
-        return Err(skip_reason(recording.diagnostics(), entry, options));
+        return Err(skip_reason(
+            recording.diagnostics(),
+            &input.name,
+            entry,
+            options,
+        ));
     };
     // Decisions go to the part as they come, a chunk at a time, so memory does not grow with
     // the session's length. A session that turns out to be skipped loses its part folder.
@@ -421,28 +602,42 @@ fn replay_session(
     if let Some(error) = write_error {
         return Err(error);
     }
-    writer.finish()?;
+    let rows = writer.finish()?;
     entry.decisions = decisions;
     let diagnostics = recording.diagnostics();
     let worst = diagnostics.worst();
     if worst == Some(Severity::Fatal) || (options.strict && worst == Some(Severity::Loss)) {
         fs::remove_dir_all(part_dir).with_context(|| format!("removing {}", part_dir.display()))?;
-        return Err(skip_reason(diagnostics, entry, options));
+        return Err(skip_reason(diagnostics, &input.name, entry, options));
     }
-    entry.diagnostics = diagnostics.summaries().cloned().collect();
-    Ok(worst == Some(Severity::Loss))
+    entry.diagnostics = named_summaries(diagnostics, &input.name);
+    Ok(rows)
+}
+
+/// A recording's diagnostics as its manifest entry keeps them: naming the input by its name.
+fn named_summaries(diagnostics: &Diagnostics, name: &str) -> Vec<DiagnosticSummary> {
+    diagnostics
+        .summaries()
+        .map(|summary| {
+            let mut summary = summary.clone();
+            summary.first.file = name.to_string();
+            summary
+        })
+        .collect()
 }
 
 /// Why a session is left out, with its diagnostics recorded in its manifest entry.
 fn skip_reason(
     diagnostics: &Diagnostics,
+    name: &str,
     entry: &mut InputEntry,
     options: &ConvertOptions,
 ) -> anyhow::Error {
-    entry.diagnostics = diagnostics.summaries().cloned().collect();
+    entry.diagnostics = named_summaries(diagnostics, name);
     let first_of = |severity: Severity| {
-        diagnostics
-            .summaries()
+        entry
+            .diagnostics
+            .iter()
             .find(|summary| summary.severity >= severity)
             .map(|summary| summary.first.to_string())
             .unwrap_or_default()

@@ -83,7 +83,12 @@ fn a_roster_of_more_than_32_is_a_fatal_bad_roster_naming_the_file_and_the_size()
     ]);
     assert_eq!(exit_code(&output), 3, "{}", stderr(&output));
     let manifest = read_json(&out.join("manifest.json"));
-    assert_eq!(manifest["inputs"][0]["path"], big.display().to_string());
+    // Named relative to the input root, by default the folder holding both inputs.
+    assert_eq!(manifest["inputs"][0]["path"], "big.mcap");
+    assert_eq!(
+        manifest["inputs"][0]["diagnostics"][0]["first"]["file"],
+        "big.mcap"
+    );
     assert_eq!(manifest["inputs"][0]["status"], "skipped");
     assert_eq!(manifest["inputs"][1]["status"], "converted");
     let reason = manifest["inputs"][0]["skip_reason"].as_str().unwrap();
@@ -549,10 +554,8 @@ fn a_copied_binary_runs_the_demo_from_anywhere() {
     let expected: BTreeMap<String, String> = ["dyad", "group4", "triad"]
         .iter()
         .map(|stem| {
-            (
-                format!("tgm-demo-recordings/{stem}.mcap"),
-                "converted".to_owned(),
-            )
+            // Relative to the input root, the folder the demo wrote them into.
+            (format!("{stem}.mcap"), "converted".to_owned())
         })
         .collect();
     assert_eq!(

@@ -104,14 +104,17 @@ fn converts_the_good_fixtures_with_a_complete_manifest() {
         .map(|i| i["decisions"].as_u64().unwrap())
         .sum();
     assert!(decisions > 0);
+    // Named relative to the folder that holds them all (the input root), and in that order.
+    let names: Vec<&str> = inputs.iter().map(|i| i["path"].as_str().unwrap()).collect();
+    assert_eq!(names, ["dyad.mcap", "group4.mcap", "triad.mcap"]);
     for input in inputs {
         assert_eq!(input["status"], "converted");
-        let path = Path::new(input["path"].as_str().unwrap());
+        let path = fixture(input["path"].as_str().unwrap());
         assert_eq!(
             input["size"].as_u64().unwrap(),
-            fs::metadata(path).unwrap().len()
+            fs::metadata(&path).unwrap().len()
         );
-        let hash = blake3::hash(&fs::read(path).unwrap()).to_hex().to_string();
+        let hash = blake3::hash(&fs::read(&path).unwrap()).to_hex().to_string();
         assert_eq!(input["blake3"].as_str().unwrap(), hash);
     }
     // Outputs: row counts and hashes match the files.
@@ -193,6 +196,93 @@ fn reruns_are_byte_identical_whatever_the_jobs_and_input_order() {
         0
     );
     assert_eq!(dataset_bytes(&one)[..3], dataset_bytes(&folder)[..3]);
+}
+
+/// The manifest's input paths, in order.
+fn input_names(dataset: &Path) -> Vec<String> {
+    read_json(&dataset.join("manifest.json"))["inputs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|input| input["path"].as_str().unwrap().to_string())
+        .collect()
+}
+
+#[test]
+fn the_same_inputs_seen_from_two_places_give_the_same_bytes() {
+    let dir = tempfile::tempdir().unwrap();
+    // site-a/recordings/{dyad, group4, nested/triad}.mcap; a copy of it; a link to it.
+    let real = dir.path().join("site-a").join("recordings");
+    fs::create_dir_all(real.join("nested")).unwrap();
+    for (name, place) in [
+        ("dyad.mcap", "dyad.mcap"),
+        ("group4.mcap", "group4.mcap"),
+        ("triad.mcap", "nested/triad.mcap"),
+    ] {
+        fs::copy(fixture(name), real.join(place)).unwrap();
+    }
+    let copy = dir.path().join("mirror");
+    fs::create_dir_all(copy.join("nested")).unwrap();
+    for place in ["dyad.mcap", "group4.mcap", "nested/triad.mcap"] {
+        fs::copy(real.join(place), copy.join(place)).unwrap();
+    }
+    let link = dir.path().join("mount");
+    std::os::unix::fs::symlink(&real, &link).unwrap();
+
+    let from_real = dir.path().join("from-real");
+    let from_copy = dir.path().join("from-copy");
+    let from_link = dir.path().join("from-link");
+    assert_eq!(exit_code(&convert(&[&real], &from_real, &[])), 0);
+    assert_eq!(exit_code(&convert(&[&copy], &from_copy, &[])), 0);
+    // Named relative to the working folder, through the link, file by file.
+    let output = tgm()
+        .current_dir(dir.path())
+        .args([
+            "convert",
+            "mount/nested/triad.mcap",
+            "mount/group4.mcap",
+            "./mount/dyad.mcap",
+            "--out",
+            "from-link",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(exit_code(&output), 0, "{}", stderr(&output));
+    assert_eq!(
+        input_names(&from_real),
+        ["dyad.mcap", "group4.mcap", "nested/triad.mcap"]
+    );
+    // Every file, the manifest included, byte for byte.
+    assert_eq!(dataset_bytes(&from_real), dataset_bytes(&from_copy));
+    assert_eq!(dataset_bytes(&from_real), dataset_bytes(&from_link));
+
+    // A declared root: the paths below it, reached by name or through the link.
+    let site = dir.path().join("site-a");
+    let rooted = dir.path().join("rooted");
+    let root_args = ["--input-root", site.to_str().unwrap()];
+    assert_eq!(exit_code(&convert(&[&real], &rooted, &root_args)), 0);
+    let expected = [
+        "recordings/dyad.mcap",
+        "recordings/group4.mcap",
+        "recordings/nested/triad.mcap",
+    ];
+    assert_eq!(input_names(&rooted), expected);
+    let rooted_link = dir.path().join("rooted-link");
+    assert_eq!(exit_code(&convert(&[&link], &rooted_link, &root_args)), 0);
+    assert_eq!(dataset_bytes(&rooted), dataset_bytes(&rooted_link));
+    // Only the manifest differs from the default root's dataset.
+    assert_eq!(dataset_bytes(&rooted)[..3], dataset_bytes(&from_real)[..3]);
+
+    // An input outside the declared root is refused, naming it; nothing is written.
+    let outside = dir.path().join("outside");
+    let output = convert(&[&copy], &outside, &root_args);
+    assert_eq!(exit_code(&output), 1);
+    let message = stderr(&output);
+    assert!(
+        message.contains("is not under the input root") && message.contains("mirror"),
+        "{message}"
+    );
+    assert!(!outside.exists());
 }
 
 #[test]

@@ -74,6 +74,10 @@ pub struct Args {
     /// Seconds of pause before a new speaker makes a speech-derived decision point, 0 to 60.
     #[arg(long, default_value_t = 1.0, value_name = "SECONDS", value_parser = arguments::seconds)]
     min_pause: f64,
+    /// The folder the manifest's input paths are relative to (default: the deepest folder
+    /// holding every input), so the same inputs mounted elsewhere give the same bytes.
+    #[arg(long, value_name = "DIR")]
+    input_root: Option<PathBuf>,
     /// Read the recordings through a topic map (TOML): ROS 2 / ROS 1 bags, or any recording of
     /// the rig's own message types (README: Topic maps).
     #[arg(long, value_name = "MAP.toml")]
@@ -97,7 +101,7 @@ pub fn run(args: Args) -> Result<Outcome> {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from(DEMO_OUTPUT));
-    let inputs = find_inputs(&input_paths)?;
+    let inputs = find_inputs(&input_paths, args.input_root.as_deref())?;
     let map = match &args.map {
         Some(path) => Some(Arc::new(TopicMap::read(path)?)),
         None => None,

@@ -69,7 +69,9 @@ pub enum InputStatus {
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct InputEntry {
-    /// As given on the command line (or found under a folder given there).
+    /// A recording's path relative to the input root, `/`-separated (convert's `--input-root`,
+    /// by default the deepest folder holding every input), so the same inputs mounted elsewhere
+    /// give the same manifest; its diagnostics name it so too. An imported CSV's path as given.
     pub path: String,
     pub size: u64,
     pub blake3: String,
