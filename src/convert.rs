@@ -1,6 +1,7 @@
 //! Batch conversion: recordings in, one labelled dataset out (contract section 6).
 //!
-//! Each session is a replay of its log through a [`SessionState`], in parallel across sessions.
+//! Each session is a replay of its log through a [`Batch`] session state, in parallel across
+//! sessions.
 //! Each worker writes its session's tables to a part folder inside the staging folder, so memory
 //! follows the sessions being converted, not the batch. Once every session is done, theta is taken
 //! over all of them (it is a dataset-wide mean), and the parts are merged in session-id order with
@@ -20,7 +21,7 @@ use crate::record::reader::require_regular_file;
 use crate::record::rosbag2;
 use crate::record::topic_map::TopicMap;
 use crate::record::{Diagnostics, Recording, Severity};
-use crate::session::SessionState;
+use crate::session::Batch;
 use crate::status::Outcome;
 use anyhow::{bail, Context, Result};
 use rayon::prelude::*;
@@ -581,7 +582,7 @@ fn replay_session(
         }
         chunk.decisions.clear();
     };
-    let mut state = SessionState::new(info.group_size(), &options.config);
+    let mut state = Batch::new(info.group_size(), &options.config);
     let mut since_report = 0u64;
     let stats = recording.replay(|event| {
         state.push(&event, &mut chunk.decisions);

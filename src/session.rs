@@ -3,11 +3,19 @@
 //! [`SessionState`] ties the frame grid, the turn and topic accumulators and the decision points
 //! together. Its memory depends only on the group size (O(|P|²) for the edges) and on the current
 //! turn's running sums: it never keeps per-frame history, so a session of any length streams
-//! through it, and the same code could run live on a robot.
+//! through it, and the same code runs live (`tgm replay`) and in batch (`tgm convert`, through
+//! [`Batch`], which puts each decision's logged action into its graph).
+//!
+//! What comes out, as soon as it is known ([`SessionOutput`]): a decision's graph at the decision
+//! point itself, before the robot acts (a live policy needs the features of the decision it must
+//! take), and the decision's logged action later, as its own output, once it is known: at the
+//! first action after it, or as none at the next decision or the end.
 //!
 //! Timing rules (contract sections 2–3), as implemented:
-//! - A frame is final once an event of a later frame arrives; each event first completes every
-//!   earlier frame, so a decision at frame f sees exactly the completed frames before f.
+//! - A frame is final once an event of a later frame arrives, or once the clock is advanced past
+//!   its end ([`SessionState::advance`]: "every event before T has been pushed"), so frames also
+//!   complete in silence; each event first completes every earlier frame, so a decision at frame
+//!   f sees exactly the completed frames before f.
 //! - Logged decisions: the decision's gaze "at the decision" is the latest `RobotGaze` strictly
 //!   before its log time; a `tgm.Topic` counts for decisions after it and resets the topic's
 //!   speech counts from its own frame on.
@@ -27,6 +35,19 @@ use crate::frames::{CompletedFrame, FrameGrid};
 use crate::model::{DecisionReason, Event, EventKind, LogTime, RobotAction};
 use crate::turns::{SpeechDecisions, TopicSpeech};
 
+/// What a session state hands out, in the order it becomes known.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SessionOutput {
+    /// A decision point: its graph, features only (`robot_action` is always `None` here).
+    Decision(DecisionGraph),
+    /// The logged action of decision `decision_index` (the latest decision handed out), or
+    /// `None` once it is known that it has none.
+    Action {
+        decision_index: u32,
+        action: Option<LoggedAction>,
+    },
+}
+
 /// The streaming state of one session.
 #[derive(Debug, Clone)]
 pub struct SessionState {
@@ -43,8 +64,8 @@ struct DecisionTracker {
     turn: TurnAccumulator,
     topic: TopicSpeech,
     speech: SpeechDecisions,
-    /// The latest decision, until its logged action is known.
-    pending: Option<DecisionGraph>,
+    /// The index of the latest decision, until its logged action is known.
+    awaiting_action: Option<u32>,
     next_index: u32,
     /// Speech-derived decisions only: the first action and the topic starts in the frame being
     /// filled, applied once that frame completes (after a decision it may open).
@@ -65,7 +86,7 @@ impl SessionState {
                 turn: TurnAccumulator::new(group_size),
                 topic: TopicSpeech::new(group_size),
                 speech,
-                pending: None,
+                awaiting_action: None,
                 next_index: 0,
                 frame_action: None,
                 frame_topics: 0,
@@ -74,15 +95,13 @@ impl SessionState {
         }
     }
 
-    /// Feed one event (time-ordered). Completed decision graphs are appended to `out`: a decision
-    /// completes when its logged robot action is known (first `RobotAction` at or after it and
-    /// before the next decision), i.e. at the next action or next decision.
-    pub fn push(&mut self, event: &Event, out: &mut Vec<DecisionGraph>) {
+    /// Feed one event (time-ordered). What it makes known is appended to `out`: a decision's
+    /// graph at its decision point, a decision's logged action (the first `RobotAction` at or
+    /// after it and before the next decision) at that action, or as none at the next decision.
+    pub fn push(&mut self, event: &Event, out: &mut Vec<SessionOutput>) {
         self.started = true;
         let frame = self.grid.frame_of(event.log_time);
-        let decisions = &mut self.decisions;
-        self.grid
-            .advance_to(frame, |completed| decisions.on_frame(completed, out));
+        self.complete_frames_before(frame, out);
         let speech_derived = self.decisions.source == DecisionSource::Speech;
         match &event.kind {
             EventKind::Audio(audio) => {
@@ -128,8 +147,26 @@ impl SessionState {
         }
     }
 
-    /// End of the recording: flush the last decision(s).
-    pub fn finish(mut self, out: &mut Vec<DecisionGraph>) {
+    /// The clock: every event before `now` has been pushed, so every frame that ends at or before
+    /// it is final. Completes those frames (a speech-derived decision among them is handed out
+    /// now, not when the next event comes). Before the first event there is no grid yet, and a
+    /// time before the frame being filled changes nothing.
+    pub fn advance(&mut self, now: LogTime, out: &mut Vec<SessionOutput>) {
+        if !self.started {
+            return;
+        }
+        let frame = self.grid.frame_of(now);
+        self.complete_frames_before(frame, out);
+    }
+
+    fn complete_frames_before(&mut self, frame: u64, out: &mut Vec<SessionOutput>) {
+        let decisions = &mut self.decisions;
+        self.grid
+            .advance_to(frame, |completed| decisions.on_frame(completed, out));
+    }
+
+    /// End of the recording: the last decisions, and that the latest has no action if none came.
+    pub fn finish(mut self, out: &mut Vec<SessionOutput>) {
         if self.started && self.decisions.source == DecisionSource::Speech {
             // The frame being filled is final now, and may itself open a turn.
             let decisions = &mut self.decisions;
@@ -138,8 +175,66 @@ impl SessionState {
                     decisions.on_frame(completed, out)
                 });
         }
-        if let Some(last) = self.decisions.pending.take() {
-            out.push(last);
+        self.decisions.no_action(out);
+    }
+}
+
+/// A session state for a dataset: each decision's graph is held until its logged action is known,
+/// and handed out with it. At most one graph waits.
+#[derive(Debug, Clone)]
+pub struct Batch {
+    state: SessionState,
+    waiting: Option<DecisionGraph>,
+    outputs: Vec<SessionOutput>,
+}
+
+impl Batch {
+    pub fn new(group_size: usize, config: &PipelineConfig) -> Batch {
+        Batch {
+            state: SessionState::new(group_size, config),
+            waiting: None,
+            outputs: Vec::new(),
+        }
+    }
+
+    /// Feed one event (time-ordered); decisions whose action is now known go to `out`.
+    pub fn push(&mut self, event: &Event, out: &mut Vec<DecisionGraph>) {
+        self.state.push(event, &mut self.outputs);
+        complete(&mut self.waiting, &mut self.outputs, out);
+    }
+
+    /// End of the recording: the last decision.
+    pub fn finish(self, out: &mut Vec<DecisionGraph>) {
+        let Batch {
+            state,
+            mut waiting,
+            mut outputs,
+        } = self;
+        state.finish(&mut outputs);
+        complete(&mut waiting, &mut outputs, out);
+    }
+}
+
+/// Puts each action into the graph waiting for it, and hands that graph out.
+fn complete(
+    waiting: &mut Option<DecisionGraph>,
+    outputs: &mut Vec<SessionOutput>,
+    out: &mut Vec<DecisionGraph>,
+) {
+    for output in outputs.drain(..) {
+        match output {
+            SessionOutput::Decision(graph) => *waiting = Some(graph),
+            SessionOutput::Action {
+                decision_index,
+                action,
+            } => {
+                // The state hands out the action of its latest decision only, after it.
+                if let Some(mut graph) = waiting.take() {
+                    debug_assert_eq!(graph.decision_index, decision_index);
+                    graph.robot_action = action;
+                    out.push(graph);
+                }
+            }
         }
     }
 }
@@ -152,7 +247,7 @@ fn logged(action: &RobotAction) -> LoggedAction {
 }
 
 impl DecisionTracker {
-    fn on_frame(&mut self, frame: &CompletedFrame, out: &mut Vec<DecisionGraph>) {
+    fn on_frame(&mut self, frame: &CompletedFrame, out: &mut Vec<SessionOutput>) {
         let speech_derived = self.source == DecisionSource::Speech;
         if speech_derived && self.speech.observe(frame.index, frame.speaker) {
             self.decide(frame.start, None, frame.gaze_before, out);
@@ -173,15 +268,13 @@ impl DecisionTracker {
         log_time: LogTime,
         reason: Option<DecisionReason>,
         gazed_now: Option<usize>,
-        out: &mut Vec<DecisionGraph>,
+        out: &mut Vec<SessionOutput>,
     ) {
-        if let Some(previous) = self.pending.take() {
-            out.push(previous);
-        }
+        self.no_action(out);
         let features = self
             .turn
             .features(&participation(self.topic.main_speaker_frames()), gazed_now);
-        self.pending = Some(DecisionGraph {
+        out.push(SessionOutput::Decision(DecisionGraph {
             decision_index: self.next_index,
             log_time,
             reason,
@@ -191,7 +284,8 @@ impl DecisionTracker {
             edges: features.edges,
             global: features.global,
             robot_action: None,
-        });
+        }));
+        self.awaiting_action = Some(self.next_index);
         self.next_index = self.next_index.saturating_add(1);
         self.turn.reset();
     }
@@ -200,14 +294,25 @@ impl DecisionTracker {
         &mut self,
         action: LoggedAction,
         log_time: LogTime,
-        out: &mut Vec<DecisionGraph>,
+        out: &mut Vec<SessionOutput>,
     ) {
-        match self.pending.take() {
-            Some(mut decision) => {
-                decision.robot_action = Some(action);
-                out.push(decision);
-            }
+        match self.awaiting_action.take() {
+            Some(decision_index) => out.push(SessionOutput::Action {
+                decision_index,
+                action: Some(action),
+            }),
             None => tracing::debug!(log_time, "robot action that no decision awaits"),
+        }
+    }
+
+    /// The latest decision, if it still awaits its action, has none: a later decision came, or
+    /// the recording ended.
+    fn no_action(&mut self, out: &mut Vec<SessionOutput>) {
+        if let Some(decision_index) = self.awaiting_action.take() {
+            out.push(SessionOutput::Action {
+                decision_index,
+                action: None,
+            });
         }
     }
 }
@@ -296,7 +401,7 @@ mod tests {
     }
 
     fn run(group_size: usize, config: &PipelineConfig, events: &[Event]) -> Vec<DecisionGraph> {
-        let mut state = SessionState::new(group_size, config);
+        let mut state = Batch::new(group_size, config);
         let mut out = Vec::new();
         for event in events {
             state.push(event, &mut out);
@@ -370,7 +475,7 @@ mod tests {
 
     #[test]
     fn dyad_first_decision_by_hand() {
-        let mut state = SessionState::new(2, &PipelineConfig::default());
+        let mut state = Batch::new(2, &PipelineConfig::default());
         let mut out = Vec::new();
         let events = dyad_events();
         for event in &events[..10] {
@@ -639,6 +744,142 @@ mod tests {
             out[0].robot_action.map(|action| action.what),
             Some(ActionKind::Ideas)
         );
+    }
+
+    /// Every output of a session state fed `events`, then finished.
+    fn stream(config: &PipelineConfig, events: &[Event]) -> Vec<SessionOutput> {
+        let mut state = SessionState::new(2, config);
+        let mut out = Vec::new();
+        for event in events {
+            state.push(event, &mut out);
+        }
+        state.finish(&mut out);
+        out
+    }
+
+    #[test]
+    fn the_graph_comes_at_the_decision_point_and_its_action_after() {
+        let events = dyad_events();
+        let mut state = SessionState::new(2, &PipelineConfig::default());
+        let mut out = Vec::new();
+        // Up to and with the decision at 250 ms: its graph is out, before the robot acts.
+        for event in &events[..10] {
+            state.push(event, &mut out);
+        }
+        let [SessionOutput::Decision(graph)] = out.as_slice() else {
+            panic!("one decision expected at the decision point: {out:?}");
+        };
+        // The same turn as worked out in dyad_first_decision_by_hand: frames 0 and 1.
+        assert_eq!((graph.decision_index, graph.log_time), (0, 250 * MS));
+        assert_eq!(graph.turn_frames, 2);
+        assert_eq!(column(graph, |n| n.turn_speaking), [1.0, 0.0]);
+        assert_eq!(graph.robot_action, None);
+        out.clear();
+        state.push(&events[10], &mut out);
+        let opinion_to_p1 = LoggedAction {
+            who: Some(Addressee::Participant(1)),
+            what: ActionKind::Opinion,
+        };
+        assert_eq!(
+            out,
+            [SessionOutput::Action {
+                decision_index: 0,
+                action: Some(opinion_to_p1)
+            }]
+        );
+        out.clear();
+        // The second decision's action is not known until the recording ends.
+        state.push(&events[11], &mut out);
+        assert!(matches!(
+            out.as_slice(),
+            [SessionOutput::Decision(DecisionGraph {
+                decision_index: 1,
+                ..
+            })]
+        ));
+        out.clear();
+        state.finish(&mut out);
+        assert_eq!(
+            out,
+            [SessionOutput::Action {
+                decision_index: 1,
+                action: None
+            }]
+        );
+    }
+
+    #[test]
+    fn a_decision_learns_it_has_no_action_at_the_next_decision() {
+        let out = stream(
+            &PipelineConfig::default(),
+            &[
+                decision(100),
+                decision(200),
+                action(250, 0, ActionKind::Look),
+            ],
+        );
+        let kinds: Vec<(u32, Option<Option<ActionKind>>)> = out
+            .iter()
+            .map(|output| match output {
+                SessionOutput::Decision(graph) => (graph.decision_index, None),
+                SessionOutput::Action {
+                    decision_index,
+                    action,
+                } => (*decision_index, Some(action.map(|action| action.what))),
+            })
+            .collect();
+        assert_eq!(
+            kinds,
+            [
+                (0, None),
+                (0, Some(None)),
+                (1, None),
+                (1, Some(Some(ActionKind::Look)))
+            ]
+        );
+    }
+
+    #[test]
+    fn the_clock_completes_frames_in_silence() {
+        let config = PipelineConfig {
+            decision_points: DecisionSource::Speech,
+            min_pause: 0.3,
+            ..PipelineConfig::default()
+        };
+        // p0 is silent in frames 0–2 and speaks in frame 3 (300–399 ms); then nothing comes.
+        let events = [
+            audio(0, 0, -40.0, None, false),
+            audio(100, 0, -40.0, None, false),
+            audio(200, 0, -40.0, None, false),
+            audio(300, 0, -20.0, None, true),
+        ];
+        let mut state = SessionState::new(2, &config);
+        let mut out = Vec::new();
+        // Before the first event there is no grid: the clock changes nothing.
+        state.advance(10_000 * MS, &mut out);
+        for event in &events {
+            state.push(event, &mut out);
+        }
+        assert!(out.is_empty(), "frame 3 is still being filled");
+        // At 399 ms frame 3 could still get audio; at 400 ms it is final, and its new speaker
+        // after 3 silent frames (0.3 s ≥ min_pause) opens a decision at its start.
+        state.advance(399 * MS, &mut out);
+        assert!(out.is_empty());
+        state.advance(400 * MS, &mut out);
+        let [SessionOutput::Decision(graph)] = out.as_slice() else {
+            panic!("the clock should complete frame 3: {out:?}");
+        };
+        assert_eq!((graph.log_time, graph.turn_frames), (300 * MS, 3));
+        // A clock at each event's time changes nothing a batch replay would see.
+        let mut ticking = SessionState::new(2, &config);
+        let mut ticked = Vec::new();
+        for event in &events {
+            ticking.advance(event.log_time, &mut ticked);
+            ticking.push(event, &mut ticked);
+            ticking.advance(event.log_time, &mut ticked);
+        }
+        ticking.finish(&mut ticked);
+        assert_eq!(ticked, stream(&config, &events));
     }
 
     #[test]

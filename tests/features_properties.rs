@@ -6,7 +6,7 @@ use proptest::prelude::*;
 use tgm::annotate::{annotate_graph, Rule};
 use tgm::config::{DecisionSource, PipelineConfig};
 use tgm::features::{edge_order, DecisionGraph};
-use tgm::session::SessionState;
+use tgm::session::Batch;
 use tgm::simulate::{Simulation, SimulationConfig};
 
 const TOLERANCE: f64 = 1e-9;
@@ -23,7 +23,7 @@ fn graphs(
         decision_points: source,
         ..PipelineConfig::default()
     };
-    let mut state = SessionState::new(group_size, &config);
+    let mut state = Batch::new(group_size, &config);
     let mut out = Vec::new();
     for event in simulation.events() {
         state.push(&event, &mut out);

@@ -1,7 +1,8 @@
 //! The pipeline against independent references on simulated sessions:
 //! - a naive batch re-implementation of contract sections 2–4 (all events in memory, every
 //!   feature recomputed from its definition for each decision), which the streaming
-//!   `SessionState` must match exactly;
+//!   `SessionState` must match exactly (through `Batch`, which adds each decision's action; the
+//!   graphs it streams are checked to be the same, handed out before their actions);
 //! - the simulator's ground truth of who really spoke, which the main-speaker shares must follow
 //!   within the error the simulated voice-activity detector explains.
 //!
@@ -14,7 +15,7 @@ use tgm::config::PipelineConfig;
 use tgm::features::facing::facing_cosine;
 use tgm::features::{edge_order, DecisionGraph};
 use tgm::model::{AudioFrame, Event, EventKind, HeadPose, LogTime};
-use tgm::session::SessionState;
+use tgm::session::{Batch, SessionOutput, SessionState};
 use tgm::simulate::{Simulation, SimulationConfig, SpeechInterval};
 
 const FRAME: u64 = 100_000_000;
@@ -31,16 +32,54 @@ struct Session {
     graphs: Vec<DecisionGraph>,
 }
 
+/// The streaming outputs are the batch graphs taken apart: each graph without its action at its
+/// decision point, no later than the first event after the decision's log time (the graph cannot
+/// wait for anything later), then that action.
+fn check_streamed(group_size: usize, events: &[Event], graphs: &[DecisionGraph]) {
+    let mut state = SessionState::new(group_size, &PipelineConfig::default());
+    let mut outputs = Vec::new();
+    let mut streamed: Vec<DecisionGraph> = Vec::new();
+    for event in events {
+        state.push(event, &mut outputs);
+        for output in outputs.drain(..) {
+            match output {
+                SessionOutput::Decision(graph) => {
+                    assert!(graph.log_time <= event.log_time, "a graph handed out late");
+                    assert_eq!(graph.robot_action, None);
+                    assert_eq!(graph.decision_index as usize, streamed.len());
+                    streamed.push(graph);
+                }
+                SessionOutput::Action {
+                    decision_index,
+                    action,
+                } => {
+                    let latest = streamed.last_mut().expect("an action after its decision");
+                    assert_eq!(latest.decision_index, decision_index);
+                    latest.robot_action = action;
+                }
+            }
+        }
+    }
+    state.finish(&mut outputs);
+    for output in outputs {
+        if let SessionOutput::Action { action, .. } = output {
+            streamed.last_mut().expect("a decision").robot_action = action;
+        }
+    }
+    assert_eq!(streamed, graphs);
+}
+
 fn simulate(group_size: usize, minutes: f64, seed: u64) -> Session {
     let simulation =
         Simulation::new(&SimulationConfig::new(group_size, minutes, seed)).expect("simulation");
     let events: Vec<Event> = simulation.events().collect();
-    let mut state = SessionState::new(group_size, &PipelineConfig::default());
+    let mut state = Batch::new(group_size, &PipelineConfig::default());
     let mut graphs = Vec::new();
     for event in &events {
         state.push(event, &mut graphs);
     }
     state.finish(&mut graphs);
+    check_streamed(group_size, &events, &graphs);
     Session {
         group_size,
         events,
