@@ -25,6 +25,7 @@ pub mod features;
 pub mod frames;
 pub mod model;
 pub mod record;
+pub mod report;
 pub mod rng;
 pub mod session;
 pub mod simulate;

@@ -72,6 +72,9 @@ enum Command {
     /// Dataset statistics: labels per group size and session, features, theta, diagnostics.
     #[command(after_help = commands::stats::AFTER_HELP)]
     Stats(commands::stats::Args),
+    /// A self-contained HTML page of a dataset: labels, sessions, features, diagnostics.
+    #[command(after_help = commands::report::AFTER_HELP)]
+    Report(commands::report::Args),
     /// Energy, F0 and voice activity, every 10 ms, from close-talk microphones' WAV files.
     #[command(after_help = commands::audio::AFTER_HELP)]
     Audio(commands::audio::Args),
@@ -110,6 +113,7 @@ fn main() -> ExitCode {
         Command::Import(command) => commands::import::run(command),
         Command::Split(args) => commands::split::run(args),
         Command::Stats(args) => commands::stats::run(args),
+        Command::Report(args) => commands::report::run(args),
         Command::Audio(args) => commands::audio::run(args),
     };
     match result {

@@ -3,7 +3,10 @@
 //!
 //! [`Outcome`]: tgm::status::Outcome
 
+use anyhow::{Context, Result};
 use serde::Serialize;
+use std::io::Write;
+use std::path::Path;
 
 /// The exit-code table every `--help` ends with (the README's, and `tgm::status`'s).
 macro_rules! exit_codes {
@@ -38,6 +41,31 @@ impl<'a, T: Serialize> Versioned<'a, T> {
     }
 }
 
+/// Write via a temporary file beside `path` renamed into place, so a reader never sees half a
+/// file; a failed write removes its temporary file.
+pub fn write_atomically(path: &Path, text: &str) -> Result<()> {
+    let temporary = path.with_file_name(format!(
+        ".{}.tmp-{}",
+        path.file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default(),
+        std::process::id()
+    ));
+    let written = std::fs::File::create(&temporary)
+        .and_then(|mut file| {
+            file.write_all(text.as_bytes())?;
+            file.sync_all()
+        })
+        .with_context(|| format!("writing {}", temporary.display()))
+        .and_then(|()| {
+            std::fs::rename(&temporary, path).with_context(|| format!("writing {}", path.display()))
+        });
+    if written.is_err() {
+        let _ = std::fs::remove_file(&temporary);
+    }
+    written
+}
+
 pub mod annotate;
 pub mod arguments;
 pub mod audio;
@@ -45,6 +73,7 @@ pub mod convert;
 pub mod export;
 pub mod import;
 pub mod inspect;
+pub mod report;
 pub mod simulate;
 pub mod split;
 pub mod stats;

@@ -6,7 +6,6 @@
 //! and its manifest lists exactly the files it holds.
 
 use anyhow::{Context, Result};
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use tgm::split::{split_dataset, Scheme, SplitReport};
 use tgm::status::Outcome;
@@ -69,23 +68,6 @@ fn default_out(dataset: &Path, scheme: Scheme, seed: u64) -> Result<PathBuf> {
     )))
 }
 
-/// Write via a temporary file renamed into place, so a reader never sees half a file.
-fn write_atomically(path: &Path, text: &str) -> Result<()> {
-    let temporary = path.with_file_name(format!(
-        ".{}.tmp-{}",
-        path.file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default(),
-        std::process::id()
-    ));
-    let mut file = std::fs::File::create(&temporary)
-        .with_context(|| format!("creating {}", temporary.display()))?;
-    file.write_all(text.as_bytes())
-        .and_then(|()| file.sync_all())
-        .with_context(|| format!("writing {}", temporary.display()))?;
-    std::fs::rename(&temporary, path).with_context(|| format!("writing {}", path.display()))
-}
-
 fn print_sizes(report: &SplitReport, out: &Path) {
     println!(
         "{} scheme, seed {}: {} session(s) -> {}",
@@ -119,7 +101,7 @@ pub fn run(args: Args) -> Result<Outcome> {
     let report = split_dataset(&args.dataset, args.scheme, args.seed, folds)?;
     let mut text = serde_json::to_string_pretty(&report)?;
     text.push('\n');
-    write_atomically(&out, &text)?;
+    super::write_atomically(&out, &text)?;
     if args.json {
         let summary = serde_json::json!({
             "format": "tgm-split/1",

@@ -242,3 +242,30 @@ pub fn dataset_bytes(dir: &Path) -> Vec<Vec<u8>> {
         })
         .collect()
 }
+
+/// The system's Chromium (`CHROMIUM`, else `chromium` or `chromium-browser` on `PATH`) when
+/// python3 also has Playwright to drive it; `None` (after [`skip`]) when either is missing
+/// (`.ci/run` installs both: Debian's `chromium`, PyPI's `playwright`).
+pub fn browser() -> Option<PathBuf> {
+    if !python_with(&["playwright"]) {
+        return None;
+    }
+    let named = std::env::var_os("CHROMIUM").map(PathBuf::from);
+    let on_path = || {
+        std::env::var_os("PATH").and_then(|path| {
+            std::env::split_paths(&path)
+                .flat_map(|dir| [dir.join("chromium"), dir.join("chromium-browser")])
+                .find(|candidate| candidate.is_file())
+        })
+    };
+    match named.or_else(on_path) {
+        Some(chromium) => Some(chromium),
+        None => {
+            skip(
+                "no Chromium on PATH",
+                "run `apt-get install chromium` or set CHROMIUM to a Chromium binary",
+            );
+            None
+        }
+    }
+}
