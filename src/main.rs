@@ -72,7 +72,7 @@ enum Command {
     /// Dataset statistics: labels per group size and session, features, theta, diagnostics.
     #[command(after_help = commands::stats::AFTER_HELP)]
     Stats(commands::stats::Args),
-    /// A self-contained HTML page of a dataset: labels, sessions, features, diagnostics.
+    /// A self-contained HTML page of a dataset or a recording: what the pipeline computed, drawn.
     #[command(after_help = commands::report::AFTER_HELP)]
     Report(commands::report::Args),
     /// Energy, F0 and voice activity, every 10 ms, from close-talk microphones' WAV files.

@@ -32,7 +32,7 @@ use crate::features::speech_share::participation;
 use crate::features::turn::TurnAccumulator;
 use crate::features::{DecisionGraph, LoggedAction};
 use crate::frames::{CompletedFrame, FrameGrid};
-use crate::model::{DecisionReason, Event, EventKind, LogTime, RobotAction};
+use crate::model::{DecisionReason, Event, EventKind, HeadPose, LogTime, RobotAction};
 use crate::turns::{SpeechDecisions, TopicSpeech};
 
 /// What a session state hands out, in the order it becomes known.
@@ -46,6 +46,42 @@ pub enum SessionOutput {
         decision_index: u32,
         action: Option<LoggedAction>,
     },
+    /// A completed frame, after any decision it opens; only from a state made
+    /// [`SessionState::with_frames`].
+    Frame(FrameView),
+}
+
+/// What a view of a session (the report, an annotated recording) shows of one completed frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FrameView {
+    /// Position on the grid (0 = the frame of the first event).
+    pub index: u64,
+    /// Log time of the frame's start.
+    pub start: LogTime,
+    /// Identical consecutive frames this one stands for (a silent stretch is handed out once).
+    pub repeat: u64,
+    /// `speaking[i]`: whether i speaks in the frame (contract section 2).
+    pub speaking: Vec<bool>,
+    /// The main speaker: the speaking participant with the highest mean energy.
+    pub speaker: Option<usize>,
+    /// The robot's gaze target at the frame's end.
+    pub gaze: Option<usize>,
+    /// Each participant's head pose in force at the frame's end, if not stale.
+    pub heads: Vec<Option<HeadPose>>,
+}
+
+impl FrameView {
+    fn of(frame: &CompletedFrame) -> FrameView {
+        FrameView {
+            index: frame.index,
+            start: frame.start,
+            repeat: frame.repeat,
+            speaking: frame.speaking.to_vec(),
+            speaker: frame.speaker,
+            gaze: frame.gaze,
+            heads: frame.heads.to_vec(),
+        }
+    }
 }
 
 /// The streaming state of one session.
@@ -71,6 +107,8 @@ struct DecisionTracker {
     /// filled, applied once that frame completes (after a decision it may open).
     frame_action: Option<LoggedAction>,
     frame_topics: u32,
+    /// Hand out every completed frame too ([`SessionState::with_frames`]).
+    frames: bool,
 }
 
 impl SessionState {
@@ -90,6 +128,7 @@ impl SessionState {
                 next_index: 0,
                 frame_action: None,
                 frame_topics: 0,
+                frames: false,
             },
             started: false,
         }
@@ -145,6 +184,13 @@ impl SessionState {
                 }
             }
         }
+    }
+
+    /// Also hand out each completed frame ([`SessionOutput::Frame`]): for views of a session.
+    /// Conversion leaves it off, as a frame costs an allocation and a dataset keeps none.
+    pub fn with_frames(mut self) -> SessionState {
+        self.decisions.frames = true;
+        self
     }
 
     /// The clock: every event before `now` has been pushed, so every frame that ends at or before
@@ -235,6 +281,8 @@ fn complete(
                     out.push(graph);
                 }
             }
+            // A batch state is never made with frames.
+            SessionOutput::Frame(_) => {}
         }
     }
 }
@@ -259,6 +307,9 @@ impl DecisionTracker {
         self.topic.add_frame(frame.speaker);
         if let Some(action) = self.frame_action.take() {
             self.assign_action(action, frame.start, out);
+        }
+        if self.frames {
+            out.push(SessionOutput::Frame(FrameView::of(frame)));
         }
     }
 
@@ -826,6 +877,7 @@ mod tests {
                     decision_index,
                     action,
                 } => (*decision_index, Some(action.map(|action| action.what))),
+                SessionOutput::Frame(_) => panic!("frames were not asked for"),
             })
             .collect();
         assert_eq!(
@@ -837,6 +889,58 @@ mod tests {
                 (1, Some(Some(ActionKind::Look)))
             ]
         );
+    }
+
+    #[test]
+    fn a_state_with_frames_hands_out_each_frame_after_the_decision_it_opens() {
+        // Frame 0: p0 speaks (−20 dB) over p1 (−30 dB), both speaking: p0 is the main speaker;
+        // the robot looks at p1. Frame 1: p1 alone. Frames 2–11: silence, one view for all ten.
+        // A logged decision at 1 200 ms (frame 12) completes frames 0–11 first.
+        let mut state = SessionState::new(2, &PipelineConfig::default()).with_frames();
+        let mut out = Vec::new();
+        for event in [
+            gaze(0, Some(1)),
+            audio(0, 0, -20.0, Some(180.0), true),
+            audio(0, 1, -30.0, Some(120.0), true),
+            audio(100, 1, -25.0, Some(120.0), true),
+            decision(1_200),
+        ] {
+            state.push(&event, &mut out);
+        }
+        // (index, repeat, speaking, main speaker, gaze) of each frame handed out.
+        type Shown = (u64, u64, Vec<bool>, Option<usize>, Option<usize>);
+        let frames: Vec<Shown> = out
+            .iter()
+            .filter_map(|output| match output {
+                SessionOutput::Frame(frame) => Some((
+                    frame.index,
+                    frame.repeat,
+                    frame.speaking.clone(),
+                    frame.speaker,
+                    frame.gaze,
+                )),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(
+            frames,
+            [
+                (0, 1, vec![true, true], Some(0), Some(1)),
+                (1, 1, vec![false, true], Some(1), Some(1)),
+                (2, 10, vec![false, false], None, Some(1)),
+            ]
+        );
+        // The decision comes after the frames before it, and its turn is those 12 frames.
+        match out.last() {
+            Some(SessionOutput::Decision(graph)) => assert_eq!(graph.turn_frames, 12),
+            other => panic!("expected the decision last, got {other:?}"),
+        }
+        // Without frames asked for, none comes.
+        let mut plain = SessionState::new(2, &PipelineConfig::default());
+        let mut out = Vec::new();
+        plain.push(&audio(0, 0, -20.0, None, true), &mut out);
+        plain.push(&decision(500), &mut out);
+        assert!(!out.iter().any(|o| matches!(o, SessionOutput::Frame(_))));
     }
 
     #[test]

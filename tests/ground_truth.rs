@@ -57,6 +57,7 @@ fn check_streamed(group_size: usize, events: &[Event], graphs: &[DecisionGraph])
                     assert_eq!(latest.decision_index, decision_index);
                     latest.robot_action = action;
                 }
+                SessionOutput::Frame(_) => panic!("frames were not asked for"),
             }
         }
     }

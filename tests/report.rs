@@ -3,7 +3,10 @@
 
 mod common;
 
-use common::{browser, convert, exit_code, fixture, read_table, run, stderr, stdout, str_column};
+use common::{
+    browser, convert, exit_code, fixture, i32_column, read_json, read_table, run, stderr, stdout,
+    str_column,
+};
 use serde_json::Value;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -181,9 +184,181 @@ fn a_folder_that_is_not_a_dataset_is_an_error_naming_it() {
     let output = report(dir.path(), &dir.path().join("r.html"), &[]);
     assert_eq!(exit_code(&output), 1);
     assert!(
-        stderr(&output).contains("not a dataset folder"),
+        stderr(&output).contains("neither a dataset folder"),
         "{}",
         stderr(&output)
     );
     assert!(!dir.path().join("r.html").exists());
+}
+
+/// Frames (of `frame_ns`, from `origin_ns`) whose middle falls in one of a participant's
+/// speaking intervals in the simulator's ground truth.
+fn truth_speaking_frames(
+    truth: &Value,
+    participant: &str,
+    origin_ns: u64,
+    frame_ns: u64,
+    frames: u64,
+) -> Vec<bool> {
+    let intervals: Vec<(u64, u64)> = truth["intervals"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|interval| interval["participant"] == participant)
+        .map(|interval| {
+            (
+                interval["start_ns"].as_u64().unwrap(),
+                interval["end_ns"].as_u64().unwrap(),
+            )
+        })
+        .collect();
+    (0..frames)
+        .map(|frame| {
+            let middle = origin_ns + frame * frame_ns + frame_ns / 2;
+            intervals
+                .iter()
+                .any(|&(start, end)| (start..end).contains(&middle))
+        })
+        .collect()
+}
+
+#[test]
+fn a_session_report_shows_who_spoke_when_and_the_labels_the_dataset_holds() {
+    for name in ["dyad", "triad", "group4"] {
+        let dir = tempfile::tempdir().unwrap();
+        let recording = fixture(&format!("{name}.mcap"));
+        let page = dir.path().join("session.html");
+        let output = report(&recording, &page, &[]);
+        assert_eq!(exit_code(&output), 0, "{name}: {}", stderr(&output));
+        let Some(shown) = shown_in_browser(&page, None) else {
+            return;
+        };
+        assert_eq!(shown["problems"], serde_json::json!([]), "{name}: {shown}");
+        assert_eq!(shown["active_elements"], 0);
+        assert_eq!(
+            shown["sections"],
+            serde_json::json!([
+                "overview",
+                "timeline",
+                "speech-share",
+                "decisions",
+                "diagnostics"
+            ])
+        );
+        assert_eq!(shown["plots"]["timeline"], 1);
+        assert_eq!(shown["plots"]["share"], 1);
+
+        // The timeline against the simulator's ground truth, frame by frame: the recording's
+        // speaking flags come from a simulated voice-activity detector (onsets late, a hangover
+        // after speech) and a frame counts as speaking by majority, so they agree on most
+        // frames, not all (measured: 91-100 % per person, 96-97 % pooled).
+        let truth = read_json(&fixture(&format!("{name}.truth.json")));
+        let origin: u64 = shown["timeline_clock"][0]
+            .as_str()
+            .unwrap()
+            .parse()
+            .unwrap();
+        let frame_ns: u64 = shown["timeline_clock"][1]
+            .as_str()
+            .unwrap()
+            .parse()
+            .unwrap();
+        assert_eq!(frame_ns, 100_000_000, "the contract's default 10 Hz grid");
+        let participants = truth["participants"].as_array().unwrap();
+        let rows = shown["speaking_frames"].as_array().unwrap();
+        assert_eq!(
+            rows.len(),
+            participants.len(),
+            "one timeline row per person"
+        );
+        let (mut agree, mut frames_total, mut truth_speech, mut both) = (0, 0, 0, 0);
+        for (participant, row) in participants.iter().zip(rows) {
+            let mut drawn = std::collections::BTreeSet::new();
+            for stretch in row.as_array().unwrap() {
+                let (start, end) = stretch.as_str().unwrap().split_once('-').unwrap();
+                drawn.extend(start.parse::<u64>().unwrap()..end.parse::<u64>().unwrap());
+            }
+            // Fixtures are a minute long: 600 frames.
+            let truth_frames =
+                truth_speaking_frames(&truth, participant.as_str().unwrap(), origin, frame_ns, 600);
+            for (frame, &speaks) in truth_frames.iter().enumerate() {
+                let shown_speaking = drawn.contains(&(frame as u64));
+                agree += usize::from(shown_speaking == speaks);
+                truth_speech += usize::from(speaks);
+                both += usize::from(speaks && shown_speaking);
+                frames_total += 1;
+            }
+        }
+        let agreement = agree as f64 / frames_total as f64;
+        let recall = both as f64 / truth_speech as f64;
+        assert!(agreement >= 0.9, "{name}: frames agree {agreement:.3}");
+        assert!(recall >= 0.9, "{name}: speech found {recall:.3}");
+
+        // Each decision's label is the one a dataset of this session alone holds (theta the
+        // session's own mean pitch in both).
+        let dataset = dir.path().join("dataset");
+        let output = convert(&[&recording], &dataset, &[]);
+        assert_eq!(exit_code(&output), 0, "{}", stderr(&output));
+        let graphs = read_table(&dataset.join("graphs.parquet"));
+        let expected: Vec<Value> = i32_column(&graphs, "y_who")
+            .into_iter()
+            .zip(i32_column(&graphs, "y_what"))
+            .map(|(who, what)| {
+                serde_json::json!([
+                    who.unwrap().to_string(),
+                    what.map_or(String::new(), |what| what.to_string())
+                ])
+            })
+            .collect();
+        assert_eq!(shown["decision_labels"], Value::Array(expected), "{name}");
+    }
+}
+
+#[test]
+fn a_session_without_decisions_says_so() {
+    let dir = tempfile::tempdir().unwrap();
+    // A 1.2-second dyad in which nobody speaks: no speech-derived decision point.
+    let output = run([
+        "simulate",
+        "--out",
+        dir.path().to_str().unwrap(),
+        "--groups",
+        "2",
+        "--minutes",
+        "0.02",
+        "-q",
+    ]);
+    assert_eq!(exit_code(&output), 0, "{}", stderr(&output));
+    let recording = dir.path().join("sim-s0-g2.mcap");
+    let page = dir.path().join("session.html");
+    let output = report(&recording, &page, &["--decision-points", "speech"]);
+    assert_eq!(exit_code(&output), 0, "{}", stderr(&output));
+    let Some(shown) = shown_in_browser(&page, None) else {
+        return;
+    };
+    assert_eq!(shown["problems"], serde_json::json!([]), "{shown}");
+    assert_eq!(shown["rows"]["decisions"], 0);
+    let notes = shown["empty_notes"].as_array().unwrap();
+    assert!(
+        notes
+            .iter()
+            .any(|note| note.as_str().unwrap().contains("No decision")),
+        "{shown}"
+    );
+}
+
+#[test]
+fn a_damaged_recording_is_drawn_and_its_loss_reported() {
+    let dir = tempfile::tempdir().unwrap();
+    let page = dir.path().join("session.html");
+    let output = report(&fixture("broken/bad_crc.mcap"), &page, &[]);
+    assert_eq!(exit_code(&output), 3, "{}", stderr(&output));
+    let log = stderr(&output);
+    assert!(
+        log.contains("bad_crc.mcap: bad_chunk_crc at log time"),
+        "{log}"
+    );
+    let html = std::fs::read_to_string(&page).unwrap();
+    let diagnostics = &html[html.find(r#"<section id="diagnostics">"#).unwrap()..];
+    assert!(diagnostics.contains("bad_chunk_crc"), "{diagnostics}");
 }

@@ -73,6 +73,48 @@ pub fn minutes(text: &str) -> Result<f64, String> {
     }
 }
 
+/// The options that decide what a recording's replay computes, for the commands that replay
+/// one and label it (`tgm report` of a recording); `tgm convert` has the same options.
+#[derive(clap::Args, Debug, Clone)]
+pub struct PipelineArgs {
+    /// The annotation rule.
+    #[arg(long, value_enum, default_value_t = tgm::annotate::Rule::BrainstormV1)]
+    pub rule: tgm::annotate::Rule,
+    /// Pitch threshold theta, any finite number (default: the mean `pitch_mean` of what is read).
+    #[arg(long, allow_hyphen_values = true, value_name = "THETA", value_parser = finite)]
+    pub pitch_threshold: Option<f64>,
+    /// Where decision points come from.
+    #[arg(long, value_enum, default_value_t = tgm::config::DecisionSource::Logged)]
+    pub decision_points: tgm::config::DecisionSource,
+    /// Frames per second of the frame grid, 0.1 to 100.
+    #[arg(long, default_value_t = 10.0, value_name = "HZ", value_parser = frame_rate)]
+    pub frame_rate: f64,
+    /// Seconds after which a head pose counts as not tracked, 0 to 60.
+    #[arg(long, default_value_t = 0.5, value_name = "SECONDS", value_parser = seconds)]
+    pub head_pose_staleness: f64,
+    /// Seconds of pause before a new speaker makes a speech-derived decision point, 0 to 60.
+    #[arg(long, default_value_t = 1.0, value_name = "SECONDS", value_parser = seconds)]
+    pub min_pause: f64,
+}
+
+impl PipelineArgs {
+    pub fn config(&self) -> tgm::config::PipelineConfig {
+        tgm::config::PipelineConfig {
+            frame_rate: self.frame_rate,
+            head_pose_staleness: self.head_pose_staleness,
+            decision_points: self.decision_points,
+            min_pause: self.min_pause,
+        }
+    }
+
+    pub fn threshold(&self) -> tgm::dataset::relabel::Threshold {
+        self.pitch_threshold
+            .map_or(tgm::dataset::relabel::Threshold::DatasetMean, |theta| {
+                tgm::dataset::relabel::Threshold::Given(theta)
+            })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -7,6 +7,7 @@
 //! machine, so the same input gives the same bytes.
 
 pub mod dataset;
+pub mod session;
 pub mod svg;
 
 use std::fmt::Write;

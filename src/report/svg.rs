@@ -70,7 +70,13 @@ impl Bars<'_> {
         }
         svg.push_str("</svg>");
         if self.series.len() > 1 {
-            svg.push_str(&legend(self.series.iter().map(|(name, _)| name.as_str())));
+            let colours = PALETTE.iter().cycle();
+            let keys = self
+                .series
+                .iter()
+                .map(|(name, _)| name.as_str())
+                .zip(colours.copied());
+            svg.push_str(&legend(keys));
         }
         svg
     }
@@ -188,13 +194,13 @@ fn axis_sized(svg: &mut String, width: f64, height: f64, top: f64, label: &str) 
     );
 }
 
-fn legend<'a>(names: impl Iterator<Item = &'a str>) -> String {
+/// Colour keys of series, as a paragraph under a chart: each name with its colour.
+pub fn legend<'a>(keys: impl Iterator<Item = (&'a str, &'a str)>) -> String {
     let mut html = String::from(r#"<p class="legend">"#);
-    for (series, name) in names.enumerate() {
+    for (name, colour) in keys {
         let _ = write!(
             html,
-            r#"<span><i style="background:{}"></i>{}</span>"#,
-            PALETTE[series % PALETTE.len()],
+            r#"<span><i style="background:{colour}"></i>{}</span>"#,
             escape(name)
         );
     }

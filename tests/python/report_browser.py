@@ -53,6 +53,19 @@ def main():
             # Per labels chart, each bar segment's tooltip ("category, series: value").
             "bars": [[title.text_content() for title in figure.locator("rect.bar > title").all()]
                      for figure in page.locator("figure.plot.labels").all()],
+            # A session's timeline: per person row, the frames of each stretch they speak.
+            "speaking_frames": [
+                [rect.get_attribute("data-frames")
+                 for rect in person.locator("rect.speaking").all()]
+                for person in page.locator("figure.plot.timeline g.person").all()],
+            "timeline_clock": [
+                page.locator("figure.plot.timeline svg").first.get_attribute(attribute)
+                if page.locator("figure.plot.timeline svg").count() else None
+                for attribute in ("data-origin-ns", "data-frame-ns")],
+            "decision_labels": [
+                [row.get_attribute("data-y-who"), row.get_attribute("data-y-what")]
+                for row in page.locator("table.decisions tbody tr").all()],
+            "empty_notes": [note.text_content() for note in page.locator(".empty").all()],
             "active_elements": page.locator("img, script, iframe, object, embed").count(),
             "text": page.locator("body").inner_text(),
         }
