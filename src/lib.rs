@@ -24,6 +24,7 @@ pub mod dataset;
 pub mod features;
 pub mod frames;
 pub mod model;
+pub mod overlay;
 pub mod record;
 pub mod report;
 pub mod rng;

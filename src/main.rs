@@ -75,6 +75,9 @@ enum Command {
     /// A self-contained HTML page of a dataset or a recording: what the pipeline computed, drawn.
     #[command(after_help = commands::report::AFTER_HELP)]
     Report(commands::report::Args),
+    /// Each recording with the pipeline's results as topics of their own, for Foxglove.
+    #[command(after_help = commands::overlay::AFTER_HELP)]
+    Overlay(commands::overlay::Args),
     /// Energy, F0 and voice activity, every 10 ms, from close-talk microphones' WAV files.
     #[command(after_help = commands::audio::AFTER_HELP)]
     Audio(commands::audio::Args),
@@ -114,6 +117,7 @@ fn main() -> ExitCode {
         Command::Split(args) => commands::split::run(args),
         Command::Stats(args) => commands::stats::run(args),
         Command::Report(args) => commands::report::run(args),
+        Command::Overlay(args) => commands::overlay::run(args),
         Command::Audio(args) => commands::audio::run(args),
     };
     match result {

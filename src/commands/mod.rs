@@ -73,6 +73,7 @@ pub mod convert;
 pub mod export;
 pub mod import;
 pub mod inspect;
+pub mod overlay;
 pub mod report;
 pub mod simulate;
 pub mod split;
