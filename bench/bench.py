@@ -26,7 +26,8 @@ What it does (issue 7):
 `--quick` uses fewer runs and shorter sessions for trying the harness out; its report goes to
 `target/bench/BENCHMARKS.quick.md` unless `--out` says otherwise, so quick numbers never pose as
 the benchmark. `--only audio` measures step 6 alone and writes its section to
-`target/bench/BENCHMARKS.audio.md`. Standard library only.
+`target/bench/BENCHMARKS.audio.md`; `--only main` measures the main corpus alone (throughput, the
+two-job speed-up) into `target/bench/BENCHMARKS.main.md`. Standard library only.
 """
 
 import argparse
@@ -1074,7 +1075,7 @@ def main():
                         help="report file (default BENCHMARKS.md, quick: target/bench/...)")
     parser.add_argument("--from-results", type=pathlib.Path,
                         help="measure nothing: render the report from a results.json")
-    parser.add_argument("--only", choices=["audio"],
+    parser.add_argument("--only", choices=["audio", "main"],
                         help="measure one section alone (report: target/bench/BENCHMARKS.audio.md)")
     args = parser.parse_args()
 
@@ -1092,6 +1093,9 @@ def main():
         profile["runs"] = max(1, args.runs)
     if args.only == "audio":
         measure_audio_only(profile, args)
+        return
+    if args.only == "main":
+        measure_main_only(profile, args)
         return
     out = args.out or (TARGET / "bench" / "BENCHMARKS.quick.md" if args.quick
                        else ROOT / "BENCHMARKS.md")
@@ -1151,6 +1155,54 @@ def main():
     write_report(out, section)
     print(section)
     print(f"wrote {out} and {raw}")
+
+
+def measure_main_only(profile, args):
+    """`--only main`: throughput and the two-job speed-up on the main corpus alone (a few
+    minutes rather than the whole run), never written into BENCHMARKS.md."""
+    out = args.out or TARGET / "bench" / "BENCHMARKS.main.md"
+    try:
+        build(args.no_build)
+        version, source_hash = simulator_fingerprint()
+        load_before = " ".join(pathlib.Path("/proc/loadavg").read_text().split()[:3])
+        main_corpus = corpus("main", profile["main_groups"], profile["main_minutes"], MAIN_SEED,
+                             [version, source_hash])
+        with tempfile.TemporaryDirectory(prefix="tgm-bench-") as scratch:
+            main = measure_main(profile, main_corpus, Converter(pathlib.Path(scratch)))
+        load_after = " ".join(pathlib.Path("/proc/loadavg").read_text().split()[:3])
+        info = machine()
+    except (BenchError, subprocess.CalledProcessError) as error:
+        sys.exit(f"bench: {error}")
+    t_scan, t1, t2 = (main[key]["wall_s"]["median"] for key in ("scan", "jobs1", "jobs2"))
+    wall = lambda key: seconds(main[key]["wall_s"])
+    lines = [
+        f"Measured {info['date']} at commit `{info['commit']}` with profile `{profile['name']}`, "
+        f"`--only main` ({profile['runs']} interleaved rounds after a warm-up; medians, min–max "
+        "in brackets).",
+        "",
+        f"Machine: {info['nproc']} CPUs ({info['cpu']}), {info['memory']} RAM, Linux "
+        f"{info['kernel']}, {info['rustc']}; load average {load_before} before, {load_after} "
+        "after.",
+        "",
+        f"Main corpus: {main['sessions']} sessions of {profile['main_minutes']} min, "
+        f"{main['messages']:,} messages.",
+        "",
+        "| run | wall time | CPU time |",
+        "|---|---|---|",
+        f"| bare scan | {wall('scan')} | {main['scan']['cpu_s']['median']:.3f} s |",
+        f"| `tgm convert --jobs 1` | {wall('jobs1')} | {main['jobs1']['cpu_s']['median']:.3f} s |",
+        f"| `tgm convert --jobs 2` | {wall('jobs2')} | {main['jobs2']['cpu_s']['median']:.3f} s |",
+        "",
+        f"convert `--jobs 1` / scan = {t1 / t_scan:.2f}× (target ≤ {MAX_CONVERT_TO_SCAN:g}×: "
+        f"{verdict(t1 / t_scan <= MAX_CONVERT_TO_SCAN)}); parallel efficiency t1 / (2·t2) = "
+        f"{t1:.3f} / (2 × {t2:.3f}) = {t1 / (2 * t2):.1%} (target ≥ "
+        f"{MIN_PARALLEL_EFFICIENCY:.0%}: {verdict(t1 / (2 * t2) >= MIN_PARALLEL_EFFICIENCY)}).",
+    ]
+    report = "\n".join(lines) + "\n"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(report)
+    print(report)
+    print(f"wrote {out}")
 
 
 def measure_audio_only(profile, args):
