@@ -31,6 +31,9 @@ use std::fs;
 use std::path::{Component, Path, PathBuf};
 use std::sync::Arc;
 
+pub mod merge;
+pub mod shard;
+
 /// Everything that decides what a batch turns into, plus how to run it.
 #[derive(Debug, Clone)]
 pub struct ConvertOptions {

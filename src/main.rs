@@ -17,6 +17,8 @@ const AFTER_HELP: &str = concat!(
   tgm simulate -o sims --groups 2,3,4 --minutes 10
   tgm inspect sims/sim-s0-g2.mcap
   tgm convert sims -o dataset --jobs 2
+  tgm convert sims --shard 0/2 --parts parts && tgm convert sims --shard 1/2 --parts parts
+  tgm merge parts -o dataset
   tgm annotate dataset --rule paper-literal
   tgm export legacy dataset -o legacy-csv --variant who
   tgm split dataset --scheme paper --seed 1
@@ -57,6 +59,9 @@ enum Command {
                           tgm convert [OPTIONS]  (the demo)"
     )]
     Convert(commands::convert::Args),
+    /// Merge the parts of a sharded conversion (convert --shard) into one dataset.
+    #[command(after_help = commands::merge::AFTER_HELP)]
+    Merge(commands::merge::Args),
     /// Relabel a finished dataset in place.
     #[command(after_help = commands::annotate::AFTER_HELP)]
     Annotate(commands::annotate::Args),
@@ -111,6 +116,7 @@ fn main() -> ExitCode {
         Command::Simulate(args) => commands::simulate::run(args),
         Command::Inspect(args) => commands::inspect::run(args),
         Command::Convert(args) => commands::convert::run(args),
+        Command::Merge(args) => commands::merge::run(args),
         Command::Annotate(args) => commands::annotate::run(args),
         Command::Export(command) => commands::export::run(command),
         Command::Import(command) => commands::import::run(command),

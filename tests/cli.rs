@@ -390,11 +390,12 @@ fn control_characters_from_a_recording_or_a_file_name_are_escaped() {
 // ---------------------------------------------------------------------------------------------
 // Item 17: help, -o, annotate's report.
 
-const COMMANDS: [&[&str]; 10] = [
+const COMMANDS: [&[&str]; 11] = [
     &[],
     &["simulate"],
     &["inspect"],
     &["convert"],
+    &["merge"],
     &["annotate"],
     &["export", "legacy"],
     &["import", "legacy"],

@@ -14,8 +14,10 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 use tgm::annotate::Rule;
 use tgm::config::{DecisionSource, PipelineConfig};
+use tgm::convert::shard::{convert_shard, share, ShardReport};
 use tgm::convert::{convert, find_inputs, ConvertOptions, ConvertReport, ProgressHooks};
 use tgm::dataset::manifest::InputStatus;
+use tgm::dataset::part::Shard;
 use tgm::dataset::relabel::Threshold;
 use tgm::record::diagnostics::escape;
 use tgm::record::topic_map::TopicMap;
@@ -32,31 +34,41 @@ pub const AFTER_HELP: &str = concat!(
   tgm convert a.mcap b.mcap -o dataset --jobs 2 --strict
   tgm convert recordings/ -o dataset --force --decision-points speech --min-pause 1.5
   tgm convert bags/ -o dataset --map rig.toml        # ROS 2 / ROS 1 recordings through a topic map
+  tgm convert recordings/ --shard 2/8 --parts parts  # shard 2 of 8 -> parts/part-2-of-8 (tgm merge)
 
 ",
     exit_codes!()
 );
 
 #[derive(clap::Args)]
+#[command(group = clap::ArgGroup::new("destination").args(["out", "parts"]))]
 pub struct Args {
     /// Recordings (.mcap) or folders to search recursively. None: the demo (the bundled sessions,
     /// written to ./tgm-demo-recordings and converted into ./tgm-demo-dataset).
-    #[arg(requires = "out")]
+    #[arg(requires = "destination")]
     inputs: Vec<PathBuf>,
-    /// The dataset folder to write (required when inputs are given).
-    #[arg(long, short, value_name = "DATASET")]
+    /// The dataset folder to write (required when inputs are given, unless --shard).
+    #[arg(long, short, value_name = "DATASET", conflicts_with = "parts")]
     out: Option<PathBuf>,
+    /// Convert only shard K of N (counting from 0) of the inputs, unlabelled, into a part for
+    /// `tgm merge`: every shard lists the same inputs and takes its own share of them.
+    #[arg(long, value_name = "K/N", requires_all = ["parts", "inputs"],
+          conflicts_with_all = ["rule", "pitch_threshold"])]
+    shard: Option<Shard>,
+    /// With --shard: the folder the part goes into, as part-K-of-N.
+    #[arg(long, value_name = "DIR", requires = "shard")]
+    parts: Option<PathBuf>,
     /// Sessions converted at once, 1 to 256 (default: all cores).
     #[arg(long, short, value_name = "N",
           value_parser = clap::value_parser!(u16).range(1..=arguments::MAX_JOBS))]
     jobs: Option<u16>,
-    /// Replace an existing dataset.
+    /// Replace an existing dataset (with --shard: an existing part of the same shard).
     #[arg(long)]
     force: bool,
     /// Leave out any session that lost data (by default it is kept and the loss reported).
     #[arg(long)]
     strict: bool,
-    /// The annotation rule.
+    /// The annotation rule (with --shard, labels are made by `tgm merge`).
     #[arg(long, value_enum, default_value_t = Rule::BrainstormV1)]
     rule: Rule,
     /// Pitch threshold theta, any finite number (default: the dataset's mean `pitch_mean`).
@@ -82,7 +94,7 @@ pub struct Args {
     /// the rig's own message types (README: Topic maps).
     #[arg(long, value_name = "MAP.toml")]
     map: Option<PathBuf>,
-    /// Print the summary as JSON (the manifest) on stdout.
+    /// Print the summary as JSON (the manifest; with --shard, the part's part.json) on stdout.
     #[arg(long)]
     json: bool,
 }
@@ -126,7 +138,11 @@ pub fn run(args: Args) -> Result<Outcome> {
         map,
     };
 
-    let bar = progress_bar(inputs.len() as u64);
+    let sessions = match args.shard {
+        Some(shard) => share(&inputs, shard).len(),
+        None => inputs.len(),
+    };
+    let bar = progress_bar(sessions as u64);
     let messages = AtomicU64::new(0);
     let on_messages = |count: u64| {
         let total = messages.fetch_add(count, Ordering::Relaxed) + count;
@@ -142,6 +158,17 @@ pub fn run(args: Args) -> Result<Outcome> {
         messages: &on_messages,
         session_done: &on_session,
     };
+    if let (Some(shard), Some(parts)) = (args.shard, &args.parts) {
+        let report = convert_shard(&inputs, shard, parts, &options, &hooks)
+            .with_context(|| format!("converting shard {shard} into {}", parts.display()))?;
+        bar.finish_and_clear();
+        if args.json {
+            println!("{}", serde_json::to_string_pretty(&report.part)?);
+        } else {
+            print_part_summary(&report, inputs.len(), messages.load(Ordering::Relaxed));
+        }
+        return Ok(report.outcome);
+    }
     let report = convert(&inputs, &out, &options, &hooks)
         .with_context(|| format!("converting into {}", out.display()))?;
     bar.finish_and_clear();
@@ -149,9 +176,41 @@ pub fn run(args: Args) -> Result<Outcome> {
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report.manifest)?);
     } else {
-        print_summary(&report, &out, messages.load(Ordering::Relaxed));
+        print_summary(&report, &out, Some(messages.load(Ordering::Relaxed)));
     }
     Ok(report.outcome)
+}
+
+/// What a shard wrote: its share of the batch, and where the part went.
+fn print_part_summary(report: &ShardReport, batch: usize, messages: u64) {
+    let part = &report.part;
+    let converted = part
+        .inputs
+        .iter()
+        .filter(|input| input.tables.is_some())
+        .count();
+    let decisions: u64 = part.inputs.iter().map(|input| input.entry.decisions).sum();
+    println!(
+        "shard {}: {} of the batch's {batch} input(s); converted {converted} session(s), \
+         {decisions} decision(s), {messages} message(s) into {} (unlabelled: tgm merge labels)",
+        part.shard,
+        part.inputs.len(),
+        super::shown(&report.destination)
+    );
+    for input in &part.inputs {
+        let entry = &input.entry;
+        match &entry.skip_reason {
+            None => println!(
+                "  {}  session {}  {} people  {} decisions{}",
+                escape(&entry.path),
+                escape(entry.session_id.as_deref().unwrap_or("?")),
+                entry.group_size.unwrap_or(0),
+                entry.decisions,
+                diagnostics_note(entry)
+            ),
+            Some(reason) => println!("  {}: skipped: {}", escape(&entry.path), escape(reason)),
+        }
+    }
 }
 
 fn progress_bar(sessions: u64) -> ProgressBar {
@@ -180,14 +239,15 @@ fn human_count(count: u64) -> String {
     }
 }
 
-fn print_summary(report: &ConvertReport, out: &std::path::Path, messages: u64) {
+/// What a dataset holds; `messages` replayed, when they were replayed by this run (not merge's).
+pub fn print_summary(report: &ConvertReport, out: &std::path::Path, messages: Option<u64>) {
     let converted: Vec<_> = report.converted().collect();
     let skipped: Vec<_> = report.skipped().collect();
+    let messages = messages.map_or(String::new(), |count| format!(", {count} message(s)"));
     println!(
-        "converted {} session(s), {} decision(s), {} message(s) into {}",
+        "converted {} session(s), {} decision(s){messages} into {}",
         converted.len(),
         report.decisions(),
-        messages,
         super::shown(out)
     );
     for input in &converted {

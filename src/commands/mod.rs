@@ -13,8 +13,8 @@ macro_rules! exit_codes {
     () => {
         "Exit codes:
   0  clean: every input read whole, every message used
-  3  finished with data loss: messages skipped or sessions left out (inspect, convert), each
-     reported with file, topic and log time; a file ending early (audio)
+  3  finished with data loss: messages skipped or sessions left out (inspect, convert,
+     merge), each reported with file, topic and log time; a file ending early (audio)
   1  failed: the command could not do its job (nothing half-written is left behind)
   2  usage: the command line was wrong"
     };
@@ -73,6 +73,7 @@ pub mod convert;
 pub mod export;
 pub mod import;
 pub mod inspect;
+pub mod merge;
 pub mod overlay;
 pub mod report;
 pub mod simulate;

@@ -8,6 +8,9 @@
 //!   manifest.json    how the dataset was made, and a hash of every input and output
 //! ```
 //!
+//! A sharded conversion's parts (unlabelled tables and their inputs' entries, [`part`]) are
+//! merged into one.
+//!
 //! Rows are ordered by `graph_id`, which numbers decisions in session-id order, then decision order:
 //! the tables are read in lockstep, a session at a time, so memory follows one session, not the
 //! dataset. Writing always goes to a staging folder beside the destination that is renamed into
@@ -16,6 +19,7 @@
 pub mod card;
 pub mod legacy;
 pub mod manifest;
+pub mod part;
 pub mod reader;
 pub mod relabel;
 pub mod staging;

@@ -205,6 +205,7 @@ fn pip_packages(modules: &[&str]) -> String {
             "mcap_ros1" => "mcap-ros1-support",
             "parselmouth" => "praat-parselmouth",
             "webrtcvad" => "webrtcvad-wheels",
+            "yaml" => "pyyaml",
             other => other,
         })
         .collect();

@@ -1,0 +1,76 @@
+//! `tgm merge PARTS... --out DATASET`: the parts of a sharded conversion made into the dataset,
+//! the same bytes a plain `tgm convert` of the batch writes.
+
+use super::arguments;
+use super::convert::print_summary;
+use anyhow::{Context, Result};
+use std::path::PathBuf;
+use tgm::annotate::Rule;
+use tgm::convert::merge::{merge, MergeOptions};
+use tgm::dataset::relabel::Threshold;
+use tgm::status::Outcome;
+
+pub const AFTER_HELP: &str = concat!(
+    "Examples:
+  tgm convert recordings/ --shard 0/2 --parts parts   # on one machine (or task)
+  tgm convert recordings/ --shard 1/2 --parts parts   # on another
+  tgm merge parts -o dataset --shards 2               # every part-K-of-2 under parts/
+  tgm merge parts/part-0-of-2 parts/part-1-of-2 -o dataset --pitch-threshold 150
+
+",
+    exit_codes!()
+);
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Parts (folders holding a part.json), or folders whose parts are all taken.
+    #[arg(required = true, value_name = "PARTS")]
+    parts: Vec<PathBuf>,
+    /// The dataset folder to write.
+    #[arg(long, short, value_name = "DATASET")]
+    out: PathBuf,
+    /// The number of shards the batch was cut into: refused unless the parts say the same (the
+    /// parts are always checked to be every shard of their batch, each once).
+    #[arg(long, value_name = "N",
+          value_parser = clap::value_parser!(u32).range(1..=i64::from(tgm::dataset::part::MAX_SHARDS)))]
+    shards: Option<u32>,
+    /// Threads for the merge, 1 to 256 (default: all cores).
+    #[arg(long, short, value_name = "N",
+          value_parser = clap::value_parser!(u16).range(1..=arguments::MAX_JOBS))]
+    jobs: Option<u16>,
+    /// Replace an existing dataset.
+    #[arg(long)]
+    force: bool,
+    /// The annotation rule.
+    #[arg(long, value_enum, default_value_t = Rule::BrainstormV1)]
+    rule: Rule,
+    /// Pitch threshold theta, any finite number (default: the mean `pitch_mean` of every part).
+    #[arg(long, allow_hyphen_values = true, value_name = "THETA", value_parser = arguments::finite)]
+    pitch_threshold: Option<f64>,
+    /// Print the summary as JSON (the manifest) on stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn run(args: Args) -> Result<Outcome> {
+    let options = MergeOptions {
+        rule: args.rule,
+        threshold: args
+            .pitch_threshold
+            .map_or(Threshold::DatasetMean, Threshold::Given),
+        shards: args.shards,
+        replace: args.force,
+        jobs: args.jobs.map_or_else(
+            || std::thread::available_parallelism().map_or(1, |n| n.get()),
+            usize::from,
+        ),
+    };
+    let report = merge(&args.parts, &args.out, &options)
+        .with_context(|| format!("merging into {}", args.out.display()))?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report.manifest)?);
+    } else {
+        print_summary(&report, &args.out, None);
+    }
+    Ok(report.outcome)
+}

@@ -1,0 +1,242 @@
+//! `tgm merge PARTS... --out DATASET`: the parts of every shard of a batch made into the dataset
+//! a plain `tgm convert` of the batch makes, byte for byte, by the same tail
+//! ([`super::write_dataset`]): theta over every part's sessions, labels, tables in session-id
+//! order, card, manifest.
+//!
+//! Before any of that, the parts must be the shares of one batch: one format, one tool version
+//! (this one's), one configuration and `--strict`, one listing, every shard once, and each
+//! table file as its part recorded it.
+
+use super::{write_dataset, ConvertReport};
+use crate::annotate::Rule;
+use crate::dataset::manifest::{InputEntry, Tool};
+use crate::dataset::part::{Part, Shard, PART_FILE};
+use crate::dataset::relabel::Threshold;
+use crate::dataset::staging::{Staging, DATASET};
+use crate::dataset::{Manifest, FORMAT_VERSION};
+use anyhow::{bail, Context, Result};
+use std::collections::BTreeMap;
+use std::fs;
+use std::path::{Path, PathBuf};
+
+/// How to merge.
+#[derive(Debug, Clone)]
+pub struct MergeOptions {
+    pub rule: Rule,
+    pub threshold: Threshold,
+    /// The number of shards the batch was cut into, when the user states it.
+    pub shards: Option<u32>,
+    /// Replace an existing dataset at the destination.
+    pub replace: bool,
+    /// Worker threads for the merge's parallel steps.
+    pub jobs: usize,
+}
+
+/// The part folders named by `paths`: each a part, or a folder whose part folders (those
+/// holding a `part.json`; hidden entries, such as a shard's staging folder, are not) are taken.
+pub fn find_parts(paths: &[PathBuf]) -> Result<Vec<PathBuf>> {
+    let mut parts = Vec::new();
+    for path in paths {
+        if path.join(PART_FILE).is_file() {
+            parts.push(path.clone());
+            continue;
+        }
+        let entries = fs::read_dir(path).with_context(|| format!("reading {}", path.display()))?;
+        let mut found: Vec<PathBuf> = entries
+            .collect::<std::io::Result<Vec<_>>>()
+            .with_context(|| format!("reading {}", path.display()))?
+            .into_iter()
+            .filter(|entry| !entry.file_name().to_string_lossy().starts_with('.'))
+            .map(|entry| entry.path())
+            .filter(|entry| entry.join(PART_FILE).is_file())
+            .collect();
+        if found.is_empty() {
+            bail!(
+                "{} is not a tgm part and holds none (no {PART_FILE})",
+                path.display()
+            );
+        }
+        found.sort();
+        parts.extend(found);
+    }
+    Ok(parts)
+}
+
+/// Merge the parts at `paths` (see [`find_parts`]) into a dataset at `destination`.
+pub fn merge(
+    paths: &[PathBuf],
+    destination: &Path,
+    options: &MergeOptions,
+) -> Result<ConvertReport> {
+    let mut parts = find_parts(paths)?
+        .into_iter()
+        .map(|dir| Ok((Part::read(&dir)?, dir)))
+        .collect::<Result<Vec<(Part, PathBuf)>>>()?;
+    parts.sort_by(|a, b| (a.0.shard, &a.1).cmp(&(b.0.shard, &b.1)));
+    check_parts(&parts, options.shards)?;
+    let (first, first_dir) = &parts[0];
+    let configuration = first.configuration.clone();
+    let manifest_hash = Manifest::new("mcap", configuration.clone())?.configuration_hash;
+    if manifest_hash != first.configuration_hash {
+        bail!(
+            "{}: its configuration hashes to {manifest_hash}, not the {} it records",
+            first_dir.join(PART_FILE).display(),
+            first.configuration_hash
+        );
+    }
+
+    // Every input of the batch once, in name order: the manifest's order.
+    let mut sessions: Vec<(InputEntry, Option<PathBuf>, &Path)> = Vec::new();
+    for (part, dir) in &parts {
+        for input in &part.inputs {
+            let tables = input.tables.as_ref().map(|tables| dir.join(&tables.folder));
+            sessions.push((input.entry.clone(), tables, dir));
+        }
+    }
+    sessions.sort_by(|a, b| a.0.path.cmp(&b.0.path));
+    for pair in sessions.windows(2) {
+        if pair[0].0.path == pair[1].0.path {
+            bail!(
+                "{} is in two parts, {} and {}",
+                pair[0].0.path,
+                pair[0].2.display(),
+                pair[1].2.display()
+            );
+        }
+    }
+
+    let staging = Staging::begin(destination, &DATASET, options.replace)?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(options.jobs.max(1))
+        .build()?;
+    pool.install(|| {
+        parts
+            .iter()
+            .try_for_each(|(part, dir)| part.check_tables(dir))
+    })?;
+    let sessions = sessions
+        .into_iter()
+        .map(|(entry, tables, _)| (entry, tables))
+        .collect();
+    let report = pool.install(|| {
+        write_dataset(
+            staging.dir(),
+            configuration,
+            sessions,
+            options.rule,
+            options.threshold,
+        )
+    })?;
+    staging.commit()?;
+    Ok(report)
+}
+
+/// The parts (sorted by shard) are the shares of one batch, made alike, each shard once.
+fn check_parts(parts: &[(Part, PathBuf)], shards: Option<u32>) -> Result<()> {
+    let Some((first, first_dir)) = parts.first() else {
+        bail!("no parts to merge");
+    };
+    let this = Tool::this();
+    if first.tool != this || first.format_version != FORMAT_VERSION {
+        bail!(
+            "{} was made by {} {} (dataset format {}); this is {} {} (format {FORMAT_VERSION}): \
+             make the parts and merge them with one tgm",
+            first_dir.display(),
+            first.tool.name,
+            first.tool.version,
+            first.format_version,
+            this.name,
+            this.version
+        );
+    }
+    for (part, dir) in &parts[1..] {
+        let differs = |what: &str, theirs: String, ours: String| -> Result<()> {
+            if theirs != ours {
+                bail!(
+                    "{} and {} differ in {what}: {ours} and {theirs}; the parts of one dataset \
+                     must be made alike",
+                    first_dir.display(),
+                    dir.display()
+                );
+            }
+            Ok(())
+        };
+        differs(
+            "tool version",
+            format!("{} {}", part.tool.name, part.tool.version),
+            format!("{} {}", first.tool.name, first.tool.version),
+        )?;
+        differs(
+            "dataset format version",
+            part.format_version.to_string(),
+            first.format_version.to_string(),
+        )?;
+        differs(
+            "configuration hash",
+            part.configuration_hash.clone(),
+            first.configuration_hash.clone(),
+        )?;
+        differs(
+            "--strict",
+            part.strict.to_string(),
+            first.strict.to_string(),
+        )?;
+        differs(
+            "the batch they were cut from (inputs listed, BLAKE3 of their names and sizes)",
+            format!("{} inputs, {}", part.listing.inputs, part.listing.blake3),
+            format!("{} inputs, {}", first.listing.inputs, first.listing.blake3),
+        )?;
+        differs(
+            "shard count",
+            part.shard.count.to_string(),
+            first.shard.count.to_string(),
+        )?;
+    }
+
+    let count = first.shard.count;
+    if let Some(expected) = shards {
+        if expected != count {
+            bail!(
+                "--shards {expected}, but the parts are shares of {count} shards ({} is {})",
+                first_dir.display(),
+                first.shard
+            );
+        }
+    }
+    let mut by_index: BTreeMap<u32, &Path> = BTreeMap::new();
+    for (part, dir) in parts {
+        if let Some(other) = by_index.insert(part.shard.index, dir) {
+            bail!(
+                "{} and {} are both shard {}",
+                other.display(),
+                dir.display(),
+                part.shard
+            );
+        }
+    }
+    let missing: Vec<String> = (0..count)
+        .filter(|index| !by_index.contains_key(index))
+        .map(|index| Shard { index, count }.part_name())
+        .collect();
+    if !missing.is_empty() {
+        const SHOWN: usize = 10;
+        let more = match missing.len() {
+            n if n > SHOWN => format!(" and {} more", n - SHOWN),
+            _ => String::new(),
+        };
+        bail!(
+            "{} of the {count} shards missing: {}{more}; merge needs every part (a shard \
+             whose share is empty writes an empty part)",
+            missing.len(),
+            missing[..missing.len().min(SHOWN)].join(", ")
+        );
+    }
+    let held: u64 = parts.iter().map(|(part, _)| part.inputs.len() as u64).sum();
+    if held != first.listing.inputs {
+        bail!(
+            "the parts hold {held} inputs, but the batch they were cut from has {}",
+            first.listing.inputs
+        );
+    }
+    Ok(())
+}
