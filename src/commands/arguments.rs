@@ -115,6 +115,57 @@ impl PipelineArgs {
     }
 }
 
+/// What a command that replays recordings one by one needs besides the pipeline's options: the
+/// topic map they are read through (`tgm report` of a recording, `tgm overlay`).
+#[derive(clap::Args, Debug, Clone)]
+pub struct ReplayArgs {
+    /// Read the recordings through a topic map (TOML), as `tgm convert --map` does.
+    #[arg(long, value_name = "MAP.toml")]
+    pub map: Option<std::path::PathBuf>,
+    #[command(flatten)]
+    pub pipeline: PipelineArgs,
+}
+
+impl ReplayArgs {
+    /// The topic map, read once for all the recordings.
+    pub fn read_map(
+        &self,
+    ) -> anyhow::Result<Option<std::sync::Arc<tgm::record::topic_map::TopicMap>>> {
+        self.map
+            .as_deref()
+            .map(|path| {
+                Ok(std::sync::Arc::new(tgm::record::topic_map::TopicMap::read(
+                    path,
+                )?))
+            })
+            .transpose()
+    }
+}
+
+/// Open `given` (an MCAP file, or a rosbag2 folder: its MCAP file), through `map` if there is
+/// one, checked against the recording first. Returns the file opened and the recording.
+pub fn open_recording(
+    given: &std::path::Path,
+    map: Option<&std::sync::Arc<tgm::record::topic_map::TopicMap>>,
+) -> anyhow::Result<(std::path::PathBuf, tgm::record::Recording)> {
+    use anyhow::Context;
+    use tgm::record::{rosbag2, Recording};
+    let path = if rosbag2::is_bag(given) {
+        rosbag2::recording_of(given).map_err(anyhow::Error::msg)?
+    } else {
+        given.to_path_buf()
+    };
+    let opened = match map {
+        Some(map) => {
+            map.check(&path)?;
+            Recording::open_mapped(&path, std::sync::Arc::clone(map))
+        }
+        None => Recording::open(&path),
+    };
+    let recording = opened.with_context(|| format!("opening {}", super::shown(&path)))?;
+    Ok((path, recording))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -5,12 +5,12 @@
 //! counted, and the others are still written: exit 3 then, as for a batch conversion that left
 //! sessions out.
 
-use super::arguments::PipelineArgs;
+use super::arguments::{open_recording, ReplayArgs};
 use anyhow::{bail, Context, Result};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use tgm::record::topic_map::TopicMap;
-use tgm::record::{rosbag2, Recording, Severity};
+use tgm::record::Severity;
 use tgm::status::Outcome;
 
 pub const AFTER_HELP: &str = concat!(
@@ -35,20 +35,14 @@ pub struct Args {
     /// Replace overlays that already exist.
     #[arg(long)]
     force: bool,
-    /// Read the recordings through a topic map (TOML), as `tgm convert --map` does.
-    #[arg(long, value_name = "MAP.toml")]
-    map: Option<PathBuf>,
     #[command(flatten)]
-    pipeline: PipelineArgs,
+    replay: ReplayArgs,
 }
 
 pub fn run(args: Args) -> Result<Outcome> {
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", super::shown(&args.out)))?;
-    let map = match &args.map {
-        Some(path) => Some(Arc::new(TopicMap::read(path)?)),
-        None => None,
-    };
+    let map = args.replay.read_map()?;
     let mut outcome = Outcome::Clean;
     let mut written = 0;
     for given in &args.recordings {
@@ -85,11 +79,7 @@ fn overlay_one(
     args: &Args,
     map: Option<&Arc<TopicMap>>,
 ) -> Result<(PathBuf, tgm::overlay::OverlayCounts, bool)> {
-    let path = if rosbag2::is_bag(given) {
-        rosbag2::recording_of(given).map_err(anyhow::Error::msg)?
-    } else {
-        given.to_path_buf()
-    };
+    let (path, mut recording) = open_recording(given, map)?;
     let stem = path
         .file_stem()
         .with_context(|| format!("{} has no file name", super::shown(&path)))?;
@@ -99,21 +89,13 @@ fn overlay_one(
     if out.exists() && !args.force {
         bail!("{} exists; pass --force to replace it", super::shown(&out));
     }
-    let opened = match map {
-        Some(map) => {
-            map.check(&path)?;
-            Recording::open_mapped(&path, Arc::clone(map))
-        }
-        None => Recording::open(&path),
-    };
-    let mut recording = opened.with_context(|| format!("opening {}", super::shown(&path)))?;
     let counts = tgm::overlay::write_overlay_file(
         &path,
         &mut recording,
         &out,
-        &args.pipeline.config(),
-        args.pipeline.rule,
-        args.pipeline.threshold(),
+        &args.replay.pipeline.config(),
+        args.replay.pipeline.rule,
+        args.replay.pipeline.threshold(),
     )?;
     let lost = matches!(
         recording.diagnostics().worst(),

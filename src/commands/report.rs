@@ -8,12 +8,10 @@
 //! replaced only if it is a page `tgm report` wrote (or with `--force`): `--out` pointed at the
 //! wrong file must not destroy it.
 
-use super::arguments::PipelineArgs;
+use super::arguments::{open_recording, ReplayArgs};
 use anyhow::{bail, Context, Result};
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
-use tgm::record::topic_map::TopicMap;
-use tgm::record::{rosbag2, Recording, Severity};
+use tgm::record::{rosbag2, Severity};
 use tgm::report::session::SessionView;
 use tgm::status::Outcome;
 
@@ -37,11 +35,8 @@ pub struct Args {
     /// Replace `--out` even if it is not a page `tgm report` wrote.
     #[arg(long)]
     force: bool,
-    /// A recording: read it through a topic map (TOML), as `tgm convert --map` does.
-    #[arg(long, value_name = "MAP.toml")]
-    map: Option<PathBuf>,
     #[command(flatten)]
-    pipeline: PipelineArgs,
+    replay: ReplayArgs,
 }
 
 pub fn run(args: Args) -> Result<Outcome> {
@@ -65,21 +60,10 @@ pub fn run(args: Args) -> Result<Outcome> {
 
 /// A recording's page; data loss while reading it is exit 3, as for `tgm inspect`.
 fn session_page(args: &Args) -> Result<(String, Outcome)> {
-    let path = if rosbag2::is_bag(&args.input) {
-        rosbag2::recording_of(&args.input).map_err(anyhow::Error::msg)?
-    } else {
-        args.input.clone()
-    };
-    let opened = match &args.map {
-        Some(map) => {
-            let map = TopicMap::read(map)?;
-            map.check(&path)?;
-            Recording::open_mapped(&path, Arc::new(map))
-        }
-        None => Recording::open(&path),
-    };
-    let mut recording = opened.with_context(|| format!("opening {}", super::shown(&path)))?;
-    let view = SessionView::replay(&mut recording, &args.pipeline.config())
+    let map = args.replay.read_map()?;
+    let (path, mut recording) = open_recording(&args.input, map.as_ref())?;
+    let pipeline = &args.replay.pipeline;
+    let view = SessionView::replay(&mut recording, &pipeline.config())
         .with_context(|| super::shown(&path))?;
     for summary in recording.diagnostics().summaries() {
         tracing::warn!("{}", summary.display_from(view.origin));
@@ -88,7 +72,7 @@ fn session_page(args: &Args) -> Result<(String, Outcome)> {
         Some(Severity::Loss | Severity::Fatal) => Outcome::DataLoss,
         _ => Outcome::Clean,
     };
-    let html = tgm::report::session::page(&view, args.pipeline.rule, args.pipeline.threshold());
+    let html = tgm::report::session::page(&view, pipeline.rule, pipeline.threshold());
     Ok((html, outcome))
 }
 
