@@ -515,3 +515,26 @@ fn a_second_run_of_a_shard_is_refused_and_a_killed_ones_part_is_taken_over() {
     assert_eq!(exit_code(&convert(&[&sessions], &plain, &[])), 0);
     assert!(dataset_bytes(&out) == dataset_bytes(&plain));
 }
+
+#[test]
+fn a_part_left_moved_aside_by_a_killed_replacement_is_put_back_by_the_merge() {
+    let dir = tempfile::tempdir().unwrap();
+    let inputs = dyad_and_triad(dir.path());
+    let [zero, one] = two_parts(dir.path(), &inputs, &[], &[]);
+    let plain = dir.path().join("plain");
+    assert_eq!(exit_code(&convert(&[&inputs], &plain, &[])), 0);
+    // Where a `--force` run killed between its two renames leaves the part it was replacing.
+    let parts = dir.path().join("parts");
+    fs::rename(&one, parts.join(".part-1-of-2.tgm-replaced-999999")).unwrap();
+    let out = dir.path().join("dataset");
+    let output = merge(&[&parts], &out, &[]);
+    assert_eq!(exit_code(&output), 0, "{}", stderr(&output));
+    assert!(stderr(&output).contains("restoring"), "{}", stderr(&output));
+    assert!(dataset_bytes(&out) == dataset_bytes(&plain));
+    // Named part by part, the same.
+    fs::rename(&zero, parts.join(".part-0-of-2.tgm-replaced-999999")).unwrap();
+    let again = dir.path().join("again");
+    let output = merge(&[&zero, &one], &again, &[]);
+    assert_eq!(exit_code(&output), 0, "{}", stderr(&output));
+    assert!(dataset_bytes(&again) == dataset_bytes(&plain));
+}

@@ -10,9 +10,9 @@
 use super::{write_dataset, ConvertReport};
 use crate::annotate::Rule;
 use crate::dataset::manifest::{InputEntry, Tool};
-use crate::dataset::part::{Part, Shard, PART_FILE};
+use crate::dataset::part::{Part, Shard, PART, PART_FILE};
 use crate::dataset::relabel::Threshold;
-use crate::dataset::staging::{Staging, DATASET};
+use crate::dataset::staging::{restore_interrupted, Staging, DATASET};
 use crate::dataset::{Manifest, FORMAT_VERSION};
 use anyhow::{bail, Context, Result};
 use std::collections::BTreeMap;
@@ -34,13 +34,17 @@ pub struct MergeOptions {
 
 /// The part folders named by `paths`: each a part, or a folder whose part folders (those
 /// holding a `part.json`; hidden entries, such as a shard's staging folder, are not) are taken.
+/// A part that a shard killed while replacing it (`--force`) left moved aside is put back
+/// first, with a notice, as every command that reads a dataset does for a dataset.
 pub fn find_parts(paths: &[PathBuf]) -> Result<Vec<PathBuf>> {
     let mut parts = Vec::new();
     for path in paths {
+        restore_interrupted(path, &PART)?;
         if path.join(PART_FILE).is_file() {
             parts.push(path.clone());
             continue;
         }
+        restore_parts_in(path)?;
         let entries = fs::read_dir(path).with_context(|| format!("reading {}", path.display()))?;
         let mut found: Vec<PathBuf> = entries
             .collect::<std::io::Result<Vec<_>>>()
@@ -60,6 +64,28 @@ pub fn find_parts(paths: &[PathBuf]) -> Result<Vec<PathBuf>> {
         parts.extend(found);
     }
     Ok(parts)
+}
+
+/// Put back every part of the folder `dir` that a killed shard left moved aside
+/// (`.part-K-of-N.tgm-replaced-PID` with no `part-K-of-N`).
+fn restore_parts_in(dir: &Path) -> Result<()> {
+    let Ok(entries) = fs::read_dir(dir) else {
+        return Ok(());
+    };
+    let mut moved_aside: Vec<String> = entries
+        .flatten()
+        .filter_map(|entry| {
+            let name = entry.file_name().to_string_lossy().into_owned();
+            let (part, _) = name.strip_prefix('.')?.split_once(".tgm-replaced-")?;
+            Some(part.to_string())
+        })
+        .collect();
+    moved_aside.sort();
+    moved_aside.dedup();
+    for part in moved_aside {
+        restore_interrupted(&dir.join(part), &PART)?;
+    }
+    Ok(())
 }
 
 /// Merge the parts at `paths` (see [`find_parts`]) into a dataset at `destination`.
