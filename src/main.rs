@@ -56,6 +56,7 @@ enum Command {
     #[command(
         after_help = commands::convert::AFTER_HELP,
         override_usage = "tgm convert [OPTIONS] <INPUTS>... --out <DATASET>\n       \
+                          tgm convert [OPTIONS] <INPUTS>... --shard <K/N> --parts <DIR>\n       \
                           tgm convert [OPTIONS]  (the demo)"
     )]
     Convert(commands::convert::Args),
