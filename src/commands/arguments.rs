@@ -73,16 +73,31 @@ pub fn minutes(text: &str) -> Result<f64, String> {
     }
 }
 
-/// The options that decide what a recording's replay computes, for the commands that replay
-/// one and label it (`tgm report` of a recording); `tgm convert` has the same options.
+/// How decisions are labelled: `tgm convert`, `tgm merge`, and the commands that label a
+/// recording they replay (`tgm report`, `tgm overlay`).
 #[derive(clap::Args, Debug, Clone)]
-pub struct PipelineArgs {
+pub struct LabelArgs {
     /// The annotation rule.
     #[arg(long, value_enum, default_value_t = tgm::annotate::Rule::BrainstormV1)]
     pub rule: tgm::annotate::Rule,
-    /// Pitch threshold theta, any finite number (default: the mean `pitch_mean` of what is read).
+    /// Pitch threshold theta, any finite number (default: the mean `pitch_mean` of the node rows
+    /// labelled together: the dataset's, or the one recording's).
     #[arg(long, allow_hyphen_values = true, value_name = "THETA", value_parser = finite)]
     pub pitch_threshold: Option<f64>,
+}
+
+impl LabelArgs {
+    pub fn threshold(&self) -> tgm::dataset::relabel::Threshold {
+        use tgm::dataset::relabel::Threshold;
+        self.pitch_threshold
+            .map_or(Threshold::DatasetMean, Threshold::Given)
+    }
+}
+
+/// What a replay of a recording computes: the frame grid, decision points and staleness
+/// (contract sections 2–3), for every command that replays recordings.
+#[derive(clap::Args, Debug, Clone)]
+pub struct PipelineArgs {
     /// Where decision points come from.
     #[arg(long, value_enum, default_value_t = tgm::config::DecisionSource::Logged)]
     pub decision_points: tgm::config::DecisionSource,
@@ -106,13 +121,6 @@ impl PipelineArgs {
             min_pause: self.min_pause,
         }
     }
-
-    pub fn threshold(&self) -> tgm::dataset::relabel::Threshold {
-        self.pitch_threshold
-            .map_or(tgm::dataset::relabel::Threshold::DatasetMean, |theta| {
-                tgm::dataset::relabel::Threshold::Given(theta)
-            })
-    }
 }
 
 /// What a command that replays recordings one by one needs besides the pipeline's options: the
@@ -122,6 +130,8 @@ pub struct ReplayArgs {
     /// Read the recordings through a topic map (TOML), as `tgm convert --map` does.
     #[arg(long, value_name = "MAP.toml")]
     pub map: Option<std::path::PathBuf>,
+    #[command(flatten)]
+    pub labels: LabelArgs,
     #[command(flatten)]
     pub pipeline: PipelineArgs,
 }

@@ -12,13 +12,10 @@ use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
-use tgm::annotate::Rule;
-use tgm::config::{DecisionSource, PipelineConfig};
 use tgm::convert::shard::{convert_shard, share, ShardReport};
 use tgm::convert::{convert, find_inputs, ConvertOptions, ConvertReport, ProgressHooks};
 use tgm::dataset::manifest::InputStatus;
 use tgm::dataset::part::Shard;
-use tgm::dataset::relabel::Threshold;
 use tgm::record::diagnostics::escape;
 use tgm::record::topic_map::TopicMap;
 use tgm::status::Outcome;
@@ -68,24 +65,11 @@ pub struct Args {
     /// Leave out any session that lost data (by default it is kept and the loss reported).
     #[arg(long)]
     strict: bool,
-    /// The annotation rule (with --shard, labels are made by `tgm merge`).
-    #[arg(long, value_enum, default_value_t = Rule::BrainstormV1)]
-    rule: Rule,
-    /// Pitch threshold theta, any finite number (default: the dataset's mean `pitch_mean`).
-    #[arg(long, allow_hyphen_values = true, value_name = "THETA", value_parser = arguments::finite)]
-    pitch_threshold: Option<f64>,
-    /// Where decision points come from.
-    #[arg(long, value_enum, default_value_t = DecisionSource::Logged)]
-    decision_points: DecisionSource,
-    /// Frames per second of the frame grid, 0.1 to 100.
-    #[arg(long, default_value_t = 10.0, value_name = "HZ", value_parser = arguments::frame_rate)]
-    frame_rate: f64,
-    /// Seconds after which a head pose counts as not tracked, 0 to 60.
-    #[arg(long, default_value_t = 0.5, value_name = "SECONDS", value_parser = arguments::seconds)]
-    head_pose_staleness: f64,
-    /// Seconds of pause before a new speaker makes a speech-derived decision point, 0 to 60.
-    #[arg(long, default_value_t = 1.0, value_name = "SECONDS", value_parser = arguments::seconds)]
-    min_pause: f64,
+    /// The labels (with --shard none: `tgm merge` labels the parts).
+    #[command(flatten)]
+    labels: arguments::LabelArgs,
+    #[command(flatten)]
+    pipeline: arguments::PipelineArgs,
     /// The folder the manifest's input paths are relative to (default: the deepest folder
     /// holding every input), so the same inputs mounted elsewhere give the same bytes.
     #[arg(long, value_name = "DIR")]
@@ -119,16 +103,9 @@ pub fn run(args: Args) -> Result<Outcome> {
         None => None,
     };
     let options = ConvertOptions {
-        config: PipelineConfig {
-            frame_rate: args.frame_rate,
-            head_pose_staleness: args.head_pose_staleness,
-            decision_points: args.decision_points,
-            min_pause: args.min_pause,
-        },
-        rule: args.rule,
-        threshold: args
-            .pitch_threshold
-            .map_or(Threshold::DatasetMean, Threshold::Given),
+        config: args.pipeline.config(),
+        rule: args.labels.rule,
+        threshold: args.labels.threshold(),
         jobs: args.jobs.map_or_else(
             || std::thread::available_parallelism().map_or(1, |n| n.get()),
             usize::from,

@@ -5,9 +5,7 @@ use super::arguments;
 use super::convert::print_summary;
 use anyhow::{Context, Result};
 use std::path::PathBuf;
-use tgm::annotate::Rule;
 use tgm::convert::merge::{merge, MergeOptions};
-use tgm::dataset::relabel::Threshold;
 use tgm::status::Outcome;
 
 pub const AFTER_HELP: &str = concat!(
@@ -41,12 +39,8 @@ pub struct Args {
     /// Replace an existing dataset.
     #[arg(long)]
     force: bool,
-    /// The annotation rule.
-    #[arg(long, value_enum, default_value_t = Rule::BrainstormV1)]
-    rule: Rule,
-    /// Pitch threshold theta, any finite number (default: the mean `pitch_mean` of every part).
-    #[arg(long, allow_hyphen_values = true, value_name = "THETA", value_parser = arguments::finite)]
-    pitch_threshold: Option<f64>,
+    #[command(flatten)]
+    labels: arguments::LabelArgs,
     /// Print the summary as JSON (the manifest) on stdout.
     #[arg(long)]
     json: bool,
@@ -54,10 +48,8 @@ pub struct Args {
 
 pub fn run(args: Args) -> Result<Outcome> {
     let options = MergeOptions {
-        rule: args.rule,
-        threshold: args
-            .pitch_threshold
-            .map_or(Threshold::DatasetMean, Threshold::Given),
+        rule: args.labels.rule,
+        threshold: args.labels.threshold(),
         shards: args.shards,
         replace: args.force,
         jobs: args.jobs.map_or_else(

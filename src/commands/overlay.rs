@@ -94,8 +94,8 @@ fn overlay_one(
         &mut recording,
         &out,
         &args.replay.pipeline.config(),
-        args.replay.pipeline.rule,
-        args.replay.pipeline.threshold(),
+        args.replay.labels.rule,
+        args.replay.labels.threshold(),
     )?;
     let lost = matches!(
         recording.diagnostics().worst(),

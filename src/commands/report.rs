@@ -72,7 +72,8 @@ fn session_page(args: &Args) -> Result<(String, Outcome)> {
         Some(Severity::Loss | Severity::Fatal) => Outcome::DataLoss,
         _ => Outcome::Clean,
     };
-    let html = tgm::report::session::page(&view, pipeline.rule, pipeline.threshold());
+    let labels = &args.replay.labels;
+    let html = tgm::report::session::page(&view, labels.rule, labels.threshold());
     Ok((html, outcome))
 }
 
