@@ -388,6 +388,49 @@ def measure_main(profile, main, converter):
     return result
 
 
+def measure_shards(profile, files, scratch):
+    """Sharded conversion of the main corpus: one shard (`--jobs 2`) then `tgm merge`, and two
+    shard processes at once (`--jobs 1` each, started together) then `tgm merge`, in interleaved
+    rounds after a warm-up; the merge's share of the work, and sessions per second."""
+    def shard_command(parts, index, count, jobs):
+        return [str(TGM), "-q", "convert", *map(str, files), "--shard", f"{index}/{count}",
+                "--parts", str(parts), "--jobs", str(jobs), "--force"]
+
+    def merge_command(parts, out):
+        return [str(TGM), "-q", "merge", str(parts), "--out", str(out), "--force"]
+
+    def one_round():
+        timings = {}
+        for count in (1, 2):
+            parts = scratch / f"parts-{count}"
+            out = scratch / f"merged-{count}"
+            shutil.rmtree(parts, ignore_errors=True)
+            shutil.rmtree(out, ignore_errors=True)
+            started = time.perf_counter()
+            processes = [subprocess.Popen(shard_command(parts, index, count, 2 // count),
+                                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+                         for index in range(count)]
+            for process in processes:
+                _, stderr = process.communicate()
+                if process.returncode not in (0, 3):
+                    raise BenchError(f"tgm convert --shard failed: {stderr.decode()[-500:]}")
+            shards = time.perf_counter() - started
+            merge = checked(run_timed(merge_command(parts, out)), f"tgm merge ({count} parts)")
+            timings[count] = {"shards_s": shards, "merge_s": merge["wall_s"],
+                              "merge_cpu_s": merge["cpu_s"]}
+        return timings
+
+    print(f"shards: warm-up + {profile['runs']} interleaved rounds", flush=True)
+    one_round()
+    rounds = [one_round() for _ in range(profile["runs"])]
+    result = {"sessions": len(files)}
+    for count in (1, 2):
+        result[f"shards{count}"] = {
+            key: summary([r[count][key] for r in rounds])
+            for key in ("shards_s", "merge_s", "merge_cpu_s")}
+    return result
+
+
 def measure_mixed(profile, files, converter):
     """Convert --jobs 1 and --jobs 2 of a batch of unequal sessions, in interleaved rounds: how
     well the two workers share a batch whose sessions differ in length."""
@@ -1169,6 +1212,7 @@ def measure_main_only(profile, args):
                              [version, source_hash])
         with tempfile.TemporaryDirectory(prefix="tgm-bench-") as scratch:
             main = measure_main(profile, main_corpus, Converter(pathlib.Path(scratch)))
+            shards = measure_shards(profile, main_corpus["files"], pathlib.Path(scratch))
         load_after = " ".join(pathlib.Path("/proc/loadavg").read_text().split()[:3])
         info = machine()
     except (BenchError, subprocess.CalledProcessError) as error:
@@ -1198,11 +1242,44 @@ def measure_main_only(profile, args):
         f"{t1:.3f} / (2 × {t2:.3f}) = {t1 / (2 * t2):.1%} (target ≥ "
         f"{MIN_PARALLEL_EFFICIENCY:.0%}: {verdict(t1 / (2 * t2) >= MIN_PARALLEL_EFFICIENCY)}).",
     ]
+    lines += ["", *render_shards(shards, main)]
     report = "\n".join(lines) + "\n"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(report)
     print(report)
     print(f"wrote {out}")
+
+
+def render_shards(shards, main, corpus_sessions=10_000, workers=100):
+    """The sharded conversion's figures, and a paper estimate of a large corpus from the measured
+    per-session cost (one job's CPU time per session)."""
+    sessions = shards["sessions"]
+    lines = [
+        "Sharded (`convert --shard K/N` then `tgm merge`), same corpus:",
+        "",
+        "| shards | shards' wall time | merge wall time | merge share of the work | sessions/s |",
+        "|---|---|---|---|---|",
+    ]
+    for count in (1, 2):
+        row = shards[f"shards{count}"]
+        shard_s, merge_s = row["shards_s"]["median"], row["merge_s"]["median"]
+        lines.append(
+            f"| {count} (`--jobs {2 // count}` each) | {seconds(row['shards_s'])} | "
+            f"{seconds(row['merge_s'])} | {merge_s / (shard_s + merge_s):.1%} | "
+            f"{sessions / (shard_s + merge_s):.1f} |")
+    per_session = main["jobs1"]["cpu_s"]["median"] / sessions
+    merge_per_session = shards["shards1"]["merge_cpu_s"]["median"] / sessions
+    map_hours = corpus_sessions / workers * per_session / 3600
+    merge_hours = corpus_sessions * merge_per_session / 3600
+    lines += [
+        "",
+        f"Merge goal ≤ 10 % of the conversion work. Paper estimate for {corpus_sessions:,} sessions "
+        f"like these on {workers} workers: {per_session:.3f} CPU-s per session (one job) gives "
+        f"{map_hours * 60:.1f} min of map step per worker; the one merge, at "
+        f"{merge_per_session * 1000:.1f} CPU-ms per session, {merge_hours * 60:.1f} min, serial "
+        "(it reads every part once more to label it).",
+    ]
+    return lines
 
 
 def measure_audio_only(profile, args):
