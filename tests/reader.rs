@@ -410,27 +410,31 @@ fn one_channel_in_overlapping_chunks_written_out_of_order_is_merged_in_log_time(
 }
 
 #[test]
-fn without_a_chunk_index_a_straggler_beyond_the_window_is_reported_not_misordered() {
-    // The window is 120 s: reading 260 s passes on 130 s; then 100 s cannot be placed, 250 s can.
+fn without_a_chunk_index_a_channel_later_than_the_idle_timeout_is_reported_not_misordered() {
+    // The streams' idle timeout is 120 s. Gaze at 130 s is the first event: until 250 s a
+    // channel not seen yet may still start, so it waits. Gaze at 260 s ends that wait, and the
+    // gaze channel, the only stream seen, has passed 260 s: both go. The decision channel then
+    // starts at 100 s and 250 s, behind what went: both are out of order.
     let options = WriteOptions::new().emit_chunk_indexes(false);
     let replayed = replay_bytes(&chunks_out_of_order(options));
     assert_eq!(
         replayed.events,
         vec![
             gaze_event(T0 + 130 * SECOND, Some(0)),
-            decision_event(T0 + 250 * SECOND),
             gaze_event(T0 + 260 * SECOND, Some(1)),
         ]
     );
-    assert_eq!(replayed.diagnostics(), [(DiagnosticKind::OutOfOrder, 1)]);
+    assert_eq!(replayed.diagnostics(), [(DiagnosticKind::OutOfOrder, 2)]);
     assert_eq!(
         replayed.first_log_time(DiagnosticKind::OutOfOrder),
         Some(T0 + 100 * SECOND)
     );
 }
 
+/// Within the idle timeout of the first event, a channel that starts later in the file but
+/// earlier in log time is waited for.
 #[test]
-fn without_a_chunk_index_nearby_chunks_are_reordered_by_the_window() {
+fn without_a_chunk_index_nearby_chunks_are_reordered() {
     let mut session = Session::new(
         WriteOptions::new()
             .emit_chunk_indexes(false)

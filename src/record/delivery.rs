@@ -6,7 +6,7 @@ use super::channels::Reading;
 use super::decode::mapped::MapState;
 use super::decode::SchemaKind;
 use super::diagnostics::Reporter;
-use super::order::{Reorder, Unread, Watermark};
+use super::order::{Reorder, Sink, Unread, Watermark};
 use super::routing::{ChannelState, Route, Routing};
 use super::topic_map::TopicMap;
 use super::wire::MessageRecord;
@@ -60,12 +60,12 @@ impl<'a> Delivery<'a> {
     }
 
     /// Passes on the events that wait for nothing read before `place`.
-    pub(super) fn release(&mut self, place: u64, on_event: &mut impl FnMut(Event)) {
+    pub(super) fn release(&mut self, place: u64, on_event: &mut impl Sink) {
         self.reorder.release(place, on_event);
     }
 
     /// Passes on every event that still waits.
-    pub(super) fn finish(&mut self, on_event: &mut impl FnMut(Event)) {
+    pub(super) fn finish(&mut self, on_event: &mut impl Sink) {
         self.reorder.finish(on_event);
     }
 
@@ -75,7 +75,7 @@ impl<'a> Delivery<'a> {
         record: MessageRecord,
         unread: Unread,
         report: &mut Reporter,
-        on_event: &mut impl FnMut(Event),
+        on_event: &mut impl Sink,
     ) {
         self.messages_read += 1;
         self.position = self.position.saturating_add(1);
@@ -185,7 +185,10 @@ impl<'a> Delivery<'a> {
             log_time,
             kind: decoded.kind,
         };
-        match self.reorder.push(event, position, unread, on_event) {
+        match self
+            .reorder
+            .push(event, position, unread, record.channel_id, on_event)
+        {
             Ok(()) => channel.stats.used += 1,
             Err(too_late) => skip(
                 report,
@@ -214,7 +217,7 @@ fn deliver_mapped(
     (position, unread, reading): (u64, Unread, Reading),
     reorder: &mut Reorder,
     report: &mut Reporter,
-    on_event: &mut impl FnMut(Event),
+    on_event: &mut impl Sink,
 ) {
     let log_time = record.log_time;
     let Some(Route::Mapped(mapped)) = &mut channel.route else {
@@ -245,7 +248,7 @@ fn deliver_mapped(
             log_time: time.unwrap_or(log_time),
             kind,
         };
-        if let Err(too_late) = reorder.push(event, position, unread, on_event) {
+        if let Err(too_late) = reorder.push(event, position, unread, record.channel_id, on_event) {
             used = false;
             skip(
                 report,

@@ -45,9 +45,10 @@ pub enum FrameError {
     Io { offset: u64, error: std::io::Error },
 }
 
-/// Streams the top-level records of one file from a given offset.
-pub struct Framer {
-    file: File,
+/// Streams the top-level records of one file from a given offset: a file on disk, or one still
+/// being written (`live::LiveFile`, whose reads wait for the writer).
+pub struct Framer<R = File> {
+    file: R,
     reader: LinearReader,
     /// File offset of the next record the reader will yield.
     next_offset: u64,
@@ -55,9 +56,9 @@ pub struct Framer {
     fed_up_to: u64,
 }
 
-impl Framer {
+impl<R: Read + Seek> Framer<R> {
     /// Frames from the start of the file (expects the start magic).
-    pub fn from_start(mut file: File, validate_data_section_crc: bool) -> std::io::Result<Framer> {
+    pub fn from_start(mut file: R, validate_data_section_crc: bool) -> std::io::Result<Framer<R>> {
         file.seek(SeekFrom::Start(0))?;
         let options = Self::options()
             .with_skip_start_magic(false)
@@ -72,7 +73,7 @@ impl Framer {
 
     /// Frames from a record boundary inside the file (after damage, at an indexed chunk). The
     /// data section CRC cannot be checked from there.
-    pub fn from_offset(mut file: File, offset: u64) -> std::io::Result<Framer> {
+    pub fn from_offset(mut file: R, offset: u64) -> std::io::Result<Framer<R>> {
         file.seek(SeekFrom::Start(offset))?;
         let options = Self::options().with_skip_start_magic(true);
         Ok(Framer {
@@ -91,7 +92,7 @@ impl Framer {
     }
 
     /// Gives the file back, e.g. to resume elsewhere.
-    pub fn into_file(self) -> File {
+    pub fn into_file(self) -> R {
         self.file
     }
 

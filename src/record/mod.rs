@@ -11,6 +11,7 @@ pub mod decode;
 mod delivery;
 pub mod diagnostics;
 pub mod framing;
+pub mod live;
 pub mod metadata;
 pub mod order;
 pub mod reader;

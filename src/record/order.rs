@@ -3,9 +3,15 @@
 //! MCAP allows messages (and whole chunks) in any log-time order, so events wait, ordered by
 //! (log time, position in the file), until nothing still unread can come before them. That point,
 //! the *watermark*, comes from the summary's chunk indexes when they exist (the earliest
-//! `message_start_time` of the chunks not read yet: exact, and memory stays about one chunk), and
-//! otherwise from a window: events more than [`REORDER_WINDOW_NS`] older than the latest one read
-//! are passed on. Either way at most [`MAX_BUFFERED_EVENTS`] wait; beyond that the oldest go.
+//! `message_start_time` of the chunks not read yet: exact, and memory stays about one chunk).
+//! Without them (a file still being written has none) it comes from the streams themselves: each
+//! stream's log times increase (the reader checks it before an event gets here), so once every
+//! live stream has passed a time, nothing unread can come before it. A stream is a channel, or on
+//! an audio channel one participant's frames. A stream that falls silent (a robot that stops
+//! acting for a while) would hold everything back, so a stream more than the idle timeout behind
+//! the newest log time read is no longer waited for, and for the idle timeout after the first
+//! event, streams not seen yet may still start: nothing goes before. Either way at most
+//! [`MAX_BUFFERED_EVENTS`] wait; beyond that the oldest go.
 //!
 //! An event that arrives after a later one has already been passed on cannot be placed; it is
 //! refused (the caller reports it) rather than passed on out of order. Ties keep file order, also
@@ -24,13 +30,15 @@
 //! buffer for nearly every message of a well-written file (it was 9 % of `tgm convert`'s
 //! instructions, BENCHMARKS.md).
 
-use crate::model::{Event, LogTime};
+use crate::model::{Event, EventKind, LogTime};
 use std::cmp::{Ordering, Reverse};
 use std::collections::{BinaryHeap, VecDeque};
 
-/// Without a chunk index: how far back (ns of log time) a message may come after a later one.
-/// Two minutes covers chunks of several MiB of contract messages written by several writers.
-pub const REORDER_WINDOW_NS: u64 = 120_000_000_000;
+/// Without a chunk index, in a batch: how long (ns of log time) a stream may fall behind the
+/// newest message and still be waited for. Two minutes covers chunks of several MiB of contract
+/// messages written by several writers (it was the fixed reorder window before streams were
+/// tracked, and a stream is never held back longer than that).
+pub const STREAM_IDLE_NS: u64 = 120_000_000_000;
 
 /// The most events held back at once, whatever the file claims: about ten minutes of a group of
 /// four (440 events/s), some 25 MB.
@@ -50,8 +58,70 @@ pub enum Watermark {
         /// every waiting one).
         first_positions: Option<Vec<u64>>,
     },
-    /// No index: a fixed window behind the latest log time read.
-    Window(u64),
+    /// No index: each stream's latest log time.
+    Streams(Streams),
+}
+
+/// The latest log time of each stream, for [`Watermark::Streams`].
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Streams {
+    /// How far (ns of log time) a stream may be behind the newest message and still be live.
+    idle: u64,
+    /// Log time of the first event.
+    first: Option<LogTime>,
+    /// `((channel id, participant of an audio frame), latest log time)`: a handful of streams,
+    /// so a list is quicker than a map.
+    latest: Vec<((u16, Option<usize>), LogTime)>,
+}
+
+impl Watermark {
+    /// The watermark of a file without a chunk index: streams are waited for until they are
+    /// `idle` ns of log time behind the newest message.
+    pub fn streams(idle: u64) -> Watermark {
+        Watermark::Streams(Streams {
+            idle,
+            first: None,
+            latest: Vec::new(),
+        })
+    }
+}
+
+impl Streams {
+    fn observe(&mut self, channel: u16, event: &Event) {
+        self.first.get_or_insert(event.log_time);
+        let participant = match &event.kind {
+            EventKind::Audio(frame) => Some(frame.participant),
+            _ => None,
+        };
+        let key = (channel, participant);
+        match self.latest.iter_mut().find(|(stream, _)| *stream == key) {
+            Some((_, latest)) => *latest = (*latest).max(event.log_time),
+            None => self.latest.push((key, event.log_time)),
+        }
+    }
+
+    /// What may go once the newest log time read is `newest`: up to just after the slowest live
+    /// stream's latest time (its next message comes later, and later in the file than anything
+    /// waiting), nothing while streams not seen yet may still start.
+    fn bound(&self, newest: Option<LogTime>) -> Bound {
+        let (Some(first), Some(newest)) = (self.first, newest) else {
+            return Bound::NOTHING;
+        };
+        if newest <= first.saturating_add(self.idle) {
+            return Bound::NOTHING;
+        }
+        let slowest = self
+            .latest
+            .iter()
+            .map(|&(_, latest)| latest)
+            .filter(|latest| latest.saturating_add(self.idle) >= newest)
+            .min()
+            .unwrap_or(newest);
+        Bound {
+            up_to: slowest.saturating_add(1),
+            at_up_to_before: None,
+        }
+    }
 }
 
 impl Watermark {
@@ -118,35 +188,33 @@ impl Unread {
 }
 
 /// Which events may be passed on: log times at most `up_to` (at `up_to` itself, only positions
-/// before `at_up_to_before`, when set), and before `before`.
+/// before `at_up_to_before`, when set).
 #[derive(Debug, Clone, Copy)]
 struct Bound {
-    up_to: Option<LogTime>,
+    up_to: LogTime,
     at_up_to_before: Option<u64>,
-    before: Option<LogTime>,
 }
 
 impl Bound {
+    /// Lets nothing go.
+    const NOTHING: Bound = Bound {
+        up_to: 0,
+        at_up_to_before: Some(0),
+    };
+
     fn admits(self, log_time: LogTime, position: u64) -> bool {
-        self.up_to.is_none_or(|up_to| {
-            log_time < up_to
-                || (log_time == up_to && self.at_up_to_before.is_none_or(|p| position < p))
-        }) && self.before.is_none_or(|before| log_time < before)
+        log_time < self.up_to
+            || (log_time == self.up_to && self.at_up_to_before.is_none_or(|p| position < p))
     }
 
     /// Narrows the bound to what comes before an unread event at (`log_time`, `position`) or
     /// later ones.
     fn limit(&mut self, log_time: LogTime, position: u64) {
-        match self.up_to {
-            Some(up_to) if up_to < log_time => {}
-            Some(up_to) if up_to == log_time => {
-                self.at_up_to_before =
-                    Some(self.at_up_to_before.map_or(position, |p| p.min(position)));
-            }
-            _ => {
-                self.up_to = Some(log_time);
-                self.at_up_to_before = Some(position);
-            }
+        if self.up_to == log_time {
+            self.at_up_to_before = Some(self.at_up_to_before.map_or(position, |p| p.min(position)));
+        } else if log_time < self.up_to {
+            self.up_to = log_time;
+            self.at_up_to_before = Some(position);
         }
     }
 }
@@ -177,6 +245,21 @@ impl Ord for Pending {
     }
 }
 
+/// Where a replay's events go, in log-time order.
+pub trait Sink {
+    fn event(&mut self, event: Event);
+
+    /// Every event before `now` has been passed on: the clock of a live replay. Only the stream
+    /// watermark knows it (a chunk index is only read whole).
+    fn clock(&mut self, _now: LogTime) {}
+}
+
+impl<F: FnMut(Event)> Sink for F {
+    fn event(&mut self, event: Event) {
+        self(event)
+    }
+}
+
 /// An event that could not be placed: something later was already passed on.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("an event at log time {} after events up to {released_up_to} were passed on", event.log_time)]
@@ -199,6 +282,8 @@ pub struct Reorder {
     /// The last chunk-index lookup, `(unread_from, up_to, at_up_to_before)`: every message of a
     /// chunk asks the same question.
     last_lookup: Option<(u64, LogTime, Option<u64>)>,
+    /// The latest clock handed to the sink.
+    clock: Option<LogTime>,
 }
 
 impl Reorder {
@@ -215,18 +300,20 @@ impl Reorder {
             released_up_to: None,
             capacity,
             last_lookup: None,
+            clock: None,
         }
     }
 
     /// Adds an event read at `position` (its place in file order: unique, and increasing across
-    /// calls while the file is read in file order) and passes on whatever can no longer be
-    /// preceded, given what is still `unread`.
+    /// calls while the file is read in file order) on channel `channel` and passes on whatever
+    /// can no longer be preceded, given what is still `unread`.
     pub fn push(
         &mut self,
         event: Event,
         position: u64,
         unread: Unread,
-        on_event: &mut impl FnMut(Event),
+        channel: u16,
+        on_event: &mut impl Sink,
     ) -> Result<(), TooLate> {
         if let Some(released_up_to) = self.released_up_to {
             if event.log_time < released_up_to {
@@ -240,11 +327,15 @@ impl Reorder {
             self.latest_read
                 .map_or(event.log_time, |t| t.max(event.log_time)),
         );
+        if let Watermark::Streams(streams) = &mut self.watermark {
+            streams.observe(channel, &event);
+        }
         let mut bound = self.bound(unread.from);
         // What the rest of the chunk allows (below) never holds this event itself back.
         if self.is_empty() && bound.admits(event.log_time, position) {
             self.released_up_to = Some(event.log_time);
-            on_event(event);
+            on_event.event(event);
+            self.tick(bound, on_event);
             return Ok(());
         }
         if unread.rest_of_chunk_in_order {
@@ -261,14 +352,29 @@ impl Reorder {
             _ => self.run.push_back(pending),
         }
         self.release_to(bound, on_event);
+        self.tick(bound, on_event);
         Ok(())
     }
 
     /// Passes on every event that nothing unread can precede, given that every record before
     /// file offset `unread_from` has been read completely.
-    pub fn release(&mut self, unread_from: u64, on_event: &mut impl FnMut(Event)) {
+    pub fn release(&mut self, unread_from: u64, on_event: &mut impl Sink) {
         let bound = self.bound(unread_from);
         self.release_to(bound, on_event);
+    }
+
+    /// With the stream watermark, tells the sink how far the log time is known to have come:
+    /// everything before the bound has gone (events at it may still come, later in the file).
+    fn tick(&mut self, bound: Bound, on_event: &mut impl Sink) {
+        let (Watermark::Streams(_), up_to, None) =
+            (&self.watermark, bound.up_to, bound.at_up_to_before)
+        else {
+            return;
+        };
+        if self.clock.is_none_or(|clock| clock < up_to) {
+            self.clock = Some(up_to);
+            on_event.clock(up_to);
+        }
     }
 
     /// What may go while everything from place `unread_from` on is unread.
@@ -299,23 +405,15 @@ impl Reorder {
                     }
                 };
                 Bound {
-                    up_to: Some(up_to),
+                    up_to,
                     at_up_to_before,
-                    before: None,
                 }
             }
-            Watermark::Window(window) => Bound {
-                up_to: None,
-                at_up_to_before: None,
-                before: Some(
-                    self.latest_read
-                        .map_or(0, |latest| latest.saturating_sub(*window)),
-                ),
-            },
+            Watermark::Streams(streams) => streams.bound(self.latest_read),
         }
     }
 
-    fn release_to(&mut self, bound: Bound, on_event: &mut impl FnMut(Event)) {
+    fn release_to(&mut self, bound: Bound, on_event: &mut impl Sink) {
         while let Some((log_time, position)) = self.next_key() {
             if !bound.admits(log_time, position) && self.len() <= self.capacity {
                 break;
@@ -325,7 +423,7 @@ impl Reorder {
     }
 
     /// Passes on everything still waiting (end of the file).
-    pub fn finish(&mut self, on_event: &mut impl FnMut(Event)) {
+    pub fn finish(&mut self, on_event: &mut impl Sink) {
         while !self.is_empty() {
             self.pop(on_event);
         }
@@ -348,7 +446,7 @@ impl Reorder {
         next.map(|pending| (pending.log_time, pending.position))
     }
 
-    fn pop(&mut self, on_event: &mut impl FnMut(Event)) {
+    fn pop(&mut self, on_event: &mut impl Sink) {
         let next = if self.run_first() {
             self.run.pop_front()
         } else {
@@ -356,7 +454,7 @@ impl Reorder {
         };
         if let Some(pending) = next {
             self.released_up_to = Some(pending.log_time);
-            on_event(pending.event);
+            on_event.event(pending.event);
         }
     }
 
@@ -394,6 +492,7 @@ mod tests {
                 event(time),
                 position as u64,
                 Unread::at(next_offset),
+                0,
                 &mut sink,
             ) {
                 refused.push(too_late.event.log_time);
@@ -403,33 +502,162 @@ mod tests {
         (released, refused)
     }
 
-    #[test]
-    fn the_window_reorders_within_it_and_refuses_beyond_it() {
-        let mut reorder = Reorder::new(Watermark::Window(10));
-        // 5 comes after 8 (within the window): placed. 45 moves the watermark to 35, which
-        // releases 30; 15 then arrives too late.
-        let (released, refused) = run(
-            &mut reorder,
-            &[(1, 0), (8, 0), (5, 0), (30, 0), (45, 0), (15, 0), (46, 0)],
-        );
-        assert_eq!(released, [1, 5, 8, 30, 45, 46]);
-        assert_eq!(refused, [15]);
+    /// Events and clock ticks, as a live replay's sink gets them.
+    #[derive(Default)]
+    struct Recorded {
+        events: Vec<(u16, LogTime)>,
+        clocks: Vec<LogTime>,
+    }
+
+    impl Sink for Recorded {
+        fn event(&mut self, event: Event) {
+            let channel = match event.kind {
+                EventKind::Topic { index, .. } => index as u16,
+                _ => u16::MAX,
+            };
+            self.events.push((channel, event.log_time));
+        }
+
+        fn clock(&mut self, now: LogTime) {
+            self.clocks.push(now);
+        }
+    }
+
+    /// Pushes `(channel, log_time)` in file order to a stream watermark with timeout `idle`; an
+    /// event carries its channel (as a topic index) so the sink can tell them apart. Returns the
+    /// sink and the refused `(channel, log_time)`s.
+    fn run_streams(idle: u64, input: &[(u16, LogTime)]) -> (Recorded, Vec<(u16, LogTime)>) {
+        let mut reorder = Reorder::new(Watermark::streams(idle));
+        let mut sink = Recorded::default();
+        let mut refused = Vec::new();
+        for (position, &(channel, log_time)) in input.iter().enumerate() {
+            let event = Event {
+                log_time,
+                kind: EventKind::Topic {
+                    index: i64::from(channel),
+                    question: String::new(),
+                },
+            };
+            let pushed = reorder.push(event, position as u64, Unread::at(0), channel, &mut sink);
+            if pushed.is_err() {
+                refused.push((channel, log_time));
+            }
+            sink.events.push((0, 0));
+        }
+        (sink, refused)
+    }
+
+    /// The sink's events between pushes: `released[k]` is what push k let go.
+    fn per_push(sink: &Recorded) -> Vec<Vec<(u16, LogTime)>> {
+        sink.events
+            .split(|&marker| marker == (0, 0))
+            .map(<[_]>::to_vec)
+            .collect()
     }
 
     #[test]
-    fn the_window_holds_back_only_the_window() {
-        let mut reorder = Reorder::new(Watermark::Window(10));
-        let mut released = Vec::new();
-        for (position, time) in [0u64, 5, 11, 12, 30].into_iter().enumerate() {
+    fn an_event_goes_once_every_live_stream_has_passed_it() {
+        // Idle timeout 10. Up to log time 10 (the first event's 0 plus 10) a stream not seen yet
+        // could still start, so nothing goes. At 11 (channel 1) both streams are live (channel
+        // 2 was last at 6, 6 + 10 ≥ 11): everything up to 6 + 1 goes. At 12 on channel 2 the
+        // slowest is channel 1 at 11: up to 12 goes, 12 included (channel 1's next message is
+        // later than 11, and later in the file). Channel 2 then steps back to 9, behind what
+        // went: refused.
+        let (sink, refused) = run_streams(
+            10,
+            &[
+                (1, 0),
+                (2, 0),
+                (1, 5),
+                (2, 6),
+                (1, 11),
+                (2, 12),
+                (1, 12),
+                (2, 9),
+            ],
+        );
+        let steps = per_push(&sink);
+        assert!(steps[..4].iter().all(Vec::is_empty));
+        assert_eq!(steps[4], [(1, 0), (2, 0), (1, 5), (2, 6)]);
+        assert_eq!(steps[5], [(1, 11), (2, 12)]);
+        assert_eq!(steps[6], [(1, 12)]);
+        assert_eq!(refused, [(2, 9)]);
+        // The clock: everything before 7, then 12, then 13 has gone.
+        assert_eq!(sink.clocks, [7, 12, 13]);
+    }
+
+    #[test]
+    fn a_stream_that_falls_silent_is_waited_for_only_until_the_idle_timeout() {
+        // Channel 2 is last heard at 1. At 11 it is still live (1 + 10 ≥ 11): only up to 2 goes.
+        // At 12 it is idle: channel 1 alone decides, everything goes. When channel 2 comes back
+        // at 8, behind what went, it is refused; at 20 it is a stream again and waits for
+        // channel 1 (at 12, live until 22), which lets it go at 23.
+        let (sink, refused) = run_streams(
+            10,
+            &[
+                (1, 0),
+                (2, 1),
+                (1, 5),
+                (1, 11),
+                (1, 12),
+                (2, 8),
+                (2, 20),
+                (1, 23),
+            ],
+        );
+        let steps = per_push(&sink);
+        assert_eq!(steps[3], [(1, 0), (2, 1)]);
+        assert_eq!(steps[4], [(1, 5), (1, 11), (1, 12)]);
+        assert_eq!(refused, [(2, 8)]);
+        assert!(steps[6].is_empty());
+        assert_eq!(steps[7], [(2, 20)]);
+    }
+
+    #[test]
+    fn each_participant_of_an_audio_channel_is_a_stream() {
+        // One audio channel carries p0 and p1 (each in log-time order, not the channel as a
+        // whole); a gaze channel is heard once, at 0. Idle timeout 100.
+        let audio = |log_time, participant| Event {
+            log_time,
+            kind: EventKind::Audio(crate::model::AudioFrame {
+                participant,
+                energy: -30.0,
+                pitch: None,
+                speaking: false,
+            }),
+        };
+        let gaze = Event {
+            log_time: 0,
+            kind: EventKind::RobotGaze { target: None },
+        };
+        let input = [
+            (2, gaze),
+            (1, audio(200, 0)),
+            (1, audio(200, 1)),
+            (1, audio(220, 0)),
+            (1, audio(220, 1)),
+        ];
+        let mut reorder = Reorder::new(Watermark::streams(100));
+        let mut released: Vec<Vec<LogTime>> = Vec::new();
+        for (position, (channel, event)) in input.into_iter().enumerate() {
+            let mut now = Vec::new();
             reorder
-                .push(event(time), position as u64, Unread::at(0), &mut |e| {
-                    released.push(e.log_time)
-                })
+                .push(
+                    event,
+                    position as u64,
+                    Unread::at(0),
+                    channel,
+                    &mut |e: Event| now.push(e.log_time),
+                )
                 .expect("in order");
+            released.push(now);
         }
-        // Latest 30, watermark 20: 0, 5, 11, 12 are out; 30 waits.
-        assert_eq!(released, [0, 5, 11, 12]);
-        assert_eq!(reorder.len(), 1);
+        // At 200 the start-up wait is over and the gaze stream idle: up to 200 goes. p0 at 220
+        // must wait for p1, still at 200; p1 at 220 lets both go.
+        assert_eq!(
+            released,
+            [vec![], vec![0, 200], vec![200], vec![], vec![220, 220]]
+        );
     }
 
     #[test]
@@ -456,18 +684,22 @@ mod tests {
             .enumerate()
         {
             reorder
-                .push(event(time), position as u64, Unread::at(chunk), &mut |e| {
-                    released.push(e.log_time)
-                })
+                .push(
+                    event(time),
+                    position as u64,
+                    Unread::at(chunk),
+                    0,
+                    &mut |e: Event| released.push(e.log_time),
+                )
                 .expect("in order");
             if time == 9 {
                 // Chunk 100 done: only chunks starting at 10 and 20 are unread.
-                reorder.release(200, &mut |e| released.push(e.log_time));
+                reorder.release(200, &mut |e: Event| released.push(e.log_time));
                 assert_eq!(released, [0, 9]);
             }
         }
         // Chunk 200 done: the last chunk starts at 20.
-        reorder.release(300, &mut |e| released.push(e.log_time));
+        reorder.release(300, &mut |e: Event| released.push(e.log_time));
         assert_eq!(released, [0, 9, 10, 19]);
         assert!(reorder.is_empty());
     }
@@ -483,18 +715,20 @@ mod tests {
         let mut chunk_end = None;
         for (position, &(time, end)) in input.iter().enumerate() {
             if chunk_end.is_some_and(|previous| previous != end) {
-                reorder.release(chunk_end.unwrap(), &mut |e| released.push(e.log_time));
+                reorder.release(chunk_end.unwrap(), &mut |e: Event| {
+                    released.push(e.log_time)
+                });
             }
             chunk_end = Some(end);
             let unread = Unread::after_chunk_in_order(end);
             reorder
-                .push(event(time), position as u64, unread, &mut |e| {
+                .push(event(time), position as u64, unread, 0, &mut |e: Event| {
                     released.push(e.log_time)
                 })
                 .expect("in order");
             most_waiting = most_waiting.max(reorder.len());
         }
-        reorder.finish(&mut |e| released.push(e.log_time));
+        reorder.finish(&mut |e: Event| released.push(e.log_time));
         (released, most_waiting)
     }
 
@@ -543,14 +777,14 @@ mod tests {
         let mut sink = |e: Event| released.push(e.log_time);
         for (position, time) in [5, 8, 7].into_iter().enumerate() {
             reorder
-                .push(event(time), position as u64, Unread::at(100), &mut sink)
+                .push(event(time), position as u64, Unread::at(100), 0, &mut sink)
                 .expect("in order");
         }
         reorder.release(200, &mut sink);
         for (position, time) in [(3, 7), (4, 9)] {
             let unread = Unread::after_chunk_in_order(300);
             reorder
-                .push(event(time), position, unread, &mut sink)
+                .push(event(time), position, unread, 0, &mut sink)
                 .expect("in order");
         }
         reorder.finish(&mut sink);
@@ -559,7 +793,7 @@ mod tests {
 
     #[test]
     fn ties_keep_file_order() {
-        let mut reorder = Reorder::new(Watermark::Window(100));
+        let mut reorder = Reorder::new(Watermark::streams(100));
         let mut released = Vec::new();
         let kinds = [
             EventKind::Topic {
@@ -574,12 +808,12 @@ mod tests {
         for (position, kind) in kinds.into_iter().enumerate() {
             let event = Event { log_time: 7, kind };
             reorder
-                .push(event, position as u64, Unread::at(0), &mut |e| {
+                .push(event, position as u64, Unread::at(0), 0, &mut |e: Event| {
                     released.push(e)
                 })
                 .expect("in order");
         }
-        reorder.finish(&mut |e| released.push(e));
+        reorder.finish(&mut |e: Event| released.push(e));
         let indexes: Vec<i64> = released
             .iter()
             .map(|e| match e.kind {
@@ -592,7 +826,7 @@ mod tests {
 
     #[test]
     fn stragglers_merge_with_the_run_in_log_time_then_file_order() {
-        let mut reorder = Reorder::new(Watermark::Window(u64::MAX));
+        let mut reorder = Reorder::new(Watermark::streams(u64::MAX));
         let mut released = Vec::new();
         // (log time, question) in file order; 3, 2 and the second 5 arrive late.
         let input = [
@@ -613,13 +847,13 @@ mod tests {
                 },
             };
             reorder
-                .push(event, position as u64, Unread::at(0), &mut |e| {
+                .push(event, position as u64, Unread::at(0), 0, &mut |e: Event| {
                     released.push(e)
                 })
                 .expect("nothing released yet");
         }
         assert_eq!(reorder.len(), 7);
-        reorder.finish(&mut |e| released.push(e));
+        reorder.finish(&mut |e: Event| released.push(e));
         let order: Vec<(LogTime, String)> = released
             .into_iter()
             .map(|e| match e.kind {
@@ -641,7 +875,7 @@ mod tests {
 
     #[test]
     fn an_equal_log_time_after_release_is_still_placed() {
-        let mut reorder = Reorder::new(Watermark::Window(0));
+        let mut reorder = Reorder::new(Watermark::streams(0));
         let (released, refused) = run(&mut reorder, &[(5, 0), (6, 0), (6, 0)]);
         assert_eq!(released, [5, 6, 6]);
         assert!(refused.is_empty());
@@ -649,7 +883,7 @@ mod tests {
 
     #[test]
     fn the_capacity_bounds_memory_and_later_stragglers_are_refused() {
-        let mut reorder = Reorder::with_capacity(Watermark::Window(u64::MAX), 2);
+        let mut reorder = Reorder::with_capacity(Watermark::streams(u64::MAX), 2);
         let (released, refused) = run(&mut reorder, &[(10, 0), (20, 0), (30, 0), (5, 0)]);
         assert_eq!(released, [10, 20, 30]);
         assert_eq!(refused, [5]);
@@ -701,12 +935,12 @@ mod tests {
                         log_time: time,
                         kind: EventKind::Topic { index: position as i64, question: String::new() },
                     };
-                    let pushed = reorder.push(event, position, unread, &mut |e| released.push(e));
+                    let pushed = reorder.push(event, position, unread, 0, &mut |e: Event| released.push(e));
                     proptest::prop_assert!(pushed.is_ok());
                 }
-                reorder.release(end, &mut |e| released.push(e));
+                reorder.release(end, &mut |e: Event| released.push(e));
             }
-            reorder.finish(&mut |e| released.push(e));
+            reorder.finish(&mut |e: Event| released.push(e));
             expected.sort_unstable();
             let got: Vec<(u64, u64)> = released
                 .iter()
@@ -770,7 +1004,7 @@ mod tests {
                     Unread::at(rank)
                 };
                 for (position, &time) in (first + 1..).zip(times) {
-                    let pushed = reorder.push(tagged(time, position), position, unread, &mut |e| {
+                    let pushed = reorder.push(tagged(time, position), position, unread, 0, &mut |e: Event| {
                         released.push(key(e))
                     });
                     proptest::prop_assert!(pushed.is_ok());
@@ -780,9 +1014,9 @@ mod tests {
                         reorder.len()
                     );
                 }
-                reorder.release(rank + 1, &mut |e| released.push(key(e)));
+                reorder.release(rank + 1, &mut |e: Event| released.push(key(e)));
             }
-            reorder.finish(&mut |e| released.push(key(e)));
+            reorder.finish(&mut |e: Event| released.push(key(e)));
             let mut expected: Vec<(u64, u64)> = chunks
                 .iter()
                 .flat_map(|(times, _, first)| (first + 1..).zip(times).map(|(p, &t)| (t, p)))

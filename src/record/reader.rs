@@ -52,8 +52,9 @@
 
 use super::channels::ChannelStats;
 use super::framing::{Framer, MAGIC_LEN};
+use super::live::{self, Follow, LiveFile};
 use super::metadata;
-use super::order::{Watermark, REORDER_WINDOW_NS};
+use super::order::{Sink, Watermark, STREAM_IDLE_NS};
 use super::replay::Pass;
 use super::schema::SESSION_METADATA;
 use super::summary::{self, SummaryFacts};
@@ -63,10 +64,31 @@ use super::{Diagnostic, DiagnosticKind, Diagnostics};
 use crate::model::{Event, LogTime, SessionInfo};
 use serde::Serialize;
 use std::fs::File;
-use std::io::Read;
+use std::io::{Read, Seek};
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
+
+/// A replay's sink, counting the events passed on.
+struct Counted<S> {
+    sink: S,
+    used: u64,
+    first_event_time: Option<LogTime>,
+    last_event_time: Option<LogTime>,
+}
+
+impl<S: Sink> Sink for Counted<S> {
+    fn event(&mut self, event: Event) {
+        self.used += 1;
+        self.first_event_time.get_or_insert(event.log_time);
+        self.last_event_time = Some(event.log_time);
+        self.sink.event(event);
+    }
+
+    fn clock(&mut self, now: LogTime) {
+        self.sink.clock(now);
+    }
+}
 
 /// Where a recording's session facts (its id and roster) come from.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -94,6 +116,8 @@ pub struct Recording {
     diagnostics: Diagnostics,
     /// The topic map that routes the topics it names, if one was given.
     map: Option<Arc<TopicMap>>,
+    /// How the file is followed while it is written (`Recording::open_live`).
+    follow: Option<Follow>,
 }
 
 /// What a replay read.
@@ -145,6 +169,7 @@ impl Recording {
             open_diagnostics: Diagnostics::new(),
             diagnostics: Diagnostics::new(),
             map: None,
+            follow: None,
         };
         let mut magic = [0u8; MAGIC_LEN as usize];
         if file_len < MAGIC_LEN {
@@ -198,6 +223,49 @@ impl Recording {
         Ok(recording)
     }
 
+    /// Opens a file that may still be being written (or not yet created: it is waited for as long
+    /// as the idle timeout), to be followed: it is read linearly from
+    /// its start (a file being written has no summary yet), each read at its end waiting for it
+    /// to grow (`live`), and the session facts are those of the first `tgm.session` record.
+    /// Events are ordered by the stream watermark with `follow`'s stream idle timeout.
+    pub fn open_live(path: &Path, follow: Follow) -> std::io::Result<Recording> {
+        live::wait_for_file(path, &follow)?;
+        require_regular_file(path)?;
+        let mut file = LiveFile::open(path, &follow)?;
+        let mut recording = Recording {
+            path: path.to_path_buf(),
+            name: path.display().to_string(),
+            is_mcap: false,
+            session: None,
+            facts: SummaryFacts::default(),
+            open_diagnostics: Diagnostics::new(),
+            diagnostics: Diagnostics::new(),
+            map: None,
+            follow: Some(follow),
+        };
+        let mut magic = Vec::with_capacity(MAGIC_LEN as usize);
+        (&mut file).take(MAGIC_LEN).read_to_end(&mut magic)?;
+        if magic.len() < MAGIC_LEN as usize {
+            let detail = format!(
+                "the file holds {} bytes and stopped growing: too short to be MCAP",
+                magic.len()
+            );
+            recording.report(DiagnosticKind::NotMcap, detail);
+        } else if magic != mcap::MAGIC {
+            recording.report(
+                DiagnosticKind::NotMcap,
+                "the file does not start with the MCAP magic".into(),
+            );
+        } else {
+            recording.is_mcap = true;
+            let mut found = Vec::new();
+            scan_for_session(file, &mut found)?;
+            recording.session = recording.session_from(found, "in the data section");
+        }
+        recording.diagnostics = recording.open_diagnostics.clone();
+        Ok(recording)
+    }
+
     /// `None` when metadata is missing or unusable (a Fatal diagnostic has been recorded).
     pub fn session(&self) -> Option<&SessionInfo> {
         self.session.as_ref()
@@ -207,17 +275,24 @@ impl Recording {
     /// calling `on_event`. Bad messages are skipped and counted in the diagnostics; nothing
     /// panics or aborts. Without a session nothing is decoded, but channels are still counted.
     /// Each replay reads the file again and replaces the previous replay's diagnostics.
-    pub fn replay(&mut self, mut on_event: impl FnMut(Event)) -> ReplayStats {
-        let mut used = 0u64;
-        let mut first_event_time = None;
-        let mut last_event_time = None;
-        let mut counted = |event: Event| {
-            used += 1;
-            first_event_time.get_or_insert(event.log_time);
-            last_event_time = Some(event.log_time);
-            on_event(event);
+    pub fn replay(&mut self, on_event: impl FnMut(Event)) -> ReplayStats {
+        self.replay_to(on_event)
+    }
+
+    /// [`Recording::replay`] into a [`Sink`], which also hears the clock of the stream watermark
+    /// (a file without a chunk index).
+    pub fn replay_to(&mut self, on_event: impl Sink) -> ReplayStats {
+        let mut counted = Counted {
+            sink: on_event,
+            used: 0,
+            first_event_time: None,
+            last_event_time: None,
         };
         let start_time_order = summary::start_time_order(&self.facts);
+        let stream_idle = self
+            .follow
+            .as_ref()
+            .map_or(STREAM_IDLE_NS, |follow| follow.stream_idle_ns);
         let watermark = match &start_time_order {
             // Chunk `rank` of the reading order is at place `rank`.
             Some(order) => Watermark::in_start_time_order(order.iter().map(|read| {
@@ -226,7 +301,7 @@ impl Recording {
                     read.position_before.saturating_add(1),
                 )
             })),
-            None if self.facts.chunks.is_empty() => Watermark::Window(REORDER_WINDOW_NS),
+            None if self.facts.chunks.is_empty() => Watermark::streams(stream_idle),
             None => Watermark::from_chunks(
                 self.facts
                     .chunks
@@ -241,7 +316,12 @@ impl Recording {
             watermark,
         );
         pass.learn_summary(&self.facts);
-        if self.is_mcap {
+        if let (true, Some(follow)) = (self.is_mcap, &self.follow) {
+            match LiveFile::open(&self.path, follow) {
+                Ok(file) => pass.read_file(file, &self.facts, &mut counted),
+                Err(error) => pass.unreadable(&error),
+            }
+        } else if self.is_mcap {
             match (File::open(&self.path), &start_time_order) {
                 (Ok(file), Some(order)) => pass.read_chunks_in_order(file, order, &mut counted),
                 (Ok(file), None) => pass.read_file(file, &self.facts, &mut counted),
@@ -253,9 +333,9 @@ impl Recording {
         self.diagnostics.merge(diagnostics);
         ReplayStats {
             messages_read,
-            messages_used: used,
-            first_event_time,
-            last_event_time,
+            messages_used: counted.used,
+            first_event_time: counted.first_event_time,
+            last_event_time: counted.last_event_time,
             channels,
         }
     }
@@ -327,13 +407,23 @@ impl Recording {
         } else {
             "in the data section"
         };
+        Ok(self.session_from(found, how))
+    }
+
+    /// The session of the `tgm.session` records `found` (looked for `how`): the first, if it is
+    /// usable and every other agrees with it.
+    fn session_from(
+        &mut self,
+        found: Vec<Result<SessionInfo, metadata::RosterProblem>>,
+        how: &str,
+    ) -> Option<SessionInfo> {
         let mut records = found.into_iter();
         let Some(first) = records.next() else {
             self.report(
                 DiagnosticKind::MissingSessionMetadata,
                 format!("no {SESSION_METADATA} metadata record {how}"),
             );
-            return Ok(None);
+            return None;
         };
         let session = match first {
             Ok(session) => session,
@@ -342,7 +432,7 @@ impl Recording {
                     DiagnosticKind::BadRoster,
                     format!("{SESSION_METADATA}: {problem}"),
                 );
-                return Ok(None);
+                return None;
             }
         };
         if records.any(|other| other.as_ref() != Ok(&session)) {
@@ -350,9 +440,9 @@ impl Recording {
                 DiagnosticKind::BadRoster,
                 format!("the file holds several {SESSION_METADATA} records that disagree"),
             );
-            return Ok(None);
+            return None;
         }
-        Ok(Some(session))
+        Some(session)
     }
 }
 
@@ -407,7 +497,7 @@ fn is_lfs_pointer(file: &mut File) -> std::io::Result<bool> {
 /// Scans top-level records up to the first `tgm.session` metadata record. Damage stops the scan
 /// quietly: the replay reports it.
 fn scan_for_session(
-    file: File,
+    file: impl Read + Seek,
     found: &mut Vec<Result<SessionInfo, metadata::RosterProblem>>,
 ) -> std::io::Result<()> {
     let mut framer = Framer::from_start(file, false)?;

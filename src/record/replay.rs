@@ -7,12 +7,12 @@ use super::chunk::{self, ChunkDecoder, ChunkProblem, Extent};
 use super::delivery::Delivery;
 use super::diagnostics::Reporter;
 use super::framing::{FrameError, Framer, MAX_RECORD_BYTES};
-use super::order::{Unread, Watermark};
+use super::order::{Sink, Unread, Watermark};
 use super::summary::{ChunkToRead, SummaryFacts};
 use super::topic_map::TopicMap;
 use super::wire::{self, op};
 use super::{DiagnosticKind, Diagnostics};
-use crate::model::{Event, SessionInfo};
+use crate::model::SessionInfo;
 use std::fs::File;
 use std::io::{Read, Seek, SeekFrom};
 use std::ops::ControlFlow;
@@ -89,11 +89,11 @@ impl<'a> Pass<'a> {
         );
     }
 
-    pub(super) fn read_file(
+    pub(super) fn read_file<R: Read + Seek>(
         &mut self,
-        file: File,
+        file: R,
         facts: &SummaryFacts,
-        on_event: &mut impl FnMut(Event),
+        on_event: &mut impl Sink,
     ) {
         let mut framer = match Framer::from_start(file, true) {
             Ok(framer) => framer,
@@ -139,7 +139,7 @@ impl<'a> Pass<'a> {
         &mut self,
         mut file: File,
         order: &[ChunkToRead],
-        on_event: &mut impl FnMut(Event),
+        on_event: &mut impl Sink,
     ) {
         for (rank, to_read) in (0u64..).zip(order) {
             let chunk = &to_read.chunk;
@@ -221,12 +221,12 @@ impl<'a> Pass<'a> {
     }
 
     /// Reports why the framing stopped; returns where to resume, if anywhere.
-    fn frame_error(
+    fn frame_error<R: Read + Seek>(
         &mut self,
         error: FrameError,
         facts: &SummaryFacts,
-        framer: &mut Framer,
-        on_event: &mut impl FnMut(Event),
+        framer: &mut Framer<R>,
+        on_event: &mut impl Sink,
     ) -> Option<u64> {
         let (failed_at, detail) = match error {
             FrameError::UnexpectedEnd { offset, present } if !facts.has_footer => {
@@ -280,12 +280,12 @@ impl<'a> Pass<'a> {
     }
 
     /// The file ends `present` bytes into the record at `offset`: salvage what is complete.
-    fn truncated(
+    fn truncated<R: Read + Seek>(
         &mut self,
         offset: u64,
         present: u64,
-        framer: &mut Framer,
-        on_event: &mut impl FnMut(Event),
+        framer: &mut Framer<R>,
+        on_event: &mut impl Sink,
     ) {
         let read_before = self.delivery.messages_read;
         let mut what = String::from("a record");
@@ -321,13 +321,7 @@ impl<'a> Pass<'a> {
         );
     }
 
-    fn top_level(
-        &mut self,
-        opcode: u8,
-        body: &[u8],
-        offset: u64,
-        on_event: &mut impl FnMut(Event),
-    ) {
+    fn top_level(&mut self, opcode: u8, body: &[u8], offset: u64, on_event: &mut impl Sink) {
         // The summary section repeats schemas and channels; the data section has them all.
         if self.data_end_seen {
             return;
@@ -412,7 +406,7 @@ impl<'a> Pass<'a> {
         offset: u64,
         place: Place,
         extent: Extent,
-        on_event: &mut impl FnMut(Event),
+        on_event: &mut impl Sink,
     ) {
         let read_before = self.delivery.messages_read;
         let mut seen = self
@@ -537,13 +531,7 @@ impl<'a> Pass<'a> {
         }
     }
 
-    fn message(
-        &mut self,
-        body: &[u8],
-        offset: u64,
-        unread: Unread,
-        on_event: &mut impl FnMut(Event),
-    ) {
+    fn message(&mut self, body: &[u8], offset: u64, unread: Unread, on_event: &mut impl Sink) {
         let record = match wire::message(body) {
             Ok(record) => record,
             Err(error) => {
@@ -559,7 +547,7 @@ impl<'a> Pass<'a> {
     pub(super) fn finish(
         mut self,
         is_mcap: bool,
-        on_event: &mut impl FnMut(Event),
+        on_event: &mut impl Sink,
     ) -> (Vec<ChannelStats>, u64, Diagnostics) {
         self.delivery.finish(on_event);
         self.check_statistics();
