@@ -23,6 +23,7 @@ const AFTER_HELP: &str = concat!(
   tgm export legacy dataset -o legacy-csv --variant who
   tgm split dataset --scheme paper --seed 1
   tgm stats dataset
+  tgm replay sims/sim-s0-g3.mcap --speed 1
 
 `tgm COMMAND --help` describes each command, with its examples.
 
@@ -84,6 +85,9 @@ enum Command {
     /// Each recording with the pipeline's results as topics of their own, for Foxglove.
     #[command(after_help = commands::overlay::AFTER_HELP)]
     Overlay(commands::overlay::Args),
+    /// Replay a recording (or follow one being written) decision by decision, as a robot would.
+    #[command(after_help = commands::replay::AFTER_HELP)]
+    Replay(commands::replay::Args),
     /// Energy, F0 and voice activity, every 10 ms, from close-talk microphones' WAV files.
     #[command(after_help = commands::audio::AFTER_HELP)]
     Audio(commands::audio::Args),
@@ -125,6 +129,7 @@ fn main() -> ExitCode {
         Command::Stats(args) => commands::stats::run(args),
         Command::Report(args) => commands::report::run(args),
         Command::Overlay(args) => commands::overlay::run(args),
+        Command::Replay(args) => commands::replay::run(args),
         Command::Audio(args) => commands::audio::run(args),
     };
     match result {

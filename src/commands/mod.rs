@@ -75,6 +75,7 @@ pub mod import;
 pub mod inspect;
 pub mod merge;
 pub mod overlay;
+pub mod replay;
 pub mod report;
 pub mod simulate;
 pub mod split;

@@ -6,7 +6,7 @@
 //!
 //! The summary is trusted only as far as it checks out: its CRC must match, every offset must lie
 //! inside the file, and anything that does not fit is reported and ignored (the reader then falls
-//! back to a linear scan and a bounded reorder window).
+//! back to a linear scan ordered by the stream watermark, `order`).
 
 use super::framing::{MAGIC_LEN, MAX_RECORD_BYTES};
 use super::wire::{self, op};
