@@ -5,13 +5,12 @@
 //! and ends once it has not grown for `--idle-timeout`. The line format is `tgm-replay/1`
 //! (README: JSON outputs).
 
-use super::arguments;
-use anyhow::{Context, Result};
+use super::arguments::{self, open_recording, ReplayArgs};
+use anyhow::{bail, Context, Result};
 use serde::Serialize;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 use tgm::annotate::{annotate_graph, PitchMean, Rule};
-use tgm::config::{DecisionSource, PipelineConfig};
 use tgm::dataset::tables::{reason_name, ROBOT_WHO_GROUP};
 use tgm::features::{DecisionGraph, LoggedAction};
 use tgm::model::{Addressee, Event, LogTime, SessionInfo};
@@ -69,25 +68,11 @@ pub struct Args {
     /// that lag behind each other; each decision may wait that long for a topic that just spoke.
     #[arg(long, default_value_t = 0.1, value_name = "SECONDS", value_parser = arguments::seconds)]
     stream_timeout: f64,
-    /// The annotation rule of the heuristic's labels.
-    #[arg(long, value_enum, default_value_t = Rule::BrainstormV1)]
-    rule: Rule,
-    /// Pitch threshold theta, any finite number (default: the running mean of `pitch_mean` over
-    /// the node rows so far, which at the end is the theta `tgm convert` takes for this file).
-    #[arg(long, allow_hyphen_values = true, value_name = "THETA", value_parser = arguments::finite)]
-    pitch_threshold: Option<f64>,
-    /// Where decision points come from.
-    #[arg(long, value_enum, default_value_t = DecisionSource::Logged)]
-    decision_points: DecisionSource,
-    /// Frames per second of the frame grid, 0.1 to 100.
-    #[arg(long, default_value_t = 10.0, value_name = "HZ", value_parser = arguments::frame_rate)]
-    frame_rate: f64,
-    /// Seconds after which a head pose counts as not tracked, 0 to 60.
-    #[arg(long, default_value_t = 0.5, value_name = "SECONDS", value_parser = arguments::seconds)]
-    head_pose_staleness: f64,
-    /// Seconds of pause before a new speaker makes a speech-derived decision point, 0 to 60.
-    #[arg(long, default_value_t = 1.0, value_name = "SECONDS", value_parser = arguments::seconds)]
-    min_pause: f64,
+    /// The topic map and the pipeline's options, as `tgm convert` has them (`--pitch-threshold`
+    /// by default: the running mean of `pitch_mean` over the node rows so far, which at the end
+    /// is the theta `tgm convert` takes for this file).
+    #[command(flatten)]
+    replay: ReplayArgs,
 }
 
 pub fn run(args: Args) -> Result<Outcome> {
@@ -105,25 +90,24 @@ pub fn run(args: Args) -> Result<Outcome> {
     } else {
         super::shown(&args.file)
     };
-    let opened = if args.follow || stdin {
-        Recording::open_live(
-            &path,
-            Follow {
-                idle: Duration::from_secs_f64(args.idle_timeout),
-                stream_idle_ns: (args.stream_timeout * 1e9).round() as u64,
-                closed: spool.as_ref().map(StdinSpool::closed),
-            },
-        )
+    let map = args.replay.read_map()?;
+    let mut recording = if args.follow || stdin {
+        if map.is_some() {
+            // A map is checked against the file's channels before any work, which a file still
+            // being written does not have yet.
+            bail!("--map is not read with --follow or stdin yet: replay the finished file");
+        }
+        let follow = Follow {
+            idle: Duration::from_secs_f64(args.idle_timeout),
+            stream_idle_ns: (args.stream_timeout * 1e9).round() as u64,
+            closed: spool.as_ref().map(StdinSpool::closed),
+        };
+        Recording::open_live(&path, follow).with_context(|| format!("opening {shown}"))?
     } else {
-        Recording::open(&path)
+        open_recording(&path, map.as_ref())?.1
     };
-    let mut recording = opened.with_context(|| format!("opening {shown}"))?;
-    let config = PipelineConfig {
-        frame_rate: args.frame_rate,
-        head_pose_staleness: args.head_pose_staleness,
-        decision_points: args.decision_points,
-        min_pause: args.min_pause,
-    };
+    let pipeline = &args.replay.pipeline;
+    let config = pipeline.config();
     let mut replayer = Replayer {
         state: recording
             .session()
@@ -132,8 +116,8 @@ pub fn run(args: Args) -> Result<Outcome> {
         printer: Printer {
             json: args.json,
             session: recording.session().cloned(),
-            rule: args.rule,
-            given_theta: args.pitch_threshold,
+            rule: pipeline.rule,
+            given_theta: pipeline.pitch_threshold,
             pitch_mean: PitchMean::default(),
             latest: None,
             start: None,
