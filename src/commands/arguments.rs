@@ -11,9 +11,6 @@ pub const FRAME_RATE_HZ: (f64, f64) = (0.1, 100.0);
 /// `--head-pose-staleness` and `--min-pause`, in seconds.
 pub const SECONDS: (f64, f64) = (0.0, 60.0);
 
-/// `tgm replay --idle-timeout`, in seconds: at least one poll of the file (10 ms), at most a day.
-pub const IDLE_SECONDS: (f64, f64) = (0.01, 86_400.0);
-
 /// Simulated session length and mean topic length, in minutes: more than 0, at most a day.
 pub const MAX_MINUTES: f64 = 1440.0;
 
@@ -54,10 +51,6 @@ pub fn frame_rate(text: &str) -> Result<f64, String> {
 
 pub fn seconds(text: &str) -> Result<f64, String> {
     within(text, SECONDS, "s")
-}
-
-pub fn idle_seconds(text: &str) -> Result<f64, String> {
-    within(text, IDLE_SECONDS, "s")
 }
 
 pub fn f0_min(text: &str) -> Result<f64, String> {
@@ -202,9 +195,6 @@ mod tests {
         for bad in ["0", "-1", "1441", "NaN"] {
             assert!(minutes(bad).is_err(), "{bad:?}");
         }
-        assert_eq!(idle_seconds("0.01"), Ok(0.01));
-        assert_eq!(idle_seconds("86400"), Ok(86_400.0));
-        assert!(idle_seconds("0").is_err());
         assert_eq!(f0_min("20"), Ok(20.0));
         assert_eq!(f0_max("2000"), Ok(2000.0));
         for bad in ["19.9", "1001", "NaN"] {

@@ -21,6 +21,19 @@ use tgm::record::{Recording, Severity};
 use tgm::session::{SessionOutput, SessionState};
 use tgm::status::Outcome;
 
+/// `--idle-timeout`, in seconds: at least one poll of the file (10 ms), at most a day.
+const IDLE_SECONDS: (f64, f64) = (0.01, 86_400.0);
+
+fn idle_seconds(text: &str) -> Result<f64, String> {
+    let value = arguments::finite(text)?;
+    let (low, high) = IDLE_SECONDS;
+    if (low..=high).contains(&value) {
+        Ok(value)
+    } else {
+        Err(format!("must be from {low} to {high} s, not {text}"))
+    }
+}
+
 /// The line format's version: goes up whenever a field changes meaning or goes away.
 const FORMAT: &str = "tgm-replay/1";
 
@@ -60,8 +73,7 @@ pub struct Args {
     json: bool,
     /// With --follow: seconds without growth after which the file counts as finished, 0.01 to
     /// 86400.
-    #[arg(long, default_value_t = 10.0, value_name = "SECONDS",
-          value_parser = arguments::idle_seconds)]
+    #[arg(long, default_value_t = 10.0, value_name = "SECONDS", value_parser = idle_seconds)]
     idle_timeout: f64,
     /// With --follow: seconds of log time a topic (or a participant's audio) may fall silent
     /// and still be waited for before later events go on, 0 to 60. Longer tolerates writers
@@ -552,4 +564,18 @@ struct EndLine<'a> {
     theta: Option<f64>,
     outcome: &'static str,
     diagnostics: Vec<&'a DiagnosticSummary>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_idle_timeout_is_from_one_poll_to_a_day() {
+        assert_eq!(idle_seconds("0.01"), Ok(0.01));
+        assert_eq!(idle_seconds("86400"), Ok(86_400.0));
+        for bad in ["0", "0.009", "86401", "NaN", "-1", "ten"] {
+            assert!(idle_seconds(bad).is_err(), "{bad:?}");
+        }
+    }
 }
