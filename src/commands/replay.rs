@@ -128,8 +128,8 @@ pub fn run(args: Args) -> Result<Outcome> {
         printer: Printer {
             json: args.json,
             session: recording.session().cloned(),
-            rule: pipeline.rule,
-            given_theta: pipeline.pitch_threshold,
+            rule: args.replay.labels.rule,
+            given_theta: args.replay.labels.pitch_threshold,
             pitch_mean: PitchMean::default(),
             latest: None,
             start: None,
