@@ -27,10 +27,13 @@ What it does (issue 7):
 `target/bench/BENCHMARKS.quick.md` unless `--out` says otherwise, so quick numbers never pose as
 the benchmark. `--only audio` measures step 6 alone and writes its section to
 `target/bench/BENCHMARKS.audio.md`; `--only main` measures the main corpus alone (throughput, the
-two-job speed-up) into `target/bench/BENCHMARKS.main.md`. Standard library only.
+two-job speed-up, sharded conversion and merge) into `target/bench/BENCHMARKS.main.md`;
+`--only live` measures `tgm replay --follow`'s latency into `target/bench/BENCHMARKS.live.md`
+(needs Python's `mcap`). Standard library only.
 """
 
 import argparse
+import concurrent.futures
 import array
 import datetime
 import hashlib
@@ -953,6 +956,10 @@ def render(results):
             f"{counts['convert_long'] / messages[long]:,.0f} | |",
         ]
 
+    if results.get("shards"):
+        lines += ["", "### Sharded conversion and merge (main corpus; issue 15)", "",
+                  *render_shards(results["shards"], main)]
+
     readers = results["readers"]
     lines += [
         "",
@@ -1118,7 +1125,7 @@ def main():
                         help="report file (default BENCHMARKS.md, quick: target/bench/...)")
     parser.add_argument("--from-results", type=pathlib.Path,
                         help="measure nothing: render the report from a results.json")
-    parser.add_argument("--only", choices=["audio", "main"],
+    parser.add_argument("--only", choices=["audio", "main", "live"],
                         help="measure one section alone (report: target/bench/BENCHMARKS.audio.md)")
     args = parser.parse_args()
 
@@ -1140,6 +1147,9 @@ def main():
     if args.only == "main":
         measure_main_only(profile, args)
         return
+    if args.only == "live":
+        measure_live_only(args)
+        return
     out = args.out or (TARGET / "bench" / "BENCHMARKS.quick.md" if args.quick
                        else ROOT / "BENCHMARKS.md")
     try:
@@ -1160,6 +1170,7 @@ def main():
             converter = Converter(pathlib.Path(scratch))
             results = {"profile": profile, "tgm_version": version}
             results["main"] = measure_main(profile, main_corpus, converter)
+            results["shards"] = measure_shards(profile, main_corpus["files"], pathlib.Path(scratch))
             results["readers"] = measure_readers(profile, main_corpus)
             by_length = dict(length_corpora)
             results["memory"] = []
@@ -1255,7 +1266,7 @@ def render_shards(shards, main, corpus_sessions=10_000, workers=100):
     per-session cost (one job's CPU time per session)."""
     sessions = shards["sessions"]
     lines = [
-        "Sharded (`convert --shard K/N` then `tgm merge`), same corpus:",
+        "`convert --shard K/N` then `tgm merge`:",
         "",
         "| shards | shards' wall time | merge wall time | merge share of the work | sessions/s |",
         "|---|---|---|---|---|",
@@ -1280,6 +1291,74 @@ def render_shards(shards, main, corpus_sessions=10_000, workers=100):
         "(it reads every part once more to label it).",
     ]
     return lines
+
+
+def follow_while_written(source, destination, layout):
+    """`tgm replay --follow` of `destination` while tests/python/live_writer.py writes `source`
+    into it in real time; each decision line's latency in ms: from the wall-clock moment its log
+    time came at the writer to the moment the line was read."""
+    writer = subprocess.Popen(
+        [sys.executable, str(ROOT / "tests/python/live_writer.py"), str(source), str(destination),
+         layout, "60"], stdout=subprocess.PIPE, text=True)
+    replay = subprocess.Popen(
+        [str(TGM), "replay", str(destination), "--follow", "--json", "--speed", "1",
+         "--idle-timeout", "10"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    timed = [(time.time(), json.loads(line)) for line in replay.stdout]
+    replay.wait()
+    start = json.loads(writer.stdout.readline())
+    writer.wait()
+    if replay.returncode != 0 or writer.returncode != 0:
+        raise BenchError(f"replay --follow of a {layout} file: exit {replay.returncode}")
+    return [(read_at - (start["wall_start"] + (line["log_time"] - start["log_start"]) / 1e9))
+            * 1e3 for read_at, line in timed if line.get("kind") == "decision"]
+
+
+def measure_live_only(args):
+    """`--only live`: the latency of `tgm replay --follow` on the three bundled fixtures written
+    in real time by Python's `mcap` writer, unchunked and in 2 KiB chunks (the three files of a
+    layout at once: a minute of real time per layout)."""
+    out = args.out or TARGET / "bench" / "BENCHMARKS.live.md"
+    try:
+        build(args.no_build)
+        load_before = " ".join(pathlib.Path("/proc/loadavg").read_text().split()[:3])
+        latencies = {}
+        with tempfile.TemporaryDirectory(prefix="tgm-bench-") as scratch:
+            for layout in ("unchunked", "2048"):
+                print(f"live: three fixtures written {layout}, followed", flush=True)
+                with concurrent.futures.ThreadPoolExecutor(3) as pool:
+                    runs = pool.map(
+                        lambda name: follow_while_written(
+                            ROOT / "fixtures" / f"{name}.mcap",
+                            pathlib.Path(scratch) / f"{name}-{layout}.mcap", layout),
+                        ("dyad", "triad", "group4"))
+                    latencies[layout] = sorted(value for run in runs for value in run)
+        load_after = " ".join(pathlib.Path("/proc/loadavg").read_text().split()[:3])
+        info = machine()
+    except (BenchError, subprocess.CalledProcessError, OSError, ValueError) as error:
+        sys.exit(f"bench: {error}")
+    lines = [
+        f"Measured {info['date']} at commit `{info['commit']}`, `--only live`: the release "
+        "binary's `tgm replay --follow --speed 1` on the three bundled fixtures, each written in "
+        "real time by Python's `mcap` writer (tests/python/live_writer.py); latency from the "
+        "moment a decision's log time came at the writer to the moment its line was read.",
+        "",
+        f"Machine: {info['nproc']} CPUs ({info['cpu']}); load average {load_before} before, "
+        f"{load_after} after.",
+        "",
+        "| layout | decisions | median | worst | goal: within one frame (100 ms) |",
+        "|---|---|---|---|---|",
+    ]
+    for layout, values in latencies.items():
+        median = statistics.median(values)
+        worst = values[-1]
+        name = "unchunked" if layout == "unchunked" else f"chunks of {int(layout) // 1024} KiB"
+        lines.append(f"| {name} | {len(values)} | {median:.0f} ms | {worst:.0f} ms | "
+                     f"{verdict(worst <= 100)} |")
+    report = "\n".join(lines) + "\n"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(report)
+    print(report)
+    print(f"wrote {out}")
 
 
 def measure_audio_only(profile, args):
