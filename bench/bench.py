@@ -1295,22 +1295,33 @@ def render_shards(shards, main, corpus_sessions=10_000, workers=100):
 
 def follow_while_written(source, destination, layout):
     """`tgm replay --follow` of `destination` while tests/python/live_writer.py writes `source`
-    into it in real time; each decision line's latency in ms: from the wall-clock moment its log
-    time came at the writer to the moment the line was read."""
+    into it in real time. Per decision line, two latencies in ms, to the moment the line was
+    read: from the wall-clock moment its log time came at the writer, and from the moment the
+    message was in the file (later, in chunks: a message is written with its chunk)."""
     writer = subprocess.Popen(
         [sys.executable, str(ROOT / "tests/python/live_writer.py"), str(source), str(destination),
-         layout, "60"], stdout=subprocess.PIPE, text=True)
+         layout, "60", "--growth"], stdout=subprocess.PIPE, text=True)
     replay = subprocess.Popen(
         [str(TGM), "replay", str(destination), "--follow", "--json", "--speed", "1",
          "--idle-timeout", "10"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
-    timed = [(time.time(), json.loads(line)) for line in replay.stdout]
-    replay.wait()
-    start = json.loads(writer.stdout.readline())
+    # The writer's lines are read on a thread of their own, so its pipe never fills and blocks it.
+    with concurrent.futures.ThreadPoolExecutor(1) as pool:
+        written = pool.submit(lambda: [json.loads(line) for line in writer.stdout])
+        timed = [(time.time(), json.loads(line)) for line in replay.stdout]
+        replay.wait()
+        writer_lines = written.result()
     writer.wait()
     if replay.returncode != 0 or writer.returncode != 0:
         raise BenchError(f"replay --follow of a {layout} file: exit {replay.returncode}")
-    return [(read_at - (start["wall_start"] + (line["log_time"] - start["log_start"]) / 1e9))
-            * 1e3 for read_at, line in timed if line.get("kind") == "decision"]
+    start, growth = writer_lines[0], writer_lines[1:]
+    latencies = []
+    for read_at, line in timed:
+        if line.get("kind") != "decision":
+            continue
+        due = start["wall_start"] + (line["log_time"] - start["log_start"]) / 1e9
+        readable = next(g["readable_at"] for g in growth if g["through"] >= line["log_time"])
+        latencies.append(((read_at - due) * 1e3, (read_at - max(due, readable)) * 1e3))
+    return latencies
 
 
 def measure_live_only(args):
@@ -1331,7 +1342,7 @@ def measure_live_only(args):
                             ROOT / "fixtures" / f"{name}.mcap",
                             pathlib.Path(scratch) / f"{name}-{layout}.mcap", layout),
                         ("dyad", "triad", "group4"))
-                    latencies[layout] = sorted(value for run in runs for value in run)
+                    latencies[layout] = [value for run in runs for value in run]
         load_after = " ".join(pathlib.Path("/proc/loadavg").read_text().split()[:3])
         info = machine()
     except (BenchError, subprocess.CalledProcessError, OSError, ValueError) as error:
@@ -1339,21 +1350,25 @@ def measure_live_only(args):
     lines = [
         f"Measured {info['date']} at commit `{info['commit']}`, `--only live`: the release "
         "binary's `tgm replay --follow --speed 1` on the three bundled fixtures, each written in "
-        "real time by Python's `mcap` writer (tests/python/live_writer.py); latency from the "
-        "moment a decision's log time came at the writer to the moment its line was read.",
+        "real time by Python's `mcap` writer (tests/python/live_writer.py); latency to the moment "
+        "a decision's line was read, from the moment its log time came at the writer, and from "
+        "the moment its message was in the file (in chunks, when its chunk was written out).",
         "",
         f"Machine: {info['nproc']} CPUs ({info['cpu']}); load average {load_before} before, "
         f"{load_after} after.",
         "",
-        "| layout | decisions | median | worst | goal: within one frame (100 ms) |",
-        "|---|---|---|---|---|",
+        "| layout | decisions | from the log time: median | worst | from the message in the file: "
+        "median | worst | goal: within one frame (100 ms) of the message |",
+        "|---|---|---|---|---|---|---|",
     ]
     for layout, values in latencies.items():
-        median = statistics.median(values)
-        worst = values[-1]
+        from_log = sorted(value[0] for value in values)
+        from_file = sorted(value[1] for value in values)
         name = "unchunked" if layout == "unchunked" else f"chunks of {int(layout) // 1024} KiB"
-        lines.append(f"| {name} | {len(values)} | {median:.0f} ms | {worst:.0f} ms | "
-                     f"{verdict(worst <= 100)} |")
+        lines.append(
+            f"| {name} | {len(values)} | {statistics.median(from_log):.0f} ms | "
+            f"{from_log[-1]:.0f} ms | {statistics.median(from_file):.0f} ms | "
+            f"{from_file[-1]:.0f} ms | {verdict(from_file[-1] <= 100)} |")
     report = "\n".join(lines) + "\n"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(report)

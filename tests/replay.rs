@@ -13,30 +13,6 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
-const NODE_COLUMNS: [&str; 14] = [
-    "balance",
-    "speech_share",
-    "turn_speaking",
-    "turn_gazed",
-    "gazed_now",
-    "energy_mean",
-    "energy_std",
-    "energy_min",
-    "energy_max",
-    "pitch_mean",
-    "pitch_std",
-    "pitch_min",
-    "pitch_max",
-    "unevenness",
-];
-const EDGE_COLUMNS: [&str; 5] = [
-    "facing_mean",
-    "facing_std",
-    "facing_min",
-    "facing_max",
-    "distance",
-];
-
 /// A JSON number or null as the dataset's nullable float.
 fn float(value: &Value) -> Option<f64> {
     value.as_f64()

@@ -7,38 +7,16 @@
 
 mod common;
 
-use common::{exit_code, f64_column, i64_column, read_json, read_table, run, stderr, str_column};
+use common::{
+    exit_code, f64_column, i64_column, read_json, read_table, run, stderr, str_column,
+    EDGE_COLUMNS, GLOBAL_COLUMNS, NODE_COLUMNS,
+};
 use serde_json::Value;
 use std::collections::{BTreeMap, BTreeSet};
 use std::fs;
 use std::path::{Path, PathBuf};
 
 const WHO_TREE: &str = "brainstorming_data_who_2-3/csv/raw/annotated_data_brainstorming";
-const NODE_COLUMNS: [&str; 14] = [
-    "balance",
-    "speech_share",
-    "turn_speaking",
-    "turn_gazed",
-    "gazed_now",
-    "energy_mean",
-    "energy_std",
-    "energy_min",
-    "energy_max",
-    "pitch_mean",
-    "pitch_std",
-    "pitch_min",
-    "pitch_max",
-    "unevenness",
-];
-const EDGE_COLUMNS: [&str; 5] = [
-    "facing_mean",
-    "facing_std",
-    "facing_min",
-    "facing_max",
-    "distance",
-];
-const GLOBAL_COLUMNS: [&str; 3] = ["gaze_change_share", "group_balance", "group_unevenness"];
-
 fn path_str(path: &Path) -> &str {
     path.to_str().expect("test paths are UTF-8")
 }

@@ -162,13 +162,17 @@ impl Manifest {
 
     /// Write into a (staging) folder, synced.
     pub fn write(&self, dir: &Path) -> Result<()> {
-        let path = dir.join(MANIFEST_FILE);
-        let mut text = serde_json::to_string_pretty(self)?;
-        text.push('\n');
-        let mut file =
-            File::create(&path).with_context(|| format!("creating {}", path.display()))?;
-        file.write_all(text.as_bytes())
-            .and_then(|()| file.sync_all())
-            .with_context(|| format!("writing {}", path.display()))
+        write_pretty_json(&dir.join(MANIFEST_FILE), self)
     }
+}
+
+/// `value` as pretty JSON with one trailing newline, written to `path` and synced: the form of
+/// every JSON file a dataset or a part holds.
+pub fn write_pretty_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
+    let mut text = serde_json::to_string_pretty(value)?;
+    text.push('\n');
+    let mut file = File::create(path).with_context(|| format!("creating {}", path.display()))?;
+    file.write_all(text.as_bytes())
+        .and_then(|()| file.sync_all())
+        .with_context(|| format!("writing {}", path.display()))
 }

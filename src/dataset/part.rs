@@ -21,8 +21,7 @@ use super::{EDGES_FILE, GRAPHS_FILE, NODES_FILE};
 use anyhow::{bail, Context, Result};
 use serde::{Deserialize, Serialize};
 use std::fmt;
-use std::fs::{self, File};
-use std::io::Write;
+use std::fs;
 use std::path::Path;
 use std::str::FromStr;
 
@@ -212,14 +211,7 @@ impl Part {
 
     /// Write `part.json` into a (staging) folder, synced.
     pub fn write(&self, dir: &Path) -> Result<()> {
-        let path = dir.join(PART_FILE);
-        let mut text = serde_json::to_string_pretty(self)?;
-        text.push('\n');
-        let mut file =
-            File::create(&path).with_context(|| format!("creating {}", path.display()))?;
-        file.write_all(text.as_bytes())
-            .and_then(|()| file.sync_all())
-            .with_context(|| format!("writing {}", path.display()))
+        super::manifest::write_pretty_json(&dir.join(PART_FILE), self)
     }
 
     /// Check every table file of the part folder `dir` against the size and BLAKE3 its

@@ -270,3 +270,31 @@ pub fn browser() -> Option<PathBuf> {
         }
     }
 }
+
+/// The feature columns of the contract (docs/contract.md, section 4), written out by hand so a
+/// test does not take them from the code it checks: nodes (13 features and `unevenness`), edges,
+/// and the global columns of `graphs.parquet`.
+pub const NODE_COLUMNS: [&str; 14] = [
+    "balance",
+    "speech_share",
+    "turn_speaking",
+    "turn_gazed",
+    "gazed_now",
+    "energy_mean",
+    "energy_std",
+    "energy_min",
+    "energy_max",
+    "pitch_mean",
+    "pitch_std",
+    "pitch_min",
+    "pitch_max",
+    "unevenness",
+];
+pub const EDGE_COLUMNS: [&str; 5] = [
+    "facing_mean",
+    "facing_std",
+    "facing_min",
+    "facing_max",
+    "distance",
+];
+pub const GLOBAL_COLUMNS: [&str; 3] = ["gaze_change_share", "group_balance", "group_unevenness"];

@@ -1,6 +1,6 @@
 """Write a recording again, in real time, as a rig records it: for tests/replay.rs.
 
-    live_writer.py SOURCE DESTINATION (unchunked | CHUNK_BYTES) SECONDS
+    live_writer.py SOURCE DESTINATION (unchunked | CHUNK_BYTES) SECONDS [--growth]
 
 Reads SOURCE with Python's `mcap` reader and writes its first SECONDS of log time to
 DESTINATION with Python's `mcap` writer (not tgm's): the `tgm.session` metadata record first,
@@ -10,7 +10,9 @@ recording in progress does. `unchunked` writes message records one by one; a num
 chunks of about that many bytes (uncompressed), written out whenever one fills. Before the
 first message it prints one JSON line, `{"wall_start": <unix seconds>, "log_start": <ns>}`: the
 wall-clock time at which the first message's log time came, from which the test works out when
-each later log time came.
+each later log time came. With `--growth`, a line `{"readable_at": <unix seconds>, "through":
+<ns>}` follows each time the file grows: from then on every message up to log time `through` is
+in the file (in chunks, a message is readable only once its chunk is written out).
 """
 
 import json
@@ -23,6 +25,7 @@ from mcap.writer import CompressionType, Writer
 
 def main():
     source, destination, layout, seconds = sys.argv[1:5]
+    growth = "--growth" in sys.argv[5:]
     until = float(seconds) * 1e9
     with open(source, "rb") as stream:
         reader = make_reader(stream)
@@ -41,6 +44,7 @@ def main():
             writer.add_metadata(record.name, record.metadata)
         out.flush()
         schemas, channels = {}, {}
+        written = out.tell()
         log_start = messages[0][2].log_time
         wall_start = time.time() + 0.5
         print(json.dumps({"wall_start": wall_start, "log_start": log_start}), flush=True)
@@ -67,6 +71,10 @@ def main():
                 message.sequence,
             )
             out.flush()
+            if growth and out.tell() > written:
+                written = out.tell()
+                print(json.dumps({"readable_at": time.time(), "through": message.log_time}),
+                      flush=True)
         writer.finish()
 
 
