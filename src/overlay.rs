@@ -17,7 +17,7 @@
 //! - `/tgm/heads` (`foxglove.SceneUpdate`): each tracked head as an arrow along its facing
 //!   direction, coloured while its person speaks, with the person's id above it.
 
-use crate::annotate::{annotate_graph, PitchMean, Rule};
+use crate::annotate::{annotate_graph, Rule};
 use crate::config::PipelineConfig;
 use crate::dataset::relabel::Threshold;
 use crate::dataset::tables::reason_name;
@@ -156,14 +156,7 @@ pub fn write_overlay(
                 SessionOutput::Action {
                     decision_index,
                     action,
-                } => {
-                    if let Some(graph) = decisions
-                        .last_mut()
-                        .filter(|graph| graph.decision_index == decision_index)
-                    {
-                        graph.robot_action = action;
-                    }
-                }
+                } => crate::session::record_action(decisions, decision_index, action),
             }
         }
     };
@@ -177,11 +170,7 @@ pub fn write_overlay(
         return Err(error);
     }
 
-    let mut pitch_mean = PitchMean::default();
-    for graph in &decisions {
-        pitch_mean.extend(graph.nodes.iter().map(|node| node.pitch_mean));
-    }
-    let theta = threshold.resolve(&pitch_mean).theta;
+    let theta = threshold.resolve_for(&decisions).theta;
     let mut turn_start = stats.start_log_time().unwrap_or(0);
     for graph in &decisions {
         let labels = annotate_graph(rule, graph, theta);

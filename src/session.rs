@@ -287,6 +287,21 @@ fn complete(
     }
 }
 
+/// Put a logged action into the graph it belongs to, for a view that keeps a session's decisions
+/// (the state hands out the action of its latest decision only, after it).
+pub fn record_action(
+    decisions: &mut [DecisionGraph],
+    decision_index: u32,
+    action: Option<LoggedAction>,
+) {
+    if let Some(graph) = decisions
+        .last_mut()
+        .filter(|graph| graph.decision_index == decision_index)
+    {
+        graph.robot_action = action;
+    }
+}
+
 fn logged(action: &RobotAction) -> LoggedAction {
     LoggedAction {
         who: Some(action.who),

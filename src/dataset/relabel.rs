@@ -38,6 +38,16 @@ impl Threshold {
             },
         }
     }
+
+    /// Resolve against the node rows of one session's decisions (a recording labelled alone, as
+    /// `tgm report` and `tgm overlay` do).
+    pub fn resolve_for(self, graphs: &[crate::features::DecisionGraph]) -> LabelsTheta {
+        let mut pitch_mean = PitchMean::default();
+        for graph in graphs {
+            pitch_mean.extend(graph.nodes.iter().map(|node| node.pitch_mean));
+        }
+        self.resolve(&pitch_mean)
+    }
 }
 
 pub struct LabelsTheta {

@@ -155,12 +155,9 @@ impl Recording {
         Recording::open_with(path, SessionSource::MetadataRecord)
     }
 
-    /// [`Recording::open`], with the session facts from `source`.
-    pub fn open_with(path: &Path, source: SessionSource) -> std::io::Result<Recording> {
-        require_regular_file(path)?;
-        let mut file = File::open(path)?;
-        let file_len = file.metadata()?.len();
-        let mut recording = Recording {
+    /// A recording of which nothing is read yet.
+    fn unread(path: &Path, follow: Option<Follow>) -> Recording {
+        Recording {
             path: path.to_path_buf(),
             name: path.display().to_string(),
             is_mcap: false,
@@ -169,8 +166,16 @@ impl Recording {
             open_diagnostics: Diagnostics::new(),
             diagnostics: Diagnostics::new(),
             map: None,
-            follow: None,
-        };
+            follow,
+        }
+    }
+
+    /// [`Recording::open`], with the session facts from `source`.
+    pub fn open_with(path: &Path, source: SessionSource) -> std::io::Result<Recording> {
+        require_regular_file(path)?;
+        let mut file = File::open(path)?;
+        let file_len = file.metadata()?.len();
+        let mut recording = Recording::unread(path, None);
         let mut magic = [0u8; MAGIC_LEN as usize];
         if file_len < MAGIC_LEN {
             recording.report(
@@ -232,17 +237,7 @@ impl Recording {
         live::wait_for_file(path, &follow)?;
         require_regular_file(path)?;
         let mut file = LiveFile::open(path, &follow)?;
-        let mut recording = Recording {
-            path: path.to_path_buf(),
-            name: path.display().to_string(),
-            is_mcap: false,
-            session: None,
-            facts: SummaryFacts::default(),
-            open_diagnostics: Diagnostics::new(),
-            diagnostics: Diagnostics::new(),
-            map: None,
-            follow: Some(follow),
-        };
+        let mut recording = Recording::unread(path, Some(follow));
         let mut magic = Vec::with_capacity(MAGIC_LEN as usize);
         (&mut file).take(MAGIC_LEN).read_to_end(&mut magic)?;
         if magic.len() < MAGIC_LEN as usize {

@@ -8,7 +8,7 @@
 
 use super::svg::{self, number, PALETTE, WIDTH};
 use super::{escape, paragraph, Page};
-use crate::annotate::{annotate_graph, PitchMean, Rule};
+use crate::annotate::{annotate_graph, Rule};
 use crate::config::PipelineConfig;
 use crate::dataset::relabel::Threshold;
 use crate::dataset::tables::reason_name;
@@ -82,15 +82,7 @@ impl SessionView {
                 SessionOutput::Action {
                     decision_index,
                     action,
-                } => {
-                    if let Some(graph) = self
-                        .decisions
-                        .last_mut()
-                        .filter(|graph| graph.decision_index == decision_index)
-                    {
-                        graph.robot_action = action;
-                    }
-                }
+                } => crate::session::record_action(&mut self.decisions, decision_index, action),
                 SessionOutput::Frame(frame) => self.add_frame(&frame),
             }
         }
@@ -132,11 +124,7 @@ fn extend(ranges: &mut Vec<Range<u64>>, frames: Range<u64>) {
 /// The page for `view`; decisions are labelled with `rule` and `threshold` (theta from this
 /// session's own node rows unless given).
 pub fn page(view: &SessionView, rule: Rule, threshold: Threshold) -> String {
-    let mut pitch_mean = PitchMean::default();
-    for graph in &view.decisions {
-        pitch_mean.extend(graph.nodes.iter().map(|node| node.pitch_mean));
-    }
-    let theta = threshold.resolve(&pitch_mean);
+    let theta = threshold.resolve_for(&view.decisions);
     let mut page = Page::new(&format!("tgm session {}", view.info.session_id));
 
     let seconds = view.frames as f64 * view.frame_length as f64 / 1e9;

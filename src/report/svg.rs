@@ -39,8 +39,8 @@ impl Bars<'_> {
         let top = nice_ceiling(totals.iter().copied().fold(0.0, f64::max));
         let slot = plot_width / self.categories.len().max(1) as f64;
         let bar = (slot * 0.7).min(48.0);
-        let mut svg = open(self.title, height);
-        axis(&mut svg, height, top, self.y_label);
+        let mut svg = open(self.title, WIDTH, height);
+        axis(&mut svg, WIDTH, height, top, self.y_label);
         for (category, name) in self.categories.iter().enumerate() {
             let x = MARGIN_LEFT + slot * category as f64 + (slot - bar) / 2.0;
             let mut base = 0.0;
@@ -119,8 +119,8 @@ impl Histogram {
         let plot_height = height - MARGIN_TOP - MARGIN_BOTTOM;
         let top = nice_ceiling(self.counts.iter().copied().max().unwrap_or(0) as f64);
         let slot = plot_width / self.counts.len() as f64;
-        let mut svg = open_sized(title, WIDTH / 2.0, height);
-        axis_sized(&mut svg, WIDTH / 2.0, height, top, "rows");
+        let mut svg = open(title, WIDTH / 2.0, height);
+        axis(&mut svg, WIDTH / 2.0, height, top, "rows");
         let bin_width = (self.high - self.low) / self.counts.len() as f64;
         for (bin, &count) in self.counts.iter().enumerate() {
             if count == 0 {
@@ -155,23 +155,15 @@ impl Histogram {
     }
 }
 
-fn open(title: &str, height: f64) -> String {
-    open_sized(title, WIDTH, height)
-}
-
-fn open_sized(title: &str, width: f64, height: f64) -> String {
+fn open(title: &str, width: f64, height: f64) -> String {
     format!(
         r#"<svg xmlns="http://www.w3.org/2000/svg" role="img" width="{width:.0}" height="{height:.0}" viewBox="0 0 {width:.0} {height:.0}"><title>{}</title>"#,
         escape(title)
     )
 }
 
-fn axis(svg: &mut String, height: f64, top: f64, label: &str) {
-    axis_sized(svg, WIDTH, height, top, label)
-}
-
 /// The y axis from 0 to `top` with three gridlines, and the x axis line.
-fn axis_sized(svg: &mut String, width: f64, height: f64, top: f64, label: &str) {
+fn axis(svg: &mut String, width: f64, height: f64, top: f64, label: &str) {
     let plot_height = height - MARGIN_TOP - MARGIN_BOTTOM;
     for step in 0..=2 {
         let value = top * step as f64 / 2.0;
