@@ -20,10 +20,10 @@ use tgm::record::Recording;
 /// A triad session, simulated, and its rewrite for `ros` (`ros2` or `ros1`); `None` (after a
 /// visible skip) without the Python writer.
 fn simulated_and_rewritten(dir: &Path, ros: &str) -> Option<(PathBuf, PathBuf)> {
-    let writer = if ros == "ros1" {
-        "mcap_ros1"
-    } else {
-        "mcap_ros2"
+    let writer = match ros {
+        "ros1" => "mcap_ros1",
+        "rig-json" => "mcap",
+        _ => "mcap_ros2",
     };
     if !python_with(&["mcap", writer]) {
         return None;
@@ -111,6 +111,31 @@ fn a_ros2_rewrite_through_the_map_gives_the_json_recordings_tables() {
 fn a_ros1_rewrite_through_the_map_gives_the_json_recordings_tables() {
     let dir = tempfile::tempdir().unwrap();
     same_tables_through_the_map(dir.path(), "ros1", &rig_map());
+}
+
+/// Heads given as a position and yaw, pitch and roll in degrees (worked out from the quaternions
+/// by the writer, in Python): the map turns them back into the quaternions the JSON original
+/// has, so the tables agree.
+#[test]
+fn head_angles_in_degrees_through_the_map_give_the_json_recordings_tables() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(rig_map()).unwrap();
+    let pose = "topic = \"/rig/heads/{participant}/pose\"\nfield = \".pose\"";
+    assert!(text.contains(pose));
+    let angles = "topic = \"/rig/heads/{participant}/angles\"\nposition = \".position\"\n\
+                  angles = { yaw = \".yaw\", pitch = \".pitch\", roll = \".roll\", \
+                  unit = \"degrees\", order = \"zyx\" }";
+    let map = dir.path().join("angles.toml");
+    std::fs::write(&map, text.replace(pose, angles)).unwrap();
+    same_tables_through_the_map(dir.path(), "angles", &map);
+}
+
+/// A lab that logs its own JSON, under its own schema names and JSON Schemas: the same map as
+/// the ROS 2 rig's (the fields are named alike) gives the tables of the contract's recording.
+#[test]
+fn a_rigs_own_json_through_the_map_gives_the_json_recordings_tables() {
+    let dir = tempfile::tempdir().unwrap();
+    same_tables_through_the_map(dir.path(), "rig-json", &rig_map());
 }
 
 /// The built-in ROS4HRI map, with the rig's own events (decisions, actions and topics have no
@@ -251,6 +276,67 @@ fn a_map_that_does_not_fit_the_recording_names_its_line_before_any_work() {
         }
         assert!(!out.exists(), "nothing is written");
     }
+}
+
+/// `optional = true`: a recording without the table's topic converts without that signal, with
+/// a notice naming the map's line; a field the schema lacks on a topic that is there is still
+/// an error.
+#[test]
+fn an_optional_table_whose_topic_is_absent_is_left_out_with_a_notice() {
+    let dir = tempfile::tempdir().unwrap();
+    let Some((original, ros)) = simulated_and_rewritten(dir.path(), "ros2") else {
+        return;
+    };
+    let text = std::fs::read_to_string(rig_map()).unwrap();
+    let gaze = "topic = \"/rig/robot/gaze_target\"";
+    let line = 1 + text.lines().position(|l| l == gaze).unwrap();
+    let absent = text.replace(gaze, "topic = \"/rig/robot/gaze\"\noptional = true");
+    let map = dir.path().join("optional.toml");
+    std::fs::write(&map, &absent).unwrap();
+    let out = dir.path().join("out");
+    let output = convert(&[&ros], &out, &["--map", map.to_str().unwrap()]);
+    assert_eq!(exit_code(&output), 0, "{}", stderr(&output));
+    let message = stderr(&output);
+    assert!(
+        message.contains(&format!(
+            "optional.toml line {line}: [robot_gaze] topic \"/rig/robot/gaze\" is not in"
+        )) && message.contains("optional"),
+        "{message}"
+    );
+    // Without the robot's gaze no node is gazed at a decision, where in the JSON original the
+    // robot looks at someone at most decisions.
+    let plain = dir.path().join("plain");
+    assert_eq!(exit_code(&convert(&[&original], &plain, &[])), 0);
+    let gazed = |dataset: &Path| {
+        let nodes = read_table(&dataset.join("nodes.parquet"));
+        let column = nodes.column_by_name("gazed_now").unwrap();
+        let values = column.as_any().downcast_ref::<Float64Array>().unwrap();
+        values
+            .iter()
+            .flatten()
+            .filter(|&value| value == 1.0)
+            .count()
+    };
+    assert_eq!(gazed(&out), 0);
+    assert!(gazed(&plain) > 0);
+
+    let wrong_field = absent.replace(
+        "[speaking]\ntopic = \"/rig/voice/{participant}/is_speaking\"\nfield = \".data\"",
+        "[speaking]\ntopic = \"/rig/voice/{participant}/is_speaking\"\nfield = \".value\"\n\
+         optional = true",
+    );
+    std::fs::write(&map, &wrong_field).unwrap();
+    let output = convert(
+        &[&ros],
+        &dir.path().join("out2"),
+        &["--map", map.to_str().unwrap()],
+    );
+    assert_eq!(exit_code(&output), 1, "{}", stderr(&output));
+    assert!(
+        stderr(&output).contains("has no field \"value\""),
+        "{}",
+        stderr(&output)
+    );
 }
 
 /// A ROS 2 recording written here with the `mcap` crate: `std_msgs/Bool` speaking and a float32

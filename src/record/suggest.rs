@@ -12,7 +12,7 @@
 //! tables to fill in.
 
 use super::decode::mapped::{bind_path, Leaf};
-use super::decode::ros_definitions::{Definitions, FieldType, Multiplicity};
+use super::decode::ros_definitions::{Definitions, Dialect, FieldType, Multiplicity};
 use super::topic_map::{mapped_encoding, ChannelDefinition};
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -178,6 +178,16 @@ impl Draft {
                 });
                 continue;
             };
+            if super::decode::SchemaKind::from_name(&channel.schema_name).is_some() {
+                unreadable.push(Unreadable {
+                    topic: topic.to_string(),
+                    reason: format!(
+                        "{}, a schema of the contract: read without a map",
+                        channel.schema_name
+                    ),
+                });
+                continue;
+            }
             if topic.contains(['{', '}']) {
                 unreadable.push(Unreadable {
                     topic: topic.to_string(),
@@ -185,12 +195,21 @@ impl Draft {
                 });
                 continue;
             }
+            let fields = Definitions::parse(&channel.schema_name, &channel.schema_data, dialect)
+                .map(|definitions| fields_of(&definitions));
+            // A JSON channel without a usable schema (`{}`, as many loggers write) is no rig's
+            // signal; a ROS channel's broken definition is shown in the draft to be looked at.
+            if let (Dialect::JsonSchema, Err(problem)) = (dialect, &fields) {
+                unreadable.push(Unreadable {
+                    topic: topic.to_string(),
+                    reason: problem.clone(),
+                });
+                continue;
+            }
             let pair = format!("{}/{}", channel.schema_encoding, channel.message_encoding);
             if !encodings.contains(&pair) {
                 encodings.push(pair);
             }
-            let fields = Definitions::parse(&channel.schema_name, &channel.schema_data, dialect)
-                .map(|definitions| fields_of(&definitions));
             readable.push((topic, channel.schema_name.as_str(), fields));
         }
         let topics = families(readable);

@@ -11,6 +11,7 @@
 //! a topic that no channel matches, or a field its schema does not have, is an error naming the
 //! map's line. The README's "Topic maps" section documents the format with a full example.
 
+use super::decode::angles::{AngleUnit, AxisOrder};
 use super::decode::mapped::{bind_path, child_frames, Leaf};
 use super::decode::ros_definitions::{Definitions, Dialect};
 use super::decode::ros_wire;
@@ -36,6 +37,7 @@ pub const PRESETS: &[(&str, &str)] = &[("ros4hri", include_str!("../../maps/ros4
 pub const MAPPED_ENCODINGS: &[(&str, &str, Dialect, Wire)] = &[
     ("ros2msg", "cdr", Dialect::Ros2, Wire::Cdr),
     ("ros1msg", "ros1", Dialect::Ros1, Wire::Ros1),
+    ("jsonschema", "json", Dialect::JsonSchema, Wire::Json),
 ];
 
 /// The dialect and wire format of a channel's encodings, if a map can read them.
@@ -124,6 +126,9 @@ pub struct Rule {
     pub time: Option<MapPath>,
     /// A second topic of the same rule: `/tf_static` beside `/tf`, read when the recording has it.
     pub static_topic: Option<TopicPattern>,
+    /// `optional = true`: a recording without the topic is converted without the signal (one
+    /// map serves the rig's bags with and without it); else that recording is refused.
+    pub optional: bool,
     pub fields: RuleFields,
 }
 
@@ -139,6 +144,15 @@ pub enum RuleFields {
         pitch: Option<(MapPath, f64)>,
     },
     HeadPose(MapPath),
+    /// A head's position (a point: x, y, z) and its orientation as angles, each a number.
+    HeadAngles {
+        position: MapPath,
+        yaw: MapPath,
+        pitch: MapPath,
+        roll: Option<MapPath>,
+        unit: AngleUnit,
+        order: AxisOrder,
+    },
     /// Heads as frames of a tf tree (`tf2_msgs/TFMessage`): the field with the transforms, the
     /// head frame's name with `{participant}` in it, and the frame every head is placed in.
     HeadFrames {
@@ -238,6 +252,7 @@ struct Common {
     participant: Option<Spanned<String>>,
     when: Option<WhenTable>,
     time: Option<Spanned<String>>,
+    optional: bool,
 }
 
 macro_rules! common {
@@ -247,6 +262,7 @@ macro_rules! common {
             participant: $table.participant,
             when: $table.when,
             time: $table.time,
+            optional: $table.optional,
         }
     };
 }
@@ -362,6 +378,7 @@ impl TopicMap {
                 when,
                 time: common.time.map(path).filter(|time| time.path != "log_time"),
                 static_topic,
+                optional: common.optional,
                 fields,
             });
             Ok(())
@@ -422,7 +439,9 @@ impl TopicMap {
         }
         if let Some(table) = file.head_pose {
             let line = line_of(table.topic.span());
-            let fields = match (table.frame, table.field) {
+            let angles = table.position.is_some() || table.angles.is_some();
+            let fields = match (table.frame.clone(), table.field.clone()) {
+                _ if angles => head_angles(&table, &path, &at, &line_of, line)?,
                 (None, Some(field)) => {
                     if let Some(extra) = table.relative_to.or(table.static_topic.clone()) {
                         return Err(at(
@@ -437,8 +456,9 @@ impl TopicMap {
                 (None, None) => {
                     return Err(at(
                         line,
-                        "[head_pose] needs `field` (a pose, such as PoseStamped's .pose) or \
-                         `frame` (a head frame of a tf tree, such as \"face_{participant}\")"
+                        "[head_pose] needs `field` (a pose, such as PoseStamped's .pose), \
+                         `frame` (a head frame of a tf tree, such as \"face_{participant}\") or \
+                         `position` and `angles` (yaw, pitch and roll fields)"
                             .into(),
                     ))
                 }
@@ -493,6 +513,7 @@ impl TopicMap {
                 participant: table.participant,
                 when: table.when,
                 time: table.time,
+                optional: table.optional,
             };
             push_with(Signal::HeadPose, common, fields, static_topic)?;
         }
@@ -736,6 +757,17 @@ impl TopicMap {
                 .iter()
                 .filter(|channel| rule.topic.matches(&channel.topic) != TopicMatch::No)
                 .collect();
+            if matching.is_empty() && rule.optional {
+                tracing::info!(
+                    "{} line {}: [{}] topic {:?} is not in {file}; it is optional, so that \
+                     recording is converted without it",
+                    self.name,
+                    rule.line,
+                    rule.signal.table(),
+                    rule.topic.text
+                );
+                continue;
+            }
             if matching.is_empty() {
                 let topics: Vec<&str> = channels.iter().map(|c| c.topic.as_str()).collect();
                 return Err(at(
@@ -840,6 +872,19 @@ impl Rule {
                 }
             }
             RuleFields::HeadPose(field) => paths.push((field, Leaf::Pose)),
+            RuleFields::HeadAngles {
+                position,
+                yaw,
+                pitch,
+                roll,
+                ..
+            } => {
+                paths.push((position, Leaf::Point));
+                paths.extend([yaw, pitch].map(|angle| (angle, Leaf::Number)));
+                if let Some(roll) = roll {
+                    paths.push((roll, Leaf::Number));
+                }
+            }
             RuleFields::HeadFrames { transforms, .. } => paths.push((
                 transforms,
                 Leaf::Transforms {
@@ -864,6 +909,52 @@ impl Rule {
         }
         paths
     }
+}
+
+/// The fields of a `[head_pose]` given as a position and angles (`position`, `angles`), which
+/// neither `field` nor a tf `frame` go with.
+fn head_angles(
+    table: &HeadPoseTable,
+    path: &impl Fn(Spanned<String>) -> MapPath,
+    at: &impl Fn(usize, String) -> MapError,
+    line_of: &impl Fn(std::ops::Range<usize>) -> usize,
+    line: usize,
+) -> Result<RuleFields, MapError> {
+    let (Some(position), Some(angles)) = (&table.position, &table.angles) else {
+        return Err(at(
+            line,
+            "[head_pose] with angles needs both `position` (a point: x, y, z) and `angles` \
+             (`{ yaw = \".yaw\", pitch = \".pitch\" }`, optionally roll, unit and order)"
+                .into(),
+        ));
+    };
+    let extra = [
+        &table.field,
+        &table.frame,
+        &table.relative_to,
+        &table.static_topic,
+    ];
+    if let Some(extra) = extra.into_iter().flatten().next() {
+        return Err(at(
+            line_of(extra.span()),
+            "`position` and `angles` give the head pose: not with `field`, `frame`, \
+             `relative_to` or `static_topic`"
+                .into(),
+        ));
+    }
+    let order = match &angles.order {
+        None => AxisOrder::YAW_PITCH_ROLL,
+        Some(order) => AxisOrder::parse(order.get_ref())
+            .map_err(|problem| at(line_of(order.span()), problem))?,
+    };
+    Ok(RuleFields::HeadAngles {
+        position: path(position.clone()),
+        yaw: path(angles.yaw.clone()),
+        pitch: path(angles.pitch.clone()),
+        roll: angles.roll.clone().map(path),
+        unit: angles.unit.unwrap_or(AngleUnit::Radians),
+        order,
+    })
 }
 
 /// Every alias must name someone on the roster.
@@ -1037,6 +1128,8 @@ struct FieldTable {
     participant: Option<Spanned<String>>,
     when: Option<WhenTable>,
     time: Option<Spanned<String>>,
+    #[serde(default)]
+    optional: bool,
     field: Spanned<String>,
 }
 
@@ -1047,12 +1140,30 @@ struct HeadPoseTable {
     participant: Option<Spanned<String>>,
     when: Option<WhenTable>,
     time: Option<Spanned<String>>,
+    #[serde(default)]
+    optional: bool,
     /// A pose; with `frame`, the transforms (default `.transforms`).
     field: Option<Spanned<String>>,
     /// The head frame of a tf tree, with `{participant}` in it.
     frame: Option<Spanned<String>>,
     relative_to: Option<Spanned<String>>,
     static_topic: Option<Spanned<String>>,
+    /// With `angles`: the head's position, a point (x, y, z).
+    position: Option<Spanned<String>>,
+    angles: Option<AnglesTable>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct AnglesTable {
+    yaw: Spanned<String>,
+    pitch: Spanned<String>,
+    /// Absent: 0 (a tracker that gives yaw and pitch only).
+    roll: Option<Spanned<String>>,
+    /// Absent: radians (REP 103).
+    unit: Option<AngleUnit>,
+    /// Absent: "zyx".
+    order: Option<Spanned<String>>,
 }
 
 #[derive(Deserialize)]
@@ -1062,6 +1173,8 @@ struct EnergyTable {
     participant: Option<Spanned<String>>,
     when: Option<WhenTable>,
     time: Option<Spanned<String>>,
+    #[serde(default)]
+    optional: bool,
     field: Spanned<String>,
     unit: Option<EnergyUnit>,
 }
@@ -1082,6 +1195,8 @@ struct ValuesTable {
     participant: Option<Spanned<String>>,
     when: Option<WhenTable>,
     time: Option<Spanned<String>>,
+    #[serde(default)]
+    optional: bool,
     field: Spanned<String>,
     #[serde(default)]
     values: BTreeMap<String, Spanned<String>>,
@@ -1094,6 +1209,8 @@ struct ActionTable {
     participant: Option<Spanned<String>>,
     when: Option<WhenTable>,
     time: Option<Spanned<String>>,
+    #[serde(default)]
+    optional: bool,
     who: Spanned<String>,
     what: Spanned<String>,
     utterance: Option<Spanned<String>>,

@@ -30,7 +30,15 @@ events are `/rig/robot/events`, as for `ros2`.
 The hri_msgs definitions are ROS4HRI's (github.com/ros4hri/hri_msgs, the ROS 2 branch), written
 out here.
 
-Usage: python3 ros_rewrite.py ros2|ros1|ros4hri IN.mcap OUT.mcap
+`angles` writes ROS 2 as `ros2` does, but each head as `rig_msgs/msg/HeadAngles` on
+`/rig/heads/<id>/angles`: the position and the orientation as yaw, pitch and roll in degrees
+(intrinsic z-y-x, ROS's roll-pitch-yaw), worked out here from the quaternion.
+
+`rig-json` writes what a lab logging its own JSON records: the topics and fields of `ros2`, as JSON
+messages under the rig's own schema names (`rig.VoiceFeatures`, ...) with JSON Schemas
+(`jsonschema`), by the `mcap` package's plain writer; times are `{"sec", "nanosec"}` objects.
+
+Usage: python3 ros_rewrite.py ros2|ros1|ros4hri|angles|rig-json IN.mcap OUT.mcap
 """
 
 import math
@@ -129,6 +137,110 @@ class Ros2:
         self.writer.write_message(
             topic, self.schemas[schema], message, log_time=log_time, publish_time=log_time
         )
+
+    def finish(self):
+        self.writer.finish()
+
+
+HEAD_ANGLES = (
+    "std_msgs/Header header\ngeometry_msgs/Point position\nfloat64 yaw\nfloat64 pitch\n"
+    "float64 roll\n"
+    + SEPARATOR
+    + "MSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id\n"
+    + SEPARATOR
+    + "MSG: geometry_msgs/Point\nfloat64 x\nfloat64 y\nfloat64 z\n"
+)
+
+
+class Angles(Ros2):
+    """ROS 2 with heads as angles."""
+
+    def __init__(self, output):
+        super().__init__(output)
+        self.schemas["angles"] = self.writer.register_msgdef("rig_msgs/msg/HeadAngles", HEAD_ANGLES)
+
+
+def yaw_pitch_roll(q):
+    """The intrinsic z-y-x angles (degrees) of the rotation of quaternion q = [x, y, z, w]
+    (normalised first: the recording's quaternions carry a few digits)."""
+    norm = math.sqrt(sum(c * c for c in q))
+    x, y, z, w = (c / norm for c in q)
+    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
+    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    return [math.degrees(angle) for angle in (yaw, pitch, roll)]
+
+
+TIME_SCHEMA = {
+    "type": "object",
+    "properties": {"sec": {"type": "integer"}, "nanosec": {"type": "integer"}},
+}
+XYZ = {"type": "object", "properties": {axis: {"type": "number"} for axis in "xyz"}}
+JSON_SCHEMAS = {
+    "bool": ("rig.Bool", {"type": "object", "properties": {"data": {"type": "boolean"}}}),
+    "string": ("rig.String", {"type": "object", "properties": {"data": {"type": "string"}}}),
+    "voice": (
+        "rig.VoiceFeatures",
+        {"type": "object", "properties": {"rms": {"type": "number"}, "pitch": {"type": "number"}}},
+    ),
+    "pose": (
+        "rig.HeadPose",
+        {
+            "type": "object",
+            "properties": {
+                "header": {
+                    "type": "object",
+                    "properties": {"stamp": TIME_SCHEMA, "frame_id": {"type": "string"}},
+                },
+                "pose": {
+                    "type": "object",
+                    "properties": {
+                        "position": XYZ,
+                        "orientation": {
+                            "type": "object",
+                            "properties": {axis: {"type": "number"} for axis in "xyzw"},
+                        },
+                    },
+                },
+            },
+        },
+    ),
+    "event": (
+        "rig.RobotEvent",
+        {
+            "type": "object",
+            "properties": {
+                "stamp": TIME_SCHEMA,
+                **{
+                    name: {"type": "string"}
+                    for name in ("kind", "reason", "target", "action", "utterance", "question")
+                },
+                "spare": {"type": "array", "items": {"type": "integer"}},
+            },
+        },
+    ),
+}
+
+
+class Json:
+    """The rig's own JSON, through the `mcap` package's writer."""
+
+    def __init__(self, output):
+        from mcap.writer import Writer
+
+        self.writer = Writer(output)
+        self.writer.start()
+        self.schemas = {
+            key: self.writer.register_schema(name, "jsonschema", json.dumps(schema).encode())
+            for key, (name, schema) in JSON_SCHEMAS.items()
+        }
+        self.channels = {}
+
+    def write(self, topic, schema, message, log_time):
+        if topic not in self.channels:
+            self.channels[topic] = self.writer.register_channel(topic, "json", self.schemas[schema])
+        data = json.dumps(message).encode()
+        self.writer.add_message(self.channels[topic], log_time, data, log_time)
 
     def finish(self):
         self.writer.finish()
@@ -264,7 +376,8 @@ def stamp(log_time):
 def main(ros, source, destination):
     with open(source, "rb") as input_file, open(destination, "wb") as output_file:
         reader = make_reader(input_file)
-        writer = {"ros2": Ros2, "ros1": Ros1, "ros4hri": Ros4hri}[ros](output_file)
+        flavours = {"ros2": Ros2, "ros1": Ros1, "ros4hri": Ros4hri, "angles": Angles, "rig-json": Json}
+        writer = flavours[ros](output_file)
         write = writer.write
         hri = ros == "ros4hri"
         roster = []
@@ -334,6 +447,18 @@ def main(ros, source, destination):
                     "pitch": 0.0 if pitch is None else pitch / 500.0,
                 }
                 write(f"/rig/voice/{person}/features", "voice", features, time)
+            elif ros == "angles" and schema.name == "tgm.HeadPoses":
+                for head in payload["heads"]:
+                    orientation = [head["orientation"][axis] for axis in "xyzw"]
+                    yaw, pitch, roll = yaw_pitch_roll(orientation)
+                    angles = {
+                        "header": {"stamp": stamp(time), "frame_id": "world"},
+                        "position": head["position"],
+                        "yaw": yaw,
+                        "pitch": pitch,
+                        "roll": roll,
+                    }
+                    write(f"/rig/heads/{head['participant']}/angles", "angles", angles, time)
             elif schema.name == "tgm.HeadPoses":
                 for head in payload["heads"]:
                     pose = {

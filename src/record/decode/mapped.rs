@@ -8,6 +8,7 @@
 //! person before it ([`MapState`]), so one message per topic per audio frame gives the frames the
 //! contract's single message would.
 
+use super::angles;
 use super::ros_definitions::{Definitions, FieldType, Multiplicity, Primitive};
 use super::ros_wire::{self, Value, Wire};
 use super::transforms::{TfTree, Transform};
@@ -33,6 +34,8 @@ pub enum Leaf {
     Time,
     /// `geometry_msgs/Pose`: `position` (x, y, z) and `orientation` (x, y, z, w).
     Pose,
+    /// `geometry_msgs/Point`: x, y, z.
+    Point,
     /// Anything single (a `when` field is compared with the map's value).
     Any,
     /// A list of `geometry_msgs/TransformStamped` (tf2_msgs/TFMessage's `.transforms`): each
@@ -56,6 +59,7 @@ pub enum Bound {
     Plain(BoundPath),
     Time([BoundPath; 2]),
     Pose([BoundPath; 7]),
+    Point([BoundPath; 3]),
     Transforms(Box<TransformPaths>),
 }
 
@@ -155,9 +159,10 @@ fn bind_at(
                 .iter()
                 .map(|f| f.name.as_str())
                 .collect();
+            // By name, not position: a JSON Schema's properties come in no set order.
             let (seconds, nanoseconds) = match names.as_slice() {
-                ["sec", "nanosec"] => ("sec", "nanosec"),
-                ["secs", "nsecs"] => ("secs", "nsecs"),
+                ["sec", "nanosec"] | ["nanosec", "sec"] => ("sec", "nanosec"),
+                ["secs", "nsecs"] | ["nsecs", "secs"] => ("secs", "nsecs"),
                 _ => return kind_problem("a time (sec and nanosec, or ROS 1 time)"),
             };
             let part = |name: &str| -> Result<BoundPath, String> {
@@ -193,6 +198,22 @@ fn bind_at(
             ]))
         }
         (Leaf::Pose, _) => kind_problem("a pose"),
+        (Leaf::Point, FieldType::Message(_)) => {
+            let part = |axis: &str| match bind_at(
+                definitions,
+                root,
+                &format!("{path}.{axis}"),
+                Leaf::Number,
+            ) {
+                Ok(Bound::Plain(path)) => Ok(path),
+                _ => Err(format!(
+                    "{path} is not a point (x, y, z numbers): {path}.{axis} is missing or not a \
+                     number"
+                )),
+            };
+            Ok(Bound::Point([part("x")?, part("y")?, part("z")?]))
+        }
+        (Leaf::Point, _) => kind_problem("a point"),
         (Leaf::Any, _) => kind_problem("a single value (a bool, number or string)"),
         (Leaf::Transforms { .. }, _) => unreachable!("bound above"),
     }
@@ -621,6 +642,30 @@ impl MappedChannel {
                     }])
                 }
                 (
+                    RuleFields::HeadAngles {
+                        unit, order, roll, ..
+                    },
+                    [Bound::Point(point), yaw, pitch, rest @ ..],
+                ) => {
+                    let mut position = [0.0; 3];
+                    for (number, path) in position.iter_mut().zip(point) {
+                        *number = finite("position", path.number(value)?)?;
+                    }
+                    let angle = |field: &Bound| -> Result<f64, DecodeError> {
+                        Ok(unit.to_radians(finite("angle", field.plain().number(value)?)?))
+                    };
+                    let (yaw, pitch) = (angle(yaw)?, angle(pitch)?);
+                    let roll = match (roll, rest) {
+                        (Some(_), [field]) => angle(field)?,
+                        _ => 0.0,
+                    };
+                    EventKind::HeadPoses(vec![HeadPose {
+                        participant: node(),
+                        position,
+                        orientation: angles::quaternion(*order, yaw, pitch, roll),
+                    }])
+                }
+                (
                     RuleFields::HeadFrames {
                         frame, relative_to, ..
                     },
@@ -818,12 +863,16 @@ fn not_mapped<'a>(table: &str, text: &str, known: impl Iterator<Item = &'a Strin
 
 /// A `Time` as nanoseconds of log time.
 fn stamp(seconds: f64, nanoseconds: f64) -> Result<LogTime, DecodeError> {
-    if seconds < 0.0 || !(0.0..1e9).contains(&nanoseconds) {
-        return Err(bad(&format!(
-            "the stamp {seconds} s {nanoseconds} ns is not a time after 1970"
-        )));
+    let after_1970 = seconds >= 0.0 && (0.0..1e9).contains(&nanoseconds);
+    let time = (seconds as u64)
+        .checked_mul(1_000_000_000)
+        .and_then(|time| time.checked_add(nanoseconds as u64));
+    match time {
+        Some(time) if after_1970 => Ok(time),
+        _ => Err(bad(&format!(
+            "the stamp {seconds} s {nanoseconds} ns is not a time from 1970 to 2554"
+        ))),
     }
-    Ok(seconds as u64 * 1_000_000_000 + nanoseconds as u64)
 }
 
 /// Whether a decoded field equals the map's `when` value.

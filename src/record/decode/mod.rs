@@ -12,7 +12,9 @@
 //! file ([`ros_definitions`], [`ros_wire`]) and picks the map's fields; the encodings it reads are
 //! listed in [`crate::record::topic_map::MAPPED_ENCODINGS`].
 
+pub mod angles;
 mod json;
+pub mod json_schema;
 pub mod mapped;
 pub mod ros_definitions;
 pub mod ros_wire;

@@ -22,6 +22,8 @@ use std::collections::HashMap;
 pub enum Dialect {
     Ros1,
     Ros2,
+    /// Not ROS: a rig's own JSON Schema ([`super::json_schema`]).
+    JsonSchema,
 }
 
 /// A primitive type, by its size and kind on the wire.
@@ -159,6 +161,9 @@ impl Definitions {
     /// Parses the schema data of schema `schema_name` and resolves every type the channel's type
     /// uses; `Err` says what is wrong with the text.
     pub fn parse(schema_name: &str, data: &[u8], dialect: Dialect) -> Result<Definitions, String> {
+        if dialect == Dialect::JsonSchema {
+            return super::json_schema::definitions(schema_name, data);
+        }
         let text = std::str::from_utf8(data).map_err(|_| "the schema is not UTF-8".to_string())?;
         let root = normalise(schema_name);
         if !root.contains('/') {
@@ -314,6 +319,7 @@ fn add_builtins(raw: &mut HashMap<String, Vec<RawField>>, dialect: Dialect) {
             raw.entry("duration".to_string())
                 .or_insert_with(|| vec![field("secs", "int32"), field("nsecs", "int32")]);
         }
+        Dialect::JsonSchema => {}
     }
 }
 

@@ -17,11 +17,15 @@ use super::ros_definitions::{Definitions, Field, FieldType, Multiplicity, Primit
 pub enum Wire {
     Cdr,
     Ros1,
+    /// A rig's own JSON ([`super::json_schema`]).
+    Json,
 }
 
 /// One decoded field.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Value {
+    /// A JSON property left out or null (the ROS wire formats have no null).
+    Null,
     Bool(bool),
     Int(i64),
     UInt(u64),
@@ -74,6 +78,7 @@ pub fn decode(definitions: &Definitions, wire: Wire, payload: &[u8]) -> Result<V
                 aligned: true,
             }
         }
+        Wire::Json => return super::json_schema::decode(definitions, payload),
         Wire::Ros1 => Reader {
             data: payload,
             position: 0,
