@@ -1034,6 +1034,28 @@ field = ".db"
     }
 
     #[test]
+    fn a_stamp_is_a_time_from_1970_until_u64_nanoseconds_end() {
+        assert_eq!(stamp(12.0, 500.0), Ok(12_000_000_500));
+        // u64 nanoseconds end in 2554: 18,446,744,073 s.
+        assert_eq!(
+            stamp(18_446_744_073.0, 709_551_615.0),
+            Ok(u64::MAX),
+            "the last representable time"
+        );
+        for (seconds, nanoseconds) in [
+            (18_446_744_074.0, 0.0),
+            (1e19, 0.0),
+            (-1.0, 0.0),
+            (1.0, 1e9),
+        ] {
+            assert!(
+                stamp(seconds, nanoseconds).is_err(),
+                "{seconds} s {nanoseconds} ns"
+            );
+        }
+    }
+
+    #[test]
     fn a_head_pose_takes_its_time_from_the_stamp() {
         let map = TopicMap::parse(
             "m.toml",
