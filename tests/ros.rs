@@ -761,6 +761,11 @@ fn without_a_roster_anywhere_the_ids_the_topics_capture_are_the_roster() {
 /// A rosbag2 bag written by the rosbags package (tests/python/rosbag2_tf.py, whose docstring
 /// lists its transforms); `None` (after a visible skip) without it.
 fn rosbag2_tf_bag(dir: &Path) -> Option<PathBuf> {
+    rosbag2_tf_bag_with(dir, &[])
+}
+
+/// [`rosbag2_tf_bag`] with these `KEY=VALUE` entries as the bag's custom data.
+fn rosbag2_tf_bag_with(dir: &Path, custom_data: &[&str]) -> Option<PathBuf> {
     if !python_with(&["rosbags"]) {
         return None;
     }
@@ -769,6 +774,7 @@ fn rosbag2_tf_bag(dir: &Path) -> Option<PathBuf> {
     let written = std::process::Command::new("python3")
         .arg(&script)
         .arg(&bag)
+        .args(custom_data)
         .output()
         .expect("python3 runs");
     assert!(
@@ -873,6 +879,72 @@ fn head_frames_on_tf_are_chained_to_the_world_through_tf_static() {
             .contains("face_zed"),
         "{report}"
     );
+}
+
+#[test]
+fn a_bags_custom_data_gives_the_session_facts_the_map_leaves_out() {
+    let dir = tempfile::tempdir().unwrap();
+    let custom = [
+        "session_id=exp-7",
+        "participants=zed,b,a",
+        "task=brainstorming",
+    ];
+    let Some(bag) = rosbag2_tf_bag_with(dir.path(), &custom) else {
+        return;
+    };
+    let map_file = dir.path().join("tf.toml");
+    let without_session = &TF_MAP[TF_MAP.find("[head_pose]").unwrap()..];
+    let inspect = |map_text: &str| {
+        std::fs::write(&map_file, map_text).unwrap();
+        run([
+            "inspect".as_ref(),
+            bag.as_os_str(),
+            "--json".as_ref(),
+            "--map".as_ref(),
+            map_file.as_os_str(),
+        ])
+    };
+    let output = inspect(without_session);
+    let report: serde_json::Value =
+        serde_json::from_str(common::stdout(&output).trim()).expect("one JSON line");
+    // The bag's id, not its folder's name; its roster in its own (seat) order, not sorted.
+    assert_eq!(report["session"]["session_id"], "exp-7", "{report}");
+    assert_eq!(
+        report["session"]["participants"],
+        serde_json::json!(["zed", "b", "a"]),
+        "{report}"
+    );
+    assert_eq!(report["session"]["task"], "brainstorming", "{report}");
+    // The map's own [session] comes first.
+    let with_id = format!("[session]\nid = \"from-the-map\"\n{without_session}");
+    let output = inspect(&with_id);
+    let report: serde_json::Value =
+        serde_json::from_str(common::stdout(&output).trim()).expect("one JSON line");
+    assert_eq!(report["session"]["session_id"], "from-the-map");
+    assert_eq!(report["session"]["participants"][0], "zed");
+}
+
+#[test]
+fn a_bags_custom_data_with_a_bad_roster_is_refused_naming_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let Some(bag) = rosbag2_tf_bag_with(dir.path(), &["participants=a,a"]) else {
+        return;
+    };
+    let map_file = dir.path().join("tf.toml");
+    std::fs::write(&map_file, &TF_MAP[TF_MAP.find("[head_pose]").unwrap()..]).unwrap();
+    let output = convert(
+        &[&bag],
+        &dir.path().join("out"),
+        &["--map", map_file.to_str().unwrap()],
+    );
+    assert_eq!(exit_code(&output), 1, "{}", stderr(&output));
+    assert!(
+        stderr(&output).contains("the bag's custom_data `participants`")
+            && stderr(&output).contains("\"a\""),
+        "{}",
+        stderr(&output)
+    );
+    assert!(!dir.path().join("out").exists());
 }
 
 #[test]

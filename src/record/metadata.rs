@@ -54,7 +54,8 @@ pub fn check(session: &SessionInfo) -> Result<(), RosterProblem> {
     check_roster(session.participants.iter().map(String::as_str), &roster).map(drop)
 }
 
-fn parse_roster(roster: &str) -> Result<Vec<String>, RosterProblem> {
+/// A roster written as the `tgm.session` record writes it: comma-separated ids in seat order.
+pub fn parse_roster(roster: &str) -> Result<Vec<String>, RosterProblem> {
     check_roster(roster.split(','), roster)
 }
 

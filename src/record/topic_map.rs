@@ -593,7 +593,8 @@ impl TopicMap {
 
     /// The session facts of `recording`. What the map's `[session]` leaves out comes from the
     /// recording: its own `tgm.session` record when it has a usable one (id, roster, and the task
-    /// and site the map does not give); else the roster is the ids the map's topics capture from
+    /// and site the map does not give); then a rosbag2 bag's `custom_data` under the record's
+    /// keys (`session_id`, `participants`, `task`, `site`); else the roster is the ids the map's topics capture from
     /// the recording's channels (with links: the persons the links' topics capture), or, failing
     /// those, the ids its head frames capture on its tf topics (a pass over the file), after the
     /// aliases and sorted, since neither says anything of seats; and the id is the file name
@@ -622,6 +623,28 @@ impl TopicMap {
                 }
                 session.task = session.task.or_else(|| recorded.task.clone());
                 session.site = session.site.or_else(|| recorded.site.clone());
+            }
+        }
+        // A rosbag2 bag's custom data, under the `tgm.session` record's keys.
+        if session.participants.is_empty()
+            || session.session_id.is_empty()
+            || session.task.is_none()
+            || session.site.is_none()
+        {
+            if let Some(custom) = rosbag2::custom_data(recording)? {
+                if let (true, Some(roster)) =
+                    (session.participants.is_empty(), custom.get("participants"))
+                {
+                    session.participants = metadata::parse_roster(roster).map_err(|problem| {
+                        format!("the bag's custom_data `participants`: {problem}")
+                    })?;
+                }
+                if let (true, Some(id)) = (session.session_id.is_empty(), custom.get("session_id"))
+                {
+                    session.session_id = id.clone();
+                }
+                session.task = session.task.or_else(|| custom.get("task").cloned());
+                session.site = session.site.or_else(|| custom.get("site").cloned());
             }
         }
         // A roster made of the captured ids holds every alias's target that occurs: an alias of a

@@ -12,7 +12,10 @@ The transforms, all with the stamp of their message's log time unless said other
   of someone not on the roster);
 - 1.2 s, /tf: camera -> face_a at (3, 0, 0), identity, stamped 1.15 s.
 
-Usage: python3 rosbag2_tf.py BAG_FOLDER (which must not exist yet)
+Each KEY=VALUE after the folder is set as the bag's custom data (`ros2 bag record
+--custom-data`), which rosbag2 keeps in metadata.yaml.
+
+Usage: python3 rosbag2_tf.py BAG_FOLDER [KEY=VALUE...] (the folder must not exist yet)
 """
 
 import math
@@ -44,7 +47,7 @@ def transform(parent, child, translation, rotation, stamped):
     )
 
 
-def main(folder):
+def main(folder, custom_data):
     identity = (0.0, 0.0, 0.0, 1.0)
     messages = [
         ("/tf", 900_000_000, [("camera", "face_a", (2.0, 0.0, 0.0), identity, None)]),
@@ -66,6 +69,8 @@ def main(folder):
         ("/tf", 1_200_000_000, [("camera", "face_a", (3.0, 0.0, 0.0), identity, 1_150_000_000)]),
     ]
     with Writer(folder, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        for key, value in custom_data:
+            writer.set_custom_data(key, value)
         connections = {
             topic: writer.add_connection(topic, TF, typestore=STORE)
             for topic in ("/tf", "/tf_static")
@@ -81,4 +86,4 @@ def main(folder):
 
 
 if __name__ == "__main__":
-    main(sys.argv[1])
+    main(sys.argv[1], [pair.split("=", 1) for pair in sys.argv[2:]])
