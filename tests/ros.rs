@@ -642,6 +642,89 @@ fn a_ros1_recording_without_a_map_gets_advice_and_a_draft_map_that_converts() {
     the_draft_map("ros1", "ros1msg/ros1");
 }
 
+/// A ROS4HRI rig's draft: the person ↔ voice and face links as `[[links]]`, and the heads as
+/// the `face_<id>` frames of /tf, placed in the root of their tree (base_link, through the
+/// camera /tf_static places), from the tf messages; completed with the rig's events and the
+/// pitch scale, it gives the JSON original's tables.
+#[test]
+fn a_ros4hri_draft_has_the_links_and_the_heads_tf_frames() {
+    let dir = tempfile::tempdir().unwrap();
+    let Some((original, ros)) = simulated_and_rewritten(dir.path(), "ros4hri") else {
+        return;
+    };
+    let suggested = run([
+        "inspect".as_ref(),
+        ros.as_os_str(),
+        "--suggest-map".as_ref(),
+    ]);
+    assert_eq!(exit_code(&suggested), 0, "{}", stderr(&suggested));
+    let draft = common::stdout(&suggested);
+    let table: toml::Table = toml::from_str(&draft).expect("the draft is TOML");
+    let links: Vec<(&str, &str)> = table["links"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|link| {
+            (
+                link["topic"].as_str().unwrap(),
+                link["field"].as_str().unwrap(),
+            )
+        })
+        .collect();
+    assert_eq!(
+        links,
+        [
+            ("/humans/persons/{participant}/face_id", ".data"),
+            ("/humans/persons/{participant}/voice_id", ".data")
+        ],
+        "{draft}"
+    );
+    let head = table["head_pose"].as_table().unwrap();
+    let expected = [
+        ("topic", "/tf"),
+        ("static_topic", "/tf_static"),
+        ("frame", "face_{participant}"),
+        ("relative_to", "base_link"),
+        ("time", ".header.stamp"),
+    ];
+    for (key, value) in expected {
+        assert_eq!(
+            head[key].as_str(),
+            Some(value),
+            "head_pose.{key} in\n{draft}"
+        );
+    }
+    let gaze = table["robot_gaze"].as_table().unwrap();
+    assert_eq!(gaze["field"].as_str(), Some(".receiver"), "{draft}");
+    assert_eq!(gaze["when"]["field"].as_str(), Some(".sender"), "{draft}");
+    assert_eq!(gaze["when"]["equals"].as_str(), Some(""), "{draft}");
+    // The persons, not the voices (v0..) or faces (f0..).
+    assert!(
+        draft.contains("# participants = [\"p0\", \"p1\", \"p2\"]"),
+        "{draft}"
+    );
+
+    let rig = std::fs::read_to_string(rig_map()).unwrap();
+    let events = &rig[rig.find("[decision_point]").unwrap()..];
+    let completed = format!(
+        "{}\n{events}",
+        draft.replace("scale = 1.0", "scale = 500.0")
+    );
+    let map = dir.path().join("completed.toml");
+    std::fs::write(&map, completed).unwrap();
+    let from_json = dir.path().join("from-json");
+    let from_draft = dir.path().join("from-draft");
+    assert_eq!(exit_code(&convert(&[&original], &from_json, &[])), 0);
+    let output = convert(&[&ros], &from_draft, &["--map", map.to_str().unwrap()]);
+    assert_eq!(exit_code(&output), 0, "{}", stderr(&output));
+    for table in ["graphs", "nodes", "edges"] {
+        let file = format!("{table}.parquet");
+        let json = read_table(&from_json.join(&file));
+        let ros = read_table(&from_draft.join(&file));
+        assert_tables_match(table, &json, &ros);
+    }
+}
+
 #[test]
 fn suggest_map_refuses_a_recording_of_the_contract() {
     let dir = tempfile::tempdir().unwrap();

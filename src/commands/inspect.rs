@@ -30,7 +30,7 @@ use tgm::model::{ActionKind, Addressee, Event, EventKind, LogTime, SessionInfo};
 use tgm::record::diagnostics::{escape, DiagnosticSummary};
 use tgm::record::rosbag2;
 use tgm::record::suggest::{Candidate, Draft};
-use tgm::record::topic_map::{channel_definitions, mapped_encodings, TopicMap};
+use tgm::record::topic_map::{channel_definitions, mapped_encodings, tf_links, TopicMap};
 use tgm::record::{ChannelStats, DiagnosticKind, Recording, ReplayStats, Severity};
 use tgm::status::Outcome;
 
@@ -164,14 +164,15 @@ pub fn run(args: Args) -> Result<Outcome> {
 /// `--suggest-map`: one draft for every file's topics (the recordings of one rig).
 fn suggest_map(files: &[PathBuf]) -> Result<Outcome> {
     let mut channels = Vec::new();
+    let mut links = Vec::new();
     for file in files {
-        let found = channel_definitions(file)
-            .with_context(|| format!("cannot read {}", super::shown(file)))?;
-        channels.extend(found);
+        let reading = || format!("cannot read {}", super::shown(file));
+        channels.extend(channel_definitions(file).with_context(reading)?);
+        links.extend(tf_links(file).with_context(reading)?);
     }
     let names: Vec<String> = files.iter().map(|file| super::shown(file)).collect();
     let names = names.join(", ");
-    let draft = Draft::of(&channels);
+    let draft = Draft::of(&channels).with_tf(&links);
     if !draft.has_readable_topics() {
         anyhow::bail!(
             "{names}: no channel is in an encoding a topic map reads ({}), so there is nothing to \
@@ -200,6 +201,11 @@ impl MapAdvice {
     /// `None` when no channel of the file is one a map reads.
     fn of(path: &std::path::Path) -> Option<MapAdvice> {
         let draft = Draft::of(&channel_definitions(path).ok()?);
+        // The tf frames only when no topic gave heads: that is a pass over the file.
+        let draft = match draft.found.iter().any(|found| found.signal == "head_pose") {
+            true => draft,
+            false => draft.with_tf(&tf_links(path).unwrap_or_default()),
+        };
         draft.has_readable_topics().then_some(MapAdvice {
             encodings: draft.encodings,
             found: draft.found,

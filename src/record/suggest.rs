@@ -1,7 +1,8 @@
 //! A first topic map for recordings the contract's schemas do not describe (`tgm inspect
 //! --suggest-map`), and what `tgm inspect` tells the user of such a recording read without a map.
 //!
-//! The draft comes from the channel and schema records alone; no message is read. Topics that
+//! The draft comes from the channel and schema records, and, for heads on a tf tree, from the
+//! frames the tf topics' messages name ([`Draft::with_tf`]). Topics that
 //! share a schema and differ in one segment are one per-participant topic, with `{participant}`
 //! in that segment (`/humans/voices/{participant}/is_speaking`). Each signal is looked for by the
 //! words a rig is likely to name it by (a bool on a topic about speaking, a number called `rms`
@@ -13,7 +14,7 @@
 
 use super::decode::mapped::{bind_path, Leaf};
 use super::decode::ros_definitions::{Definitions, Dialect, FieldType, Multiplicity};
-use super::topic_map::{mapped_encoding, ChannelDefinition};
+use super::topic_map::{mapped_encoding, ChannelDefinition, TfLink};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::fmt::Write;
@@ -146,6 +147,8 @@ pub struct Draft {
     pub participants: Vec<String>,
     pub found: Vec<Candidate>,
     pub missing: Vec<&'static str>,
+    /// `[[links]]`: per-person topics naming the rig's own ids (a voice's, a face's) for them.
+    pub links: Vec<Candidate>,
     /// The encoding pairs of the readable channels (`ros2msg/cdr`).
     pub encodings: Vec<String>,
 }
@@ -213,8 +216,12 @@ impl Draft {
             readable.push((topic, channel.schema_name.as_str(), fields));
         }
         let topics = families(readable);
+        let links = link_candidates(&topics);
+        // With links the roster is the persons their topics capture; the other topics capture
+        // the rig's ids.
         let mut participants: Vec<String> = topics
             .iter()
+            .filter(|topic| links.is_empty() || links.iter().any(|l| l.topic == topic.pattern))
             .flat_map(|topic| topic.captured.iter().cloned())
             .collect();
         participants.sort();
@@ -231,8 +238,84 @@ impl Draft {
             participants,
             found,
             missing,
+            links,
             encodings,
         }
+    }
+
+    /// The draft, with heads as frames of the tf tree when no topic gave a head pose: the child
+    /// frames named like a face's or a head's (`face_<id>`, `head_<id>`) on one tf topic, placed
+    /// in the root of their tree, from `links` ([`super::topic_map::tf_links`], read from the
+    /// recordings' messages).
+    pub fn with_tf(mut self, links: &[TfLink]) -> Draft {
+        if self.found.iter().any(|found| found.signal == "head_pose") {
+            return self;
+        }
+        let mut heads: BTreeMap<(&str, &str), Vec<&str>> = BTreeMap::new();
+        for (topic, _, child) in links {
+            let Some((prefix, id)) = child.split_once('_') else {
+                continue;
+            };
+            let head_like = ["face", "head"]
+                .iter()
+                .any(|word| prefix.to_lowercase().ends_with(word));
+            if head_like && !id.is_empty() && !id.contains(['/', '{', '}']) {
+                heads.entry((topic, prefix)).or_default().push(id);
+            }
+        }
+        // The most heads first; ties in topic and prefix order.
+        let Some(((topic, prefix), ids)) = heads
+            .into_iter()
+            .max_by(|a, b| a.1.len().cmp(&b.1.len()).then_with(|| b.0.cmp(&a.0)))
+        else {
+            return self;
+        };
+        let parents: BTreeMap<&str, &str> = links
+            .iter()
+            .map(|(_, parent, child)| (child.as_str(), parent.as_str()))
+            .collect();
+        let mut root = format!("{prefix}_{}", ids[0]);
+        // A tree's depth is its frame count at most: a cycle in a broken tree ends there.
+        for _ in 0..=parents.len() {
+            match parents.get(root.as_str()) {
+                Some(parent) => root = parent.to_string(),
+                None => break,
+            }
+        }
+        let schema = (self.topics.iter())
+            .find(|entry| entry.pattern == topic)
+            .map_or_else(String::new, |entry| entry.schema.clone());
+        let mut keys = Vec::new();
+        if let Some((other, ..)) = links.iter().find(|(other, ..)| other != topic) {
+            keys.push((
+                "static_topic",
+                quoted(other),
+                "read too: every transform of both joins one tree",
+            ));
+        }
+        let frame = format!("{prefix}_{{participant}}");
+        keys.push(("frame", quoted(&frame), "+x out of the face: check"));
+        keys.push((
+            "relative_to",
+            quoted(&root),
+            "the root of the heads' tree; any frame of it will do",
+        ));
+        keys.push(("time", quoted(".header.stamp"), "or \"log_time\""));
+        if self.participants.is_empty() {
+            let mut ids: Vec<String> = ids.iter().map(|id| id.to_string()).collect();
+            ids.sort();
+            ids.dedup();
+            self.participants = ids;
+        }
+        self.found.push(Candidate {
+            signal: "head_pose",
+            topic: topic.to_string(),
+            schema,
+            field: frame,
+            keys,
+        });
+        self.missing.retain(|signal| *signal != "head_pose");
+        self
     }
 
     /// Whether any channel can be read through a map at all.
@@ -307,6 +390,16 @@ impl Draft {
             line("# ids its own topics capture, sorted; give it, in seat order, when you know the seats.");
         }
         line("# task = \"...\"");
+        for link in &self.links {
+            line("");
+            line("[[links]]   # the rig's id for this person, from this message on");
+            line(&format!(
+                "topic = {}   # {}",
+                quoted(&link.topic),
+                comment_safe(&link.schema)
+            ));
+            line(&format!("field = {}", quoted(&link.field)));
+        }
         for signal in SIGNALS {
             line("");
             match self.found.iter().find(|found| found.signal == signal) {
@@ -453,7 +546,14 @@ fn families(readable: Vec<Readable>) -> Vec<TopicEntry> {
         .into_iter()
         .filter(|(_, members)| members.len() >= 2)
         .collect();
-    groups.sort_by(|a, b| b.1.len().cmp(&a.1.len()).then_with(|| a.0.cmp(&b.0)));
+    // The most members first; then a capture before the last segment, which usually names the
+    // signal (`/persons/{participant}/voice_id`, not `/persons/p0/{participant}`); then by pattern.
+    let captures_last = |key: &FamilyKey| key.0.ends_with("/{participant}");
+    groups.sort_by(|a, b| {
+        (b.1.len().cmp(&a.1.len()))
+            .then_with(|| captures_last(&a.0).cmp(&captures_last(&b.0)))
+            .then_with(|| a.0.cmp(&b.0))
+    });
     let mut taken = vec![false; readable.len()];
     let mut entries = Vec::new();
     for ((pattern, schema), members) in groups {
@@ -547,6 +647,31 @@ fn walk(
 }
 
 /// The first candidate of each signal, by the names of topics and fields.
+/// Per-person topics named for an id (`/humans/persons/{participant}/voice_id`) whose type
+/// holds a string: each a `[[links]]` table.
+fn link_candidates(topics: &[TopicEntry]) -> Vec<Candidate> {
+    topics
+        .iter()
+        .filter(|topic| topic.per_participant())
+        .filter(|topic| {
+            let last = topic.pattern.rsplit('/').next().unwrap_or_default();
+            last != "{participant}" && last.to_lowercase().ends_with("_id")
+        })
+        .filter_map(|topic| {
+            let field = topic
+                .field(Usable::Text, &["data", "id"])
+                .or_else(|| topic.field(Usable::Text, &[]))?;
+            Some(Candidate {
+                signal: "links",
+                topic: topic.pattern.clone(),
+                schema: topic.schema.clone(),
+                field: field.path.clone(),
+                keys: Vec::new(),
+            })
+        })
+        .collect()
+}
+
 fn candidates(topics: &[TopicEntry]) -> Vec<Candidate> {
     let mut found = Vec::new();
     let candidate =
@@ -659,12 +784,24 @@ fn candidates(topics: &[TopicEntry]) -> Vec<Candidate> {
             Some((*topic, field))
         })
     };
-    if let Some((topic, field)) = text_on(&["gaze"], &["data", "target", "receiver", "person"]) {
-        let keys = vec![(
+    let gaze_words = ["gaze", "gazing", "looking"];
+    if let Some((topic, field)) = text_on(&gaze_words, &["data", "target", "receiver", "person"]) {
+        let mut keys = Vec::new();
+        // ROS4HRI's gaze says who looks at whom; the robot is the empty sender.
+        if field.name() == "receiver" {
+            if let Some(sender) = topic.field(Usable::Text, &["sender"]) {
+                keys.push((
+                    "when",
+                    format!("{{ field = {}, equals = \"\" }}", quoted(&sender.path)),
+                    "check: the robot's own gaze (ROS4HRI: an empty sender)",
+                ));
+            }
+        }
+        keys.push((
             "field",
             quoted(&field.path),
             "a participant id, \"\" for nobody",
-        )];
+        ));
         found.push(candidate("robot_gaze", topic, field, keys));
     }
     if let Some((topic, field)) = text_on(&["decision"], &["reason", "data", "kind", "type"]) {

@@ -12,7 +12,7 @@
 //! map's line. The README's "Topic maps" section documents the format with a full example.
 
 use super::decode::angles::{AngleUnit, AxisOrder};
-use super::decode::mapped::{bind_path, child_frames, Leaf};
+use super::decode::mapped::{bind_path, child_frames, frame_links, Leaf};
 use super::decode::ros_definitions::{Definitions, Dialect};
 use super::decode::ros_wire;
 use super::decode::ros_wire::Wire;
@@ -1073,6 +1073,66 @@ pub fn channel_definitions(path: &Path) -> std::io::Result<Vec<ChannelDefinition
         }
     }
     Ok(channels)
+}
+
+/// A transform a recording's tf topics carry: the topic, the parent frame and the child frame.
+pub type TfLink = (String, String, String);
+
+/// Distinct links [`tf_links`] keeps at most: a tf tree has tens of frames, so more is a file
+/// that makes up frame names, and its draft would be no use.
+pub const MAX_TF_LINKS: usize = 10_000;
+
+/// Every distinct (topic, parent, child) of the transforms on the recording's channels whose
+/// schema holds a list of transforms at `.transforms` (`tf2_msgs/TFMessage`), sorted, for a
+/// draft map: one pass over the file, decoding only those channels' messages (one that does not
+/// decode is skipped: the replay reports it).
+pub fn tf_links(recording: &Path) -> std::io::Result<Vec<TfLink>> {
+    let channels = channel_definitions(recording)?;
+    let mut readers = HashMap::new();
+    for channel in &channels {
+        let Some((dialect, wire)) =
+            mapped_encoding(&channel.schema_encoding, &channel.message_encoding)
+        else {
+            continue;
+        };
+        let Ok(definitions) =
+            Definitions::parse(&channel.schema_name, &channel.schema_data, dialect)
+        else {
+            continue;
+        };
+        let leaf = Leaf::Transforms { stamped: false };
+        if let Ok(bound) = bind_path(&definitions, ".transforms", leaf) {
+            readers.insert(
+                channel.id,
+                (definitions, wire, bound, channel.topic.clone()),
+            );
+        }
+    }
+    let mut links = std::collections::BTreeSet::new();
+    if readers.is_empty() {
+        return Ok(Vec::new());
+    }
+    for_each_record(File::open(recording)?, |opcode, body| {
+        let Some(message) = (opcode == op::MESSAGE)
+            .then(|| wire::message(body).ok())
+            .flatten()
+        else {
+            return;
+        };
+        let Some((definitions, wire, bound, topic)) = readers.get(&message.channel_id) else {
+            return;
+        };
+        let Ok(value) = ros_wire::decode(definitions, *wire, message.data) else {
+            return;
+        };
+        for (parent, child) in frame_links(bound, &value) {
+            if links.len() < MAX_TF_LINKS {
+                let trim = |frame: &str| frame.trim_start_matches('/').to_string();
+                links.insert((topic.clone(), trim(parent), trim(child)));
+            }
+        }
+    });
+    Ok(links.into_iter().collect())
 }
 
 /// Schema and channel records of a file without a summary, chunks included.

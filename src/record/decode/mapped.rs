@@ -748,6 +748,26 @@ impl MappedChannel {
     }
 }
 
+/// The (parent, child) frames of the transforms `bound` reaches in `value` (none when it
+/// reaches no list of transforms).
+pub fn frame_links<'v>(bound: &Bound, value: &'v Value) -> Vec<(&'v str, &'v str)> {
+    let Bound::Transforms(paths) = bound else {
+        return Vec::new();
+    };
+    match paths.list.get(value) {
+        Ok(Value::List(elements)) => elements
+            .iter()
+            .filter_map(|element| {
+                Some((
+                    paths.parent.text(element).ok()?,
+                    paths.child.text(element).ok()?,
+                ))
+            })
+            .collect(),
+        _ => Vec::new(),
+    }
+}
+
 /// The child frames of the transforms `bound` reaches in `value` (none when it reaches no list
 /// of transforms).
 pub fn child_frames<'v>(bound: &Bound, value: &'v Value) -> Vec<&'v str> {
