@@ -138,6 +138,37 @@ fn a_rigs_own_json_through_the_map_gives_the_json_recordings_tables() {
     same_tables_through_the_map(dir.path(), "rig-json", &rig_map());
 }
 
+/// Decisions from a behaviour tree's log (nav2_msgs/BehaviorTreeLog: each tick's status changes
+/// in `event_log`), read element by element through `[:]` with two conditions, by the example
+/// map examples/maps/behavior-tree.toml as it is: the JSON original's tables, and the ticks
+/// with no decision in them are not used.
+#[test]
+fn decisions_from_a_behaviour_tree_log_give_the_json_recordings_tables() {
+    let dir = tempfile::tempdir().unwrap();
+    let map = common::repo().join("examples/maps/behavior-tree.toml");
+    same_tables_through_the_map(dir.path(), "bt", &map);
+    let ros = dir.path().join("bt/sim-s11-g3.mcap");
+    if !ros.exists() {
+        return;
+    }
+    let output = run([
+        "inspect".as_ref(),
+        ros.as_os_str(),
+        "--json".as_ref(),
+        "--map".as_ref(),
+        map.as_os_str(),
+    ]);
+    let report: serde_json::Value =
+        serde_json::from_str(common::stdout(&output).trim()).expect("one JSON line");
+    let log = (report["channels"].as_array().unwrap().iter())
+        .find(|channel| channel["topic"] == "/behavior_tree_log")
+        .unwrap();
+    let plain = dir.path().join("from-json/graphs.parquet");
+    let decisions = read_table(&plain).num_rows() as u64;
+    assert_eq!(log["used"].as_u64(), Some(decisions), "{log}");
+    assert!(log["messages"].as_u64().unwrap() > decisions, "{log}");
+}
+
 /// The built-in ROS4HRI map, with the rig's own events (decisions, actions and topics have no
 /// ROS4HRI standard) appended from tests/data/rig.toml, as a user extends the preset.
 #[test]

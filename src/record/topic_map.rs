@@ -104,11 +104,18 @@ pub struct MapPath {
     pub line: usize,
 }
 
-/// `when = { field = ".kind", equals = "decision" }`.
+/// One condition of `when`: `{ field = ".kind", equals = "decision" }`, or
+/// `{ field = ".status", in = ["RUNNING", "SUCCESS"] }`.
 #[derive(Debug, Clone)]
 pub struct When {
     pub field: MapPath,
-    pub equals: toml::Value,
+    pub test: WhenTest,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum WhenTest {
+    Equals(toml::Value),
+    In(Vec<toml::Value>),
 }
 
 /// One signal's rule, as the map gives it.
@@ -120,7 +127,8 @@ pub struct Rule {
     pub line: usize,
     /// The message's field holding the participant id, when the topic does not capture it.
     pub participant: Option<MapPath>,
-    pub when: Option<When>,
+    /// Every condition must hold (`when` is one table or an array of them).
+    pub when: Vec<When>,
     /// `None`: the MCAP log time; else a field holding a `Time` (`.header.stamp`; for head
     /// frames, each transform's own).
     pub time: Option<MapPath>,
@@ -250,7 +258,7 @@ pub struct TopicMap {
 struct Common {
     topic: Spanned<String>,
     participant: Option<Spanned<String>>,
-    when: Option<WhenTable>,
+    when: Option<Spanned<toml::Value>>,
     time: Option<Spanned<String>>,
     optional: bool,
 }
@@ -356,10 +364,10 @@ impl TopicMap {
                 }
                 _ => {}
             }
-            let when = common.when.map(|when| When {
-                field: path(when.field),
-                equals: when.equals,
-            });
+            let when = match common.when {
+                None => Vec::new(),
+                Some(when) => conditions(when, &line_of).map_err(|(line, p)| at(line, p))?,
+            };
             let static_topic = match static_topic {
                 Some(text) => {
                     let pattern = TopicPattern::new(&text).map_err(|p| at(line, p))?;
@@ -879,7 +887,7 @@ impl Rule {
         if let Some(participant) = &self.participant {
             paths.push((participant, Leaf::Text));
         }
-        if let Some(when) = &self.when {
+        for when in &self.when {
             paths.push((&when.field, Leaf::Any));
         }
         if let Some(time) = self.time_at_root() {
@@ -978,6 +986,67 @@ fn head_angles(
         unit: angles.unit.unwrap_or(AngleUnit::Radians),
         order,
     })
+}
+
+/// The conditions of a `when`: one table, or an array of tables that must all hold; `Err` has
+/// the line of the `when`. (Read from a plain value: a serde enum of the two forms would lose
+/// the spans that name lines.)
+fn conditions(
+    when: Spanned<toml::Value>,
+    line_of: &impl Fn(std::ops::Range<usize>) -> usize,
+) -> Result<Vec<When>, (usize, String)> {
+    let line = line_of(when.span());
+    let tables = match when.into_inner() {
+        toml::Value::Table(table) => vec![table],
+        toml::Value::Array(items) if !items.is_empty() => items
+            .into_iter()
+            .map(|item| match item {
+                toml::Value::Table(table) => Ok(table),
+                other => Err((
+                    line,
+                    format!(
+                        "`when` lists conditions (tables), not a {}",
+                        other.type_str()
+                    ),
+                )),
+            })
+            .collect::<Result<_, _>>()?,
+        _ => {
+            return Err((
+                line,
+                "`when` is { field = \".kind\", equals = \"...\" } (or `in = [...]`), or an \
+                 array of such conditions, all of which must hold"
+                    .into(),
+            ))
+        }
+    };
+    let mut conditions = Vec::new();
+    for mut table in tables {
+        let Some(toml::Value::String(field)) = table.remove("field") else {
+            return Err((line, "a `when` condition needs `field`, a string".into()));
+        };
+        let test = match (table.remove("equals"), table.remove("in")) {
+            (Some(value), None) => WhenTest::Equals(value),
+            (None, Some(toml::Value::Array(values))) if !values.is_empty() => WhenTest::In(values),
+            _ => {
+                return Err((
+                    line,
+                    format!("the `when` condition on {field} needs `equals` or `in` (an array), one of them"),
+                ))
+            }
+        };
+        if let Some(key) = table.keys().next() {
+            return Err((
+                line,
+                format!("`when` has no key {key:?} (field, equals, in)"),
+            ));
+        }
+        conditions.push(When {
+            field: MapPath { path: field, line },
+            test,
+        });
+    }
+    Ok(conditions)
 }
 
 /// Every alias must name someone on the roster.
@@ -1199,17 +1268,10 @@ struct SessionTable {
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
-struct WhenTable {
-    field: Spanned<String>,
-    equals: toml::Value,
-}
-
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
 struct FieldTable {
     topic: Spanned<String>,
     participant: Option<Spanned<String>>,
-    when: Option<WhenTable>,
+    when: Option<Spanned<toml::Value>>,
     time: Option<Spanned<String>>,
     #[serde(default)]
     optional: bool,
@@ -1221,7 +1283,7 @@ struct FieldTable {
 struct HeadPoseTable {
     topic: Spanned<String>,
     participant: Option<Spanned<String>>,
-    when: Option<WhenTable>,
+    when: Option<Spanned<toml::Value>>,
     time: Option<Spanned<String>>,
     #[serde(default)]
     optional: bool,
@@ -1254,7 +1316,7 @@ struct AnglesTable {
 struct EnergyTable {
     topic: Spanned<String>,
     participant: Option<Spanned<String>>,
-    when: Option<WhenTable>,
+    when: Option<Spanned<toml::Value>>,
     time: Option<Spanned<String>>,
     #[serde(default)]
     optional: bool,
@@ -1276,7 +1338,7 @@ struct PitchTable {
 struct ValuesTable {
     topic: Spanned<String>,
     participant: Option<Spanned<String>>,
-    when: Option<WhenTable>,
+    when: Option<Spanned<toml::Value>>,
     time: Option<Spanned<String>>,
     #[serde(default)]
     optional: bool,
@@ -1290,7 +1352,7 @@ struct ValuesTable {
 struct ActionTable {
     topic: Spanned<String>,
     participant: Option<Spanned<String>>,
-    when: Option<WhenTable>,
+    when: Option<Spanned<toml::Value>>,
     time: Option<Spanned<String>>,
     #[serde(default)]
     optional: bool,
@@ -1355,7 +1417,7 @@ values = { ask_opinion = "opinion" }
             (pitch.path.as_str(), pitch.line, *scale),
             (".pitch", 16, 500.0)
         );
-        assert_eq!(map.rules[2].when.as_ref().unwrap().field.line, 21);
+        assert_eq!(map.rules[2].when[0].field.line, 21);
     }
 
     #[test]
@@ -1384,6 +1446,60 @@ values = { ask_opinion = "opinion" }
             error.starts_with("rig.toml line 6: [speaking] is per participant"),
             "{error}"
         );
+    }
+
+    #[test]
+    fn when_is_one_condition_or_several_each_with_equals_or_in() {
+        let map = |when: &str| {
+            let text = format!(
+                "[session]\nparticipants = [\"a\", \"b\"]\n[topic_start]\ntopic = \"/t\"\n\
+                 field = \".q\"\nwhen = {when}\n"
+            );
+            TopicMap::parse("w.toml", &text).map_err(|error| error.to_string())
+        };
+        let good = map("[{ field = \".k\", in = [\"x\", 2] }, { field = \".s\", equals = true }]")
+            .unwrap();
+        let tests: Vec<(&str, &WhenTest)> = (good.rules[0].when.iter())
+            .map(|when| (when.field.path.as_str(), &when.test))
+            .collect();
+        assert_eq!(
+            tests,
+            [
+                (
+                    ".k",
+                    &WhenTest::In(vec![toml::Value::from("x"), toml::Value::from(2)])
+                ),
+                (".s", &WhenTest::Equals(toml::Value::from(true)))
+            ]
+        );
+        let cases = [
+            ("3", "w.toml line 6: `when` is {"),
+            ("[]", "w.toml line 6: `when` is {"),
+            (
+                "[1]",
+                "w.toml line 6: `when` lists conditions (tables), not a integer",
+            ),
+            (
+                "{ equals = 1 }",
+                "w.toml line 6: a `when` condition needs `field`",
+            ),
+            (
+                "{ field = \".k\", equals = 1, in = [1] }",
+                "w.toml line 6: the `when` condition on .k needs `equals` or `in`",
+            ),
+            (
+                "{ field = \".k\", in = [] }",
+                "w.toml line 6: the `when` condition on .k needs",
+            ),
+            (
+                "{ field = \".k\", equals = 1, is = 2 }",
+                "w.toml line 6: `when` has no key \"is\"",
+            ),
+        ];
+        for (when, expected) in cases {
+            let error = map(when).unwrap_err();
+            assert!(error.starts_with(expected), "{when}: {error}");
+        }
     }
 
     #[test]

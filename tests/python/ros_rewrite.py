@@ -38,7 +38,12 @@ out here.
 messages under the rig's own schema names (`rig.VoiceFeatures`, ...) with JSON Schemas
 (`jsonschema`), by the `mcap` package's plain writer; times are `{"sec", "nanosec"}` objects.
 
-Usage: python3 ros_rewrite.py ros2|ros1|ros4hri|angles|rig-json IN.mcap OUT.mcap
+`bt` writes ROS 2 as `ros2` does, but the robot's decisions as a behaviour tree logs them: a
+`nav2_msgs/msg/BehaviorTreeLog` on `/behavior_tree_log` whose `event_log` holds the status
+changes of one tick, the decision node (`DecideAfterRobotTurn` or `DecideAfterParticipantTurn`)
+going to RUNNING among others; each robot action is a tick too, with no decision node in it.
+
+Usage: python3 ros_rewrite.py ros2|ros1|ros4hri|angles|rig-json|bt IN.mcap OUT.mcap
 """
 
 import math
@@ -150,6 +155,35 @@ HEAD_ANGLES = (
     + SEPARATOR
     + "MSG: geometry_msgs/Point\nfloat64 x\nfloat64 y\nfloat64 z\n"
 )
+
+
+# nav2_msgs as ROS 2 Humble defines them.
+BEHAVIOR_TREE_LOG = (
+    "builtin_interfaces/Time timestamp\nBehaviorTreeStatusChange[] event_log\n"
+    + SEPARATOR
+    + "MSG: nav2_msgs/BehaviorTreeStatusChange\nbuiltin_interfaces/Time timestamp\n"
+    "string node_name\nstring previous_status\nstring current_status\n"
+)
+DECISION_NODES = {"robot_turn": "DecideAfterRobotTurn", "participant_turn": "DecideAfterParticipantTurn"}
+
+
+class BehaviorTree(Ros2):
+    """ROS 2 with the decisions in a behaviour tree's log."""
+
+    def __init__(self, output):
+        super().__init__(output)
+        self.schemas["bt"] = self.writer.register_msgdef("nav2_msgs/msg/BehaviorTreeLog", BEHAVIOR_TREE_LOG)
+
+
+def tick(log_time, changes):
+    """A BehaviorTreeLog of one tick: (node, previous, current) status changes."""
+    return {
+        "timestamp": stamp(log_time),
+        "event_log": [
+            {"timestamp": stamp(log_time), "node_name": node, "previous_status": previous, "current_status": current}
+            for node, previous, current in changes
+        ],
+    }
 
 
 class Angles(Ros2):
@@ -376,7 +410,7 @@ def stamp(log_time):
 def main(ros, source, destination):
     with open(source, "rb") as input_file, open(destination, "wb") as output_file:
         reader = make_reader(input_file)
-        flavours = {"ros2": Ros2, "ros1": Ros1, "ros4hri": Ros4hri, "angles": Angles, "rig-json": Json}
+        flavours = {"ros2": Ros2, "ros1": Ros1, "ros4hri": Ros4hri, "angles": Angles, "rig-json": Json, "bt": BehaviorTree}
         writer = flavours[ros](output_file)
         write = writer.write
         hri = ros == "ros4hri"
@@ -469,9 +503,20 @@ def main(ros, source, destination):
             elif schema.name == "tgm.RobotGaze":
                 target = payload["target"] or ""
                 write("/rig/robot/gaze_target", "string", {"data": target}, time)
+            elif ros == "bt" and schema.name == "tgm.DecisionPoint":
+                changes = [
+                    ("Moderate", "IDLE", "RUNNING"),
+                    ("WaitForTurnEnd", "RUNNING", "SUCCESS"),
+                    (DECISION_NODES[payload["reason"]], "IDLE", "RUNNING"),
+                ]
+                write("/behavior_tree_log", "bt", tick(time, changes), time)
             elif schema.name == "tgm.DecisionPoint":
                 event(time, kind="decision", reason=REASONS[payload["reason"]])
             elif schema.name == "tgm.RobotAction":
+                if ros == "bt":
+                    # A tick with no decision node in it: the decision node finishing.
+                    changes = [(DECISION_NODES["robot_turn"], "RUNNING", "SUCCESS"), ("Speak", "IDLE", "RUNNING")]
+                    write("/behavior_tree_log", "bt", tick(time, changes), time)
                 event(
                     time,
                     kind="action",

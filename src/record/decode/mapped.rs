@@ -19,7 +19,7 @@ use crate::model::{
 };
 use crate::record::channels::{Monotonic, Reading};
 use crate::record::topic_map::{
-    EnergyUnit, Rule, RuleFields, TopicMap, TopicMatch, TopicPattern, ENERGY_FLOOR_DBFS,
+    EnergyUnit, Rule, RuleFields, TopicMap, TopicMatch, TopicPattern, WhenTest, ENERGY_FLOOR_DBFS,
 };
 use crate::record::DiagnosticKind;
 use std::collections::HashMap;
@@ -47,11 +47,15 @@ pub enum Leaf {
 }
 
 /// A field path bound to a schema: the field index at each step, and an element index where the
-/// path says `[N]`.
+/// path says `[N]` ([`EACH`] where it says `[:]`).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct BoundPath {
     steps: Vec<(usize, Option<usize>)>,
 }
+
+/// The element index of a `[:]` step: every element of the list, one at a time (a rule whose
+/// paths go through `[:]` reads each element of that list as one message of its own).
+const EACH: usize = usize::MAX;
 
 /// A bound leaf: a plain path, or the paths of the numbers a time or a pose is made of.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -77,6 +81,12 @@ pub struct TransformPaths {
 /// Binds `path` (`.header.stamp`, `.poses[0].position`) to the root type of `definitions`,
 /// checking that what it reaches can be read as `leaf`.
 pub fn bind_path(definitions: &Definitions, path: &str, leaf: Leaf) -> Result<Bound, String> {
+    // The transforms are the whole list, however it is written (`.transforms` or, as Foxglove
+    // writes a list's elements, `.transforms[:]`).
+    let path = match leaf {
+        Leaf::Transforms { .. } => path.strip_suffix("[:]").unwrap_or(path),
+        _ => path,
+    };
     bind_at(definitions, 0, path, leaf)
 }
 
@@ -98,14 +108,19 @@ fn bind_at(
     for segment in rest.split('.') {
         let (name, element) = match segment.split_once('[') {
             None => (segment, None),
+            Some((name, ":]")) => (name, Some(EACH)),
             Some((name, index)) => {
                 let index = index
                     .strip_suffix(']')
                     .and_then(|index| index.parse::<usize>().ok())
-                    .ok_or_else(|| format!("{segment:?}: an element is [N]"))?;
+                    .filter(|&index| index != EACH)
+                    .ok_or_else(|| format!("{segment:?}: an element is [N], or [:] for each"))?;
                 (name, Some(index))
             }
         };
+        if element == Some(EACH) && steps.iter().any(|&(_, step)| step == Some(EACH)) {
+            return Err(format!("{path}: one [:] in a path"));
+        }
         if let Some((field_type, multiplicity)) = reached {
             match (field_type, multiplicity) {
                 (FieldType::Message(index), Multiplicity::One) => current = index,
@@ -127,7 +142,7 @@ fn bind_at(
             (Some(_), Multiplicity::One) => {
                 return Err(format!("{name} is not an array, so it has no [N]"))
             }
-            (Some(index), Multiplicity::Fixed(count)) if index >= count => {
+            (Some(index), Multiplicity::Fixed(count)) if index != EACH && index >= count => {
                 return Err(format!("{name} has {count} elements, so no [{index}]"))
             }
             (Some(_), _) => Multiplicity::One,
@@ -277,6 +292,28 @@ fn bind_transforms(
 }
 
 impl BoundPath {
+    /// The steps up to the list a `[:]` names, as a path to that list; `None` without `[:]`.
+    fn each_list(&self) -> Option<BoundPath> {
+        let position = self
+            .steps
+            .iter()
+            .position(|&(_, step)| step == Some(EACH))?;
+        let mut steps = self.steps[..=position].to_vec();
+        steps[position].1 = None;
+        Some(BoundPath { steps })
+    }
+
+    /// The path with its `[:]` made element `element`.
+    fn at(&self, element: usize) -> BoundPath {
+        let steps = (self.steps.iter())
+            .map(|&(field, step)| match step {
+                Some(EACH) => (field, Some(element)),
+                step => (field, step),
+            })
+            .collect();
+        BoundPath { steps }
+    }
+
     fn get<'v>(&self, mut value: &'v Value) -> Result<&'v Value, DecodeError> {
         for &(field, element) in &self.steps {
             let Value::Message(fields) = value else {
@@ -313,6 +350,28 @@ fn bad(detail: &str) -> DecodeError {
 }
 
 impl Bound {
+    /// Every path of the bound leaf.
+    fn paths(&self) -> Vec<&BoundPath> {
+        match self {
+            Bound::Plain(path) => vec![path],
+            Bound::Time(parts) => parts.iter().collect(),
+            Bound::Pose(parts) => parts.iter().collect(),
+            Bound::Point(parts) => parts.iter().collect(),
+            Bound::Transforms(paths) => vec![&paths.list],
+        }
+    }
+
+    /// The leaf with its `[:]` made element `element`.
+    fn at(&self, element: usize) -> Bound {
+        match self {
+            Bound::Plain(path) => Bound::Plain(path.at(element)),
+            Bound::Time(parts) => Bound::Time(parts.clone().map(|part| part.at(element))),
+            Bound::Pose(parts) => Bound::Pose(parts.clone().map(|part| part.at(element))),
+            Bound::Point(parts) => Bound::Point(parts.clone().map(|part| part.at(element))),
+            Bound::Transforms(paths) => Bound::Transforms(paths.clone()),
+        }
+    }
+
     fn plain(&self) -> &BoundPath {
         match self {
             Bound::Plain(path) => path,
@@ -372,15 +431,46 @@ pub struct MappedChannel {
 
 /// One rule of the map, bound to one channel's schema (the rule is cloned: a channel is built
 /// once per replay, and holding no borrow of the map keeps the routing free of lifetimes).
+#[derive(Clone)]
 struct OwnedRule {
     rule: Rule,
     participant: Participant,
-    when: Option<(Bound, toml::Value)>,
+    /// Every condition must hold.
+    when: Vec<(Bound, WhenTest)>,
     time: Option<Bound>,
     fields: Vec<Bound>,
+    /// The list the rule's `[:]` paths go through: each element is read on its own.
+    each: Option<BoundPath>,
 }
 
 impl OwnedRule {
+    /// The rule for element `element` of its `[:]` list.
+    fn at(&self, element: usize) -> OwnedRule {
+        OwnedRule {
+            rule: self.rule.clone(),
+            participant: match &self.participant {
+                Participant::Field(path) => Participant::Field(path.at(element)),
+                other => other.clone(),
+            },
+            when: (self.when.iter())
+                .map(|(field, test)| (field.at(element), test.clone()))
+                .collect(),
+            time: self.time.as_ref().map(|time| time.at(element)),
+            fields: self.fields.iter().map(|field| field.at(element)).collect(),
+            each: None,
+        }
+    }
+
+    /// Whether the message (or element) meets every condition.
+    fn meets(&self, value: &Value) -> Result<bool, DecodeError> {
+        for (field, test) in &self.when {
+            if !test.holds(field.plain().get(value)?) {
+                return Ok(false);
+            }
+        }
+        Ok(true)
+    }
+
     /// The node whose signal the message is, for a per-participant rule.
     fn node(
         &self,
@@ -473,19 +563,22 @@ impl MappedChannel {
             if rule.participant.is_some() {
                 fields.next();
             }
-            let when = (rule.when.as_ref())
-                .map(|when| (fields.next().expect("bound"), when.equals.clone()));
+            let when = (rule.when.iter())
+                .map(|when| (fields.next().expect("bound"), when.test.clone()))
+                .collect::<Vec<_>>();
             let time = match rule.time_at_root() {
                 Some(_) => fields.next(),
                 None => None,
             };
             let rest: Vec<Bound> = fields.collect();
+            let each = each_list(&participant, &when, &time, &rest, rule)?;
             bound.push(OwnedRule {
                 rule: (*rule).clone(),
                 participant,
                 when,
                 time,
                 fields: rest,
+                each,
             });
         }
         bound.sort_by_key(|rule| rule.rule.signal);
@@ -513,41 +606,52 @@ impl MappedChannel {
             DecodeError::BadPayload(format!("{type_name}: {problem}")).diagnostic(session)
         })?;
         let diagnostic = |error: DecodeError| error.diagnostic(session);
-        let mut matched = Vec::with_capacity(self.rules.len());
+        let mut matched: Vec<Matched> = Vec::with_capacity(self.rules.len());
+        let mut stepped: Vec<(usize, Option<usize>)> = Vec::new();
         for (index, rule) in self.rules.iter().enumerate() {
-            let meets = match &rule.when {
-                None => true,
-                Some((field, equals)) => {
-                    equal(field.plain().get(&value).map_err(diagnostic)?, equals)
-                }
+            let elements = match &rule.each {
+                None => vec![None],
+                Some(list) => match list.get(&value).map_err(diagnostic)? {
+                    Value::List(elements) => (0..elements.len()).map(Some).collect(),
+                    _ => return Err(diagnostic(bad("a [:] field holds no list"))),
+                },
             };
-            if !meets {
-                continue;
+            for element in elements {
+                let at_element = element.map(|element| rule.at(element));
+                let rule = at_element.as_ref().unwrap_or(rule);
+                if !rule.meets(&value).map_err(diagnostic)? {
+                    continue;
+                }
+                let node = rule
+                    .node(&value, session, map, &state.links)
+                    .map_err(diagnostic)?;
+                // One message is one step of each stream, whatever number of its elements
+                // the stream takes.
+                if !stepped.contains(&(index, node)) {
+                    stepped.push((index, node));
+                    let streams = &mut self.streams[index];
+                    let slot = node.unwrap_or(0);
+                    if streams.len() <= slot {
+                        streams.resize(slot + 1, Monotonic::default());
+                    }
+                    let signal = rule.rule.signal.table();
+                    let step = streams[slot].step(log_time, reading);
+                    match node {
+                        Some(node) => step.check(format_args!(
+                            "[{signal}] of {} on this channel",
+                            session.participants[node]
+                        ))?,
+                        None => step.check(format_args!("[{signal}] on this channel"))?,
+                    }
+                }
+                matched.push((index, node, at_element));
             }
-            let node = rule
-                .node(&value, session, map, &state.links)
-                .map_err(diagnostic)?;
-            let streams = &mut self.streams[index];
-            let slot = node.unwrap_or(0);
-            if streams.len() <= slot {
-                streams.resize(slot + 1, Monotonic::default());
-            }
-            let signal = rule.rule.signal.table();
-            let step = streams[slot].step(log_time, reading);
-            match node {
-                Some(node) => step.check(format_args!(
-                    "[{signal}] of {} on this channel",
-                    session.participants[node]
-                ))?,
-                None => step.check(format_args!("[{signal}] on this channel"))?,
-            }
-            matched.push((index, node));
         }
         let mut dropped = Vec::new();
         let events = self
             .events(&value, &matched, session, map, state, &mut dropped)
             .map_err(diagnostic)?;
-        for &(index, node) in &matched {
+        for &(index, node) in &stepped {
             self.streams[index][node.unwrap_or(0)].accept(log_time, reading);
         }
         Ok(Mapped {
@@ -560,7 +664,7 @@ impl MappedChannel {
     fn events(
         &self,
         value: &Value,
-        matched: &[(usize, Option<usize>)],
+        matched: &[Matched],
         session: &SessionInfo,
         map: &TopicMap,
         state: &mut MapState,
@@ -570,8 +674,8 @@ impl MappedChannel {
             state.speaking = vec![false; session.group_size()];
         }
         let mut events = Vec::new();
-        for &(index, node) in matched {
-            let rule = &self.rules[index];
+        for (index, node, at_element) in matched {
+            let (node, rule) = (*node, at_element.as_ref().unwrap_or(&self.rules[*index]));
             let time = match &rule.time {
                 Some(Bound::Time([seconds, nanoseconds])) => {
                     Some(stamp(seconds.number(value)?, nanoseconds.number(value)?)?)
@@ -895,6 +999,50 @@ fn stamp(seconds: f64, nanoseconds: f64) -> Result<LogTime, DecodeError> {
     }
 }
 
+/// A rule a message met: the rule's index, its node, and, for a rule read element by element,
+/// the rule at that element.
+type Matched = (usize, Option<usize>, Option<OwnedRule>);
+
+/// The list a rule's `[:]` paths go through; every `[:]` of a rule must be the same list.
+fn each_list(
+    participant: &Participant,
+    when: &[(Bound, WhenTest)],
+    time: &Option<Bound>,
+    fields: &[Bound],
+    rule: &Rule,
+) -> Result<Option<BoundPath>, String> {
+    let mut paths: Vec<&BoundPath> = Vec::new();
+    if let Participant::Field(path) = participant {
+        paths.push(path);
+    }
+    paths.extend(when.iter().flat_map(|(field, _)| field.paths()));
+    paths.extend(time.iter().flat_map(Bound::paths));
+    paths.extend(fields.iter().flat_map(Bound::paths));
+    let mut lists = paths.into_iter().filter_map(BoundPath::each_list);
+    let Some(list) = lists.next() else {
+        return Ok(None);
+    };
+    if lists.any(|other| other != list) {
+        return Err(format!(
+            "[{}] (line {}): its [:] paths go through different lists; a rule reads the \
+             elements of one list",
+            rule.signal.table(),
+            rule.line
+        ));
+    }
+    Ok(Some(list))
+}
+
+impl WhenTest {
+    /// Whether a decoded field passes the test.
+    fn holds(&self, value: &Value) -> bool {
+        match self {
+            WhenTest::Equals(wanted) => equal(value, wanted),
+            WhenTest::In(wanted) => wanted.iter().any(|wanted| equal(value, wanted)),
+        }
+    }
+}
+
 /// Whether a decoded field equals the map's `when` value.
 fn equal(value: &Value, wanted: &toml::Value) -> bool {
     match (value, wanted) {
@@ -1051,6 +1199,37 @@ field = ".db"
             .unwrap();
         assert!(heard.used);
         assert_eq!(state.speaking, [false, true], "bo speaks");
+    }
+
+    #[test]
+    fn a_path_through_each_element_binds_only_to_a_list_and_once() {
+        let text = "Change[] log\nChange[2] pair\nstring name\n===\nMSG: rig/Change\nstring node\n";
+        let definitions = Definitions::parse("rig/Log", text.as_bytes(), Dialect::Ros2).unwrap();
+        let Bound::Plain(path) = bind_path(&definitions, ".log[:].node", Leaf::Text).unwrap()
+        else {
+            panic!()
+        };
+        assert_eq!(
+            path.at(3),
+            BoundPath {
+                steps: vec![(0, Some(3)), (0, None)]
+            }
+        );
+        assert_eq!(
+            path.each_list(),
+            Some(BoundPath {
+                steps: vec![(0, None)]
+            })
+        );
+        assert!(bind_path(&definitions, ".pair[:].node", Leaf::Text).is_ok());
+        for (bad, expected) in [
+            (".name[:]", "name is not an array"),
+            (".log[:].node[:]", "one [:] in a path"),
+            (".log[x].node", "an element is [N], or [:] for each"),
+        ] {
+            let problem = bind_path(&definitions, bad, Leaf::Text).unwrap_err();
+            assert!(problem.contains(expected), "{bad}: {problem}");
+        }
     }
 
     #[test]
