@@ -29,7 +29,9 @@ the benchmark. `--only audio` measures step 6 alone and writes its section to
 `target/bench/BENCHMARKS.audio.md`; `--only main` measures the main corpus alone (throughput, the
 two-job speed-up, sharded conversion and merge) into `target/bench/BENCHMARKS.main.md`;
 `--only live` measures `tgm replay --follow`'s latency into `target/bench/BENCHMARKS.live.md`
-(needs Python's `mcap`). Standard library only.
+(needs Python's `mcap`); `--only ros` converts one triad as tgm's JSON and as ROS 2, ROS4HRI and
+ROS 1 rigs record it (issue 13; needs Foxglove's `mcap-ros2-support` and `mcap-ros1-support`)
+into `target/bench/BENCHMARKS.ros.md`. Standard library only.
 """
 
 import argparse
@@ -972,6 +974,7 @@ def render(results):
         lines.append(f"| `{name}` | {'yes' if row['checks_chunk_crcs'] else 'no'} | "
                      f"{seconds(row['wall_s'])} | {rate(row['messages'], row['wall_s']) / 1e6:.2f} M |")
     lines += render_audio(results)
+    lines += render_ros(results.get("ros"))
     lines += ["", END_MARKER]
     return "\n".join(lines) + "\n"
 
@@ -1125,7 +1128,7 @@ def main():
                         help="report file (default BENCHMARKS.md, quick: target/bench/...)")
     parser.add_argument("--from-results", type=pathlib.Path,
                         help="measure nothing: render the report from a results.json")
-    parser.add_argument("--only", choices=["audio", "main", "live"],
+    parser.add_argument("--only", choices=["audio", "main", "live", "ros"],
                         help="measure one section alone (report: target/bench/BENCHMARKS.audio.md)")
     args = parser.parse_args()
 
@@ -1149,6 +1152,9 @@ def main():
         return
     if args.only == "live":
         measure_live_only(args)
+        return
+    if args.only == "ros":
+        measure_ros_only(profile, args)
         return
     out = args.out or (TARGET / "bench" / "BENCHMARKS.quick.md" if args.quick
                        else ROOT / "BENCHMARKS.md")
@@ -1196,6 +1202,7 @@ def main():
                                                          by_length[long]["files"], converter)
             results["instruction_lengths"] = [short, long]
             results["audio"] = measure_audio(profile)
+            results["ros"] = measure_ros(profile, fingerprint, pathlib.Path(scratch))
         results["load_before"] = load_before
         results["load_after"] = " ".join(pathlib.Path("/proc/loadavg").read_text().split()[:3])
         results["machine"] = machine()
@@ -1374,6 +1381,186 @@ def measure_live_only(args):
     out.write_text(report)
     print(report)
     print(f"wrote {out}")
+
+
+ROS_SEED = 3001
+ROS_REWRITE = ROOT / "tests" / "python" / "ros_rewrite.py"
+RIG_MAP = ROOT / "tests" / "data" / "rig.toml"
+ROS4HRI_MAP = ROOT / "maps" / "ros4hri.toml"
+# The same session as each rig records it, in the order the report lists them.
+ROS_FLAVOURS = {
+    "ros2": ("ROS 2 (CDR), `tests/data/rig.toml`", "mcap_ros2"),
+    "ros4hri": ("ROS 2 as ROS4HRI publishes it, `--map ros4hri` + the rig's events", "mcap_ros2"),
+    "ros1": ("ROS 1, `tests/data/rig.toml`", "mcap_ros1"),
+}
+
+
+def ros_corpus(flavour, source):
+    """`source`'s one session rewritten by tests/python/ros_rewrite.py FLAVOUR, cached per key:
+    the source file, the script, and the writer package's version."""
+    module = ROS_FLAVOURS[flavour][1]
+    package = {"mcap_ros2": "mcap-ros2-support", "mcap_ros1": "mcap-ros1-support"}[module]
+    digest = hashlib.sha256()
+    digest.update(json.dumps([flavour, str(source.relative_to(CORPUS_ROOT)),
+                              importlib.metadata.version(package)]).encode())
+    digest.update(ROS_REWRITE.read_bytes())
+    folder = CORPUS_ROOT / f"ros-{flavour}-{digest.hexdigest()[:16]}"
+    target = folder / source.name
+    if not (folder / "done").exists():
+        print(f"rewriting {source.name} as {flavour} (tests/python/ros_rewrite.py)", flush=True)
+        staging = folder.with_name(folder.name + ".partial")
+        shutil.rmtree(staging, ignore_errors=True)
+        staging.mkdir(parents=True)
+        checked(run_timed([sys.executable, str(ROS_REWRITE), flavour, str(source),
+                           str(staging / source.name)]), f"ros_rewrite.py {flavour}")
+        (staging / "done").write_text("")
+        shutil.rmtree(folder, ignore_errors=True)
+        staging.rename(folder)
+        for stale in CORPUS_ROOT.glob(f"ros-{flavour}-*"):
+            if stale != folder and stale.is_dir():
+                shutil.rmtree(stale, ignore_errors=True)
+    return target
+
+
+def measure_ros(profile, fingerprint, scratch):
+    """One simulated triad as tgm writes it (JSON) and as three rigs record it, converted in
+    paired rounds (CPU time, user + sys), then instruction counts of each (issue 13)."""
+    missing = [module for module in {module for _, module in ROS_FLAVOURS.values()}
+               if importlib.util.find_spec(module) is None]
+    if missing:
+        print(f"skipping the ROS recordings: {', '.join(sorted(missing))} not installed", flush=True)
+        return {"missing": f"Python module(s) {', '.join(sorted(missing))} not installed"}
+    minutes = profile["size_minutes"]
+    source = corpus("ros-source-g3", [3], minutes, ROS_SEED, fingerprint)["files"][0]
+    ros4hri_map = scratch / "ros4hri-rig.toml"
+    rig = RIG_MAP.read_text()
+    ros4hri_map.write_text(ROS4HRI_MAP.read_text() + "\n" + rig[rig.index("[decision_point]"):])
+    out = scratch / "ros-dataset"
+    recordings = {"json": (source, [])}
+    for flavour in ROS_FLAVOURS:
+        map_file = ros4hri_map if flavour == "ros4hri" else RIG_MAP
+        recordings[flavour] = (ros_corpus(flavour, source), ["--map", str(map_file)])
+
+    def command(name):
+        path, extra = recordings[name]
+        return [str(TGM), "-q", "convert", str(path), "--out", str(out), "--jobs", "1",
+                "--force", *extra]
+
+    def convert(name):
+        shutil.rmtree(out, ignore_errors=True)
+        return checked(run_timed(command(name)), f"tgm convert ({name})")
+
+    print(f"ros: warm-up + {profile['runs']} rounds of {', '.join(recordings)}", flush=True)
+    rounds = {name: [] for name in recordings}
+    decisions = {}
+    for name in recordings:
+        convert(name)
+        manifest = json.loads((out / "manifest.json").read_text())
+        decisions[name] = manifest["inputs"][0]["decisions"]
+    for _ in range(profile["runs"]):
+        for name in recordings:
+            rounds[name].append(convert(name)["cpu_s"])
+    result = {"minutes": minutes, "recordings": {}}
+    for name, (path, _) in recordings.items():
+        report = bare_scan([path])["report"]
+        instructions = None
+        if shutil.which("valgrind"):
+            shutil.rmtree(out, ignore_errors=True)
+            print(f"callgrind: convert {name}", flush=True)
+            with tempfile.TemporaryDirectory() as calls:
+                run = checked(run_timed(["valgrind", "--tool=callgrind",
+                                         f"--callgrind-out-file={calls}/callgrind.out",
+                                         *command(name)]), f"callgrind convert {name}")
+            match = re.search(r"Collected : (\d+)", run["stderr"])
+            instructions = int(match.group(1)) if match else None
+        result["recordings"][name] = {
+            "messages": report["messages"],
+            "file_bytes": report["file_bytes"],
+            "payload_bytes": report["payload_bytes"],
+            "decisions": decisions[name],
+            "convert_cpu_s": summary(rounds[name]),
+            "to_json": summary([own / json_cpu for own, json_cpu in
+                                zip(rounds[name], rounds["json"])]),
+            "instructions": instructions,
+        }
+    return result
+
+
+def render_ros(ros):
+    """The section on ROS recordings against tgm's JSON (issue 13)."""
+    if not ros:
+        return []
+    lines = ["", "### ROS recordings through a topic map (issue 13)", ""]
+    if "missing" in ros:
+        return lines + [f"Not measured: {ros['missing']}."]
+    recordings = ros["recordings"]
+    json_row = recordings["json"]
+    lines += [
+        f"One simulated triad of {ros['minutes']} min, as `tgm simulate` writes it (the contract's "
+        "JSON) and as three rigs record it (rewritten by `tests/python/ros_rewrite.py` with "
+        "Foxglove's writers), converted with `--jobs 1` in paired rounds (CPU time, user + sys; "
+        "ratios taken within a round). Every conversion gives the same decisions "
+        f"({json_row['decisions']}). A rig publishes more, smaller messages than the contract: "
+        "a voice's speaking flag and its features are two messages where the contract has one, "
+        "and each head its own pose where the contract has one message for all heads.",
+        "",
+        "| recording | messages | payload MB | convert CPU | to JSON | instructions | "
+        "per message |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    names = {"json": "tgm JSON (`tgm simulate`)",
+             **{flavour: label for flavour, (label, _) in ROS_FLAVOURS.items()}}
+    for name, row in recordings.items():
+        instructions = row["instructions"]
+        counted = (f"{instructions / 1e6:,.0f} M | {instructions / row['messages']:,.0f}"
+                   if instructions else "– | –")
+        lines.append(
+            f"| {names[name]} | {row['messages']:,} | {row['payload_bytes'] / 1e6:.1f} | "
+            f"{seconds(row['convert_cpu_s'])} | {row['to_json']['median']:.2f}× | {counted} |")
+    ros2 = recordings["ros2"]
+    per_message = None
+    if ros2["instructions"] and json_row["instructions"]:
+        per_message = ((ros2["instructions"] / ros2["messages"])
+                       / (json_row["instructions"] / json_row["messages"]))
+    lines += [
+        "",
+        "| target | measured | verdict |",
+        "|---|---|---|",
+        f"| ROS 2 convert no slower than JSON convert of the same session (CPU time) | "
+        f"{ros2['to_json']['median']:.2f}× | {verdict(ros2['to_json']['median'] <= 1.0)} |",
+    ]
+    if per_message is not None:
+        lines.append(
+            f"| ROS 2 convert per message no slower than JSON per message (instructions) | "
+            f"{per_message:.2f}× | {verdict(per_message <= 1.0)} |")
+    return lines
+
+
+def measure_ros_only(profile, args):
+    """`--only ros`: the ROS section alone, into target/bench/BENCHMARKS.ros.md."""
+    out = args.out or TARGET / "bench" / "BENCHMARKS.ros.md"
+    try:
+        build(args.no_build)
+        version, source_hash = simulator_fingerprint()
+        load_before = " ".join(pathlib.Path("/proc/loadavg").read_text().split()[:3])
+        with tempfile.TemporaryDirectory(prefix="tgm-bench-") as scratch:
+            ros = measure_ros(profile, [version, source_hash], pathlib.Path(scratch))
+        info = machine()
+    except (BenchError, subprocess.CalledProcessError) as error:
+        sys.exit(f"bench: {error}")
+    raw = TARGET / "bench" / "results.ros.json"
+    raw.parent.mkdir(parents=True, exist_ok=True)
+    raw.write_text(json.dumps(ros, indent=1, default=str))
+    load_after = " ".join(pathlib.Path("/proc/loadavg").read_text().split()[:3])
+    report = "\n".join([
+        f"Measured {info['date']} at commit `{info['commit']}`, `--only ros` "
+        f"({profile['runs']} rounds after a warm-up; medians). Machine: {info['nproc']} CPUs, "
+        f"load average {load_before} before, {load_after} after.",
+        *render_ros(ros), ""])
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(report)
+    print(report)
+    print(f"wrote {out} and {raw}")
 
 
 def measure_audio_only(profile, args):

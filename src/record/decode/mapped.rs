@@ -427,6 +427,8 @@ pub struct MappedChannel {
     /// signals (a decision and its action at one log time), told apart by `when`, and several
     /// people's audio at one log time.
     streams: Vec<Vec<Monotonic>>,
+    /// The (rule, node) streams one message stepped, kept to spare an allocation per message.
+    stepped: Vec<(usize, Option<usize>)>,
 }
 
 /// One rule of the map, bound to one channel's schema (the rule is cloned: a channel is built
@@ -586,6 +588,7 @@ impl MappedChannel {
             definitions,
             wire,
             streams: vec![Vec::new(); bound.len()],
+            stepped: Vec::with_capacity(bound.len()),
             rules: bound,
         })
     }
@@ -607,17 +610,18 @@ impl MappedChannel {
         })?;
         let diagnostic = |error: DecodeError| error.diagnostic(session);
         let mut matched: Vec<Matched> = Vec::with_capacity(self.rules.len());
-        let mut stepped: Vec<(usize, Option<usize>)> = Vec::new();
+        let stepped = &mut self.stepped;
+        stepped.clear();
         for (index, rule) in self.rules.iter().enumerate() {
-            let elements = match &rule.each {
-                None => vec![None],
+            let count = match &rule.each {
+                None => 1,
                 Some(list) => match list.get(&value).map_err(diagnostic)? {
-                    Value::List(elements) => (0..elements.len()).map(Some).collect(),
+                    Value::List(elements) => elements.len(),
                     _ => return Err(diagnostic(bad("a [:] field holds no list"))),
                 },
             };
-            for element in elements {
-                let at_element = element.map(|element| rule.at(element));
+            for position in 0..count {
+                let at_element = rule.each.as_ref().map(|_| rule.at(position));
                 let rule = at_element.as_ref().unwrap_or(rule);
                 if !rule.meets(&value).map_err(diagnostic)? {
                     continue;
@@ -651,7 +655,7 @@ impl MappedChannel {
         let events = self
             .events(&value, &matched, session, map, state, &mut dropped)
             .map_err(diagnostic)?;
-        for &(index, node) in &stepped {
+        for &(index, node) in &self.stepped {
             self.streams[index][node.unwrap_or(0)].accept(log_time, reading);
         }
         Ok(Mapped {
