@@ -10,7 +10,7 @@
 
 use super::angles;
 use super::ros_definitions::{Definitions, FieldType, Multiplicity, Primitive};
-use super::ros_wire::{self, Value, Wire};
+use super::ros_wire::{self, Needed, Value, Wire};
 use super::transforms::{TfTree, Transform};
 use super::DecodeError;
 use crate::model::{
@@ -292,6 +292,21 @@ fn bind_transforms(
 }
 
 impl BoundPath {
+    /// Marks the fields the path goes through, from type `root`, as needed; the type it ends
+    /// in, when that is a message (the element type of a list of transforms).
+    fn mark(&self, definitions: &Definitions, root: usize, needed: &mut Needed) -> Option<usize> {
+        let mut current = Some(root);
+        for &(field, _) in &self.steps {
+            let index = current?;
+            needed.mark(index, field);
+            current = match definitions.types[index].fields[field].field_type {
+                FieldType::Message(next) => Some(next),
+                FieldType::Primitive(_) => None,
+            };
+        }
+        current
+    }
+
     /// The steps up to the list a `[:]` names, as a path to that list; `None` without `[:]`.
     fn each_list(&self) -> Option<BoundPath> {
         let position = self
@@ -350,6 +365,26 @@ fn bad(detail: &str) -> DecodeError {
 }
 
 impl Bound {
+    /// Marks every field the leaf reads as needed.
+    fn mark(&self, definitions: &Definitions, needed: &mut Needed) {
+        let Bound::Transforms(paths) = self else {
+            for path in self.paths() {
+                path.mark(definitions, 0, needed);
+            }
+            return;
+        };
+        let Some(element) = paths.list.mark(definitions, 0, needed) else {
+            return;
+        };
+        let relative = [&paths.parent, &paths.child]
+            .into_iter()
+            .chain(&paths.numbers)
+            .chain(paths.stamp.iter().flatten());
+        for path in relative {
+            path.mark(definitions, element, needed);
+        }
+    }
+
     /// Every path of the bound leaf.
     fn paths(&self) -> Vec<&BoundPath> {
         match self {
@@ -420,6 +455,8 @@ pub struct Mapped {
 /// A channel routed by the topic map.
 pub struct MappedChannel {
     definitions: Definitions,
+    /// The fields the rules read: the rest of each message is stepped over.
+    needed: Needed,
     wire: Wire,
     rules: Vec<OwnedRule>,
     /// The log times of each rule's messages must increase (for per-participant rules: each
@@ -584,7 +621,20 @@ impl MappedChannel {
             });
         }
         bound.sort_by_key(|rule| rule.rule.signal);
+        let mut needed = Needed::none(&definitions);
+        for rule in &bound {
+            if let Participant::Field(path) = &rule.participant {
+                path.mark(&definitions, 0, &mut needed);
+            }
+            let bounds = (rule.when.iter().map(|(field, _)| field))
+                .chain(&rule.time)
+                .chain(&rule.fields);
+            for leaf in bounds {
+                leaf.mark(&definitions, &mut needed);
+            }
+        }
         Ok(MappedChannel {
+            needed,
             definitions,
             wire,
             streams: vec![Vec::new(); bound.len()],
@@ -604,7 +654,8 @@ impl MappedChannel {
         map: &TopicMap,
         state: &mut MapState,
     ) -> Result<Mapped, (DiagnosticKind, String)> {
-        let value = ros_wire::decode(&self.definitions, self.wire, payload).map_err(|problem| {
+        let decoded = ros_wire::decode_needed(&self.definitions, self.wire, payload, &self.needed);
+        let value = decoded.map_err(|problem| {
             let type_name = &self.definitions.root().name;
             DecodeError::BadPayload(format!("{type_name}: {problem}")).diagnostic(session)
         })?;

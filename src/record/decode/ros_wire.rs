@@ -49,8 +49,59 @@ impl Value {
     }
 }
 
-/// Decodes one payload of the root type of `definitions`.
+/// Which fields of each type a decode reads into the [`Value`] tree, by type index and field
+/// index; the others are stepped over ([`Value::Null`] in their place), their lengths checked
+/// but nothing of them allocated: a map reads a handful of a message's fields.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Needed {
+    fields: Vec<Vec<bool>>,
+}
+
+impl Needed {
+    /// Every field of every type.
+    pub fn all(definitions: &Definitions) -> Needed {
+        let fields = (definitions.types.iter())
+            .map(|message| vec![true; message.fields.len()])
+            .collect();
+        Needed { fields }
+    }
+
+    /// No field yet: [`Needed::mark`] adds them.
+    pub fn none(definitions: &Definitions) -> Needed {
+        let fields = (definitions.types.iter())
+            .map(|message| vec![false; message.fields.len()])
+            .collect();
+        Needed { fields }
+    }
+
+    /// Marks field `field` of type `type_index`.
+    pub fn mark(&mut self, type_index: usize, field: usize) {
+        if let Some(needed) = self
+            .fields
+            .get_mut(type_index)
+            .and_then(|f| f.get_mut(field))
+        {
+            *needed = true;
+        }
+    }
+
+    fn has(&self, type_index: usize, field: usize) -> bool {
+        self.fields[type_index][field]
+    }
+}
+
+/// Decodes one payload of the root type of `definitions`, every field.
 pub fn decode(definitions: &Definitions, wire: Wire, payload: &[u8]) -> Result<Value, String> {
+    decode_needed(definitions, wire, payload, &Needed::all(definitions))
+}
+
+/// Decodes one payload of the root type of `definitions`, reading only the `needed` fields.
+pub fn decode_needed(
+    definitions: &Definitions,
+    wire: Wire,
+    payload: &[u8],
+    needed: &Needed,
+) -> Result<Value, String> {
     let mut reader = match wire {
         Wire::Cdr => {
             let Some(header) = payload.get(..4) else {
@@ -87,7 +138,7 @@ pub fn decode(definitions: &Definitions, wire: Wire, payload: &[u8]) -> Result<V
             aligned: false,
         },
     };
-    let value = reader.message(definitions, 0)?;
+    let value = reader.message(definitions, 0, needed)?;
     // Trailing bytes are allowed: CDR pads messages to 4 bytes, and writers may append.
     Ok(value)
 }
@@ -140,21 +191,28 @@ impl<'a> Reader<'a> {
         Ok(u32::from_ne_bytes(self.fixed()?))
     }
 
-    fn message(&mut self, definitions: &Definitions, index: usize) -> Result<Value, String> {
+    fn message(
+        &mut self,
+        definitions: &Definitions,
+        index: usize,
+        needed: &Needed,
+    ) -> Result<Value, String> {
         let fields = &definitions.types[index].fields;
         let mut values = Vec::with_capacity(fields.len());
-        for field in fields {
-            values.push(
-                self.field(definitions, field)
-                    .map_err(|problem| format!("{}: {problem}", field.name))?,
-            );
+        for (position, field) in fields.iter().enumerate() {
+            let value = match needed.has(index, position) {
+                true => self.field(definitions, field, needed),
+                false => self.skip_field(definitions, field).map(|()| Value::Null),
+            };
+            values.push(value.map_err(|problem| format!("{}: {problem}", field.name))?);
         }
         Ok(Value::Message(values))
     }
 
-    fn field(&mut self, definitions: &Definitions, field: &Field) -> Result<Value, String> {
+    /// The elements a field holds on the wire, its sequence count read and checked.
+    fn count(&mut self, definitions: &Definitions, field: &Field) -> Result<usize, String> {
         let count = match field.multiplicity {
-            Multiplicity::One => return self.one(definitions, field),
+            Multiplicity::One => return Ok(1),
             Multiplicity::Fixed(count) => count,
             Multiplicity::Sequence { bound } => {
                 let count = self.u32()? as usize;
@@ -171,19 +229,65 @@ impl<'a> Reader<'a> {
                 self.remaining()
             ));
         }
+        Ok(count)
+    }
+
+    /// Steps over a field the decode does not read.
+    fn skip_field(&mut self, definitions: &Definitions, field: &Field) -> Result<(), String> {
+        let count = self.count(definitions, field)?;
+        match field.field_type {
+            FieldType::Primitive(Primitive::String) => {
+                for _ in 0..count {
+                    let length = self.u32()? as usize;
+                    self.take(length)?;
+                }
+            }
+            // Elements of one primitive follow each other aligned once aligned.
+            FieldType::Primitive(primitive) if count > 0 => {
+                self.align(primitive.size())?;
+                self.take(count * primitive.size())?;
+            }
+            FieldType::Primitive(_) => {}
+            FieldType::Message(index) => {
+                for _ in 0..count {
+                    for field in &definitions.types[index].fields {
+                        self.skip_field(definitions, field)
+                            .map_err(|problem| format!("{}: {problem}", field.name))?;
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn field(
+        &mut self,
+        definitions: &Definitions,
+        field: &Field,
+        needed: &Needed,
+    ) -> Result<Value, String> {
+        if field.multiplicity == Multiplicity::One {
+            return self.one(definitions, field, needed);
+        }
+        let count = self.count(definitions, field)?;
         if let FieldType::Primitive(Primitive::UInt8 | Primitive::Int8) = field.field_type {
             return Ok(Value::Bytes(self.take(count)?.to_vec()));
         }
         let mut elements = Vec::with_capacity(count);
         for _ in 0..count {
-            elements.push(self.one(definitions, field)?);
+            elements.push(self.one(definitions, field, needed)?);
         }
         Ok(Value::List(elements))
     }
 
-    fn one(&mut self, definitions: &Definitions, field: &Field) -> Result<Value, String> {
+    fn one(
+        &mut self,
+        definitions: &Definitions,
+        field: &Field,
+        needed: &Needed,
+    ) -> Result<Value, String> {
         let primitive = match field.field_type {
-            FieldType::Message(index) => return self.message(definitions, index),
+            FieldType::Message(index) => return self.message(definitions, index, needed),
             FieldType::Primitive(primitive) => primitive,
         };
         Ok(match primitive {
@@ -408,6 +512,63 @@ mod tests {
             }
             bytes.truncate(cut.index(bytes.len() + 1));
             let _ = decode(&definitions, Wire::Cdr, &bytes);
+            for mask in 0..8u8 {
+                let mut needed = Needed::none(&definitions);
+                for field in 0..3 {
+                    if mask & (1 << field) != 0 {
+                        needed.mark(0, field);
+                    }
+                }
+                needed.mark(1, 1);
+                let _ = decode_needed(&definitions, Wire::Cdr, &bytes, &needed);
+            }
         }
+    }
+
+    /// The message of the proptest above, laid out by hand: `words` ["hi"], `xs` [2.5], `bs`
+    /// [{n: 7, s: ""}].
+    fn words_xs_bs() -> (Definitions, Vec<u8>) {
+        let definitions = Definitions::parse(
+            "rig/A",
+            b"string[] words\nfloat64[<=3] xs\nrig/B[] bs\n===\nMSG: rig/B\nuint16 n\nstring s\n",
+            Dialect::Ros2,
+        )
+        .unwrap();
+        let mut bytes = vec![0, 1, 0, 0];
+        bytes.extend(1u32.to_le_bytes());
+        bytes.extend(3u32.to_le_bytes());
+        bytes.extend(b"hi\0\0");
+        bytes.extend(1u32.to_le_bytes());
+        bytes.extend(2.5f64.to_le_bytes());
+        bytes.extend(1u32.to_le_bytes());
+        bytes.extend(7u16.to_le_bytes());
+        bytes.extend([0, 0]);
+        bytes.extend(1u32.to_le_bytes());
+        bytes.push(0);
+        (definitions, bytes)
+    }
+
+    #[test]
+    fn fields_not_needed_are_stepped_over_and_their_lengths_still_checked() {
+        let (definitions, bytes) = words_xs_bs();
+        let mut needed = Needed::none(&definitions);
+        needed.mark(0, 2);
+        needed.mark(1, 0);
+        let value = decode_needed(&definitions, Wire::Cdr, &bytes, &needed).unwrap();
+        let element = Value::Message(vec![Value::UInt(7), Value::Null]);
+        assert_eq!(
+            value,
+            Value::Message(vec![Value::Null, Value::Null, Value::List(vec![element])])
+        );
+        let full = decode(&definitions, Wire::Cdr, &bytes).unwrap();
+        let Value::Message(fields) = full else {
+            panic!()
+        };
+        assert_eq!(fields[1], Value::List(vec![Value::Float(2.5)]));
+        // A word's length past the end is an error whether or not the words are read.
+        let mut cut = bytes.clone();
+        cut[8..12].copy_from_slice(&300u32.to_le_bytes());
+        assert!(decode_needed(&definitions, Wire::Cdr, &cut, &needed).is_err());
+        assert!(decode(&definitions, Wire::Cdr, &cut).is_err());
     }
 }
