@@ -55,7 +55,8 @@ fn any_layout_audio<'a>(payload: &'a [u8], session: &'a SessionInfo) -> Option<A
     let mut energy = None;
     let mut pitch = None;
     let mut speaking = None;
-    cursor.object(|cursor, key| {
+    const KEYS: &[&[u8]] = &[b"participant", b"energy", b"pitch", b"speaking"];
+    cursor.object(KEYS, |cursor, key| {
         if is(key, b"participant") {
             once(&mut participant, cursor.participant(session)?)
         } else if is(key, b"energy") {
@@ -150,7 +151,7 @@ fn any_layout_head_poses<'a>(
 ) -> Option<HeadPosesPayload<'a>> {
     let mut cursor = Cursor::new(payload);
     let mut heads = None;
-    cursor.object(|cursor, key| {
+    cursor.object(&[b"heads"], |cursor, key| {
         if !is(key, b"heads") {
             return None;
         }
@@ -169,7 +170,8 @@ fn head<'a>(cursor: &mut Cursor<'a>, session: &'a SessionInfo) -> Option<HeadPay
     let mut participant = None;
     let mut position = None;
     let mut orientation = None;
-    cursor.object(|cursor, key| {
+    const KEYS: &[&[u8]] = &[b"participant", b"position", b"orientation"];
+    cursor.object(KEYS, |cursor, key| {
         if is(key, b"participant") {
             once(&mut participant, cursor.participant(session)?)
         } else if is(key, b"position") {
@@ -267,12 +269,28 @@ impl<'a> Cursor<'a> {
     /// An object, its members handed one by one to `member` as the key's bytes with the cursor
     /// on the value; `member` reads the value or declines. An empty object is declined: every
     /// object of these schemas has required members.
+    ///
+    /// `keys` are the schema's member names in schema order: each key is first compared with
+    /// the name expected next and its closing quote (a few loads), and scanned byte by byte
+    /// only when that fails (some 9 instructions a byte). A name has no escape or control
+    /// character, so a match is the bytes the scan would give.
     #[inline(always)]
-    fn object(&mut self, mut member: impl FnMut(&mut Self, &'a [u8]) -> Option<()>) -> Option<()> {
+    fn object(
+        &mut self,
+        keys: &[&'static [u8]],
+        mut member: impl FnMut(&mut Self, &'a [u8]) -> Option<()>,
+    ) -> Option<()> {
         self.punctuation(b'{')?;
+        let mut expected = 0;
         loop {
             self.punctuation(b'"')?;
-            let key = self.raw_string()?;
+            let key = match self.name(keys, expected) {
+                Some(found) => {
+                    expected = found + 1;
+                    keys[found]
+                }
+                None => self.raw_string()?,
+            };
             self.punctuation(b':')?;
             self.whitespace();
             member(self, key)?;
@@ -319,7 +337,8 @@ impl<'a> Cursor<'a> {
     #[inline(always)]
     fn components<const COUNT: usize>(&mut self, names: [u8; COUNT]) -> Option<[f64; COUNT]> {
         let mut values = [None; COUNT];
-        self.object(|cursor, key| {
+        // One-letter keys: the byte scan is as quick as a comparison.
+        self.object(&[], |cursor, key| {
             let &[name] = key else { return None };
             let slot = names.iter().position(|candidate| *candidate == name)?;
             once(&mut values[slot], cursor.number()?)
@@ -329,6 +348,21 @@ impl<'a> Cursor<'a> {
             *component = value?;
         }
         Some(components)
+    }
+
+    /// Which of `keys` (tried from `expected` on, then from the start) the string after the
+    /// opening quote is, with its closing quote; the cursor past it.
+    #[inline(always)]
+    fn name(&mut self, keys: &[&'static [u8]], expected: usize) -> Option<usize> {
+        let rest = self.bytes.get(self.position..)?;
+        let found = (expected..keys.len())
+            .chain(0..expected.min(keys.len()))
+            .find(|&index| {
+                let key = keys[index];
+                rest.len() > key.len() && rest[key.len()] == b'"' && &rest[..key.len()] == key
+            })?;
+        self.position += keys[found].len() + 1;
+        Some(found)
     }
 
     /// The rest of a string whose opening quote was matched, as raw bytes, and its closing
