@@ -17,6 +17,7 @@
 //! into; neither depends on any stage.
 
 pub mod annotate;
+pub mod atomic_file;
 pub mod audio;
 pub mod config;
 pub mod convert;

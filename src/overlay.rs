@@ -450,7 +450,7 @@ pub fn write_overlay_file(
     rule: Rule,
     threshold: Threshold,
 ) -> Result<OverlayCounts> {
-    crate::simulate::write_atomically(out, |file| {
+    crate::atomic_file::write_atomically(out, |file| {
         write_overlay(input, recording, file, config, rule, threshold)
     })
 }

@@ -3,10 +3,7 @@
 //!
 //! [`Outcome`]: tgm::status::Outcome
 
-use anyhow::{Context, Result};
 use serde::Serialize;
-use std::io::Write;
-use std::path::Path;
 
 /// The exit-code table every `--help` ends with (the README's, and `tgm::status`'s).
 macro_rules! exit_codes {
@@ -39,31 +36,6 @@ impl<'a, T: Serialize> Versioned<'a, T> {
     pub fn new(format: &'static str, body: &'a T) -> Versioned<'a, T> {
         Versioned { format, body }
     }
-}
-
-/// Write via a temporary file beside `path` renamed into place, so a reader never sees half a
-/// file; a failed write removes its temporary file.
-pub fn write_atomically(path: &Path, text: &str) -> Result<()> {
-    let temporary = path.with_file_name(format!(
-        ".{}.tmp-{}",
-        path.file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default(),
-        std::process::id()
-    ));
-    let written = std::fs::File::create(&temporary)
-        .and_then(|mut file| {
-            file.write_all(text.as_bytes())?;
-            file.sync_all()
-        })
-        .with_context(|| format!("writing {}", temporary.display()))
-        .and_then(|()| {
-            std::fs::rename(&temporary, path).with_context(|| format!("writing {}", path.display()))
-        });
-    if written.is_err() {
-        let _ = std::fs::remove_file(&temporary);
-    }
-    written
 }
 
 pub mod annotate;

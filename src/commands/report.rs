@@ -53,7 +53,7 @@ pub fn run(args: Args) -> Result<Outcome> {
     } else {
         session_page(&args)?
     };
-    super::write_atomically(&args.out, &html)?;
+    tgm::atomic_file::write_text_atomically(&args.out, &html)?;
     println!("wrote {}", super::shown(&args.out));
     Ok(outcome)
 }

@@ -101,7 +101,7 @@ pub fn run(args: Args) -> Result<Outcome> {
     let report = split_dataset(&args.dataset, args.scheme, args.seed, folds)?;
     let mut text = serde_json::to_string_pretty(&report)?;
     text.push('\n');
-    super::write_atomically(&out, &text)?;
+    tgm::atomic_file::write_text_atomically(&out, &text)?;
     if args.json {
         let summary = serde_json::json!({
             "format": "tgm-split/1",

@@ -3,7 +3,8 @@
 //! one, how it is made here, and the diagnostic the reader is expected to give.
 
 use super::writer::{Compression, McapOptions, SessionWriter};
-use super::{write_atomically, write_session_files, Simulation, SimulationConfig};
+use super::{write_session_files, Simulation, SimulationConfig};
+use crate::atomic_file::write_atomically;
 use crate::model::{Event, EventKind};
 use crate::record::schema;
 use anyhow::{anyhow, bail, Context, Result};

@@ -31,6 +31,7 @@ pub mod writer;
 pub use stream::EventStream;
 pub use writer::{Compression, McapOptions, SessionWriter};
 
+use crate::atomic_file::write_atomically;
 use crate::model::{LogTime, SessionInfo};
 use crate::rng::Rng;
 use anyhow::{bail, Context, Result};
@@ -38,7 +39,7 @@ use conversation::Plan;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::fs;
-use std::io::{BufWriter, Write};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// What to simulate.
@@ -324,38 +325,6 @@ pub fn write_session_files(
         bytes,
         messages: writer::counts_by_schema(&summary),
     })
-}
-
-/// Write `path` through a temporary file beside it, renamed into place when `fill` succeeded.
-pub(crate) fn write_atomically<T>(
-    path: &Path,
-    fill: impl FnOnce(&mut BufWriter<fs::File>) -> Result<T>,
-) -> Result<T> {
-    let file_name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let partial = path.with_file_name(format!(".{file_name}.partial"));
-    let file =
-        fs::File::create(&partial).with_context(|| format!("creating {}", partial.display()))?;
-    let mut out = BufWriter::new(file);
-    let result = fill(&mut out).and_then(|value| {
-        out.flush()?;
-        Ok(value)
-    });
-    match result {
-        Ok(value) => {
-            drop(out);
-            fs::rename(&partial, path)
-                .with_context(|| format!("renaming {} to {}", partial.display(), path.display()))?;
-            Ok(value)
-        }
-        Err(error) => {
-            drop(out);
-            let _ = fs::remove_file(&partial);
-            Err(error.context(format!("writing {}", path.display())))
-        }
-    }
 }
 
 #[cfg(test)]

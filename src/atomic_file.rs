@@ -1,0 +1,73 @@
+//! Files written whole or not at all: through a temporary file beside the destination (hidden,
+//! named for this process, so two runs never write the same one), flushed, synced and renamed
+//! into place, so neither a reader nor a crash ever sees half a file. A failed write removes its
+//! temporary file and leaves the destination as it was.
+
+use anyhow::{Context, Result};
+use std::fs::{self, File};
+use std::io::{BufWriter, Write};
+use std::path::Path;
+
+/// Writes `path` with what `fill` writes into the buffered temporary file, and returns what
+/// `fill` returns.
+pub fn write_atomically<T>(
+    path: &Path,
+    fill: impl FnOnce(&mut BufWriter<File>) -> Result<T>,
+) -> Result<T> {
+    let name = path
+        .file_name()
+        .map(|name| name.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let temporary = path.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
+    let file =
+        File::create(&temporary).with_context(|| format!("creating {}", temporary.display()))?;
+    let mut out = BufWriter::new(file);
+    let written = fill(&mut out).and_then(|value| {
+        let file = out.into_inner().map_err(|error| error.into_error())?;
+        file.sync_all()?;
+        Ok(value)
+    });
+    let renamed = written.and_then(|value| {
+        fs::rename(&temporary, path)
+            .with_context(|| format!("renaming {} to {}", temporary.display(), path.display()))?;
+        Ok(value)
+    });
+    if renamed.is_err() {
+        let _ = fs::remove_file(&temporary);
+    }
+    renamed.with_context(|| format!("writing {}", path.display()))
+}
+
+/// [`write_atomically`] for a text.
+pub fn write_text_atomically(path: &Path, text: &str) -> Result<()> {
+    write_atomically(path, |out| Ok(out.write_all(text.as_bytes())?))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_failed_write_leaves_the_old_file_and_no_temporary_one() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("out.txt");
+        write_text_atomically(&path, "first").unwrap();
+        let failed: Result<()> = write_atomically(&path, |out| {
+            out.write_all(b"half")?;
+            anyhow::bail!("the writer failed")
+        });
+        let error = format!("{:#}", failed.unwrap_err());
+        assert!(
+            error.contains("writing") && error.contains("the writer failed"),
+            "{error}"
+        );
+        assert_eq!(fs::read_to_string(&path).unwrap(), "first");
+        let names: Vec<String> = fs::read_dir(dir.path())
+            .unwrap()
+            .map(|entry| entry.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        assert_eq!(names, ["out.txt"]);
+        assert_eq!(write_atomically(&path, |_| Ok(7)).unwrap(), 7);
+        assert_eq!(fs::read_to_string(&path).unwrap(), "");
+    }
+}
