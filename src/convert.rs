@@ -12,7 +12,6 @@ use crate::config::PipelineConfig;
 use crate::dataset::card::write_card;
 use crate::dataset::manifest::{hash_file, table_outputs, InputEntry, InputStatus};
 use crate::dataset::relabel::{merge_and_label, Threshold, CHUNK_DECISIONS};
-use crate::dataset::staging::{Staging, DATASET};
 use crate::dataset::writer::TableRows;
 use crate::dataset::{DatasetWriter, Manifest, SessionGraphs};
 use crate::model::LogTime;
@@ -23,6 +22,9 @@ use crate::record::topic_map::TopicMap;
 use crate::record::{Diagnostics, Recording, Severity};
 use crate::session::Batch;
 use crate::status::Outcome;
+use crate::storage::output::{Destination, DATASET};
+use crate::storage::s3::{self, Object};
+use crate::storage::{Location, ObjectUrl};
 use anyhow::{bail, Context, Result};
 use rayon::prelude::*;
 use std::cmp::Reverse;
@@ -91,13 +93,43 @@ impl ConvertReport {
 /// One recording of a batch.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Input {
-    /// Where it is read from: as given, or found under a folder given.
-    pub path: PathBuf,
+    /// Where it is read from: a file as given or found under a folder given, or an object.
+    pub location: Location,
     /// Its path relative to the input root, `/`-separated: the manifest's `path`, and what the
     /// batch is sorted by. It does not depend on where the inputs are mounted.
     pub name: String,
     /// Its size when the inputs were listed.
     pub size: u64,
+}
+
+/// The recordings named by `locations`: local files and folders ([`find_files`]), or objects and
+/// prefixes in object storage ([`find_objects`]); one batch is all of one kind, since its names
+/// are relative to one input root.
+pub fn find_inputs(locations: &[Location], input_root: Option<&Location>) -> Result<Vec<Input>> {
+    let local: Option<Vec<PathBuf>> = locations
+        .iter()
+        .map(|location| location.local().map(Path::to_path_buf))
+        .collect();
+    let objects: Option<Vec<ObjectUrl>> = locations
+        .iter()
+        .map(|location| match location {
+            Location::S3(url) => Some(url.clone()),
+            Location::Local(_) => None,
+        })
+        .collect();
+    match (local, objects, input_root) {
+        (Some(paths), _, None | Some(Location::Local(_))) => {
+            find_files(&paths, input_root.and_then(Location::local))
+        }
+        (_, Some(urls), None) => find_objects(&urls, None),
+        (_, Some(urls), Some(Location::S3(root))) => find_objects(&urls, Some(root)),
+        (Some(_), _, Some(root)) | (_, Some(_), Some(root)) => bail!(
+            "the input root {root} is not where the inputs are: give a folder for local inputs,              an s3:// prefix for inputs in object storage"
+        ),
+        (None, None, _) => bail!(
+            "the inputs are local files and objects in object storage at once; a batch is all              of one kind (its names are relative to one input root): convert one kind, or copy              the others over"
+        ),
+    }
 }
 
 /// The `.mcap` files named by `paths`: files as given, folders searched recursively, a rosbag2 bag
@@ -106,7 +138,7 @@ pub struct Input {
 /// batch depends neither on the order the inputs were given in nor on where they are mounted.
 /// Anything named that is neither a folder nor a regular file (a FIFO, a device) is an error
 /// before any work; met in a folder, it is skipped with a warning.
-pub fn find_inputs(paths: &[PathBuf], input_root: Option<&Path>) -> Result<Vec<Input>> {
+pub fn find_files(paths: &[PathBuf], input_root: Option<&Path>) -> Result<Vec<Input>> {
     let mut found = BTreeMap::new();
     for path in paths {
         let metadata = fs::metadata(path).with_context(|| format!("input {}", path.display()))?;
@@ -135,21 +167,109 @@ pub fn find_inputs(paths: &[PathBuf], input_root: Option<&Path>) -> Result<Vec<I
         let size = fs::metadata(&path)
             .with_context(|| format!("input {}", path.display()))?
             .len();
-        inputs.push(Input { path, name, size });
+        inputs.push(Input {
+            location: Location::Local(path),
+            name,
+            size,
+        });
     }
+    sort_batch(inputs, &root.display().to_string())
+}
+
+/// The batch in name order; two inputs of one name are an error.
+fn sort_batch(mut inputs: Vec<Input>, root: &str) -> Result<Vec<Input>> {
     inputs.sort_by(|a, b| a.name.cmp(&b.name));
     for pair in inputs.windows(2) {
         if pair[0].name == pair[1].name {
             bail!(
-                "{} and {} are both {} under the input root {}",
-                pair[0].path.display(),
-                pair[1].path.display(),
+                "{} and {} are both {} under the input root {root}",
+                pair[0].location,
+                pair[1].location,
                 pair[0].name,
-                root.display()
             );
         }
     }
     Ok(inputs)
+}
+
+/// The recordings named by `urls`: an object as given (whatever its name), or every `.mcap`
+/// object under a prefix, recursively. Each once, named by its key relative to `input_root`
+/// (default: the deepest prefix holding them all, as for folders) and sorted by that name, so
+/// the same objects give the same batch, and the same names as the same files read locally
+/// with the matching `--input-root`.
+pub fn find_objects(urls: &[ObjectUrl], input_root: Option<&ObjectUrl>) -> Result<Vec<Input>> {
+    let mut found: BTreeMap<ObjectUrl, u64> = BTreeMap::new();
+    for url in urls {
+        if let Some(size) = s3::head(url).with_context(|| format!("input {url}"))? {
+            found.insert(url.clone(), size);
+            continue;
+        }
+        for (key, size) in s3::list(url).with_context(|| format!("input {url}"))? {
+            if key.ends_with(".mcap") {
+                found.insert(
+                    ObjectUrl {
+                        bucket: url.bucket.clone(),
+                        key,
+                    },
+                    size,
+                );
+            }
+        }
+    }
+    if found.is_empty() {
+        bail!("no .mcap recordings found in the inputs given");
+    }
+    let root = match input_root {
+        Some(root) => root.clone(),
+        None => {
+            let mut urls = found.keys();
+            let first = urls.next().map_or_else(Vec::new, parent_segments);
+            let mut common: Vec<&str> = first;
+            let bucket = found.keys().next().map(|url| url.bucket.clone());
+            for url in urls {
+                if Some(&url.bucket) != bucket.as_ref() {
+                    bail!(
+                        "the inputs are in more than one bucket ({} and {}); give each bucket's                          batch on its own",
+                        bucket.unwrap_or_default(),
+                        url.bucket
+                    );
+                }
+                let shared = common
+                    .iter()
+                    .zip(parent_segments(url))
+                    .take_while(|(a, b)| **a == *b)
+                    .count();
+                common.truncate(shared);
+            }
+            ObjectUrl {
+                bucket: bucket.unwrap_or_default(),
+                key: common.join("/"),
+            }
+        }
+    };
+    let prefix = root.prefix();
+    let inputs = found
+        .into_iter()
+        .map(|(url, size)| {
+            let name = match url.key.strip_prefix(&prefix) {
+                Some(name) if url.bucket == root.bucket && !name.is_empty() => name.to_string(),
+                _ => bail!("input {url} is not under the input root {root}"),
+            };
+            Ok(Input {
+                location: Location::S3(url),
+                name,
+                size,
+            })
+        })
+        .collect::<Result<Vec<Input>>>()?;
+    sort_batch(inputs, &root.to_string())
+}
+
+/// The segments of the prefix an object is in.
+fn parent_segments(url: &ObjectUrl) -> Vec<&str> {
+    let mut segments: Vec<&str> = url.key.split('/').collect();
+    segments.pop();
+    segments
 }
 
 /// `path` made absolute against the working folder, its links kept: the path the user chose
@@ -336,7 +456,13 @@ pub(crate) fn worker_pool(options: &ConvertOptions) -> Result<rayon::ThreadPool>
 pub(crate) fn check_map(inputs: &[&Input], options: &ConvertOptions) -> Result<()> {
     if let Some(map) = &options.map {
         for input in inputs {
-            map.check(&input.path)?;
+            match &input.location {
+                Location::Local(path) => map.check(path)?,
+                Location::S3(url) => bail!(
+                    "{url}: --map reads local recordings only; copy the recordings (or the \
+                     rosbag2 bags) out of object storage first"
+                ),
+            }
         }
     }
     Ok(())
@@ -346,13 +472,13 @@ pub(crate) fn check_map(inputs: &[&Input], options: &ConvertOptions) -> Result<(
 /// the staging folder, then [`write_dataset`] over them.
 pub fn convert(
     inputs: &[Input],
-    destination: &Path,
+    destination: &Location,
     options: &ConvertOptions,
     progress: &ProgressHooks,
 ) -> Result<ConvertReport> {
     let inputs: Vec<&Input> = inputs.iter().collect();
     check_map(&inputs, options)?;
-    let staging = Staging::begin(destination, &DATASET, options.replace)?;
+    let staging = Destination::begin(destination, &DATASET, options.replace)?;
     let parts_dir = staging.dir().join(".parts");
     fs::create_dir(&parts_dir).with_context(|| format!("creating {}", parts_dir.display()))?;
     let pool = worker_pool(options)?;
@@ -508,7 +634,7 @@ fn convert_session(
         diagnostics: Vec::new(),
     };
     let mut log = SessionLog {
-        shown: input.path.display().to_string(),
+        shown: input.location.to_string(),
         ..SessionLog::default()
     };
     match replay_session(input, part_dir, options, progress, &mut entry, &mut log) {
@@ -542,15 +668,29 @@ fn replay_session(
     entry: &mut InputEntry,
     log: &mut SessionLog,
 ) -> Result<TableRows> {
-    let path = input.path.as_path();
-    let (size, blake3) = hash_file(path)?;
-    entry.size = size;
-    entry.blake3 = blake3;
-    let opened = match &options.map {
-        Some(map) => Recording::open_mapped(path, Arc::clone(map)),
-        None => Recording::open(path),
+    let opened = match &input.location {
+        Location::Local(path) => {
+            let (size, blake3) = hash_file(path)?;
+            entry.size = size;
+            entry.blake3 = blake3;
+            match &options.map {
+                Some(map) => Recording::open_mapped(path, Arc::clone(map)),
+                None => Recording::open(path),
+            }
+        }
+        Location::S3(url) => {
+            let object = Object::new(url, input.size)?;
+            let (size, blake3) = object.hash()?;
+            entry.size = size;
+            entry.blake3 = blake3;
+            Recording::open_bytes(
+                &url.to_string(),
+                Arc::new(object),
+                crate::record::SessionSource::MetadataRecord,
+            )
+        }
     };
-    let mut recording = opened.with_context(|| format!("opening {}", path.display()))?;
+    let mut recording = opened.with_context(|| format!("opening {}", input.location))?;
     let info = recording.session().cloned();
     if let Some(info) = &info {
         entry.session_id = Some(info.session_id.clone());

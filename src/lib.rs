@@ -33,4 +33,5 @@ pub mod simulate;
 pub mod split;
 pub mod stats;
 pub mod status;
+pub mod storage;
 pub mod turns;

@@ -207,3 +207,24 @@ mod tests {
         }
     }
 }
+
+/// A command-line place: a local path (any bytes, as a path may have), `file:///path` or
+/// `s3://bucket/prefix/`.
+#[derive(Clone)]
+pub struct LocationParser;
+
+impl clap::builder::TypedValueParser for LocationParser {
+    type Value = tgm::storage::Location;
+
+    fn parse_ref(
+        &self,
+        command: &clap::Command,
+        _argument: Option<&clap::Arg>,
+        value: &std::ffi::OsStr,
+    ) -> Result<tgm::storage::Location, clap::Error> {
+        tgm::storage::Location::parse(value).map_err(|problem| {
+            clap::Error::raw(clap::error::ErrorKind::ValueValidation, format!("{problem}\n"))
+                .with_cmd(command)
+        })
+    }
+}

@@ -19,6 +19,7 @@ use tgm::dataset::part::Shard;
 use tgm::record::diagnostics::escape;
 use tgm::record::topic_map::TopicMap;
 use tgm::status::Outcome;
+use tgm::storage::Location;
 
 /// Where the no-argument demo writes its recordings, and its dataset.
 const DEMO_RECORDINGS: &str = "tgm-demo-recordings";
@@ -32,6 +33,7 @@ pub const AFTER_HELP: &str = concat!(
   tgm convert recordings/ -o dataset --force --decision-points speech --min-pause 1.5
   tgm convert bags/ -o dataset --map rig.toml        # ROS 2 / ROS 1 recordings through a topic map
   tgm convert recordings/ --shard 2/8 --parts parts  # shard 2 of 8 -> parts/part-2-of-8 (tgm merge)
+  tgm convert s3://lab/recordings/ -o s3://lab/dataset/  # object storage (README: Object storage)
 
 ",
     exit_codes!()
@@ -40,21 +42,24 @@ pub const AFTER_HELP: &str = concat!(
 #[derive(clap::Args)]
 #[command(group = clap::ArgGroup::new("destination").args(["out", "parts"]))]
 pub struct Args {
-    /// Recordings (.mcap) or folders to search recursively. None: the demo (the bundled sessions,
-    /// written to ./tgm-demo-recordings and converted into ./tgm-demo-dataset).
-    #[arg(requires = "destination")]
-    inputs: Vec<PathBuf>,
-    /// The dataset folder to write (required when inputs are given, unless --shard).
-    #[arg(long, short, value_name = "DATASET", conflicts_with = "parts")]
-    out: Option<PathBuf>,
+    /// Recordings (.mcap) or folders to search recursively, or s3://bucket/prefix/ (every .mcap
+    /// object under it) or s3://bucket/key.mcap. None: the demo (the bundled sessions, written
+    /// to ./tgm-demo-recordings and converted into ./tgm-demo-dataset).
+    #[arg(requires = "destination", value_parser = arguments::LocationParser)]
+    inputs: Vec<Location>,
+    /// The dataset folder to write, or s3://bucket/prefix/ (required when inputs are given,
+    /// unless --shard).
+    #[arg(long, short, value_name = "DATASET", conflicts_with = "parts",
+          value_parser = arguments::LocationParser)]
+    out: Option<Location>,
     /// Convert only shard K of N (counting from 0) of the inputs, unlabelled, into a part for
     /// `tgm merge`: every shard lists the same inputs and takes its own share of them.
     #[arg(long, value_name = "K/N", requires_all = ["parts", "inputs"],
           conflicts_with_all = ["rule", "pitch_threshold"])]
     shard: Option<Shard>,
-    /// With --shard: the folder the part goes into, as part-K-of-N.
-    #[arg(long, value_name = "DIR", requires = "shard")]
-    parts: Option<PathBuf>,
+    /// With --shard: the folder (or s3:// prefix) the part goes into, as part-K-of-N.
+    #[arg(long, value_name = "DIR", requires = "shard", value_parser = arguments::LocationParser)]
+    parts: Option<Location>,
     /// Sessions converted at once, 1 to 256 (default: all cores).
     #[arg(long, short, value_name = "N",
           value_parser = clap::value_parser!(u16).range(1..=arguments::MAX_JOBS))]
@@ -70,10 +75,11 @@ pub struct Args {
     labels: arguments::LabelArgs,
     #[command(flatten)]
     pipeline: arguments::PipelineArgs,
-    /// The folder the manifest's input paths are relative to (default: the deepest folder
-    /// holding every input), so the same inputs mounted elsewhere give the same bytes.
-    #[arg(long, value_name = "DIR")]
-    input_root: Option<PathBuf>,
+    /// The folder (or s3:// prefix) the manifest's input paths are relative to (default: the
+    /// deepest folder holding every input), so the same inputs mounted elsewhere give the same
+    /// bytes.
+    #[arg(long, value_name = "DIR", value_parser = arguments::LocationParser)]
+    input_root: Option<Location>,
     /// Read the recordings through a topic map (TOML): ROS 2 / ROS 1 bags, or any recording of
     /// the rig's own message types (README: Topic maps).
     #[arg(long, value_name = "MAP.toml")]
@@ -89,6 +95,9 @@ pub fn run(args: Args) -> Result<Outcome> {
         let dir = PathBuf::from(DEMO_RECORDINGS);
         tgm::simulate::fixtures::write_good(&dir)
             .with_context(|| format!("writing the demo recordings into {}", dir.display()))?
+            .into_iter()
+            .map(Location::Local)
+            .collect()
     } else {
         args.inputs.clone()
     };
@@ -96,8 +105,8 @@ pub fn run(args: Args) -> Result<Outcome> {
     let out = args
         .out
         .clone()
-        .unwrap_or_else(|| PathBuf::from(DEMO_OUTPUT));
-    let inputs = find_inputs(&input_paths, args.input_root.as_deref())?;
+        .unwrap_or_else(|| Location::Local(PathBuf::from(DEMO_OUTPUT)));
+    let inputs = find_inputs(&input_paths, args.input_root.as_ref())?;
     let map = match &args.map {
         Some(path) => Some(Arc::new(TopicMap::read(path)?)),
         None => None,
@@ -137,7 +146,7 @@ pub fn run(args: Args) -> Result<Outcome> {
     };
     if let (Some(shard), Some(parts)) = (args.shard, &args.parts) {
         let report = convert_shard(&inputs, shard, parts, &options, &hooks)
-            .with_context(|| format!("converting shard {shard} into {}", parts.display()))?;
+            .with_context(|| format!("converting shard {shard} into {parts}"))?;
         bar.finish_and_clear();
         if args.json {
             println!("{}", serde_json::to_string_pretty(&report.part)?);
@@ -147,7 +156,7 @@ pub fn run(args: Args) -> Result<Outcome> {
         return Ok(report.outcome);
     }
     let report = convert(&inputs, &out, &options, &hooks)
-        .with_context(|| format!("converting into {}", out.display()))?;
+        .with_context(|| format!("converting into {out}"))?;
     bar.finish_and_clear();
 
     if args.json {
@@ -172,7 +181,7 @@ fn print_part_summary(report: &ShardReport, batch: usize, messages: u64) {
          {decisions} decision(s), {messages} message(s) into {} (unlabelled: tgm merge labels)",
         part.shard,
         part.inputs.len(),
-        super::shown(&report.destination)
+        super::shown_location(&report.destination)
     );
     for input in &part.inputs {
         let entry = &input.entry;
@@ -217,7 +226,7 @@ fn human_count(count: u64) -> String {
 }
 
 /// What a dataset holds; `messages` replayed, when they were replayed by this run (not merge's).
-pub fn print_summary(report: &ConvertReport, out: &std::path::Path, messages: Option<u64>) {
+pub fn print_summary(report: &ConvertReport, out: &Location, messages: Option<u64>) {
     let converted: Vec<_> = report.converted().collect();
     let skipped: Vec<_> = report.skipped().collect();
     let messages = messages.map_or(String::new(), |count| format!(", {count} message(s)"));
@@ -225,7 +234,7 @@ pub fn print_summary(report: &ConvertReport, out: &std::path::Path, messages: Op
         "converted {} session(s), {} decision(s){messages} into {}",
         converted.len(),
         report.decisions(),
-        super::shown(out)
+        super::shown_location(out)
     );
     for input in &converted {
         println!(

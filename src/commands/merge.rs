@@ -4,9 +4,9 @@
 use super::arguments;
 use super::convert::print_summary;
 use anyhow::{Context, Result};
-use std::path::PathBuf;
 use tgm::convert::merge::{merge, MergeOptions};
 use tgm::status::Outcome;
+use tgm::storage::Location;
 
 pub const AFTER_HELP: &str = concat!(
     "Examples:
@@ -14,6 +14,7 @@ pub const AFTER_HELP: &str = concat!(
   tgm convert recordings/ --shard 1/2 --parts parts   # on another
   tgm merge parts -o dataset --shards 2               # every part-K-of-2 under parts/
   tgm merge parts/part-0-of-2 parts/part-1-of-2 -o dataset --pitch-threshold 150
+  tgm merge s3://lab/parts/ -o s3://lab/dataset/ --shards 2   # object storage
 
 ",
     exit_codes!()
@@ -21,12 +22,13 @@ pub const AFTER_HELP: &str = concat!(
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// Parts (folders holding a part.json), or folders whose parts are all taken.
-    #[arg(required = true, value_name = "PARTS")]
-    parts: Vec<PathBuf>,
-    /// The dataset folder to write.
-    #[arg(long, short, value_name = "DATASET")]
-    out: PathBuf,
+    /// Parts (folders holding a part.json), or folders whose parts are all taken; or the same
+    /// as s3:// prefixes.
+    #[arg(required = true, value_name = "PARTS", value_parser = arguments::LocationParser)]
+    parts: Vec<Location>,
+    /// The dataset folder to write, or s3://bucket/prefix/.
+    #[arg(long, short, value_name = "DATASET", value_parser = arguments::LocationParser)]
+    out: Location,
     /// The number of shards the batch was cut into: refused unless the parts say the same (the
     /// parts are always checked to be every shard of their batch, each once).
     #[arg(long, value_name = "N",
@@ -58,7 +60,7 @@ pub fn run(args: Args) -> Result<Outcome> {
         ),
     };
     let report = merge(&args.parts, &args.out, &options)
-        .with_context(|| format!("merging into {}", args.out.display()))?;
+        .with_context(|| format!("merging into {}", args.out))?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report.manifest)?);
     } else {

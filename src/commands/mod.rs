@@ -25,6 +25,11 @@ pub fn shown(path: &std::path::Path) -> String {
     tgm::record::diagnostics::escape(&path.display().to_string()).into_owned()
 }
 
+/// A place (a path or an `s3://` URL) as printed for a person, control characters escaped.
+pub fn shown_location(location: &tgm::storage::Location) -> String {
+    tgm::record::diagnostics::escape(&location.to_string()).into_owned()
+}
+
 /// A `--json` document: `format` (`tgm-<output>/<version>`, the version bumped on any change a
 /// reader must know about) first, then the document's own fields. README.md's "JSON outputs"
 /// lists every one.

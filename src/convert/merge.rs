@@ -12,8 +12,10 @@ use crate::annotate::Rule;
 use crate::dataset::manifest::{InputEntry, Tool};
 use crate::dataset::part::{Part, Shard, PART, PART_FILE};
 use crate::dataset::relabel::Threshold;
-use crate::dataset::staging::{restore_interrupted, Staging, DATASET};
+use crate::dataset::staging::restore_interrupted;
 use crate::dataset::{Manifest, FORMAT_VERSION};
+use crate::storage::output::{fetch_parts, Destination, DATASET};
+use crate::storage::Location;
 use anyhow::{bail, Context, Result};
 use std::collections::BTreeMap;
 use std::fs;
@@ -88,13 +90,52 @@ fn restore_parts_in(dir: &Path) -> Result<()> {
     Ok(())
 }
 
-/// Merge the parts at `paths` (see [`find_parts`]) into a dataset at `destination`.
+/// Merge the parts at `paths` (local ones: see [`find_parts`]; in object storage a part's
+/// prefix, or a prefix of parts, fetched into the staging folder first) into a dataset at
+/// `destination`.
 pub fn merge(
-    paths: &[PathBuf],
-    destination: &Path,
+    paths: &[Location],
+    destination: &Location,
     options: &MergeOptions,
 ) -> Result<ConvertReport> {
-    let mut parts = find_parts(paths)?
+    let local: Vec<PathBuf> = paths
+        .iter()
+        .filter_map(|path| path.local().map(Path::to_path_buf))
+        .collect();
+    let mut dirs = find_parts(&local)?;
+    let output = Destination::begin(destination, &DATASET, options.replace)?;
+    let copies = output.dir().join(".parts");
+    // Messages name a fetched part by its URL, not by its local copy.
+    let mut copied: Vec<(String, String)> = Vec::new();
+    for (ordinal, location) in paths.iter().enumerate() {
+        if let Location::S3(url) = location {
+            for (dir, url) in fetch_parts(url, &copies.join(ordinal.to_string()))? {
+                copied.push((dir.display().to_string(), url.to_string()));
+                dirs.push(dir);
+            }
+        }
+    }
+    let report = merge_parts(dirs, &output, options).map_err(|error| {
+        let mut text = format!("{error:#}");
+        for (copy, url) in &copied {
+            text = text.replace(copy, url);
+        }
+        anyhow::anyhow!(text)
+    })?;
+    if copies.exists() {
+        fs::remove_dir_all(&copies)
+            .with_context(|| format!("removing {}", copies.display()))?;
+    }
+    output.commit()?;
+    Ok(report)
+}
+
+fn merge_parts(
+    dirs: Vec<PathBuf>,
+    output: &Destination,
+    options: &MergeOptions,
+) -> Result<ConvertReport> {
+    let mut parts = dirs
         .into_iter()
         .map(|dir| Ok((Part::read(&dir)?, dir)))
         .collect::<Result<Vec<(Part, PathBuf)>>>()?;
@@ -131,7 +172,6 @@ pub fn merge(
         }
     }
 
-    let staging = Staging::begin(destination, &DATASET, options.replace)?;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(options.jobs.max(1))
         .build()?;
@@ -144,17 +184,15 @@ pub fn merge(
         .into_iter()
         .map(|(entry, tables, _)| (entry, tables))
         .collect();
-    let report = pool.install(|| {
+    pool.install(|| {
         write_dataset(
-            staging.dir(),
+            output.dir(),
             configuration,
             sessions,
             options.rule,
             options.threshold,
         )
-    })?;
-    staging.commit()?;
-    Ok(report)
+    })
 }
 
 /// The parts (sorted by shard) are the shares of one batch, made alike, each shard once.

@@ -8,21 +8,21 @@
 use super::{check_map, convert_sessions, lost_data, worker_pool, ConvertOptions, Input};
 use super::{configuration, ProgressHooks};
 use crate::dataset::manifest::{hash_json, table_outputs, Tool};
-use crate::dataset::part::{Listing, Part, PartInput, PartTables, Shard, PART};
-use crate::dataset::staging::Staging;
+use crate::dataset::part::{Listing, Part, PartInput, PartTables, Shard};
 use crate::dataset::{Manifest, FORMAT_VERSION};
 use crate::status::Outcome;
+use crate::storage::output::{Destination, PART};
+use crate::storage::Location;
 use anyhow::{Context, Result};
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
-use std::path::{Path, PathBuf};
 
 /// What a shard wrote.
 #[derive(Debug, Clone)]
 pub struct ShardReport {
     pub part: Part,
-    /// The part folder.
-    pub destination: PathBuf,
+    /// The part folder, or prefix.
+    pub destination: Location,
     pub outcome: Outcome,
 }
 
@@ -70,7 +70,7 @@ pub fn listing(inputs: &[Input]) -> Result<Listing> {
 pub fn convert_shard(
     inputs: &[Input],
     shard: Shard,
-    parts_dir: &Path,
+    parts_dir: &Location,
     options: &ConvertOptions,
     progress: &ProgressHooks,
 ) -> Result<ShardReport> {
@@ -79,7 +79,7 @@ pub fn convert_shard(
     check_map(&share, options)?;
     let configuration = configuration(options)?;
     let configuration_hash = Manifest::new("mcap", configuration.clone())?.configuration_hash;
-    let staging = Staging::begin(&parts_dir.join(shard.part_name()), &PART, options.replace)?;
+    let staging = Destination::begin(&parts_dir.join(&shard.part_name()), &PART, options.replace)?;
     let pool = worker_pool(options)?;
     let sessions = convert_sessions(&share, staging.dir(), options, progress, &pool);
     let mut part_inputs = Vec::with_capacity(sessions.len());
@@ -113,7 +113,7 @@ pub fn convert_shard(
         inputs: part_inputs,
     };
     part.write(staging.dir())?;
-    let destination = staging.destination().to_path_buf();
+    let destination = staging.location();
     staging.commit()?;
     let lost = part.inputs.iter().any(|input| lost_data(&input.entry));
     Ok(ShardReport {
@@ -136,7 +136,7 @@ mod tests {
             .iter()
             .enumerate()
             .map(|(i, &size)| Input {
-                path: PathBuf::from(format!("/r/{i}.mcap")),
+                location: Location::Local(format!("/r/{i}.mcap").into()),
                 name: format!("{i}.mcap"),
                 size,
             })

@@ -148,9 +148,8 @@ fn not_a_part(dir: &Path) -> Option<String> {
         },
         Err(error) => return Some(format!("no {PART_FILE} ({error})")),
     };
-    // Any version: a part of another tgm version is still one tgm wrote.
-    if part["tool"]["name"] != "tgm" || !part["format"].as_str().is_some_and(is_part_format) {
-        return Some(format!("its {PART_FILE} was not written by tgm"));
+    if let Err(reason) = written_by_tgm(&part) {
+        return Some(reason);
     }
     let folders: Vec<&str> = part["inputs"]
         .as_array()
@@ -161,6 +160,32 @@ fn not_a_part(dir: &Path) -> Option<String> {
     unexpected_entry(dir, |name, is_dir| {
         name == PART_FILE || (is_dir && folders.contains(&name))
     })
+}
+
+fn written_by_tgm(part: &serde_json::Value) -> Result<(), String> {
+    // Any version: a part of another tgm version is still one tgm wrote.
+    if part["tool"]["name"] != "tgm" || !part["format"].as_str().is_some_and(is_part_format) {
+        return Err(format!("its {PART_FILE} was not written by tgm"));
+    }
+    Ok(())
+}
+
+/// The files a part's `part.json` lists (`FOLDER/TABLE` of each converted input), or why it is
+/// not one tgm wrote.
+pub fn part_files(part: &serde_json::Value) -> Result<Vec<String>, String> {
+    written_by_tgm(part)?;
+    let mut files = Vec::new();
+    for input in part["inputs"].as_array().into_iter().flatten() {
+        let Some(folder) = input["tables"]["folder"].as_str() else {
+            continue;
+        };
+        for file in input["tables"]["files"].as_array().into_iter().flatten() {
+            if let Some(file) = file["file"].as_str() {
+                files.push(format!("{folder}/{file}"));
+            }
+        }
+    }
+    Ok(files)
 }
 
 fn is_part_format(format: &str) -> bool {

@@ -58,19 +58,28 @@ fn not_a_dataset(dir: &Path) -> Option<String> {
         },
         Err(error) => return Some(format!("no manifest.json ({error})")),
     };
+    let mut listed = match dataset_files(&manifest) {
+        Ok(listed) => listed,
+        Err(reason) => return Some(reason),
+    };
+    listed.push(super::MANIFEST_FILE.to_string());
+    unexpected_entry(dir, |name, _| listed.iter().any(|file| file == name))
+}
+
+/// The files a dataset's manifest lists, or why it is not a manifest tgm wrote.
+pub fn dataset_files(manifest: &serde_json::Value) -> Result<Vec<String>, String> {
     // Any format version: a dataset of another tgm version is still one tgm wrote.
     if manifest["tool"]["name"] != "tgm" {
-        return Some("its manifest.json was not written by tgm".to_string());
+        return Err("its manifest.json was not written by tgm".to_string());
     }
     let Some(outputs) = manifest["outputs"].as_array() else {
-        return Some("its manifest.json lists no outputs".to_string());
+        return Err("its manifest.json lists no outputs".to_string());
     };
-    let mut listed: Vec<&str> = outputs
+    Ok(outputs
         .iter()
         .filter_map(|output| output["file"].as_str())
-        .collect();
-    listed.push(super::MANIFEST_FILE);
-    unexpected_entry(dir, |name, _| listed.contains(&name))
+        .map(str::to_string)
+        .collect())
 }
 
 /// The first entry of `dir` that `expected(name, is_dir)` does not accept, as a reason.
@@ -262,7 +271,8 @@ fn holder(file: &mut File) -> String {
     }
 }
 
-fn host_name() -> String {
+/// This machine's name, as lock files and upload markers give it.
+pub fn host_name() -> String {
     let mut buffer = [0u8; 256];
     // SAFETY: the buffer is valid for its whole length, which is what gethostname may write.
     if unsafe { libc::gethostname(buffer.as_mut_ptr().cast(), buffer.len()) } != 0 {

@@ -118,7 +118,23 @@ pub struct Recording {
     map: Option<Arc<TopicMap>>,
     /// How the file is followed while it is written (`Recording::open_live`).
     follow: Option<Follow>,
+    /// Where the bytes come from when they are not the local file at `path`.
+    bytes: Option<Arc<dyn RecordingBytes>>,
 }
+
+/// The bytes of a recording that is not a local file (an object in object storage), read with
+/// seeks, as a file is: every pass over it opens a reader of its own.
+pub trait RecordingBytes: Send + Sync + std::fmt::Debug {
+    /// The recording's size in bytes.
+    fn size(&self) -> u64;
+    /// A reader at the start of the recording.
+    fn open(&self) -> std::io::Result<Box<dyn ReadSeek>>;
+}
+
+/// What the reader reads from: a file, or [`RecordingBytes`]' reader.
+pub trait ReadSeek: Read + Seek + Send {}
+
+impl<T: Read + Seek + Send> ReadSeek for T {}
 
 /// What a replay read.
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
@@ -167,15 +183,40 @@ impl Recording {
             diagnostics: Diagnostics::new(),
             map: None,
             follow,
+            bytes: None,
         }
     }
 
     /// [`Recording::open`], with the session facts from `source`.
     pub fn open_with(path: &Path, source: SessionSource) -> std::io::Result<Recording> {
         require_regular_file(path)?;
-        let mut file = File::open(path)?;
+        let file = File::open(path)?;
         let file_len = file.metadata()?.len();
-        let mut recording = Recording::unread(path, None);
+        Recording::unread(path, None).read_facts(file, file_len, source)
+    }
+
+    /// A recording whose bytes come from `bytes`, named `name` (its URL) in diagnostics, with the
+    /// session facts from `source`; read as [`Recording::open_with`] reads a file.
+    pub fn open_bytes(
+        name: &str,
+        bytes: Arc<dyn RecordingBytes>,
+        source: SessionSource,
+    ) -> std::io::Result<Recording> {
+        let file = bytes.open()?;
+        let file_len = bytes.size();
+        let mut recording = Recording::unread(Path::new(name), None);
+        recording.bytes = Some(bytes);
+        recording.read_facts(file, file_len, source)
+    }
+
+    /// Reads the session facts of a recording of `file_len` bytes from `file`.
+    fn read_facts(
+        mut self,
+        mut file: impl Read + Seek,
+        file_len: u64,
+        source: SessionSource,
+    ) -> std::io::Result<Recording> {
+        let recording = &mut self;
         let mut magic = [0u8; MAGIC_LEN as usize];
         if file_len < MAGIC_LEN {
             recording.report(
@@ -212,7 +253,7 @@ impl Recording {
             }
         }
         recording.diagnostics = recording.open_diagnostics.clone();
-        Ok(recording)
+        Ok(self)
     }
 
     /// Opens the file with its session facts and its topics' routing from `map` (checked against
@@ -317,7 +358,11 @@ impl Recording {
                 Err(error) => pass.unreadable(&error),
             }
         } else if self.is_mcap {
-            match (File::open(&self.path), &start_time_order) {
+            let opened = match &self.bytes {
+                Some(bytes) => bytes.open(),
+                None => File::open(&self.path).map(|file| Box::new(file) as Box<dyn ReadSeek>),
+            };
+            match (opened, &start_time_order) {
                 (Ok(file), Some(order)) => pass.read_chunks_in_order(file, order, &mut counted),
                 (Ok(file), None) => pass.read_file(file, &self.facts, &mut counted),
                 (Err(error), _) => pass.unreadable(&error),
@@ -369,7 +414,7 @@ impl Recording {
 
     /// Finds the `tgm.session` record: through the summary's metadata index when the writer
     /// indexed metadata, else by scanning the top-level records up to the first one.
-    fn find_session(&mut self, mut file: File) -> std::io::Result<Option<SessionInfo>> {
+    fn find_session(&mut self, mut file: impl Read + Seek) -> std::io::Result<Option<SessionInfo>> {
         let mut found: Vec<Result<SessionInfo, metadata::RosterProblem>> = Vec::new();
         let indexed = self.facts.has_summary && self.facts.metadata_indexes > 0;
         if indexed {
@@ -482,7 +527,7 @@ fn file_type_name(file_type: std::fs::FileType) -> &'static str {
 
 /// Whether a file that starts with `version ` is a Git LFS pointer (the text format is fixed:
 /// `version https://git-lfs.github.com/spec/v1`).
-fn is_lfs_pointer(file: &mut File) -> std::io::Result<bool> {
+fn is_lfs_pointer(file: &mut impl Read) -> std::io::Result<bool> {
     const REST: &[u8] = b"https://git-lfs.github.com/spec/";
     let mut rest = Vec::with_capacity(REST.len());
     file.take(REST.len() as u64).read_to_end(&mut rest)?;

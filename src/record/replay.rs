@@ -13,7 +13,6 @@ use super::topic_map::TopicMap;
 use super::wire::{self, op};
 use super::{DiagnosticKind, Diagnostics};
 use crate::model::SessionInfo;
-use std::fs::File;
 use std::io::{Read, Seek, SeekFrom};
 use std::ops::ControlFlow;
 use std::sync::Arc;
@@ -135,9 +134,9 @@ impl<'a> Pass<'a> {
     /// after it, by seeking; the records outside chunks are not read (the summary stands in for
     /// their definitions). Chunk `rank` of the order is at place `rank` for the watermark, and
     /// its messages' timestamp checks know which chunk they are in (`channels::Monotonic`).
-    pub(super) fn read_chunks_in_order(
+    pub(super) fn read_chunks_in_order<R: Read + Seek>(
         &mut self,
-        mut file: File,
+        mut file: R,
         order: &[ChunkToRead],
         on_event: &mut impl Sink,
     ) {

@@ -10,7 +10,6 @@
 
 use super::framing::{MAGIC_LEN, MAX_RECORD_BYTES};
 use super::wire::{self, op};
-use std::fs::File;
 use std::io::{Read, Seek, SeekFrom};
 
 /// Footer record (opcode, length, 20-byte body) plus the end magic.
@@ -57,7 +56,11 @@ pub struct SummaryFacts {
 }
 
 /// Reads the footer and the summary section, if any. Only I/O errors are `Err`.
-pub fn read(file: &mut File, file_len: u64, session_name: &str) -> std::io::Result<SummaryFacts> {
+pub fn read(
+    file: &mut (impl Read + Seek),
+    file_len: u64,
+    session_name: &str,
+) -> std::io::Result<SummaryFacts> {
     let mut facts = SummaryFacts::default();
     if file_len < MAGIC_LEN + FOOTER_AND_MAGIC_LEN {
         return Ok(facts);
@@ -260,7 +263,7 @@ pub fn start_time_order(facts: &SummaryFacts) -> Option<Vec<ChunkToRead>> {
 /// Reads one indexed record whole (bounded by the summary's own checks and [`MAX_RECORD_BYTES`])
 /// and returns its opcode and body.
 pub fn read_indexed_record(
-    file: &mut File,
+    file: &mut (impl Read + Seek),
     offset: u64,
     length: u64,
 ) -> std::io::Result<Option<(u8, Vec<u8>)>> {
