@@ -150,8 +150,14 @@ fn init_logging(verbose: u8, quiet: bool) {
         (false, 1) => "debug",
         (false, _) => "trace",
     };
+    // The HTTP stack under object storage logs every connection at debug level, and more at
+    // trace: `-v` and `-vv` are for tgm's own messages (TGM_LOG can still ask for those).
+    let directives = match level {
+        "debug" | "trace" => format!("{level},hyper=info,hyper_util=info,reqwest=info,h2=info"),
+        _ => level.to_string(),
+    };
     let filter = tracing_subscriber::EnvFilter::try_from_env("TGM_LOG")
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(level));
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(directives));
     // Colour only for a person at a terminal who has not asked for none (https://no-color.org).
     let colour = std::io::stderr().is_terminal()
         && std::env::var_os("NO_COLOR").is_none_or(|value| value.is_empty());

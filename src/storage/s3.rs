@@ -25,10 +25,15 @@ use std::path::Path;
 use std::sync::{Arc, Mutex, OnceLock, PoisonError};
 use std::time::Duration;
 
-/// How many bytes one range request reads ahead: the reader's small reads (framing reads 64 KiB
-/// at a time) are served from it, so a recording costs one request per 8 MiB read in order, and
+/// The most bytes one range request reads ahead: the reader's small reads (framing reads 64 KiB
+/// at a time) are served from it, so a recording read in order costs one request per 8 MiB, and
 /// a reader holds at most this much besides the record it asked for.
 pub const READ_AHEAD: usize = 8 << 20;
+
+/// The read-ahead after a seek, doubled by every read that goes on where the last one ended:
+/// opening a recording reads its magic, its footer and its summary from three places, which
+/// should not cost 8 MiB each.
+pub const FIRST_READ_AHEAD: usize = 64 << 10;
 
 /// Files up to this size are uploaded with one PUT; larger ones in parts of this size (S3 wants
 /// at least 5 MiB per part but the last), so an upload holds at most one part in memory.
@@ -169,17 +174,33 @@ pub(super) fn mask_secrets(mut text: String) -> String {
     text
 }
 
-/// An object-store error with its causes, masked.
+/// An object-store error with its causes, masked. object_store's retry error says how long it
+/// tried (`Error performing GET URL in 1.2s, after 6 retries, … - CAUSE`): that is cut to
+/// `Error performing GET URL: CAUSE`, so that a skipped input's reason in a manifest holds no
+/// clock time.
 fn describe(error: &dyn std::error::Error) -> String {
-    let mut text = error.to_string();
+    const RETRIED: &str = "Error performing ";
+    let mut chain = vec![error.to_string()];
     let mut source = error.source();
     while let Some(cause) = source {
-        let more = cause.to_string();
-        if !text.contains(&more) {
-            text.push_str(": ");
-            text.push_str(&more);
-        }
+        chain.push(cause.to_string());
         source = cause.source();
+    }
+    let mut text = chain[0].clone();
+    for (at, cause) in chain.iter().enumerate() {
+        if let (true, Some((request, _)), Some(inner)) = (
+            cause.starts_with(RETRIED),
+            cause.split_once(" in "),
+            chain.get(at + 1),
+        ) {
+            text = text.replace(cause.as_str(), &format!("{request}: {inner}"));
+        }
+    }
+    for cause in &chain[1..] {
+        if !cause.starts_with(RETRIED) && !text.contains(cause.as_str()) {
+            text.push_str(": ");
+            text.push_str(cause);
+        }
     }
     mask(&text)
 }
@@ -338,6 +359,7 @@ impl Object {
             position: 0,
             buffer: Vec::new(),
             buffer_start: 0,
+            read_ahead: FIRST_READ_AHEAD,
         }
     }
 
@@ -389,14 +411,16 @@ impl RecordingBytes for Object {
 }
 
 /// `Read + Seek` over an object: a seek costs nothing, a read is served from the read-ahead
-/// buffer or fetches the next [`READ_AHEAD`] bytes from where it is (a read larger than that
-/// fetches just what it asks for, straight into its buffer).
+/// buffer or fetches the read-ahead's bytes from where it is ([`FIRST_READ_AHEAD`] after a seek,
+/// twice as many as the last time when reading on in order, up to [`READ_AHEAD`]); a read larger
+/// than that fetches just what it asks for, straight into its buffer.
 pub struct ObjectReader {
     object: Object,
     position: u64,
     buffer: Vec<u8>,
     /// The object offset of `buffer[0]`.
     buffer_start: u64,
+    read_ahead: usize,
 }
 
 impl Read for ObjectReader {
@@ -407,15 +431,19 @@ impl Read for ObjectReader {
         }
         let buffered = self.buffer_start..self.buffer_start + self.buffer.len() as u64;
         if !buffered.contains(&self.position) {
+            self.read_ahead = match self.position == buffered.end && !self.buffer.is_empty() {
+                true => (self.read_ahead * 2).min(READ_AHEAD),
+                false => FIRST_READ_AHEAD,
+            };
             let left = size - self.position;
-            if out.len() as u64 >= left.min(READ_AHEAD as u64) {
+            if out.len() as u64 >= left.min(self.read_ahead as u64) {
                 let end = self.position + left.min(out.len() as u64);
                 let bytes = self.object.read_range(self.position, end)?;
                 out[..bytes.len()].copy_from_slice(&bytes);
                 self.position = end;
                 return Ok(bytes.len());
             }
-            let end = self.position + left.min(READ_AHEAD as u64);
+            let end = self.position + left.min(self.read_ahead as u64);
             self.buffer = self.object.read_range(self.position, end)?;
             self.buffer_start = self.position;
         }

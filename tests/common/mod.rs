@@ -206,6 +206,7 @@ fn pip_packages(modules: &[&str]) -> String {
             "parselmouth" => "praat-parselmouth",
             "webrtcvad" => "webrtcvad-wheels",
             "yaml" => "pyyaml",
+            "moto" | "flask" | "werkzeug" => "moto[server]",
             other => other,
         })
         .collect();
