@@ -215,9 +215,12 @@ pub fn mask(text: &str) -> String {
             None => masked.push_str(authority),
         }
         match path.split_once('?') {
-            Some((path, _)) => {
+            Some((path, query)) => {
                 masked.push_str(path);
                 masked.push_str("?***");
+                // Punctuation after a URL is the sentence's, not the query's.
+                let kept = query.len() - query.trim_end_matches([':', ',', ';', ')']).len();
+                masked.push_str(&query[query.len() - kept..]);
             }
             None => masked.push_str(path),
         }
@@ -296,6 +299,7 @@ mod tests {
             "GET https://***@host:9000/b/k?*** failed"
         );
         assert_eq!(mask("see \"http://h/b/k?sig\""), "see \"http://h/b/k?***\"");
+        assert_eq!(mask("GET http://h/b?list-type=2: 503"), "GET http://h/b?***: 503");
         assert_eq!(mask("no url here"), "no url here");
         assert_eq!(mask("s3://lab/sessions/a.mcap"), "s3://lab/sessions/a.mcap");
     }

@@ -9,8 +9,9 @@
 //! ([`super::mask`]).
 //!
 //! Every request is retried by object_store on a server error (5xx), 429, 408 or a connection
-//! that failed or broke, up to [`MAX_RETRIES`] times within [`RETRY_TIMEOUT`], waiting a random
-//! time between the previous wait and twice it (from 100 ms, at most 5 s) before each retry.
+//! that failed or broke, up to [`MAX_RETRIES`] times within [`RETRY_TIMEOUT`]: the first retry
+//! after 200 ms, each next one after a random time between 200 ms and three times the last wait,
+//! at most 5 s (AWS's "decorrelated jitter"): about 7 s in all on average, 18 s at most.
 
 use super::credentials;
 use super::{mask, ObjectUrl};
@@ -49,9 +50,9 @@ const MAX_JSON_BYTES: u64 = 64 << 20;
 fn retry_config() -> RetryConfig {
     RetryConfig {
         backoff: BackoffConfig {
-            init_backoff: Duration::from_millis(100),
+            init_backoff: Duration::from_millis(200),
             max_backoff: Duration::from_secs(5),
-            base: 2.0,
+            base: 3.0,
         },
         max_retries: MAX_RETRIES,
         retry_timeout: RETRY_TIMEOUT,
@@ -186,20 +187,31 @@ fn describe(error: &dyn std::error::Error) -> String {
         chain.push(cause.to_string());
         source = cause.source();
     }
-    let mut text = chain[0].clone();
+    // The retry error itself: `Error performing METHOD URL in …`, followed by its cause.
+    let is_retry = |cause: &str| {
+        cause.starts_with(RETRIED)
+            && cause
+                .split_once(" in ")
+                .is_some_and(|(request, _)| request.split(' ').count() == 4)
+    };
+    let mut cuts = Vec::new();
     for (at, cause) in chain.iter().enumerate() {
-        if let (true, Some((request, _)), Some(inner)) = (
-            cause.starts_with(RETRIED),
-            cause.split_once(" in "),
-            chain.get(at + 1),
-        ) {
-            text = text.replace(cause.as_str(), &format!("{request}: {inner}"));
+        if let (true, Some((request, _)), Some(inner)) =
+            (is_retry(cause), cause.split_once(" in "), chain.get(at + 1))
+        {
+            cuts.push((cause.clone(), format!("{request}: {inner}")));
         }
     }
+    let cut = |text: &str| {
+        cuts.iter()
+            .fold(text.to_string(), |text, (long, short)| text.replace(long, short))
+    };
+    let mut text = cut(&chain[0]);
     for cause in &chain[1..] {
-        if !cause.starts_with(RETRIED) && !text.contains(cause.as_str()) {
+        let cause = cut(cause);
+        if !text.contains(&cause) {
             text.push_str(": ");
-            text.push_str(cause);
+            text.push_str(&cause);
         }
     }
     mask(&text)
@@ -480,5 +492,53 @@ impl ObjectUrl {
             bucket: self.bucket.clone(),
             key: key.trim_end_matches('/').to_string(),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// An error chain of object_store's shape: each level's text holds the next one's.
+    #[derive(Debug)]
+    struct Level(String, Option<Box<Level>>);
+
+    impl std::fmt::Display for Level {
+        fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+            write!(f, "{}", self.0)
+        }
+    }
+
+    impl std::error::Error for Level {
+        fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+            self.1.as_deref().map(|level| level as _)
+        }
+    }
+
+    #[test]
+    fn retry_errors_lose_their_clock_time_and_keep_their_cause() {
+        let cause = "Server returned non-2xx status code: 503 Service Unavailable: SlowDown";
+        let retry = format!(
+            "Error performing GET http://h:9000/lab/rec/a.mcap in 1.52s, after 6 retries, \
+             max_retries: 6, retry_timeout: 60s  - {cause}"
+        );
+        let list = format!("Error performing list request: {retry}");
+        let chain = Level(
+            format!("Generic S3 error: {list}"),
+            Some(Box::new(Level(
+                list.clone(),
+                Some(Box::new(Level(
+                    retry,
+                    Some(Box::new(Level(cause.into(), None))),
+                ))),
+            ))),
+        );
+        assert_eq!(
+            describe(&chain),
+            format!(
+                "Generic S3 error: Error performing list request: Error performing GET \
+                 http://h:9000/lab/rec/a.mcap: {cause}"
+            )
+        );
     }
 }
