@@ -118,9 +118,13 @@ fn download(server: &Service, url: &str, into: &Path) -> Vec<Vec<u8>> {
     dataset_bytes(into)
 }
 
-/// `tgm ARGS` talking to `server`, with no credentials but the test's (no shared files).
+/// `tgm` talking to `server`, with no credentials but the test's (no shared files).
 fn tgm_s3(server: &Service, home: &Path) -> Command {
-    let mut command = tgm();
+    s3_env(tgm(), server, home)
+}
+
+/// `command` with the environment of [`tgm_s3`].
+fn s3_env(mut command: Command, server: &Service, home: &Path) -> Command {
     for variable in [
         "AWS_PROFILE",
         "AWS_SESSION_TOKEN",
@@ -471,4 +475,33 @@ fn a_kill_during_the_upload_leaves_no_manifest_and_the_next_run_completes_it() {
     );
     let left = keys(&server, "s3://lab/killed/");
     assert!(left.iter().any(|key| key == "notes.txt") && left.len() == 7, "{left:?}");
+}
+
+#[test]
+fn the_gnu_parallel_recipe_runs_on_object_storage_as_it_is() {
+    let Some(server) = moto() else { return };
+    if Command::new("parallel").arg("--version").output().is_err() {
+        skip("GNU parallel is not installed", "run `apt-get install parallel`");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let sessions = batch(&server, dir.path());
+    let expected = local_dataset(&sessions, &dir.path().join("local"), &[]);
+    let bin = Path::new(env!("CARGO_BIN_EXE_tgm")).parent().unwrap();
+    let mut path = vec![bin.to_path_buf()];
+    path.extend(std::env::split_paths(&std::env::var_os("PATH").unwrap_or_default()));
+    // The recipe as it is, with s3:// URLs for its folders.
+    let output = s3_env(Command::new("sh"), &server, dir.path())
+        .arg(repo().join("examples/batch/parallel.sh"))
+        .env("PATH", std::env::join_paths(path).unwrap())
+        .env_remove("TGM_LOG")
+        .env("TGM_SHARDS", "2")
+        .env("TGM_INPUTS", "s3://lab/rec/")
+        .env("TGM_PARTS", "s3://lab/recipe-parts/")
+        .env("TGM_DATASET", "s3://lab/recipe-dataset/")
+        .output()
+        .expect("sh runs");
+    assert_eq!(exit_code(&output), 3, "{}", stderr(&output));
+    let merged = download(&server, "s3://lab/recipe-dataset/", &dir.path().join("recipe"));
+    assert!(merged == expected);
 }
