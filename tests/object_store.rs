@@ -50,7 +50,14 @@ fn moto() -> Option<Service> {
     }
     let port = free_port();
     let child = Command::new("python3")
-        .args(["-m", "moto.server", "-H", "127.0.0.1", "-p", &port.to_string()])
+        .args([
+            "-m",
+            "moto.server",
+            "-H",
+            "127.0.0.1",
+            "-p",
+            &port.to_string(),
+        ])
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .spawn()
@@ -172,7 +179,10 @@ fn batch(server: &Service, dir: &Path) -> PathBuf {
         sessions.join("no_session.mcap"),
     )
     .unwrap();
-    let output = s3_client(server, &["put", sessions.to_str().unwrap(), "s3://lab/rec/"]);
+    let output = s3_client(
+        server,
+        &["put", sessions.to_str().unwrap(), "s3://lab/rec/"],
+    );
     assert!(output.status.success(), "{}", stderr(&output));
     sessions
 }
@@ -287,11 +297,7 @@ fn retries_carry_shards_and_merge_through_a_server_that_fails_every_third_reques
     let sessions = batch(&server, dir.path());
     let expected = local_dataset(&sessions, &dir.path().join("local"), &[]);
     let log = dir.path().join("proxy.log");
-    let flaky = proxy(
-        &server,
-        &["--fail-every", "3", "--fault", "mixed"],
-        &log,
-    );
+    let flaky = proxy(&server, &["--fail-every", "3", "--fault", "mixed"], &log);
     shards_and_merge(
         &flaky,
         dir.path(),
@@ -369,7 +375,10 @@ fn an_object_that_cannot_be_read_is_a_skipped_session() {
     );
     let message = stderr(&output);
     assert_eq!(exit_code(&output), 3, "{message}");
-    assert!(message.contains(&format!("s3://lab/rec/{unreadable}")), "{message}");
+    assert!(
+        message.contains(&format!("s3://lab/rec/{unreadable}")),
+        "{message}"
+    );
     assert!(!message.contains(SECRET_KEY), "{message}");
     let manifest = read_json(&out.join("manifest.json"));
     let entry = manifest["inputs"]
@@ -420,7 +429,10 @@ fn a_kill_during_the_upload_leaves_no_manifest_and_the_next_run_completes_it() {
             break;
         }
         assert!(Instant::now() < deadline, "the upload did not start");
-        assert!(child.try_wait().unwrap().is_none(), "tgm ended before it was killed");
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "tgm ended before it was killed"
+        );
         std::thread::sleep(Duration::from_millis(20));
     }
     child.kill().unwrap();
@@ -437,7 +449,11 @@ fn a_kill_during_the_upload_leaves_no_manifest_and_the_next_run_completes_it() {
             .args(["-o", "s3://lab/killed/"]),
     );
     assert_eq!(exit_code(&output), 3, "{}", stderr(&output));
-    assert!(stderr(&output).contains("interrupted upload"), "{}", stderr(&output));
+    assert!(
+        stderr(&output).contains("interrupted upload"),
+        "{}",
+        stderr(&output)
+    );
     let done = download(&server, "s3://lab/killed/", &dir.path().join("done"));
     assert!(done == expected);
     assert_eq!(keys(&server, "s3://lab/killed/").len(), DATASET_FILES.len());
@@ -463,7 +479,11 @@ fn a_kill_during_the_upload_leaves_no_manifest_and_the_next_run_completes_it() {
     std::fs::write(&mine, "mine").unwrap();
     let output = s3_client(
         &server,
-        &["put-file", mine.to_str().unwrap(), "s3://lab/killed/notes.txt"],
+        &[
+            "put-file",
+            mine.to_str().unwrap(),
+            "s3://lab/killed/notes.txt",
+        ],
     );
     assert!(output.status.success(), "{}", stderr(&output));
     let output = output_of(again().arg("--force"));
@@ -474,14 +494,20 @@ fn a_kill_during_the_upload_leaves_no_manifest_and_the_next_run_completes_it() {
         stderr(&output)
     );
     let left = keys(&server, "s3://lab/killed/");
-    assert!(left.iter().any(|key| key == "notes.txt") && left.len() == 7, "{left:?}");
+    assert!(
+        left.iter().any(|key| key == "notes.txt") && left.len() == 7,
+        "{left:?}"
+    );
 }
 
 #[test]
 fn the_gnu_parallel_recipe_runs_on_object_storage_as_it_is() {
     let Some(server) = moto() else { return };
     if Command::new("parallel").arg("--version").output().is_err() {
-        skip("GNU parallel is not installed", "run `apt-get install parallel`");
+        skip(
+            "GNU parallel is not installed",
+            "run `apt-get install parallel`",
+        );
         return;
     }
     let dir = tempfile::tempdir().unwrap();
@@ -489,7 +515,9 @@ fn the_gnu_parallel_recipe_runs_on_object_storage_as_it_is() {
     let expected = local_dataset(&sessions, &dir.path().join("local"), &[]);
     let bin = Path::new(env!("CARGO_BIN_EXE_tgm")).parent().unwrap();
     let mut path = vec![bin.to_path_buf()];
-    path.extend(std::env::split_paths(&std::env::var_os("PATH").unwrap_or_default()));
+    path.extend(std::env::split_paths(
+        &std::env::var_os("PATH").unwrap_or_default(),
+    ));
     // The recipe as it is, with s3:// URLs for its folders.
     let output = s3_env(Command::new("sh"), &server, dir.path())
         .arg(repo().join("examples/batch/parallel.sh"))
@@ -502,6 +530,10 @@ fn the_gnu_parallel_recipe_runs_on_object_storage_as_it_is() {
         .output()
         .expect("sh runs");
     assert_eq!(exit_code(&output), 3, "{}", stderr(&output));
-    let merged = download(&server, "s3://lab/recipe-dataset/", &dir.path().join("recipe"));
+    let merged = download(
+        &server,
+        "s3://lab/recipe-dataset/",
+        &dir.path().join("recipe"),
+    );
     assert!(merged == expected);
 }

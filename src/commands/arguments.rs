@@ -223,8 +223,11 @@ impl clap::builder::TypedValueParser for LocationParser {
         value: &std::ffi::OsStr,
     ) -> Result<tgm::storage::Location, clap::Error> {
         tgm::storage::Location::parse(value).map_err(|problem| {
-            clap::Error::raw(clap::error::ErrorKind::ValueValidation, format!("{problem}\n"))
-                .with_cmd(command)
+            clap::Error::raw(
+                clap::error::ErrorKind::ValueValidation,
+                format!("{problem}\n"),
+            )
+            .with_cmd(command)
         })
     }
 }

@@ -123,8 +123,7 @@ pub fn merge(
         anyhow::anyhow!(text)
     })?;
     if copies.exists() {
-        fs::remove_dir_all(&copies)
-            .with_context(|| format!("removing {}", copies.display()))?;
+        fs::remove_dir_all(&copies).with_context(|| format!("removing {}", copies.display()))?;
     }
     output.commit()?;
     Ok(report)

@@ -27,7 +27,9 @@ pub struct Profile {
 /// The profile the environment names, from the shared files (empty when there are none). A
 /// profile named by `AWS_PROFILE` that neither file holds is an error.
 pub fn profile() -> Result<Profile> {
-    let named = std::env::var("AWS_PROFILE").ok().filter(|name| !name.is_empty());
+    let named = std::env::var("AWS_PROFILE")
+        .ok()
+        .filter(|name| !name.is_empty());
     let name = named.clone().unwrap_or_else(|| "default".to_string());
     let home = std::env::var_os("HOME").map(PathBuf::from);
     let file = |variable: &str, default: &str| {

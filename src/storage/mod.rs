@@ -287,7 +287,10 @@ mod tests {
         assert_eq!(root.join("a/b").key, "a/b");
         assert_eq!(root.prefix(), "");
         let parts = root.join("parts");
-        assert_eq!(parts.join("part-0-of-2").to_string(), "s3://lab/parts/part-0-of-2");
+        assert_eq!(
+            parts.join("part-0-of-2").to_string(),
+            "s3://lab/parts/part-0-of-2"
+        );
         assert_eq!(parts.prefix(), "parts/");
         assert_eq!(parts.join("x/y.mcap").name(), "y.mcap");
     }
@@ -299,7 +302,10 @@ mod tests {
             "GET https://***@host:9000/b/k?*** failed"
         );
         assert_eq!(mask("see \"http://h/b/k?sig\""), "see \"http://h/b/k?***\"");
-        assert_eq!(mask("GET http://h/b?list-type=2: 503"), "GET http://h/b?***: 503");
+        assert_eq!(
+            mask("GET http://h/b?list-type=2: 503"),
+            "GET http://h/b?***: 503"
+        );
         assert_eq!(mask("no url here"), "no url here");
         assert_eq!(mask("s3://lab/sessions/a.mcap"), "s3://lab/sessions/a.mcap");
     }

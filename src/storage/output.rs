@@ -233,7 +233,11 @@ impl Remote {
         for stale in &self.found {
             if !written.contains(stale.as_str()) && stale != kind.manifest && stale != UPLOAD_MARKER
             {
-                tracing::debug!("deleting {}, which the new {} does not list", self.url.join(stale), kind.manifest);
+                tracing::debug!(
+                    "deleting {}, which the new {} does not list",
+                    self.url.join(stale),
+                    kind.manifest
+                );
                 s3::delete(&self.url.join(stale))?;
             }
         }
@@ -311,8 +315,8 @@ pub fn fetch_parts(url: &ObjectUrl, into: &Path) -> Result<Vec<(PathBuf, ObjectU
         let Some(bytes) = s3::get_json(&manifest_url)? else {
             bail!("{manifest_url} went away while the parts were read");
         };
-        let manifest: serde_json::Value = serde_json::from_slice(&bytes)
-            .with_context(|| format!("parsing {manifest_url}"))?;
+        let manifest: serde_json::Value =
+            serde_json::from_slice(&bytes).with_context(|| format!("parsing {manifest_url}"))?;
         fs::write(local.join(PART_FILE), &bytes)
             .with_context(|| format!("writing {}", local.display()))?;
         let files = part_files(&manifest)

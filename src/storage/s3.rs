@@ -203,8 +203,9 @@ fn describe(error: &dyn std::error::Error) -> String {
         }
     }
     let cut = |text: &str| {
-        cuts.iter()
-            .fold(text.to_string(), |text, (long, short)| text.replace(long, short))
+        cuts.iter().fold(text.to_string(), |text, (long, short)| {
+            text.replace(long, short)
+        })
     };
     let mut text = cut(&chain[0]);
     for cause in &chain[1..] {
@@ -366,17 +367,24 @@ impl Object {
     }
 
     pub fn reader(&self) -> ObjectReader {
-        ObjectReader {
-            object: self.clone(),
-            position: 0,
-            buffer: Vec::new(),
-            buffer_start: 0,
-            read_ahead: FIRST_READ_AHEAD,
-        }
+        ObjectReader::new(self.clone())
+    }
+}
+
+/// What an [`ObjectReader`] reads from: an object's size and its bytes by range.
+pub trait Ranges {
+    fn size(&self) -> u64;
+    /// The bytes `start..end`, all of them.
+    fn read_range(&self, start: u64, end: u64) -> std::io::Result<Vec<u8>>;
+}
+
+impl Ranges for Object {
+    fn size(&self) -> u64 {
+        self.size
     }
 
-    /// The bytes `start..end` (within the size), by one range request (retried as every request
-    /// is). An object shorter than its listed size is an error: it changed while it was read.
+    /// One range request (retried as every request is). An object shorter than its listed size
+    /// is an error: it changed while it was read.
     fn read_range(&self, start: u64, end: u64) -> std::io::Result<Vec<u8>> {
         let range = start..end;
         let bytes = block_on(self.bucket.store.get_range(&self.path, range.clone()))
@@ -394,7 +402,22 @@ impl Object {
         tracing::trace!("{}: read bytes {start}..{end}", self.url);
         Ok(Vec::from(bytes))
     }
+}
 
+impl<R: Ranges> ObjectReader<R> {
+    pub fn new(object: R) -> ObjectReader<R> {
+        ObjectReader {
+            object,
+            position: 0,
+            buffer: Vec::new(),
+            buffer_start: 0,
+            fetched_up_to: 0,
+            read_ahead: FIRST_READ_AHEAD,
+        }
+    }
+}
+
+impl Object {
     /// The size and BLAKE3 of the whole object, read in order.
     pub fn hash(&self) -> Result<(u64, String)> {
         let mut hasher = blake3::Hasher::new();
@@ -424,38 +447,41 @@ impl RecordingBytes for Object {
 
 /// `Read + Seek` over an object: a seek costs nothing, a read is served from the read-ahead
 /// buffer or fetches the read-ahead's bytes from where it is ([`FIRST_READ_AHEAD`] after a seek,
-/// twice as many as the last time when reading on in order, up to [`READ_AHEAD`]); a read larger
-/// than that fetches just what it asks for, straight into its buffer.
-pub struct ObjectReader {
-    object: Object,
+/// twice as many as the last time when reading on where the last fetch ended, up to
+/// [`READ_AHEAD`]); a read at least that large fetches just what it asks for, straight into its
+/// buffer.
+pub struct ObjectReader<R = Object> {
+    object: R,
     position: u64,
     buffer: Vec<u8>,
     /// The object offset of `buffer[0]`.
     buffer_start: u64,
+    /// Where the last fetch ended: a read from there reads on in order.
+    fetched_up_to: u64,
     read_ahead: usize,
 }
 
-impl Read for ObjectReader {
+impl<R: Ranges> Read for ObjectReader<R> {
     fn read(&mut self, out: &mut [u8]) -> std::io::Result<usize> {
-        let size = self.object.size;
+        let size = self.object.size();
         if out.is_empty() || self.position >= size {
             return Ok(0);
         }
         let buffered = self.buffer_start..self.buffer_start + self.buffer.len() as u64;
         if !buffered.contains(&self.position) {
-            self.read_ahead = match self.position == buffered.end && !self.buffer.is_empty() {
+            self.read_ahead = match self.position == self.fetched_up_to && self.position > 0 {
                 true => (self.read_ahead * 2).min(READ_AHEAD),
                 false => FIRST_READ_AHEAD,
             };
-            let left = size - self.position;
-            if out.len() as u64 >= left.min(self.read_ahead as u64) {
-                let end = self.position + left.min(out.len() as u64);
+            let wanted = (out.len().max(self.read_ahead) as u64).min(size - self.position);
+            let end = self.position + wanted;
+            self.fetched_up_to = end;
+            if out.len() as u64 >= wanted {
                 let bytes = self.object.read_range(self.position, end)?;
                 out[..bytes.len()].copy_from_slice(&bytes);
                 self.position = end;
                 return Ok(bytes.len());
             }
-            let end = self.position + left.min(self.read_ahead as u64);
             self.buffer = self.object.read_range(self.position, end)?;
             self.buffer_start = self.position;
         }
@@ -467,11 +493,11 @@ impl Read for ObjectReader {
     }
 }
 
-impl Seek for ObjectReader {
+impl<R: Ranges> Seek for ObjectReader<R> {
     fn seek(&mut self, to: SeekFrom) -> std::io::Result<u64> {
         let position = match to {
             SeekFrom::Start(offset) => Some(offset),
-            SeekFrom::End(delta) => self.object.size.checked_add_signed(delta),
+            SeekFrom::End(delta) => self.object.size().checked_add_signed(delta),
             SeekFrom::Current(delta) => self.position.checked_add_signed(delta),
         };
         let Some(position) = position else {
@@ -498,6 +524,79 @@ impl ObjectUrl {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::cell::RefCell;
+
+    /// Bytes in memory, each range read recorded.
+    struct Recorded {
+        bytes: Vec<u8>,
+        reads: RefCell<Vec<(u64, u64)>>,
+    }
+
+    impl Ranges for &Recorded {
+        fn size(&self) -> u64 {
+            self.bytes.len() as u64
+        }
+
+        fn read_range(&self, start: u64, end: u64) -> std::io::Result<Vec<u8>> {
+            assert!(start < end && end <= self.size(), "{start}..{end}");
+            self.reads.borrow_mut().push((start, end));
+            Ok(self.bytes[start as usize..end as usize].to_vec())
+        }
+    }
+
+    fn recorded(size: usize) -> Recorded {
+        Recorded {
+            bytes: (0..size).map(|i| (i * 7 + i / 251) as u8).collect(),
+            reads: RefCell::new(Vec::new()),
+        }
+    }
+
+    const K: u64 = 1 << 10;
+    const M: u64 = 1 << 20;
+
+    #[test]
+    fn reading_in_order_doubles_the_read_ahead_up_to_its_limit() {
+        let object = recorded(40 << 20);
+        let mut all = Vec::new();
+        // Small reads, as the framing's 64 KiB and a hash's 8 KiB are.
+        std::io::copy(&mut ObjectReader::new(&object), &mut all).unwrap();
+        assert!(all == object.bytes);
+        let sizes: Vec<u64> = object.reads.borrow().iter().map(|(a, b)| b - a).collect();
+        // 64 KiB, 128 KiB, … 4 MiB (127 × 64 KiB in all), then 8 MiB at a time: by hand,
+        // 40 MiB − 8128 KiB = 32832 KiB = 4 × 8 MiB + 64 KiB.
+        let mut wanted: Vec<u64> = (0..7).map(|i| 64 * K << i).collect();
+        wanted.extend([8 * M; 4]);
+        wanted.push(64 * K);
+        assert_eq!(sizes, wanted);
+    }
+
+    #[test]
+    fn a_seek_starts_the_read_ahead_again_and_large_reads_go_straight_through() {
+        let object = recorded(20 << 20);
+        let mut reader = ObjectReader::new(&object);
+        let mut footer = [0u8; 36];
+        reader.seek(SeekFrom::End(-36)).unwrap();
+        reader.read_exact(&mut footer).unwrap();
+        assert_eq!(footer[..], object.bytes[object.bytes.len() - 36..]);
+        // The magic, then a 9 MiB record: one read of just the record, no read-ahead past it.
+        reader.seek(SeekFrom::Start(0)).unwrap();
+        let mut magic = [0u8; 8];
+        reader.read_exact(&mut magic).unwrap();
+        let mut record = vec![0u8; 9 << 20];
+        reader.seek(SeekFrom::Start(M)).unwrap();
+        reader.read_exact(&mut record).unwrap();
+        assert!(record[..] == object.bytes[M as usize..(M + (9 << 20)) as usize]);
+        let size = object.bytes.len() as u64;
+        assert_eq!(
+            *object.reads.borrow(),
+            [(size - 36, size), (0, 64 * K), (M, M + (9 << 20))]
+        );
+        // Past the end: nothing, without a request; before the start: an error.
+        reader.seek(SeekFrom::Start(size + 5)).unwrap();
+        assert_eq!(reader.read(&mut magic).unwrap(), 0);
+        assert!(reader.seek(SeekFrom::Current(-(size as i64) - 6)).is_err());
+        assert_eq!(object.reads.borrow().len(), 3);
+    }
 
     /// An error chain of object_store's shape: each level's text holds the next one's.
     #[derive(Debug)]
