@@ -537,3 +537,70 @@ fn the_gnu_parallel_recipe_runs_on_object_storage_as_it_is() {
     );
     assert!(merged == expected);
 }
+
+#[test]
+fn credentials_region_and_endpoint_come_from_the_profile_in_the_shared_files() {
+    let Some(server) = moto() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    batch(&server, dir.path());
+    let log = dir.path().join("proxy.log");
+    let proxy = proxy(&server, &[], &log);
+    let home = dir.path().join("home");
+    std::fs::create_dir_all(home.join(".aws")).unwrap();
+    let profile_secret = "profileSecret/0123456789abcdefghijklmnopqrstu";
+    std::fs::write(
+        home.join(".aws/credentials"),
+        format!(
+            "[default]\naws_access_key_id = AKIADEFAULT000000000\n\
+             aws_secret_access_key = defaultSecret0123456789\n\n\
+             [lab]\naws_access_key_id = AKIAPROFILELAB000001\n\
+             aws_secret_access_key = {profile_secret}\n"
+        ),
+    )
+    .unwrap();
+    std::fs::write(
+        home.join(".aws/config"),
+        format!(
+            "[default]\nregion = us-east-1\n[profile lab]\nregion = eu-west-1\n\
+             endpoint_url = {}\n",
+            proxy.endpoint()
+        ),
+    )
+    .unwrap();
+    let with_profile = |profile: &str| {
+        let mut command = tgm();
+        for (variable, _) in std::env::vars() {
+            if variable.starts_with("AWS_") {
+                command.env_remove(variable);
+            }
+        }
+        command
+            .env("HOME", &home)
+            .env("TMPDIR", &home)
+            .env("AWS_PROFILE", profile)
+            .env("AWS_ALLOW_HTTP", "true")
+            .args(["convert", "s3://lab/rec/", "-o", "s3://lab/from-profile/"]);
+        command
+    };
+    let output = output_of(&mut with_profile("lab"));
+    assert_eq!(exit_code(&output), 3, "{}", stderr(&output));
+    assert!(!stderr(&output).contains(profile_secret));
+    // Every request went to the config's endpoint, signed with the profile's key for its region.
+    let log = std::fs::read_to_string(&log).unwrap();
+    assert!(log.lines().count() > 10, "{log}");
+    for line in log.lines() {
+        assert!(
+            line.contains(" AKIAPROFILELAB000001/") && line.contains("/eu-west-1/s3/"),
+            "{line}"
+        );
+    }
+    assert!(keys(&server, "s3://lab/from-profile/").contains(&"manifest.json".to_string()));
+
+    let output = output_of(&mut with_profile("nosuch"));
+    assert_eq!(exit_code(&output), 1);
+    assert!(
+        stderr(&output).contains("AWS_PROFILE=nosuch"),
+        "{}",
+        stderr(&output)
+    );
+}

@@ -16,7 +16,9 @@ from 1 in the order they arrive; the faults are deterministic in that count:
   killed in the middle).
 
 Everything else is passed on to the upstream server unchanged (the Host header too, which the
-client signed). `--log FILE` gets one line per request: `count method path outcome`.
+client signed). `--log FILE` gets one line per request: `count method path key outcome`, where
+`key` is the credential scope the request was signed with, `KEY-ID/DATE/REGION/s3/aws4_request`
+(`-` for none; never the secret, which no request carries).
 """
 
 import argparse
@@ -80,7 +82,9 @@ def main():
 
         def record(self, count, outcome):
             if log:
-                log.write(f"{count} {self.command} {self.path} {outcome}\n")
+                authorization = self.headers.get("Authorization", "")
+                key = authorization.partition("Credential=")[2].partition(",")[0] or "-"
+                log.write(f"{count} {self.command} {self.path} {key} {outcome}\n")
 
         def fault(self, count):
             path = urllib.parse.urlsplit(self.path).path
