@@ -564,7 +564,7 @@ mod tests {
         let sizes: Vec<u64> = object.reads.borrow().iter().map(|(a, b)| b - a).collect();
         // 64 KiB, 128 KiB, … 4 MiB (127 × 64 KiB in all), then 8 MiB at a time: by hand,
         // 40 MiB − 8128 KiB = 32832 KiB = 4 × 8 MiB + 64 KiB.
-        let mut wanted: Vec<u64> = (0..7).map(|i| 64 * K << i).collect();
+        let mut wanted: Vec<u64> = (0..7).map(|i| (64 * K) << i).collect();
         wanted.extend([8 * M; 4]);
         wanted.push(64 * K);
         assert_eq!(sizes, wanted);
