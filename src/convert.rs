@@ -668,29 +668,47 @@ fn replay_session(
     entry: &mut InputEntry,
     log: &mut SessionLog,
 ) -> Result<TableRows> {
-    let opened = match &input.location {
+    match &input.location {
         Location::Local(path) => {
             let (size, blake3) = hash_file(path)?;
             entry.size = size;
             entry.blake3 = blake3;
-            match &options.map {
+            let opened = match &options.map {
                 Some(map) => Recording::open_mapped(path, Arc::clone(map)),
                 None => Recording::open(path),
-            }
+            };
+            let recording = opened.with_context(|| format!("opening {}", path.display()))?;
+            replay_opened(recording, input, part_dir, options, progress, entry, log)
         }
         Location::S3(url) => {
+            // The hash is taken from the bytes the replay reads, and only what it did not read
+            // is fetched for it after: an object is transferred about once, not twice.
             let object = Object::new(url, input.size)?;
+            let source = crate::record::SessionSource::MetadataRecord;
+            let replayed =
+                Recording::open_bytes(&url.to_string(), Arc::new(object.clone()), source)
+                    .with_context(|| format!("opening {url}"))
+                    .and_then(|recording| {
+                        replay_opened(recording, input, part_dir, options, progress, entry, log)
+                    });
             let (size, blake3) = object.hash()?;
             entry.size = size;
             entry.blake3 = blake3;
-            Recording::open_bytes(
-                &url.to_string(),
-                Arc::new(object),
-                crate::record::SessionSource::MetadataRecord,
-            )
+            replayed
         }
-    };
-    let mut recording = opened.with_context(|| format!("opening {}", input.location))?;
+    }
+}
+
+/// [`replay_session`] of a recording opened.
+fn replay_opened(
+    mut recording: Recording,
+    input: &Input,
+    part_dir: &Path,
+    options: &ConvertOptions,
+    progress: &ProgressHooks,
+    entry: &mut InputEntry,
+    log: &mut SessionLog,
+) -> Result<TableRows> {
     let info = recording.session().cloned();
     if let Some(info) = &info {
         entry.session_id = Some(info.session_id.clone());

@@ -604,3 +604,28 @@ fn credentials_region_and_endpoint_come_from_the_profile_in_the_shared_files() {
         stderr(&output)
     );
 }
+
+#[test]
+fn damaged_recordings_read_from_object_storage_give_the_bytes_of_the_same_files_read_locally() {
+    let Some(server) = moto() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    // Cut, bit-flipped, zeroed, absurd lengths: the reader resumes at indexed chunks by seeking,
+    // stops early, or skips chunks, and the hash takes what the reads did not cover.
+    let broken = repo().join("fixtures/broken");
+    let output = s3_client(
+        &server,
+        &["put", broken.to_str().unwrap(), "s3://lab/broken/"],
+    );
+    assert!(output.status.success(), "{}", stderr(&output));
+    let local = dir.path().join("local");
+    let output = convert(&[&broken], &local, &[]);
+    assert_eq!(exit_code(&output), 3, "{}", stderr(&output));
+    let out = dir.path().join("from-s3");
+    let output = output_of(
+        tgm_s3(&server, dir.path())
+            .args(["convert", "s3://lab/broken/", "-o"])
+            .arg(&out),
+    );
+    assert_eq!(exit_code(&output), 3, "{}", stderr(&output));
+    assert!(dataset_bytes(&out) == dataset_bytes(&local));
+}

@@ -346,13 +346,27 @@ pub fn delete(url: &ObjectUrl) -> Result<()> {
     }
 }
 
-/// An object of a known size, to read with seeks as a recording is.
+/// An object of a known size, to read with seeks as a recording is. Its clones share its hash.
 #[derive(Debug, Clone)]
 pub struct Object {
     bucket: Arc<Bucket>,
     url: ObjectUrl,
     path: ObjectPath,
     size: u64,
+    hashed: Arc<Mutex<Hashed>>,
+}
+
+/// The BLAKE3 of an object's first `up_to` bytes, fed by every range read that goes on from
+/// there, whichever reader made it.
+struct Hashed {
+    hasher: blake3::Hasher,
+    up_to: u64,
+}
+
+impl std::fmt::Debug for Hashed {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Hashed(up to {})", self.up_to)
+    }
 }
 
 impl Object {
@@ -363,6 +377,10 @@ impl Object {
             url: url.clone(),
             path: object_path(url)?,
             size,
+            hashed: Arc::new(Mutex::new(Hashed {
+                hasher: blake3::Hasher::new(),
+                up_to: 0,
+            })),
         })
     }
 
@@ -400,6 +418,12 @@ impl Ranges for Object {
             )));
         }
         tracing::trace!("{}: read bytes {start}..{end}", self.url);
+        let mut hashed = self.hashed.lock().unwrap_or_else(PoisonError::into_inner);
+        if (start..end).contains(&hashed.up_to) {
+            let from = (hashed.up_to - start) as usize;
+            hashed.hasher.update(&bytes[from..]);
+            hashed.up_to = end;
+        }
         Ok(Vec::from(bytes))
     }
 }
@@ -418,11 +442,22 @@ impl<R: Ranges> ObjectReader<R> {
 }
 
 impl Object {
-    /// The size and BLAKE3 of the whole object, read in order.
+    /// The size and BLAKE3 of the whole object: from the bytes read so far (by any reader of it
+    /// or of a clone) from its start on, and what those did not cover, read now.
     pub fn hash(&self) -> Result<(u64, String)> {
-        let mut hasher = blake3::Hasher::new();
-        let size = std::io::copy(&mut self.reader(), &mut hasher)?;
-        Ok((size, hasher.finalize().to_hex().to_string()))
+        loop {
+            let from = self
+                .hashed
+                .lock()
+                .unwrap_or_else(PoisonError::into_inner)
+                .up_to;
+            if from >= self.size {
+                break;
+            }
+            self.read_range(from, self.size.min(from + READ_AHEAD as u64))?;
+        }
+        let hashed = self.hashed.lock().unwrap_or_else(PoisonError::into_inner);
+        Ok((hashed.up_to, hashed.hasher.finalize().to_hex().to_string()))
     }
 
     /// Copy the whole object into the local file `file`.
