@@ -124,10 +124,13 @@ pub fn find_inputs(locations: &[Location], input_root: Option<&Location>) -> Res
         (_, Some(urls), None) => find_objects(&urls, None),
         (_, Some(urls), Some(Location::S3(root))) => find_objects(&urls, Some(root)),
         (Some(_), _, Some(root)) | (_, Some(_), Some(root)) => bail!(
-            "the input root {root} is not where the inputs are: give a folder for local inputs,              an s3:// prefix for inputs in object storage"
+            "the input root {root} is not where the inputs are: give a folder for local inputs, \
+             an s3:// prefix for inputs in object storage"
         ),
         (None, None, _) => bail!(
-            "the inputs are local files and objects in object storage at once; a batch is all              of one kind (its names are relative to one input root): convert one kind, or copy              the others over"
+            "the inputs are local files and objects in object storage at once; a batch is all \
+             of one kind (its names are relative to one input root): convert one kind, or copy \
+             the others over"
         ),
     }
 }
@@ -229,7 +232,8 @@ pub fn find_objects(urls: &[ObjectUrl], input_root: Option<&ObjectUrl>) -> Resul
             for url in urls {
                 if Some(&url.bucket) != bucket.as_ref() {
                     bail!(
-                        "the inputs are in more than one bucket ({} and {}); give each bucket's                          batch on its own",
+                        "the inputs are in more than one bucket ({} and {}); give each bucket's \
+                         batch on its own",
                         bucket.unwrap_or_default(),
                         url.bucket
                     );

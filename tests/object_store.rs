@@ -629,3 +629,53 @@ fn damaged_recordings_read_from_object_storage_give_the_bytes_of_the_same_files_
     assert_eq!(exit_code(&output), 3, "{}", stderr(&output));
     assert!(dataset_bytes(&out) == dataset_bytes(&local));
 }
+
+#[test]
+fn urls_that_name_no_storage_tgm_writes_are_refused_before_any_request() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    for bad in [
+        "gs://lab/rec/",
+        "s3://x/rec/",
+        "s3://lab/a/../b",
+        "file://host/rec",
+    ] {
+        let output = run([
+            "convert".as_ref(),
+            bad.as_ref(),
+            "-o".as_ref(),
+            out.as_os_str(),
+        ]);
+        assert_eq!(exit_code(&output), 2, "{bad}: {}", stderr(&output));
+        assert!(stderr(&output).contains(bad), "{}", stderr(&output));
+    }
+    // One batch is all local or all in object storage: its names are relative to one root.
+    let output = run([
+        "convert".as_ref(),
+        fixture("dyad.mcap").as_os_str(),
+        "s3://lab/rec/".as_ref(),
+        "-o".as_ref(),
+        out.as_os_str(),
+    ]);
+    assert_eq!(exit_code(&output), 1, "{}", stderr(&output));
+    assert!(
+        stderr(&output).contains("of one kind"),
+        "{}",
+        stderr(&output)
+    );
+    let output = run([
+        "convert".as_ref(),
+        "s3://lab/rec/".as_ref(),
+        "--input-root".as_ref(),
+        dir.path().as_os_str(),
+        "-o".as_ref(),
+        out.as_os_str(),
+    ]);
+    assert_eq!(exit_code(&output), 1, "{}", stderr(&output));
+    assert!(
+        stderr(&output).contains("not where the inputs are"),
+        "{}",
+        stderr(&output)
+    );
+    assert!(!out.exists());
+}

@@ -223,11 +223,9 @@ impl clap::builder::TypedValueParser for LocationParser {
         value: &std::ffi::OsStr,
     ) -> Result<tgm::storage::Location, clap::Error> {
         tgm::storage::Location::parse(value).map_err(|problem| {
-            clap::Error::raw(
-                clap::error::ErrorKind::ValueValidation,
-                format!("{problem}\n"),
-            )
-            .with_cmd(command)
+            let value = value.to_string_lossy();
+            let message = format!("invalid value '{value}': {problem}\n");
+            clap::Error::raw(clap::error::ErrorKind::ValueValidation, message).with_cmd(command)
         })
     }
 }
