@@ -1,6 +1,8 @@
 //! Shared helpers for the binary-driven integration tests.
 #![allow(dead_code)]
 
+pub mod s3;
+
 use arrow::array::{Array, Float64Array, Int32Array, Int64Array, RecordBatch, StringArray};
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use std::io::Write;
