@@ -134,6 +134,11 @@ fn shards_with_inputs_and_parts_in_object_storage_merge_into_the_bytes_of_one_lo
     let mut wanted: Vec<String> = DATASET_FILES.iter().map(|f| f.to_string()).collect();
     wanted.sort();
     assert_eq!(files, wanted);
+    // And the local staging it was built in is gone (TMPDIR is the test's folder).
+    let staged: Vec<_> = std::fs::read_dir(dir.path().join("tgm-uploads"))
+        .unwrap()
+        .collect();
+    assert!(staged.is_empty(), "{staged:?}");
 
     for count in [1, 2, 4] {
         let parts = format!("s3://lab/parts-{count}/");

@@ -118,11 +118,18 @@ impl Destination {
 
     /// Put the finished output in place: renamed, or uploaded with its manifest last.
     pub fn commit(self) -> Result<()> {
-        match self.remote {
-            None => self.staging.commit(),
-            // The staging folder goes when `self.staging` is dropped.
-            Some(remote) => remote.upload(self.staging.dir()),
+        let Destination { staging, remote } = self;
+        let Some(remote) = remote else {
+            return staging.commit();
+        };
+        let uploaded = remote.upload(staging.dir());
+        // The staging folder and its lock go with `staging`; then their folder, now empty.
+        let scratch = staging.destination().parent().map(Path::to_path_buf);
+        drop(staging);
+        if let Some(scratch) = scratch {
+            let _ = fs::remove_dir(scratch);
         }
+        uploaded
     }
 }
 
