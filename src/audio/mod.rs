@@ -20,6 +20,7 @@
 pub mod energy;
 pub mod pcm;
 pub mod pitch;
+pub mod stream;
 pub mod vad;
 
 use pitch::Yin;
@@ -156,7 +157,7 @@ impl Extractor {
     }
 
     /// Samples from the first one to the centre of hop `index`.
-    fn centre_of(&self, index: u64) -> u64 {
+    pub(crate) fn centre_of(&self, index: u64) -> u64 {
         index * self.hop_samples + self.hop_samples / 2
     }
 
@@ -270,6 +271,11 @@ impl Extractor {
 
     pub fn config(&self) -> &ExtractionConfig {
         &self.config
+    }
+
+    /// The index of the next hop to be emitted.
+    pub(crate) fn next_hop(&self) -> u64 {
+        self.next_hop
     }
 
     /// Per microphone, the hops emitted so far and how many of them were digital silence.

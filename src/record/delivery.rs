@@ -7,6 +7,7 @@ use super::decode::mapped::MapState;
 use super::decode::SchemaKind;
 use super::diagnostics::Reporter;
 use super::order::{Reorder, Sink, Unread, Watermark};
+use super::raw_audio::{RawAudioStage, WithAudio};
 use super::routing::{ChannelState, Route, Routing};
 use super::topic_map::TopicMap;
 use super::wire::MessageRecord;
@@ -31,15 +32,31 @@ pub(super) struct Delivery<'a> {
     topics: i64,
     /// What the topic map's rules share across channels.
     map_state: MapState,
+    /// The map's raw audio, when it has an `[audio]` table.
+    pub(super) audio: Option<RawAudioStage>,
 }
 
 impl<'a> Delivery<'a> {
     pub(super) fn new(
+        file: &str,
         session: Option<&'a SessionInfo>,
         map: Option<Arc<TopicMap>>,
         watermark: Watermark,
     ) -> Delivery<'a> {
+        let audio = match (&map, session) {
+            (Some(map), Some(session)) => map.audio.as_ref().map(|audio| {
+                let pattern = (map.rules.iter())
+                    .find(|rule| rule.signal == super::topic_map::Signal::Audio)
+                    .map(|rule| rule.topic.text.clone())
+                    .unwrap_or_default();
+                RawAudioStage::new(file, audio, session, |id| {
+                    pattern.replace("{participant}", id)
+                })
+            }),
+            _ => None,
+        };
         Delivery {
+            audio,
             session,
             routing: Routing::new(map),
             reorder: Reorder::new(watermark),
@@ -61,12 +78,23 @@ impl<'a> Delivery<'a> {
 
     /// Passes on the events that wait for nothing read before `place`.
     pub(super) fn release(&mut self, place: u64, on_event: &mut impl Sink) {
-        self.reorder.release(place, on_event);
+        let mut sink = WithAudio {
+            audio: self.audio.as_mut(),
+            sink: on_event,
+        };
+        self.reorder.release(place, &mut sink);
     }
 
     /// Passes on every event that still waits.
     pub(super) fn finish(&mut self, on_event: &mut impl Sink) {
-        self.reorder.finish(on_event);
+        let mut sink = WithAudio {
+            audio: self.audio.as_mut(),
+            sink: on_event,
+        };
+        self.reorder.finish(&mut sink);
+        if let Some(audio) = &mut self.audio {
+            audio.finish(on_event);
+        }
     }
 
     /// One message record; what goes wrong is reported and costs this message only.
@@ -104,7 +132,7 @@ impl<'a> Delivery<'a> {
                 &mut self.map_state,
                 &mut self.topics,
                 (position, unread, reading),
-                &mut self.reorder,
+                (&mut self.reorder, &mut self.audio),
                 report,
                 on_event,
             );
@@ -185,9 +213,13 @@ impl<'a> Delivery<'a> {
             log_time,
             kind: decoded.kind,
         };
+        let mut sink = WithAudio {
+            audio: self.audio.as_mut(),
+            sink: on_event,
+        };
         match self
             .reorder
-            .push(event, position, unread, record.channel_id, on_event)
+            .push(event, position, unread, record.channel_id, &mut sink)
         {
             Ok(()) => channel.stats.used += 1,
             Err(too_late) => skip(
@@ -215,7 +247,7 @@ fn deliver_mapped(
     state: &mut MapState,
     topics: &mut i64,
     (position, unread, reading): (u64, Unread, Reading),
-    reorder: &mut Reorder,
+    (reorder, audio): (&mut Reorder, &mut Option<RawAudioStage>),
     report: &mut Reporter,
     on_event: &mut impl Sink,
 ) {
@@ -248,7 +280,11 @@ fn deliver_mapped(
             log_time: time.unwrap_or(log_time),
             kind,
         };
-        if let Err(too_late) = reorder.push(event, position, unread, record.channel_id, on_event) {
+        let mut sink = WithAudio {
+            audio: audio.as_mut(),
+            sink: on_event,
+        };
+        if let Err(too_late) = reorder.push(event, position, unread, record.channel_id, &mut sink) {
             used = false;
             skip(
                 report,
@@ -260,6 +296,14 @@ fn deliver_mapped(
                     too_late.released_up_to
                 ),
             );
+        }
+    }
+    if let Some(audio) = audio {
+        for info in mapped.info {
+            audio.info(info, topic, log_time);
+        }
+        for samples in mapped.audio {
+            audio.samples(samples, topic, log_time, on_event);
         }
     }
     if used {

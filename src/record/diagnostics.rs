@@ -78,17 +78,38 @@ pub enum DiagnosticKind {
     /// the pipeline counts (a `tgm.Topic` index that is not the topic's number); the message is
     /// used all the same.
     InformationalField,
+    /// Raw audio whose samples cannot be read as the stream's format says (a byte count that is
+    /// not whole frames, no or an unusable sample rate or channel count, a rate that differs from
+    /// the other microphones'); the message is skipped.
+    AudioFormat,
+    /// A raw audio stream that has no samples for a stretch of the session (it starts late,
+    /// stops, resumes after a gap; a WAV file shorter than the session) or whose samples overlap
+    /// ones already placed: silence stands in for the missing ones, overlapping ones are dropped.
+    AudioGap,
+    /// A WAV file of the map that is missing or unreadable, or that cannot be used with the
+    /// others: the session has no audio frames and is left out.
+    AudioUnreadable,
+    /// Raw audio samples at full scale: the converter clipped.
+    AudioClipped,
+    /// Raw audio hops of digital silence only (a muted or dead microphone, or a gap's filling).
+    AudioSilent,
 }
 
 impl DiagnosticKind {
     pub fn severity(self) -> Severity {
         use DiagnosticKind::*;
         match self {
-            UnknownSchema | UnknownRecord | InformationalField => Severity::Notice,
-            NotMcap | MissingSessionMetadata | BadRoster | NoTgmMessages => Severity::Fatal,
+            UnknownSchema | UnknownRecord | InformationalField | AudioClipped | AudioSilent => {
+                Severity::Notice
+            }
+            NotMcap | MissingSessionMetadata | BadRoster | NoTgmMessages | AudioUnreadable => {
+                Severity::Fatal
+            }
             Truncated | CorruptRecord | BadChunkCrc | UnknownParticipant | BadPayload
             | NonFiniteNumber | DuplicateTimestamp | BackwardsTimestamp | OutOfOrder
-            | SuspiciousSchema | WrongEncoding | CountMismatch => Severity::Loss,
+            | SuspiciousSchema | WrongEncoding | CountMismatch | AudioFormat | AudioGap => {
+                Severity::Loss
+            }
         }
     }
 
@@ -114,6 +135,11 @@ impl DiagnosticKind {
             WrongEncoding => "wrong_encoding",
             NoTgmMessages => "no_tgm_messages",
             InformationalField => "informational_field",
+            AudioFormat => "audio_format",
+            AudioGap => "audio_gap",
+            AudioUnreadable => "audio_unreadable",
+            AudioClipped => "audio_clipped",
+            AudioSilent => "audio_silent",
         }
     }
 }

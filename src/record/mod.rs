@@ -14,6 +14,7 @@ pub mod framing;
 pub mod live;
 pub mod metadata;
 pub mod order;
+mod raw_audio;
 pub mod reader;
 mod replay;
 pub mod rosbag2;

@@ -59,7 +59,7 @@ impl<'a> Pass<'a> {
     ) -> Pass<'a> {
         Pass {
             report: Reporter::new(file),
-            delivery: Delivery::new(session, map, watermark),
+            delivery: Delivery::new(file, session, map, watermark),
             chunks: ChunkDecoder::default(),
             chunk_messages: None,
             statistics: None,
@@ -550,6 +550,9 @@ impl<'a> Pass<'a> {
         on_event: &mut impl Sink,
     ) -> (Vec<ChannelStats>, u64, Diagnostics) {
         self.delivery.finish(on_event);
+        if let Some(audio) = self.delivery.audio.take() {
+            self.report.diagnostics.merge(audio.into_diagnostics());
+        }
         self.check_statistics();
         let contract_messages = self.delivery.routing.has_contract_messages();
         if is_mcap && !contract_messages {

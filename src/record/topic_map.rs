@@ -21,12 +21,14 @@ use super::schema::SESSION_METADATA;
 use super::summary;
 use super::wire::{self, op};
 use super::{DiagnosticKind, Recording};
+use crate::audio::pcm::SampleFormat;
+use crate::audio::{ExtractionConfig, MAX_SAMPLE_RATE, MIN_SAMPLE_RATE};
 use crate::model::{ActionKind, DecisionReason, SessionInfo};
 use serde::Deserialize;
 use std::collections::{BTreeMap, HashMap};
 use std::fs::File;
 use std::io::Read;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use toml::Spanned;
 
 /// The maps built in, by name (`--map ros4hri`): the text of each file under `maps/`.
@@ -58,6 +60,10 @@ pub enum Signal {
     // signals it resolves and a speaking decision on the features topic before that message's
     // audio frame is made.
     Link,
+    /// A raw audio stream's sample rate, channels and format, before the samples it describes
+    /// (the typed `AudioData` variants carry both in one message).
+    AudioInfo,
+    Audio,
     Speaking,
     Energy,
     HeadPose,
@@ -71,6 +77,7 @@ impl Signal {
     pub fn table(self) -> &'static str {
         match self {
             Signal::Link => "links",
+            Signal::AudioInfo | Signal::Audio => "audio",
             Signal::Speaking => "speaking",
             Signal::Energy => "energy",
             Signal::HeadPose => "head_pose",
@@ -158,6 +165,55 @@ pub enum RuleFields {
         values: BTreeMap<String, ActionKind>,
     },
     TopicStart(MapPath),
+    /// Raw microphone samples: a byte sequence in the stream's format, or a typed sequence of
+    /// integers or floats.
+    Audio(MapPath),
+    /// The sample rate, channel count and (for byte samples) sample format of a raw stream.
+    AudioInfo {
+        rate: MapPath,
+        channels: MapPath,
+        format: Option<MapPath>,
+    },
+}
+
+/// Raw microphone audio as the map gives it (`[audio]`): `tgm` computes each participant's
+/// energy, pitch and voice activity from it ([`crate::audio`]).
+#[derive(Debug, Clone)]
+pub struct AudioMap {
+    pub input: AudioInput,
+    /// What the map says of the stream; an info topic's messages may say it instead.
+    pub sample_rate: Option<u32>,
+    pub channels: Option<u16>,
+    pub sample_format: Option<SampleFormat>,
+    /// The channel (0-based) that is the participant's microphone.
+    pub channel: u16,
+    pub extraction: ExtractionConfig,
+    /// The line of `[audio]`'s `topic` or `file`.
+    pub line: usize,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum AudioInput {
+    /// `AudioData` messages on the rule's per-participant topic.
+    Topic,
+    /// One WAV file per participant: the path, with `{participant}` (a roster id) and
+    /// `{session}` in it, relative to the recording's folder; its first sample is `offset_ns`
+    /// after the session's first event.
+    Files { pattern: String, offset_ns: i64 },
+}
+
+impl AudioMap {
+    /// Participant `id`'s WAV file for `session` of the recording at `recording`.
+    pub fn file_for(&self, recording: &Path, session: &str, id: &str) -> Option<PathBuf> {
+        let AudioInput::Files { pattern, .. } = &self.input else {
+            return None;
+        };
+        let name = pattern
+            .replace("{participant}", id)
+            .replace("{session}", session);
+        let folder = recording.parent().unwrap_or(Path::new(""));
+        Some(folder.join(name))
+    }
 }
 
 /// A topic name, possibly with one `{participant}` in it.
@@ -226,6 +282,8 @@ pub struct TopicMap {
     /// Rig ids (as topics and fields give them) → roster ids.
     pub aliases: BTreeMap<String, String>,
     pub rules: Vec<Rule>,
+    /// Raw audio, when the map has an `[audio]` table.
+    pub audio: Option<AudioMap>,
     /// The map's text and its BLAKE3, for the manifest.
     pub text: String,
     pub blake3: String,
@@ -299,6 +357,10 @@ impl TopicMap {
             line: line_of(spanned.span()),
             path: spanned.into_inner(),
         };
+        let audio_frames_from = [
+            ("speaking", file.speaking.is_some()),
+            ("energy", file.energy.is_some()),
+        ];
         let mut rules = Vec::new();
         let mut push_with = |signal: Signal,
                              common: Common,
@@ -309,7 +371,7 @@ impl TopicMap {
             let topic = TopicPattern::new(common.topic.get_ref()).map_err(|p| at(line, p))?;
             let per_person = matches!(
                 signal,
-                Signal::Link | Signal::Speaking | Signal::Energy | Signal::HeadPose
+                Signal::Link | Signal::Audio | Signal::Speaking | Signal::Energy | Signal::HeadPose
             );
             let participant = common.participant.map(path);
             let table = signal.table();
@@ -323,7 +385,8 @@ impl TopicMap {
                 ));
             }
             match (per_person, topic.captures(), &participant) {
-                _ if frames => {}
+                // An info topic is per participant or for every microphone.
+                _ if frames || signal == Signal::AudioInfo => {}
                 (true, false, None) => {
                     let advice = "put {participant} in the topic or name the field with \
                                       `participant`";
@@ -557,7 +620,21 @@ impl TopicMap {
                 None,
             )?;
         }
-        if rules.is_empty() {
+        let audio = match file.audio {
+            None => None,
+            Some(table) => {
+                if let Some(other) = audio_frames_from.iter().find(|(_, given)| *given) {
+                    return Err(MapError(format!(
+                        "{name}: [audio] and [{}] both give the audio frames: map one of them",
+                        other.0
+                    )));
+                }
+                let audio = audio_map(table, &line_of, &at)?;
+                rules.extend(audio.1);
+                Some(audio.0)
+            }
+        };
+        if rules.is_empty() && audio.is_none() {
             return Err(MapError(format!("{name}: the map maps no signal")));
         }
         Ok(TopicMap {
@@ -565,6 +642,7 @@ impl TopicMap {
             session,
             aliases: session_table.aliases,
             rules,
+            audio,
             text: text.to_string(),
             blake3: blake3::hash(text.as_bytes()).to_hex().to_string(),
         })
@@ -846,6 +924,18 @@ impl Rule {
                     stamped: self.time.is_some(),
                 },
             )),
+            RuleFields::Audio(field) => paths.push((field, Leaf::Samples)),
+            RuleFields::AudioInfo {
+                rate,
+                channels,
+                format,
+            } => {
+                paths.push((rate, Leaf::Number));
+                paths.push((channels, Leaf::Number));
+                if let Some(format) = format {
+                    paths.push((format, Leaf::Text));
+                }
+            }
             RuleFields::RobotGaze(field)
             | RuleFields::TopicStart(field)
             | RuleFields::DecisionPoint { field, .. } => paths.push((field, Leaf::Text)),
@@ -1007,6 +1097,262 @@ struct MapFile {
     decision_point: Option<ValuesTable>,
     robot_action: Option<ActionTable>,
     topic_start: Option<FieldTable>,
+    audio: Option<AudioTable>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct AudioTable {
+    topic: Option<Spanned<String>>,
+    time: Option<Spanned<String>>,
+    field: Option<Spanned<String>>,
+    info_topic: Option<Spanned<String>>,
+    info_rate: Option<Spanned<String>>,
+    info_channels: Option<Spanned<String>>,
+    info_format: Option<Spanned<String>>,
+    file: Option<Spanned<String>>,
+    offset: Option<Spanned<f64>>,
+    sample_rate: Option<Spanned<i64>>,
+    channels: Option<Spanned<i64>>,
+    format: Option<Spanned<String>>,
+    channel: Option<Spanned<i64>>,
+    f0_min: Option<f64>,
+    f0_max: Option<f64>,
+}
+
+/// `[audio]`: what it says of the stream, and the rules of its topics (none for WAV files).
+fn audio_map(
+    table: AudioTable,
+    line_of: &dyn Fn(std::ops::Range<usize>) -> usize,
+    at: &dyn Fn(usize, String) -> MapError,
+) -> Result<(AudioMap, Vec<Rule>), MapError> {
+    let path = |spanned: Spanned<String>| MapPath {
+        line: line_of(spanned.span()),
+        path: spanned.into_inner(),
+    };
+    let mut extraction = ExtractionConfig::default();
+    extraction.f0_min = table.f0_min.unwrap_or(extraction.f0_min);
+    extraction.f0_max = table.f0_max.unwrap_or(extraction.f0_max);
+    let (line, input, mut rules) = match (table.topic, table.file) {
+        (Some(topic), None) => {
+            let line = line_of(topic.span());
+            if let Some(offset) = &table.offset {
+                return Err(at(
+                    line_of(offset.span()),
+                    "`offset` goes with `file` (a topic's messages have their own times)".into(),
+                ));
+            }
+            let pattern = TopicPattern::new(topic.get_ref()).map_err(|p| at(line, p))?;
+            if !pattern.captures() {
+                return Err(at(
+                    line,
+                    "[audio] is per participant: put {participant} in the topic".into(),
+                ));
+            }
+            let field = match table.field {
+                Some(field) => path(field),
+                None => MapPath {
+                    path: ".data".into(),
+                    line,
+                },
+            };
+            let audio = Rule {
+                signal: Signal::Audio,
+                topic: pattern,
+                line,
+                participant: None,
+                when: None,
+                time: table.time.map(path).filter(|time| time.path != "log_time"),
+                static_topic: None,
+                fields: RuleFields::Audio(field),
+            };
+            let mut rules = vec![audio];
+            if let Some(info) = table.info_topic {
+                let info_line = line_of(info.span());
+                let pattern = TopicPattern::new(info.get_ref()).map_err(|p| at(info_line, p))?;
+                let named = |field: Option<Spanned<String>>, default: &str| match field {
+                    Some(field) => path(field),
+                    None => MapPath {
+                        path: default.into(),
+                        line: info_line,
+                    },
+                };
+                let format = match table.info_format {
+                    Some(field) if field.get_ref().is_empty() => None,
+                    field => Some(named(field, ".sample_format")),
+                };
+                rules.push(Rule {
+                    signal: Signal::AudioInfo,
+                    topic: pattern,
+                    line: info_line,
+                    participant: None,
+                    when: None,
+                    time: None,
+                    static_topic: None,
+                    fields: RuleFields::AudioInfo {
+                        rate: named(table.info_rate, ".sample_rate"),
+                        channels: named(table.info_channels, ".channels"),
+                        format,
+                    },
+                });
+            } else if let Some(extra) = table.info_rate.or(table.info_channels).or(table.info_format)
+            {
+                return Err(at(
+                    line_of(extra.span()),
+                    "`info_rate`, `info_channels` and `info_format` go with `info_topic`".into(),
+                ));
+            }
+            (line, AudioInput::Topic, rules)
+        }
+        (None, Some(file)) => {
+            let line = line_of(file.span());
+            if let Some(extra) = table.field.or(table.info_topic).or(table.time) {
+                return Err(at(
+                    line_of(extra.span()),
+                    "`field`, `time` and `info_topic` go with `topic` (AudioData messages); a                      WAV file's header gives its format"
+                        .into(),
+                ));
+            }
+            if let Some(extra) = [&table.sample_rate, &table.channels]
+                .into_iter()
+                .flatten()
+                .next()
+            {
+                return Err(at(
+                    line_of(extra.span()),
+                    "a WAV file's header gives its sample rate and channels".into(),
+                ));
+            }
+            if !file.get_ref().contains("{participant}") {
+                return Err(at(
+                    line,
+                    "[audio] file has no {participant}: each participant has a file".into(),
+                ));
+            }
+            let offset = table.offset.map_or(0.0, Spanned::into_inner);
+            if !(offset.is_finite() && offset.abs() <= 86_400.0) {
+                return Err(at(line, format!("offset {offset} s is not within a day")));
+            }
+            let input = AudioInput::Files {
+                pattern: file.into_inner(),
+                offset_ns: (offset * 1e9).round() as i64,
+            };
+            (line, input, Vec::new())
+        }
+        (Some(topic), Some(_)) => {
+            return Err(at(
+                line_of(topic.span()),
+                "[audio] takes `topic` (AudioData messages) or `file` (WAV files), not both"
+                    .into(),
+            ))
+        }
+        (None, None) => {
+            return Err(at(
+                1,
+                "[audio] needs `topic` (AudioData messages) or `file` (one WAV file per                  participant)"
+                    .into(),
+            ))
+        }
+    };
+    extraction
+        .validate()
+        .map_err(|problem| at(line, format!("[audio]: {problem}")))?;
+    let with_info = rules.iter().any(|rule| rule.signal == Signal::AudioInfo);
+    if input == AudioInput::Topic && !with_info && table.sample_rate.is_none() {
+        return Err(at(
+            line,
+            "[audio] needs `sample_rate` (and `format` for a byte field), or `info_topic` \
+             (audio_common_msgs/AudioInfo) to give them"
+                .into(),
+        ));
+    }
+    let sample_rate = match table.sample_rate {
+        None => None,
+        Some(rate) => {
+            let value = *rate.get_ref();
+            let valid = u32::try_from(value)
+                .ok()
+                .filter(|rate| (MIN_SAMPLE_RATE..=MAX_SAMPLE_RATE).contains(rate));
+            let Some(rate_hz) = valid else {
+                return Err(at(
+                    line_of(rate.span()),
+                    format!(
+                        "sample_rate {value} is outside {MIN_SAMPLE_RATE}..={MAX_SAMPLE_RATE} Hz"
+                    ),
+                ));
+            };
+            extraction
+                .validate_for(rate_hz)
+                .map_err(|problem| at(line_of(rate.span()), problem))?;
+            Some(rate_hz)
+        }
+    };
+    let channels = match table.channels {
+        None => None,
+        Some(channels) => match u16::try_from(*channels.get_ref()) {
+            Ok(count @ 1..=64) => Some(count),
+            _ => {
+                return Err(at(
+                    line_of(channels.span()),
+                    format!("channels {} is outside 1..=64", channels.get_ref()),
+                ))
+            }
+        },
+    };
+    let channel = match table.channel {
+        None => 0,
+        Some(channel) => {
+            let within = channels.map_or(64, i64::from);
+            match u16::try_from(*channel.get_ref()) {
+                Ok(index) if i64::from(index) < within => index,
+                _ => {
+                    return Err(at(
+                        line_of(channel.span()),
+                        format!(
+                            "channel {} is not one of the stream's {within} (counted from 0)",
+                            channel.get_ref()
+                        ),
+                    ))
+                }
+            }
+        }
+    };
+    let sample_format = match table.format {
+        None => None,
+        Some(format) => match SampleFormat::from_name(format.get_ref()) {
+            Some(known) => Some(known),
+            None => {
+                return Err(at(
+                    line_of(format.span()),
+                    format!(
+                        "format {:?} is not one of U8, S16LE, S32LE, F32LE",
+                        format.get_ref()
+                    ),
+                ))
+            }
+        },
+    };
+    if let AudioInput::Files { .. } = input {
+        if sample_format.is_some() {
+            return Err(at(
+                line,
+                "a WAV file's header gives its sample format".into(),
+            ));
+        }
+    }
+    rules.sort_by_key(|rule| rule.signal);
+    Ok((
+        AudioMap {
+            input,
+            sample_rate,
+            channels,
+            sample_format,
+            channel,
+            extraction,
+            line,
+        },
+        rules,
+    ))
 }
 
 #[derive(Deserialize, Default)]

@@ -41,6 +41,9 @@ pub enum Leaf {
     Transforms {
         stamped: bool,
     },
+    /// Raw audio samples: a sequence or array of integers or floats (`uint8[] data`,
+    /// `int16[] int16_data`, `float32[] float32_data`).
+    Samples,
 }
 
 /// A field path bound to a schema: the field index at each step, and an element index where the
@@ -57,6 +60,8 @@ pub enum Bound {
     Time([BoundPath; 2]),
     Pose([BoundPath; 7]),
     Transforms(Box<TransformPaths>),
+    /// Samples, with the type of their elements.
+    Samples(BoundPath, Primitive),
 }
 
 /// The paths of a list of transforms, each part's relative to one element.
@@ -136,6 +141,18 @@ fn bind_at(
         let base = BoundPath { steps };
         return bind_transforms(definitions, path, base, field_type, multiplicity, stamped);
     }
+    if leaf == Leaf::Samples {
+        return match (field_type, multiplicity) {
+            (FieldType::Primitive(primitive), Multiplicity::Fixed(_) | Multiplicity::Sequence { .. })
+                if primitive.is_number() && primitive != Primitive::Bool =>
+            {
+                Ok(Bound::Samples(BoundPath { steps }, primitive))
+            }
+            _ => Err(format!(
+                "{path} is not a sequence of samples (uint8[] data, int16[], float32[])"
+            )),
+        };
+    }
     if multiplicity != Multiplicity::One {
         return Err(format!("{path} is an array; name one element ({path}[0])"));
     }
@@ -194,7 +211,7 @@ fn bind_at(
         }
         (Leaf::Pose, _) => kind_problem("a pose"),
         (Leaf::Any, _) => kind_problem("a single value (a bool, number or string)"),
-        (Leaf::Transforms { .. }, _) => unreachable!("bound above"),
+        (Leaf::Transforms { .. } | Leaf::Samples, _) => unreachable!("bound above"),
     }
 }
 
@@ -326,10 +343,43 @@ enum Participant {
 /// An event, with its time when the map takes it from a field (else the message's log time).
 pub type TimedEvent = (Option<LogTime>, EventKind);
 
+/// Raw samples of one message, as its field holds them.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Pcm {
+    /// Bytes in the stream's sample format (`uint8[] data`).
+    Bytes(Vec<u8>),
+    /// Typed integers of `bits` bits (`int16[] int16_data`): full scale is 2^(bits−1).
+    Integers { values: Vec<i64>, bits: u32 },
+    /// Typed floats, full scale ±1.0.
+    Floats(Vec<f32>),
+}
+
+/// One message's raw audio.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RawAudio {
+    pub node: usize,
+    /// The time of the message from the map's `time` field (else its log time): the end of its
+    /// samples.
+    pub time: Option<LogTime>,
+    pub pcm: Pcm,
+}
+
+/// What an info message says of a raw stream (of one participant, or of every microphone).
+#[derive(Debug, Clone, PartialEq)]
+pub struct StreamInfo {
+    pub node: Option<usize>,
+    pub sample_rate: f64,
+    pub channels: f64,
+    pub format: Option<String>,
+}
+
 /// What one message gave.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Mapped {
     pub events: Vec<TimedEvent>,
+    /// Raw audio, for the extractor ([`crate::record::raw_audio`]), and what info messages said.
+    pub audio: Vec<RawAudio>,
+    pub info: Vec<StreamInfo>,
     /// Whether any rule took the message (a speaking decision makes no event of its own).
     pub used: bool,
     /// Parts of the message left out while the rest was used (a head frame of someone not on
@@ -523,19 +573,23 @@ impl MappedChannel {
             matched.push((index, node));
         }
         let mut dropped = Vec::new();
+        let mut raw = (Vec::new(), Vec::new());
         let events = self
-            .events(&value, &matched, session, map, state, &mut dropped)
+            .events(&value, &matched, session, map, state, &mut dropped, &mut raw)
             .map_err(diagnostic)?;
         for &(index, node) in &matched {
             self.streams[index][node.unwrap_or(0)].accept(log_time, reading);
         }
         Ok(Mapped {
             events,
+            audio: raw.0,
+            info: raw.1,
             used: !matched.is_empty(),
             dropped,
         })
     }
 
+    #[allow(clippy::too_many_arguments)]
     fn events(
         &self,
         value: &Value,
@@ -544,6 +598,7 @@ impl MappedChannel {
         map: &TopicMap,
         state: &mut MapState,
         dropped: &mut Vec<(DiagnosticKind, String)>,
+        (audio, info): &mut (Vec<RawAudio>, Vec<StreamInfo>),
     ) -> Result<Vec<TimedEvent>, DecodeError> {
         if state.speaking.len() != session.group_size() {
             state.speaking = vec![false; session.group_size()];
@@ -557,6 +612,7 @@ impl MappedChannel {
                 }
                 _ => None,
             };
+            let whose = node;
             let node =
                 || node.expect("per-participant rules have a participant (checked by the map)");
             let event = match (&rule.rule.fields, rule.fields.as_slice()) {
@@ -568,6 +624,57 @@ impl MappedChannel {
                         let person = session.participants[node()].clone();
                         state.links.insert(rig.to_string(), person);
                     }
+                    continue;
+                }
+                (RuleFields::Audio(_), [Bound::Samples(path, primitive)]) => {
+                    let pcm = match (path.get(value)?, primitive) {
+                        (Value::Bytes(bytes), Primitive::UInt8) => Pcm::Bytes(bytes.clone()),
+                        (Value::Bytes(bytes), _) => Pcm::Integers {
+                            values: bytes.iter().map(|&b| i64::from(b as i8)).collect(),
+                            bits: 8,
+                        },
+                        (Value::List(elements), Primitive::Float32 | Primitive::Float64) => {
+                            let mut floats = Vec::with_capacity(elements.len());
+                            for element in elements {
+                                let sample = element
+                                    .as_f64()
+                                    .ok_or_else(|| bad("a sample is not a number"))?;
+                                floats.push(finite("a sample", sample)? as f32);
+                            }
+                            Pcm::Floats(floats)
+                        }
+                        (Value::List(elements), primitive) => {
+                            let bits = 8 * primitive.size() as u32;
+                            let mut values = Vec::with_capacity(elements.len());
+                            for element in elements {
+                                values.push(match element {
+                                    Value::Int(v) => *v,
+                                    Value::UInt(v) => i64::try_from(*v).unwrap_or(i64::MAX),
+                                    _ => return Err(bad("a sample is not an integer")),
+                                });
+                            }
+                            Pcm::Integers { values, bits }
+                        }
+                        _ => return Err(bad("the samples field holds no sequence")),
+                    };
+                    audio.push(RawAudio {
+                        node: node(),
+                        time,
+                        pcm,
+                    });
+                    continue;
+                }
+                (RuleFields::AudioInfo { .. }, [rate, channels, format @ ..]) => {
+                    let format = match format {
+                        [field] => Some(field.plain().text(value)?.to_string()),
+                        _ => None,
+                    };
+                    info.push(StreamInfo {
+                        node: whose,
+                        sample_rate: rate.plain().number(value)?,
+                        channels: channels.plain().number(value)?,
+                        format,
+                    });
                     continue;
                 }
                 (RuleFields::Speaking(_), [field]) => {
@@ -911,6 +1018,8 @@ field = ".db"
             decode(payload("bo", "frame", -30.5), 1).unwrap(),
             Mapped {
                 events: vec![(None, EventKind::Audio(frame))],
+                audio: Vec::new(),
+                info: Vec::new(),
                 used: true,
                 dropped: Vec::new()
             }

@@ -1,0 +1,647 @@
+//! Raw audio in a replay: a topic map's `[audio]` (AudioData messages, or one WAV file per
+//! participant) becomes the contract's audio frames, computed by [`crate::audio`] and merged into
+//! the replay's time-ordered events, so that every later stage sees what a `tgm.AudioFeatures`
+//! recording gives.
+//!
+//! The events leave the reorder buffer in log-time order; the frames come from the extractor,
+//! which needs every microphone at each hop (its voice activity is decided relative to the other
+//! microphones). So the merge holds, both bounded:
+//!
+//! - the events the audio has not yet reached (a hop at or before them may still come): until
+//!   the slowest microphone's samples cover them. A microphone that lags more than [`MAX_LAG_NS`]
+//!   behind an event the reorder buffer has passed on has no messages there (everything before
+//!   that event has been read), so it is in a gap: silence stands in for it up to that lag, and
+//!   its next message (if any) closes the gap; one `audio_gap` names the stretch.
+//! - the frames the events have not yet reached (an event before them may still be waiting in
+//!   the reorder buffer): until an event at or after them goes, or the end.
+//!
+//! WAV files are read on demand, as the events need them, so nothing of them waits.
+
+use super::decode::mapped::{Pcm, RawAudio, StreamInfo};
+use super::diagnostics::Reporter;
+use super::order::Sink;
+use super::topic_map::{AudioInput, AudioMap};
+use super::{Diagnostics, DiagnosticKind};
+use crate::audio::pcm::{decode_channel, SampleFormat, WavStream};
+use crate::audio::stream::{Alignment, Frame, Streams, TOLERANCE_NS};
+use crate::audio::{MAX_SAMPLE_RATE, MIN_SAMPLE_RATE};
+use crate::model::{Event, EventKind, LogTime, SessionInfo};
+use std::collections::VecDeque;
+use std::path::Path;
+
+/// How far a microphone may lag behind the events passed on before it is in a gap.
+pub const MAX_LAG_NS: u64 = 1_000_000_000;
+
+/// Samples read from each WAV file at a time.
+const WAV_BLOCK: usize = 4096;
+
+/// A stream's format, as the map or an info message gives it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Format {
+    rate: Option<u32>,
+    channels: u16,
+    sample_format: Option<SampleFormat>,
+}
+
+/// One microphone of the session.
+struct Microphone {
+    /// The participant's roster id, and where the samples come from (the topic or the file).
+    name: String,
+    source: String,
+    /// What an info message said of this stream (`None`: the map's format).
+    info: Option<Format>,
+    /// A gap declared while the stream was missing: its start, until samples come again.
+    open_gap: Option<LogTime>,
+    /// A WAV file, while it has samples left.
+    file: Option<WavStream>,
+    /// Where a WAV file ended.
+    ended: Option<LogTime>,
+}
+
+enum Input {
+    Topics,
+    /// The files are opened at the first event (their origin is its log time plus the offset).
+    Files { offset_ns: i64, opened: bool },
+    /// A WAV file could not be used (reported as fatal): events pass on without audio frames.
+    Unusable,
+}
+
+/// The raw-audio stage of one replay.
+pub(super) struct RawAudioStage {
+    map: AudioMap,
+    input: Input,
+    microphones: Vec<Microphone>,
+    streams: Option<Streams>,
+    waiting: VecDeque<Event>,
+    frames: VecDeque<Frame>,
+    /// The latest log time passed on.
+    released: Option<LogTime>,
+    /// The latest event (of the recording, not a frame) passed on: the session's end so far.
+    last_event: Option<LogTime>,
+    report: Reporter,
+}
+
+impl RawAudioStage {
+    pub(super) fn new(
+        file: &str,
+        map: &AudioMap,
+        session: &SessionInfo,
+        topic_of: impl Fn(&str) -> String,
+    ) -> RawAudioStage {
+        let recording = Path::new(file);
+        let microphones = session
+            .participants
+            .iter()
+            .map(|id| Microphone {
+                name: id.clone(),
+                source: match map.file_for(recording, &session.session_id, id) {
+                    Some(path) => path.display().to_string(),
+                    None => topic_of(id),
+                },
+                info: None,
+                open_gap: None,
+                file: None,
+                ended: None,
+            })
+            .collect();
+        let input = match map.input {
+            AudioInput::Topic => Input::Topics,
+            AudioInput::Files { offset_ns, .. } => Input::Files {
+                offset_ns,
+                opened: false,
+            },
+        };
+        RawAudioStage {
+            map: map.clone(),
+            input,
+            microphones,
+            streams: None,
+            waiting: VecDeque::new(),
+            frames: VecDeque::new(),
+            released: None,
+            last_event: None,
+            report: Reporter::new(file),
+        }
+    }
+
+    /// The diagnostics of the stage, for the replay's.
+    pub(super) fn into_diagnostics(self) -> Diagnostics {
+        self.report.diagnostics
+    }
+
+    /// An event from the reorder buffer.
+    pub(super) fn event(&mut self, event: Event, sink: &mut impl Sink) {
+        self.last_event = Some(event.log_time);
+        if let Input::Files { opened: false, .. } = self.input {
+            self.open_files(event.log_time);
+        }
+        let time = event.log_time;
+        self.waiting.push_back(event);
+        match self.input {
+            Input::Files { .. } => self.read_files_to(Some(time)),
+            Input::Topics => self.fill_lagging(time),
+            Input::Unusable => {}
+        }
+        self.drain(None, sink);
+    }
+
+    /// The reorder buffer's clock: nothing before `now` is still to come.
+    pub(super) fn clock(&mut self, now: LogTime, sink: &mut impl Sink) {
+        self.drain(Some(now), sink);
+        sink.clock(now);
+    }
+
+    /// What an info message says of a stream.
+    pub(super) fn info(&mut self, info: StreamInfo, topic: &str, log_time: LogTime) {
+        let rate = info.sample_rate;
+        let channels = info.channels;
+        let problem = if !(rate.fract() == 0.0
+            && (f64::from(MIN_SAMPLE_RATE)..=f64::from(MAX_SAMPLE_RATE)).contains(&rate))
+        {
+            Some(format!(
+                "a sample rate of {rate} Hz is outside {MIN_SAMPLE_RATE}..={MAX_SAMPLE_RATE} Hz"
+            ))
+        } else if !(channels.fract() == 0.0 && (1.0..=64.0).contains(&channels)) {
+            Some(format!("{channels} channels is outside 1..=64"))
+        } else if f64::from(self.map.channel) >= channels {
+            Some(format!(
+                "the map's channel {} is not one of its {channels}",
+                self.map.channel
+            ))
+        } else {
+            None
+        };
+        let sample_format = match &info.format {
+            Some(name) if !name.is_empty() => match SampleFormat::from_name(name) {
+                Some(format) => Some(format),
+                None => {
+                    let detail = format!(
+                        "the info message's sample format {name:?} is not one of U8, S16LE, \
+                         S32LE, F32LE; the stream's messages are skipped until one is"
+                    );
+                    self.report
+                        .emit(DiagnosticKind::AudioFormat, Some(topic), Some(log_time), detail);
+                    self.set_info(info.node, None);
+                    return;
+                }
+            },
+            _ => self.map.sample_format,
+        };
+        if let Some(problem) = problem {
+            let detail =
+                format!("{problem}; the stream's messages are skipped until an info message fits");
+            self.report
+                .emit(DiagnosticKind::AudioFormat, Some(topic), Some(log_time), detail);
+            self.set_info(info.node, None);
+            return;
+        }
+        let format = Format {
+            rate: Some(rate as u32),
+            channels: channels as u16,
+            sample_format,
+        };
+        self.set_info(info.node, Some(format));
+    }
+
+    fn set_info(&mut self, node: Option<usize>, format: Option<Format>) {
+        // `None` as an info is "unusable": kept as a format without a rate.
+        let format = format.unwrap_or(Format {
+            rate: None,
+            channels: 1,
+            sample_format: None,
+        });
+        for (index, microphone) in self.microphones.iter_mut().enumerate() {
+            if node.is_none_or(|node| node == index) {
+                microphone.info = Some(format);
+            }
+        }
+    }
+
+    /// The format of microphone `node`'s stream.
+    fn format(&self, node: usize) -> Format {
+        self.microphones[node].info.unwrap_or(Format {
+            rate: self.map.sample_rate,
+            channels: self.map.channels.unwrap_or(1),
+            sample_format: self.map.sample_format,
+        })
+    }
+
+    /// One AudioData message's samples.
+    pub(super) fn samples(
+        &mut self,
+        raw: RawAudio,
+        topic: &str,
+        log_time: LogTime,
+        sink: &mut impl Sink,
+    ) {
+        let node = raw.node;
+        let format = self.format(node);
+        let skip = |report: &mut Reporter, detail: String| {
+            report.emit(
+                DiagnosticKind::AudioFormat,
+                Some(topic),
+                Some(log_time),
+                format!("{detail}; the message is skipped"),
+            )
+        };
+        let Some(rate) = format.rate else {
+            skip(
+                &mut self.report,
+                "no usable sample rate for the stream (no info message yet, or an unusable one)"
+                    .into(),
+            );
+            return;
+        };
+        let channels = usize::from(format.channels);
+        let channel = usize::from(self.map.channel);
+        let mut samples = Vec::new();
+        let decoded = match &raw.pcm {
+            Pcm::Bytes(bytes) => match format.sample_format {
+                None => Err("byte samples and no sample format (the map's `format` or an info \
+                             message's)"
+                    .to_string()),
+                Some(sample_format) => {
+                    decode_channel(bytes, sample_format, channels, channel, &mut samples)
+                        .map_err(|error| error.to_string())
+                }
+            },
+            Pcm::Integers { values, bits } => {
+                let full_scale = (1u64 << (bits - 1)) as f64;
+                whole_frames(values.len(), channels).map(|()| {
+                    samples.extend(
+                        values
+                            .iter()
+                            .skip(channel)
+                            .step_by(channels)
+                            .map(|&v| (v as f64 / full_scale) as f32),
+                    )
+                })
+            }
+            Pcm::Floats(values) => whole_frames(values.len(), channels).map(|()| {
+                samples.extend(values.iter().skip(channel).step_by(channels).copied())
+            }),
+        };
+        if let Err(problem) = decoded {
+            skip(&mut self.report, problem);
+            return;
+        }
+        if self.streams.is_none() {
+            let mut extraction = self.map.extraction.clone();
+            if let Err(problem) = extraction.validate_for(rate) {
+                skip(&mut self.report, problem);
+                return;
+            }
+            extraction.algorithm = crate::audio::ALGORITHM.into();
+            self.streams = Some(Streams::new(self.microphones.len(), rate, extraction));
+        }
+        let streams = self.streams.as_mut().expect("made above");
+        if streams.rate() != rate {
+            skip(
+                &mut self.report,
+                format!(
+                    "the stream is at {rate} Hz, the session's microphones at {} Hz (the first \
+                     stream's; no resampling is done)",
+                    streams.rate()
+                ),
+            );
+            return;
+        }
+        // The message's time is just after its last sample (a capture node publishes a block
+        // once it is recorded).
+        let end = raw.time.unwrap_or(log_time);
+        let span = samples.len() as u64 * 1_000_000_000 / u64::from(rate);
+        let first = end.saturating_sub(span);
+        if streams.origin().is_none() {
+            // Frames go on after the events already passed on, never before them.
+            streams.start_at(first.max(self.released.unwrap_or(0)));
+        }
+        let before = streams.end_of(node);
+        let alignment = streams.push(node, first, &samples);
+        let microphone = &mut self.microphones[node];
+        let gap_start = microphone.open_gap.take();
+        let detail = match (alignment, gap_start) {
+            (_, Some(start)) => Some(format!(
+                "no samples of {} from log time {start} to {first} ({:.3} s): silence stands in",
+                microphone.name,
+                seconds(first.saturating_sub(start))
+            )),
+            (Alignment::Gap(missing), None) => Some(format!(
+                "no samples of {} from log time {before} to {first} ({:.3} s, {missing} samples): \
+                 silence stands in",
+                microphone.name,
+                seconds(first.saturating_sub(before))
+            )),
+            (Alignment::Overlap(early), None) => Some(format!(
+                "the message's samples start {:.3} s ({early} samples) before the end of {}'s \
+                 stream so far; those samples are dropped",
+                early as f64 / f64::from(rate),
+                microphone.name
+            )),
+            (Alignment::InStep, None) => None,
+        };
+        if let Some(detail) = detail {
+            self.report
+                .emit(DiagnosticKind::AudioGap, Some(topic), Some(log_time), detail);
+        }
+        self.drain(None, sink);
+    }
+
+    /// Microphones more than [`MAX_LAG_NS`] behind `time` have had no messages there: silence
+    /// stands in up to that lag.
+    fn fill_lagging(&mut self, time: LogTime) {
+        let Some(streams) = self.streams.as_mut() else {
+            return;
+        };
+        let Some(upto) = time.checked_sub(MAX_LAG_NS) else {
+            return;
+        };
+        for (node, microphone) in self.microphones.iter_mut().enumerate() {
+            let end = streams.end_of(node);
+            if end < upto {
+                microphone.open_gap.get_or_insert(end);
+                streams.fill_to(node, upto);
+            }
+        }
+    }
+
+    /// Opens every participant's WAV file; a file that cannot be used makes the session's
+    /// audio unusable (a fatal diagnostic naming it).
+    fn open_files(&mut self, first_event: LogTime) {
+        let Input::Files { offset_ns, .. } = self.input else {
+            return;
+        };
+        let mut rate = None;
+        let channel = usize::from(self.map.channel);
+        let mut problem = None;
+        for microphone in &mut self.microphones {
+            let path = Path::new(&microphone.source);
+            let stream = match WavStream::open(path, channel) {
+                Ok(stream) => stream,
+                Err(error) => {
+                    problem = Some(format!("{}: {error}", microphone.source));
+                    break;
+                }
+            };
+            let info = stream.info();
+            let first = rate
+                .get_or_insert((info.sample_rate, microphone.source.clone()))
+                .clone();
+            if info.sample_rate != first.0 {
+                problem = Some(format!(
+                    "{} is sampled at {} Hz, {} at {} Hz: the microphones must share one rate \
+                     (no resampling is done)",
+                    microphone.source, info.sample_rate, first.1, first.0
+                ));
+                break;
+            }
+            microphone.file = Some(stream);
+        }
+        let rate = rate.map_or(0, |(rate, _)| rate);
+        if problem.is_none() {
+            if let Err(why) = self.map.extraction.validate_for(rate) {
+                problem = Some(format!("{}: {why}", self.microphones[0].source));
+            }
+        }
+        if let Some(problem) = problem {
+            let detail = format!(
+                "{problem}; the session has no audio frames and is left out (the map's [audio] \
+                 file, line {})",
+                self.map.line
+            );
+            self.report
+                .emit(DiagnosticKind::AudioUnreadable, None, Some(first_event), detail);
+            self.input = Input::Unusable;
+            return;
+        }
+        self.input = Input::Files {
+            offset_ns,
+            opened: true,
+        };
+        let mut streams = Streams::new(self.microphones.len(), rate, self.map.extraction.clone());
+        let origin = first_event.saturating_add_signed(offset_ns.max(0));
+        streams.start_at(origin);
+        if offset_ns < 0 {
+            // The files started before the session: their first samples are before it.
+            let skip = streams.sample_at(origin.saturating_add(offset_ns.unsigned_abs()));
+            let mut scratch = Vec::new();
+            for microphone in &mut self.microphones {
+                if let Some(file) = &mut microphone.file {
+                    let mut left = skip;
+                    while left > 0 {
+                        scratch.clear();
+                        let take = (left as usize).min(WAV_BLOCK);
+                        match file.read(take, &mut scratch) {
+                            Ok(read) if read == take => left -= read as u64,
+                            _ => break,
+                        }
+                    }
+                }
+            }
+        }
+        self.streams = Some(streams);
+    }
+
+    /// Reads the WAV files until the extractor has every hop up to `time` (`None`: until every
+    /// file ended).
+    fn read_files_to(&mut self, time: Option<LogTime>) {
+        let Some(streams) = self.streams.as_mut() else {
+            return;
+        };
+        let mut block = Vec::with_capacity(WAV_BLOCK);
+        loop {
+            let any_file = self.microphones.iter().any(|m| m.file.is_some());
+            match time {
+                Some(time) if streams.next_hop_time() > time => break,
+                None if !any_file => break,
+                _ => {}
+            }
+            let mut live = false;
+            for (node, microphone) in self.microphones.iter_mut().enumerate() {
+                let Some(file) = &mut microphone.file else {
+                    continue;
+                };
+                block.clear();
+                let result = file.read(WAV_BLOCK, &mut block);
+                let start = streams.end_of(node);
+                streams.push(node, start, &block);
+                match result {
+                    Ok(read) if read == WAV_BLOCK => live = true,
+                    Ok(_) => {
+                        microphone.file = None;
+                        microphone.ended = Some(streams.end_of(node));
+                    }
+                    Err(error) => {
+                        let detail = format!(
+                            "{}: {error} at {:.3} s into the file: silence stands in for the rest",
+                            microphone.source,
+                            seconds(streams.end_of(node) - streams.time_of(0))
+                        );
+                        self.report.emit(
+                            DiagnosticKind::AudioGap,
+                            None,
+                            Some(streams.end_of(node)),
+                            detail,
+                        );
+                        microphone.file = None;
+                        microphone.ended = Some(streams.end_of(node));
+                    }
+                }
+            }
+            // A file that ended waits for nobody: silence stands in, up to the others.
+            let front = (0..self.microphones.len())
+                .map(|node| streams.end_of(node))
+                .max()
+                .unwrap_or(0);
+            let front = match time {
+                Some(time) if !live => front.max(time.saturating_add(TOLERANCE_NS)),
+                _ => front,
+            };
+            for (node, microphone) in self.microphones.iter().enumerate() {
+                if microphone.file.is_none() {
+                    streams.fill_to(node, front);
+                }
+            }
+        }
+    }
+
+    /// Passes on, in log-time order, what nothing still to come can precede: frames up to the
+    /// first waiting event (or up to `clock`), and waiting events the audio has passed.
+    fn drain(&mut self, clock: Option<LogTime>, sink: &mut impl Sink) {
+        if let Some(streams) = self.streams.as_mut() {
+            let frames = &mut self.frames;
+            streams.drain(|frame| frames.push_back(frame));
+        }
+        let audio_reached = match (&self.streams, &self.input) {
+            (_, Input::Unusable) | (None, _) => LogTime::MAX,
+            (Some(streams), _) => streams.next_hop_time(),
+        };
+        loop {
+            let frame = self.frames.front().map(|frame| frame.log_time);
+            let event = self.waiting.front().map(|event| event.log_time);
+            let frame_goes = match (frame, event) {
+                (Some(frame), Some(event)) => frame <= event,
+                (Some(frame), None) => clock.is_some_and(|clock| frame < clock),
+                (None, _) => false,
+            };
+            if frame_goes {
+                let frame = self.frames.pop_front().expect("a frame");
+                self.pass_on(
+                    Event {
+                        log_time: frame.log_time,
+                        kind: EventKind::Audio(frame.frame),
+                    },
+                    sink,
+                );
+            } else if event.is_some_and(|event| event < audio_reached) {
+                let event = self.waiting.pop_front().expect("an event");
+                self.pass_on(event, sink);
+            } else {
+                break;
+            }
+        }
+    }
+
+    fn pass_on(&mut self, event: Event, sink: &mut impl Sink) {
+        self.released = Some(event.log_time);
+        sink.event(event);
+    }
+
+    /// The end of the replay: every stream is completed with silence to the session's end
+    /// (reported where it fell short), and everything still held goes on.
+    pub(super) fn finish(&mut self, sink: &mut impl Sink) {
+        if let Input::Files { opened: true, .. } = self.input {
+            // The rest of the files, to their ends.
+            self.read_files_to(None);
+        }
+        let end = self.last_event.unwrap_or(0);
+        if let (Input::Topics, None) = (&self.input, &self.streams) {
+            let detail = "no usable raw audio message in the session: it has no audio frames"
+                .to_string();
+            self.report.emit(DiagnosticKind::AudioGap, None, None, detail);
+        }
+        if let (Some(streams), false) = (self.streams.as_mut(), matches!(self.input, Input::Unusable))
+        {
+            for (node, microphone) in self.microphones.iter_mut().enumerate() {
+                let stream_end = microphone.ended.unwrap_or(streams.end_of(node));
+                let stopped = microphone.open_gap.take().unwrap_or(stream_end);
+                if stopped.saturating_add(TOLERANCE_NS) < end {
+                    let detail = format!(
+                        "{} ({}) has samples to log time {stopped}, {:.3} s before the session's \
+                         last event: silence stands in (the participant is not speaking there)",
+                        microphone.name,
+                        microphone.source,
+                        seconds(end - stopped)
+                    );
+                    let topic = matches!(self.input, Input::Topics).then_some(microphone.source.as_str());
+                    self.report
+                        .emit(DiagnosticKind::AudioGap, topic, Some(stopped), detail);
+                }
+                streams.fill_to(node, end);
+            }
+            streams.finish();
+            for (node, microphone) in self.microphones.iter().enumerate() {
+                let topic = matches!(self.input, Input::Topics).then_some(microphone.source.as_str());
+                let counts = streams.hop_counts()[node];
+                if counts.silent > 0 {
+                    let detail = format!(
+                        "{} of {} hops of {} ({}) are digital silence (exact zeros: muted, \
+                         disconnected, or a gap's filling)",
+                        counts.silent, counts.hops, microphone.name, microphone.source
+                    );
+                    self.report
+                        .emit(DiagnosticKind::AudioSilent, topic, None, detail);
+                }
+                let clipped = streams.clipped()[node];
+                if clipped > 0 {
+                    let detail = format!(
+                        "{clipped} samples of {} ({}) at full scale: the converter clipped, so \
+                         energy reads low and pitch may be missing there",
+                        microphone.name, microphone.source
+                    );
+                    self.report
+                        .emit(DiagnosticKind::AudioClipped, topic, None, detail);
+                }
+            }
+        }
+        self.drain(Some(LogTime::MAX), sink);
+        while let Some(event) = self.waiting.pop_front() {
+            self.pass_on(event, sink);
+        }
+    }
+}
+
+/// Typed samples must be whole frames of the stream's channels.
+fn whole_frames(samples: usize, channels: usize) -> Result<(), String> {
+    if channels == 0 || !samples.is_multiple_of(channels) {
+        return Err(format!(
+            "{samples} samples are not whole frames of {channels} channel(s)"
+        ));
+    }
+    Ok(())
+}
+
+fn seconds(ns: u64) -> f64 {
+    ns as f64 / 1e9
+}
+
+/// A [`Sink`] that puts the raw-audio stage (when there is one) before `sink`.
+pub(super) struct WithAudio<'s, S> {
+    pub(super) audio: Option<&'s mut RawAudioStage>,
+    pub(super) sink: &'s mut S,
+}
+
+impl<S: Sink> Sink for WithAudio<'_, S> {
+    fn event(&mut self, event: Event) {
+        match &mut self.audio {
+            Some(audio) => audio.event(event, &mut *self.sink),
+            None => self.sink.event(event),
+        }
+    }
+
+    fn clock(&mut self, now: LogTime) {
+        match &mut self.audio {
+            Some(audio) => audio.clock(now, &mut *self.sink),
+            None => self.sink.clock(now),
+        }
+    }
+}
