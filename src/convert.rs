@@ -321,6 +321,14 @@ pub fn configuration(options: &ConvertOptions) -> Result<serde_json::Value> {
             "topic_map".into(),
             serde_json::json!({ "blake3": map.blake3, "text": map.text }),
         );
+        // Audio frames computed from raw audio depend on every parameter of the extraction and
+        // on the algorithm's version, which the map's text does not spell out.
+        if let Some(audio) = &map.audio {
+            fields.insert(
+                "audio_extraction".into(),
+                serde_json::to_value(&audio.extraction)?,
+            );
+        }
     }
     Ok(configuration)
 }

@@ -4,13 +4,15 @@ use super::arguments;
 use anyhow::Result;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
-use tgm::simulate::{write_session_files, SimulationConfig, WrittenSession};
+use tgm::simulate::{write_session_files, RawAudioOutput, SimulationConfig, WrittenSession};
 use tgm::status::Outcome;
 
 pub const AFTER_HELP: &str = concat!(
     "Examples:
   tgm simulate -o sims                                  # sim-s0-g2, sim-s0-g3, sim-s0-g4, 5 min each
   tgm simulate -o sims --groups 4,4,4 --minutes 20 --seed 7
+  tgm simulate -o raw --raw-audio wav                   # WAV files per participant + raw-audio-wav.toml
+  tgm convert raw/*.mcap -o dataset --map raw/raw-audio-wav.toml
 
 ",
     exit_codes!()
@@ -39,6 +41,18 @@ pub struct Args {
     /// Print what was written as one JSON object instead of one line per file.
     #[arg(long)]
     json: bool,
+    /// Raw microphone audio instead of the audio features: `wav`, one 16 kHz WAV file per
+    /// participant beside the MCAP (`<stem>.<participant>.wav`), or `topics`, ROS 2
+    /// audio_common_msgs AudioData and AudioInfo topics in the MCAP; with the topic map that
+    /// reads it (`raw-audio-wav.toml`, `raw-audio-topics.toml`) in DIR.
+    #[arg(long, value_name = "HOW")]
+    raw_audio: Option<RawAudio>,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum RawAudio {
+    Wav,
+    Topics,
 }
 
 pub fn run(args: Args) -> Result<Outcome> {
@@ -50,6 +64,10 @@ pub fn run(args: Args) -> Result<Outcome> {
         *repeat += 1;
         let config = SimulationConfig {
             mean_topic_minutes: args.topic_minutes,
+            raw_audio: args.raw_audio.map(|how| match how {
+                RawAudio::Wav => RawAudioOutput::Wav,
+                RawAudio::Topics => RawAudioOutput::Topics,
+            }),
             ..SimulationConfig::new(group_size, args.minutes, seed)
         };
         let session = write_session_files(&config, &args.out, &config.session_id())?;

@@ -23,6 +23,7 @@ pub mod conversation;
 mod encode;
 pub mod fixtures;
 mod policy;
+pub mod raw_audio;
 mod stream;
 pub mod tracking;
 pub mod voice;
@@ -53,7 +54,39 @@ pub struct SimulationConfig {
     pub mean_topic_minutes: f64,
     /// MCAP layout of written files.
     pub output: McapOptions,
+    /// Raw microphone audio instead of `tgm.AudioFeatures`, and how it is written.
+    pub raw_audio: Option<RawAudioOutput>,
 }
+
+/// How a session's raw audio is written ([`raw_audio`]), with a topic map that reads it beside
+/// the sessions.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RawAudioOutput {
+    /// `<stem>.<participant>.wav` beside the MCAP (16 kHz, 16-bit, mono); the map is
+    /// [`WAV_MAP`].
+    Wav,
+    /// ROS 2 `audio_common_msgs/msg/AudioData` (`uint8[] data`, S16LE, 100 ms a message) on
+    /// `/audio/<participant>/audio`, and one `AudioInfo` on `/audio/<participant>/audio_info` at
+    /// the start; the map is [`TOPICS_MAP`].
+    Topics,
+}
+
+/// The topic map of sessions written with [`RawAudioOutput::Wav`], and its file name.
+pub const WAV_MAP: (&str, &str) = (
+    "raw-audio-wav.toml",
+    "# The simulator's raw audio: one WAV file per participant beside each session's MCAP.\n\
+     [audio]\n\
+     file = \"{session}.{participant}.wav\"\n",
+);
+
+/// The topic map of sessions written with [`RawAudioOutput::Topics`], and its file name.
+pub const TOPICS_MAP: (&str, &str) = (
+    "raw-audio-topics.toml",
+    "# The simulator's raw audio: audio_common_msgs AudioData and AudioInfo topics.\n\
+     [audio]\n\
+     topic = \"/audio/{participant}/audio\"\n\
+     info_topic = \"/audio/{participant}/audio_info\"\n",
+);
 
 impl Default for SimulationConfig {
     fn default() -> Self {
@@ -63,6 +96,7 @@ impl Default for SimulationConfig {
             seed: 0,
             mean_topic_minutes: 3.0,
             output: McapOptions::default(),
+            raw_audio: None,
         }
     }
 }
@@ -126,6 +160,7 @@ mod streams {
     pub const MICROPHONES: u64 = 3;
     pub const TRACKER: u64 = 4;
     pub const CLOCK: u64 = 5;
+    pub const RAW_AUDIO: u64 = 6;
 }
 
 /// Simulated sessions begin within a year after 2022-08-04 (when the authors' sessions were
@@ -247,6 +282,11 @@ pub struct WrittenSession {
     pub bytes: u64,
     /// Messages per schema name, from the file's summary.
     pub messages: BTreeMap<String, u64>,
+    /// Raw audio: the WAV files written (none for topics), and the topic map that reads it.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub wav: Vec<PathBuf>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub map: Option<PathBuf>,
 }
 
 #[derive(Serialize)]
@@ -283,12 +323,31 @@ pub fn write_session_files(
 
     let summary = write_atomically(&mcap_path, |out| {
         let mut writer = SessionWriter::new(out, &config.output, &simulation.info, true)?;
-        for event in simulation.events() {
-            writer.write_event(&event)?;
+        match config.raw_audio {
+            None => {
+                for event in simulation.events() {
+                    writer.write_event(&event)?;
+                }
+            }
+            Some(output) => write_with_raw_audio(&simulation, &mut writer, output)?,
         }
         let (_, summary) = writer.finish()?;
         Ok(summary)
     })?;
+    let mut wav = Vec::new();
+    let mut map = None;
+    if let Some(output) = config.raw_audio {
+        if output == RawAudioOutput::Wav {
+            wav = write_wav_files(&simulation, out_dir, stem)?;
+        }
+        let (name, text) = match output {
+            RawAudioOutput::Wav => WAV_MAP,
+            RawAudioOutput::Topics => TOPICS_MAP,
+        };
+        let path = out_dir.join(name);
+        write_atomically(&path, |out| Ok(out.write_all(text.as_bytes())?))?;
+        map = Some(path);
+    }
     write_atomically(&truth_path, |out| {
         let info = &simulation.info;
         let truth = TruthFile {
@@ -323,7 +382,136 @@ pub fn write_session_files(
         truth: truth_path,
         bytes,
         messages: writer::counts_by_schema(&summary),
+        wav,
+        map,
     })
+}
+
+/// The session's events without its audio features, and (for topics) its raw audio as
+/// AudioData messages, each at the log time just after its last sample.
+fn write_with_raw_audio<W: Write + std::io::Seek>(
+    simulation: &Simulation,
+    writer: &mut SessionWriter<W>,
+    output: RawAudioOutput,
+) -> Result<()> {
+    let participants = simulation.info.participants.clone();
+    let n = participants.len();
+    let mut channels = Vec::new();
+    if output == RawAudioOutput::Topics {
+        for id in &participants {
+            let data = writer.add_ros2_channel(
+                raw_audio::AUDIO_DATA.0,
+                raw_audio::AUDIO_DATA.1,
+                &format!("/audio/{id}/audio"),
+            )?;
+            let info = writer.add_ros2_channel(
+                raw_audio::AUDIO_INFO.0,
+                raw_audio::AUDIO_INFO.1,
+                &format!("/audio/{id}/audio_info"),
+            )?;
+            writer.write_on(info, simulation.start, &raw_audio::audio_info_cdr())?;
+            channels.push(data);
+        }
+    }
+    let mut synthesizer = raw_audio::Synthesizer::new(
+        n,
+        Rng::stream(simulation.seed, streams::RAW_AUDIO),
+    );
+    let mut blocks: Vec<Vec<i16>> = vec![Vec::new(); n];
+    let mut frames = 0u64;
+    let mut events = simulation.events();
+    while let Some(event) = events.next() {
+        let crate::model::EventKind::Audio(frame) = &event.kind else {
+            writer.write_event(&event)?;
+            continue;
+        };
+        if frame.participant + 1 < n || output == RawAudioOutput::Wav {
+            continue;
+        }
+        synthesizer.frame(events.microphones(), &mut blocks);
+        frames += 1;
+        if blocks[0].len() >= raw_audio::MESSAGE_SAMPLES {
+            let end = simulation.start + frames * 10_000_000;
+            for (channel, block) in channels.iter().zip(&mut blocks) {
+                writer.write_on(*channel, end, &raw_audio::audio_data_cdr(block))?;
+                block.clear();
+            }
+        }
+    }
+    if !blocks[0].is_empty() {
+        let end = simulation.start + frames * 10_000_000;
+        for (channel, block) in channels.iter().zip(&blocks) {
+            writer.write_on(*channel, end, &raw_audio::audio_data_cdr(block))?;
+        }
+    }
+    Ok(())
+}
+
+/// `<stem>.<participant>.wav` for each participant, written beside their final names and
+/// renamed into place together.
+fn write_wav_files(simulation: &Simulation, out_dir: &Path, stem: &str) -> Result<Vec<PathBuf>> {
+    let participants = &simulation.info.participants;
+    let n = participants.len();
+    let finals: Vec<PathBuf> = participants
+        .iter()
+        .map(|id| out_dir.join(format!("{stem}.{id}.wav")))
+        .collect();
+    let partials: Vec<PathBuf> = finals
+        .iter()
+        .map(|path| {
+            let name = path.file_name().map(|n| n.to_string_lossy().into_owned());
+            path.with_file_name(format!(".{}.partial", name.unwrap_or_default()))
+        })
+        .collect();
+    let spec = hound::WavSpec {
+        channels: 1,
+        sample_rate: raw_audio::SAMPLE_RATE,
+        bits_per_sample: 16,
+        sample_format: hound::SampleFormat::Int,
+    };
+    let written = (|| -> Result<()> {
+        let mut writers = Vec::with_capacity(n);
+        for path in &partials {
+            writers.push(
+                hound::WavWriter::create(path, spec)
+                    .with_context(|| format!("creating {}", path.display()))?,
+            );
+        }
+        let mut synthesizer = raw_audio::Synthesizer::new(
+            n,
+            Rng::stream(simulation.seed, streams::RAW_AUDIO),
+        );
+        let mut blocks: Vec<Vec<i16>> = vec![Vec::new(); n];
+        let mut events = simulation.events();
+        while let Some(event) = events.next() {
+            match &event.kind {
+                crate::model::EventKind::Audio(frame) if frame.participant + 1 == n => {}
+                _ => continue,
+            }
+            synthesizer.frame(events.microphones(), &mut blocks);
+            for (writer, block) in writers.iter_mut().zip(&mut blocks) {
+                for &sample in block.iter() {
+                    writer.write_sample(sample)?;
+                }
+                block.clear();
+            }
+        }
+        for writer in writers {
+            writer.finalize()?;
+        }
+        Ok(())
+    })();
+    if let Err(error) = written {
+        for path in &partials {
+            let _ = fs::remove_file(path);
+        }
+        return Err(error);
+    }
+    for (partial, path) in partials.iter().zip(&finals) {
+        fs::rename(partial, path)
+            .with_context(|| format!("renaming {} to {}", partial.display(), path.display()))?;
+    }
+    Ok(finals)
 }
 
 /// Write `path` through a temporary file beside it, renamed into place when `fill` succeeded.

@@ -65,6 +65,13 @@ impl<'a> EventStream<'a> {
         }
     }
 
+    /// The microphones, whose [`Microphones::sources`] are those of the latest audio frame
+    /// rendered (when the last participant's frame of a time has been taken, the frame of that
+    /// time).
+    pub fn microphones(&self) -> &Microphones {
+        &self.microphones
+    }
+
     fn audio_offset(&self) -> u64 {
         self.next_audio_frame * AUDIO_PERIOD_NS
     }

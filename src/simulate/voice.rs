@@ -111,6 +111,8 @@ pub struct Microphones {
     talkers: Vec<TalkerState>,
     robot_cursor: usize,
     rng: Rng,
+    /// What each participant produced in the latest frame (for the raw audio written from it).
+    sources: Vec<Option<Source>>,
 }
 
 impl Microphones {
@@ -143,6 +145,7 @@ impl Microphones {
             robot_attenuation,
             robot_cursor: 0,
             rng,
+            sources: vec![None; n],
         }
     }
 
@@ -161,6 +164,7 @@ impl Microphones {
         while self.robot_cursor < robot_speech.len() && robot_speech[self.robot_cursor].1 <= t {
             self.robot_cursor += 1;
         }
+        self.sources.clone_from(&sources);
         let robot_speaks = robot_speech
             .get(self.robot_cursor)
             .is_some_and(|(start, end)| *start <= t && t < *end);
@@ -200,6 +204,24 @@ impl Microphones {
                 }
             })
             .collect()
+    }
+
+    /// What each participant produced in the latest frame: their level at their own microphone
+    /// (dBFS) and F0 (`None` when unvoiced); `None` when they are silent.
+    pub fn sources(&self) -> impl Iterator<Item = Option<(f64, Option<f64>)>> + '_ {
+        self.sources
+            .iter()
+            .map(|source| source.map(|s| (s.level, s.pitch)))
+    }
+
+    /// dB by which talker `talker` is quieter in microphone `microphone` than in their own.
+    pub fn bleed_db(&self, microphone: usize, talker: usize) -> f64 {
+        self.crosstalk[microphone][talker]
+    }
+
+    /// Microphone `microphone`'s noise floor, dBFS.
+    pub fn noise_floor(&self, microphone: usize) -> f64 {
+        self.voices[microphone].noise_floor
     }
 
     /// What participant `i` produces at time `t`.

@@ -164,6 +164,21 @@ impl<W: Write + Seek> SessionWriter<W> {
             .add_channel(schema_id, topic, "json", &BTreeMap::new())?)
     }
 
+    /// Add a ROS 2 channel (`ros2msg` schema text, `cdr` messages); returns its id.
+    pub fn add_ros2_channel(
+        &mut self,
+        schema_name: &str,
+        schema_text: &str,
+        topic: &str,
+    ) -> Result<u16> {
+        let schema_id = self
+            .mcap
+            .add_schema(schema_name, "ros2msg", schema_text.as_bytes())?;
+        Ok(self
+            .mcap
+            .add_channel(schema_id, topic, "cdr", &BTreeMap::new())?)
+    }
+
     /// Write a payload on a channel returned by [`Self::add_channel`] (or a section-1 one).
     pub fn write_on(&mut self, channel: u16, log_time: LogTime, payload: &[u8]) -> Result<()> {
         self.sequence = self.sequence.wrapping_add(1);
