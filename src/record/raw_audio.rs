@@ -565,14 +565,27 @@ impl RawAudioStage {
                 let stream_end = microphone.ended.unwrap_or(streams.end_of(node));
                 let stopped = microphone.open_gap.take().unwrap_or(stream_end);
                 if stopped.saturating_add(TOLERANCE_NS) < end {
-                    let detail = format!(
-                        "{} ({}) has samples to log time {stopped}, {:.3} s before the session's \
-                         last event: silence stands in (the participant is not speaking there)",
-                        microphone.name,
-                        microphone.source,
-                        seconds(end - stopped)
-                    );
-                    let topic = matches!(self.input, Input::Topics).then_some(microphone.source.as_str());
+                    let short = seconds(end - stopped);
+                    let (topic, detail) = match self.input {
+                        Input::Topics => (
+                            Some(microphone.source.as_str()),
+                            format!(
+                                "{} has no samples from log time {stopped} on, {short:.3} s \
+                                 before the session's last event: silence stands in (not \
+                                 speaking there)",
+                                microphone.name
+                            ),
+                        ),
+                        _ => (
+                            None,
+                            format!(
+                                "{} (of {}) ends at log time {stopped}, {short:.3} s before the \
+                                 session's last event: the file is shorter than the session, and \
+                                 silence stands in (not speaking there)",
+                                microphone.source, microphone.name
+                            ),
+                        ),
+                    };
                     self.report
                         .emit(DiagnosticKind::AudioGap, topic, Some(stopped), detail);
                 }
