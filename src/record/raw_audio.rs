@@ -21,7 +21,7 @@ use super::decode::mapped::{Pcm, RawAudio, StreamInfo};
 use super::diagnostics::Reporter;
 use super::order::Sink;
 use super::topic_map::{AudioInput, AudioMap};
-use super::{Diagnostics, DiagnosticKind};
+use super::{DiagnosticKind, Diagnostics};
 use crate::audio::pcm::{decode_channel, SampleFormat, WavStream};
 use crate::audio::stream::{Alignment, Frame, Streams, TOLERANCE_NS};
 use crate::audio::{MAX_SAMPLE_RATE, MIN_SAMPLE_RATE};
@@ -61,7 +61,10 @@ struct Microphone {
 enum Input {
     Topics,
     /// The files are opened at the first event (their origin is its log time plus the offset).
-    Files { offset_ns: i64, opened: bool },
+    Files {
+        offset_ns: i64,
+        opened: bool,
+    },
     /// A WAV file could not be used (reported as fatal): events pass on without audio frames.
     Unusable,
 }
@@ -76,7 +79,9 @@ pub(super) struct RawAudioStage {
     frames: VecDeque<Frame>,
     /// The latest log time passed on.
     released: Option<LogTime>,
-    /// The latest event (of the recording, not a frame) passed on: the session's end so far.
+    /// The first and the latest event of the recording (not a frame) that came: the session's
+    /// start, and its end so far.
+    first_event: Option<LogTime>,
     last_event: Option<LogTime>,
     report: Reporter,
 }
@@ -119,6 +124,7 @@ impl RawAudioStage {
             waiting: VecDeque::new(),
             frames: VecDeque::new(),
             released: None,
+            first_event: None,
             last_event: None,
             report: Reporter::new(file),
         }
@@ -131,6 +137,7 @@ impl RawAudioStage {
 
     /// An event from the reorder buffer.
     pub(super) fn event(&mut self, event: Event, sink: &mut impl Sink) {
+        self.first_event.get_or_insert(event.log_time);
         self.last_event = Some(event.log_time);
         if let Input::Files { opened: false, .. } = self.input {
             self.open_files(event.log_time);
@@ -179,8 +186,12 @@ impl RawAudioStage {
                         "the info message's sample format {name:?} is not one of U8, S16LE, \
                          S32LE, F32LE; the stream's messages are skipped until one is"
                     );
-                    self.report
-                        .emit(DiagnosticKind::AudioFormat, Some(topic), Some(log_time), detail);
+                    self.report.emit(
+                        DiagnosticKind::AudioFormat,
+                        Some(topic),
+                        Some(log_time),
+                        detail,
+                    );
                     self.set_info(info.node, None);
                     return;
                 }
@@ -190,8 +201,12 @@ impl RawAudioStage {
         if let Some(problem) = problem {
             let detail =
                 format!("{problem}; the stream's messages are skipped until an info message fits");
-            self.report
-                .emit(DiagnosticKind::AudioFormat, Some(topic), Some(log_time), detail);
+            self.report.emit(
+                DiagnosticKind::AudioFormat,
+                Some(topic),
+                Some(log_time),
+                detail,
+            );
             self.set_info(info.node, None);
             return;
         }
@@ -257,9 +272,11 @@ impl RawAudioStage {
         let mut samples = Vec::new();
         let decoded = match &raw.pcm {
             Pcm::Bytes(bytes) => match format.sample_format {
-                None => Err("byte samples and no sample format (the map's `format` or an info \
+                None => Err(
+                    "byte samples and no sample format (the map's `format` or an info \
                              message's)"
-                    .to_string()),
+                        .to_string(),
+                ),
                 Some(sample_format) => {
                     decode_channel(bytes, sample_format, channels, channel, &mut samples)
                         .map_err(|error| error.to_string())
@@ -277,9 +294,8 @@ impl RawAudioStage {
                     )
                 })
             }
-            Pcm::Floats(values) => whole_frames(values.len(), channels).map(|()| {
-                samples.extend(values.iter().skip(channel).step_by(channels).copied())
-            }),
+            Pcm::Floats(values) => whole_frames(values.len(), channels)
+                .map(|()| samples.extend(values.iter().skip(channel).step_by(channels).copied())),
         };
         if let Err(problem) = decoded {
             skip(&mut self.report, problem);
@@ -340,8 +356,12 @@ impl RawAudioStage {
             (Alignment::InStep, None) => None,
         };
         if let Some(detail) = detail {
-            self.report
-                .emit(DiagnosticKind::AudioGap, Some(topic), Some(log_time), detail);
+            self.report.emit(
+                DiagnosticKind::AudioGap,
+                Some(topic),
+                Some(log_time),
+                detail,
+            );
         }
         self.drain(None, sink);
     }
@@ -408,8 +428,12 @@ impl RawAudioStage {
                  file, line {})",
                 self.map.line
             );
-            self.report
-                .emit(DiagnosticKind::AudioUnreadable, None, Some(first_event), detail);
+            self.report.emit(
+                DiagnosticKind::AudioUnreadable,
+                None,
+                Some(first_event),
+                detail,
+            );
             self.input = Input::Unusable;
             return;
         }
@@ -512,8 +536,16 @@ impl RawAudioStage {
             streams.drain(|frame| frames.push_back(frame));
         }
         let audio_reached = match (&self.streams, &self.input) {
-            (_, Input::Unusable) | (None, _) => LogTime::MAX,
-            (Some(streams), _) => streams.next_hop_time(),
+            (Some(streams), Input::Topics | Input::Files { .. }) => streams.next_hop_time(),
+            // Before the first message of any microphone, the events wait for it, as long as
+            // a microphone may lag.
+            (None, Input::Topics) => match (self.first_event, self.last_event) {
+                (Some(first), Some(last)) if last >= first.saturating_add(MAX_LAG_NS) => {
+                    LogTime::MAX
+                }
+                _ => 0,
+            },
+            _ => LogTime::MAX,
         };
         loop {
             let frame = self.frames.front().map(|frame| frame.log_time);
@@ -555,11 +587,13 @@ impl RawAudioStage {
         }
         let end = self.last_event.unwrap_or(0);
         if let (Input::Topics, None) = (&self.input, &self.streams) {
-            let detail = "no usable raw audio message in the session: it has no audio frames"
-                .to_string();
-            self.report.emit(DiagnosticKind::AudioGap, None, None, detail);
+            let detail =
+                "no usable raw audio message in the session: it has no audio frames".to_string();
+            self.report
+                .emit(DiagnosticKind::AudioGap, None, None, detail);
         }
-        if let (Some(streams), false) = (self.streams.as_mut(), matches!(self.input, Input::Unusable))
+        if let (Some(streams), false) =
+            (self.streams.as_mut(), matches!(self.input, Input::Unusable))
         {
             for (node, microphone) in self.microphones.iter_mut().enumerate() {
                 let stream_end = microphone.ended.unwrap_or(streams.end_of(node));
@@ -593,7 +627,8 @@ impl RawAudioStage {
             }
             streams.finish();
             for (node, microphone) in self.microphones.iter().enumerate() {
-                let topic = matches!(self.input, Input::Topics).then_some(microphone.source.as_str());
+                let topic =
+                    matches!(self.input, Input::Topics).then_some(microphone.source.as_str());
                 let counts = streams.hop_counts()[node];
                 if counts.silent > 0 {
                     let detail = format!(

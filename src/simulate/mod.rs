@@ -413,10 +413,8 @@ fn write_with_raw_audio<W: Write + std::io::Seek>(
             channels.push(data);
         }
     }
-    let mut synthesizer = raw_audio::Synthesizer::new(
-        n,
-        Rng::stream(simulation.seed, streams::RAW_AUDIO),
-    );
+    let mut synthesizer =
+        raw_audio::Synthesizer::new(n, Rng::stream(simulation.seed, streams::RAW_AUDIO));
     let mut blocks: Vec<Vec<i16>> = vec![Vec::new(); n];
     let mut frames = 0u64;
     let mut events = simulation.events();
@@ -477,10 +475,8 @@ fn write_wav_files(simulation: &Simulation, out_dir: &Path, stem: &str) -> Resul
                     .with_context(|| format!("creating {}", path.display()))?,
             );
         }
-        let mut synthesizer = raw_audio::Synthesizer::new(
-            n,
-            Rng::stream(simulation.seed, streams::RAW_AUDIO),
-        );
+        let mut synthesizer =
+            raw_audio::Synthesizer::new(n, Rng::stream(simulation.seed, streams::RAW_AUDIO));
         let mut blocks: Vec<Vec<i16>> = vec![Vec::new(); n];
         let mut events = simulation.events();
         while let Some(event) = events.next() {

@@ -174,6 +174,9 @@ mod tests {
         assert_eq!(rosenberg(0.8), 0.0);
         // Mean: 0.4/2 over the opening, 0.32/π over the closing.
         let (mean, _) = pulse_moments();
-        assert!((mean - (0.2 + 0.32 / std::f64::consts::PI)).abs() < 1e-4, "{mean}");
+        assert!(
+            (mean - (0.2 + 0.32 / std::f64::consts::PI)).abs() < 1e-4,
+            "{mean}"
+        );
     }
 }

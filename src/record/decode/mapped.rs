@@ -143,9 +143,10 @@ fn bind_at(
     }
     if leaf == Leaf::Samples {
         return match (field_type, multiplicity) {
-            (FieldType::Primitive(primitive), Multiplicity::Fixed(_) | Multiplicity::Sequence { .. })
-                if primitive.is_number() && primitive != Primitive::Bool =>
-            {
+            (
+                FieldType::Primitive(primitive),
+                Multiplicity::Fixed(_) | Multiplicity::Sequence { .. },
+            ) if primitive.is_number() && primitive != Primitive::Bool => {
                 Ok(Bound::Samples(BoundPath { steps }, primitive))
             }
             _ => Err(format!(
@@ -575,7 +576,15 @@ impl MappedChannel {
         let mut dropped = Vec::new();
         let mut raw = (Vec::new(), Vec::new());
         let events = self
-            .events(&value, &matched, session, map, state, &mut dropped, &mut raw)
+            .events(
+                &value,
+                &matched,
+                session,
+                map,
+                state,
+                &mut dropped,
+                &mut raw,
+            )
             .map_err(diagnostic)?;
         for &(index, node) in &matched {
             self.streams[index][node.unwrap_or(0)].accept(log_time, reading);
