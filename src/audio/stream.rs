@@ -289,7 +289,7 @@ mod tests {
         streams.push(1, 0, &tone(8_000, 0.3));
         let out = frames(&mut streams);
         // Half a second of microphone 1: the hops whose windows (49 ms at 60 Hz) end by then.
-        assert!(!out.is_empty() && out.len() % 2 == 0);
+        assert!(!out.is_empty() && out.len().is_multiple_of(2));
         assert!(out.last().unwrap().log_time < 500_000_000);
         assert!(streams.next_hop_time() > 450_000_000);
         // Microphone 1 silent to 1 s: every hop to there is out.
