@@ -7,7 +7,8 @@
 //! - A recording written by an independent writer (Foxglove's `mcap-ros2-support`, in
 //!   tests/python/raw_audio_ros.py), in both AudioData layouts, gives the speech shares its
 //!   signal was built with; its faults are counted diagnostics naming topic and log time.
-//! - WAV files missing, shorter than the session or at another rate are reported.
+//! - WAV files missing, shorter than the session or at another rate are reported; FLAC files
+//!   (written by libsndfile) give the tables of the WAV files they were made from.
 
 mod common;
 
@@ -117,6 +118,47 @@ fn a_session_from_its_raw_audio_gives_the_speech_shares_of_its_features() {
             std::fs::read(dir.path().join("from-topics").join(table)).unwrap(),
             "{table}"
         );
+    }
+    // FLAC files (written by libsndfile, through Python's soundfile) are read as the WAV files
+    // they were made from: the same samples, the same tables.
+    if python_with(&["soundfile"]) {
+        let flac_map = dir.path().join("wav/raw-audio-flac.toml");
+        std::fs::write(
+            &flac_map,
+            "[audio]\nfile = \"{session}.{participant}.flac\"\n",
+        )
+        .unwrap();
+        for participant in ["p0", "p1", "p2"] {
+            let wav = dir.path().join(format!("wav/sim-s5-g3.{participant}.wav"));
+            let written = std::process::Command::new("python3")
+                .args([
+                    "-c",
+                    "import sys, soundfile; data, rate = soundfile.read(sys.argv[1], dtype='int16'); \
+                     soundfile.write(sys.argv[2], data, rate, subtype='PCM_16', format='FLAC')",
+                ])
+                .arg(&wav)
+                .arg(wav.with_extension("flac"))
+                .output()
+                .expect("python3 runs");
+            assert!(
+                written.status.success(),
+                "{}",
+                String::from_utf8_lossy(&written.stderr)
+            );
+        }
+        let output = convert(
+            &[&wav],
+            &dir.path().join("from-flac"),
+            &["--map", flac_map.to_str().unwrap()],
+        );
+        assert_eq!(exit_code(&output), 0, "{}", stderr(&output));
+        for table in ["graphs.parquet", "nodes.parquet", "edges.parquet"] {
+            assert_eq!(
+                std::fs::read(dir.path().join("from-wav").join(table)).unwrap(),
+                std::fs::read(dir.path().join("from-flac").join(table)).unwrap(),
+                "{table}"
+            );
+        }
     }
     // The extraction's configuration is in the manifest only when raw audio was used, and it
     // changes the configuration's hash.

@@ -1,8 +1,9 @@
 //! Sample formats: the bytes of a microphone stream (a ROS `AudioData` message, a WAV file) as
 //! float samples with full scale at ±1.0, one channel at a time.
 //!
-//! WAV files are read with `hound`, which handles the RIFF container and its variants; the raw
-//! formats of audio messages are few and fixed, so they are converted here.
+//! WAV files are read with `hound`, which handles the RIFF container and its variants, and FLAC
+//! files with `claxon` ([`AudioFile`] opens either by the file's extension); the raw formats of
+//! audio messages are few and fixed, so they are converted here.
 
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -205,6 +206,125 @@ impl WavStream {
             }
         }
         Ok(out.len() - before)
+    }
+}
+
+/// A FLAC file read one channel at a time, a FLAC block at a time (memory is one block).
+pub struct FlacStream {
+    reader: claxon::FlacReader<std::fs::File>,
+    info: claxon::metadata::StreamInfo,
+    channel: usize,
+    /// Samples of the channel decoded but not yet read.
+    pending: std::collections::VecDeque<f32>,
+    buffer: Vec<i32>,
+    ended: bool,
+    clipped: u64,
+}
+
+impl FlacStream {
+    pub fn open(path: &Path, channel: usize) -> Result<FlacStream, String> {
+        let reader = claxon::FlacReader::open(path).map_err(|error| format!("{error}"))?;
+        let info = reader.streaminfo();
+        if channel >= info.channels as usize {
+            return Err(format!(
+                "channel {channel} asked of a file of {} channel(s)",
+                info.channels
+            ));
+        }
+        Ok(FlacStream {
+            reader,
+            info,
+            channel,
+            pending: std::collections::VecDeque::new(),
+            buffer: Vec::new(),
+            ended: false,
+            clipped: 0,
+        })
+    }
+
+    pub fn info(&self) -> WavInfo {
+        WavInfo {
+            sample_rate: self.info.sample_rate,
+            channels: self.info.channels as u16,
+            frames: self.info.samples.unwrap_or(0),
+            bits_per_sample: self.info.bits_per_sample as u16,
+            float: false,
+        }
+    }
+
+    /// [`WavStream::read`], for FLAC.
+    pub fn read(&mut self, frames: usize, out: &mut Vec<f32>) -> Result<usize, String> {
+        let bits = self.info.bits_per_sample.clamp(1, 32);
+        let full_scale = (1u64 << (bits - 1)) as f64;
+        let (lowest, highest) = (-(1i64 << (bits - 1)), (1i64 << (bits - 1)) - 1);
+        while self.pending.len() < frames && !self.ended {
+            let buffer = std::mem::take(&mut self.buffer);
+            match self.reader.blocks().read_next_or_eof(buffer) {
+                Ok(Some(block)) => {
+                    for &code in block.channel(self.channel as u32) {
+                        if i64::from(code) == lowest || i64::from(code) == highest {
+                            self.clipped += 1;
+                        }
+                        self.pending
+                            .push_back((f64::from(code) / full_scale) as f32);
+                    }
+                    self.buffer = block.into_buffer();
+                }
+                Ok(None) => self.ended = true,
+                Err(error) => {
+                    self.ended = true;
+                    let take = self.pending.len();
+                    out.extend(self.pending.drain(..take));
+                    return Err(format!("{error}"));
+                }
+            }
+        }
+        let take = frames.min(self.pending.len());
+        out.extend(self.pending.drain(..take));
+        Ok(take)
+    }
+
+    pub fn clipped(&self) -> u64 {
+        self.clipped
+    }
+}
+
+/// A WAV or a FLAC file (by its extension, `.flac` for FLAC), read one channel at a time.
+pub enum AudioFile {
+    Wav(WavStream),
+    Flac(FlacStream),
+}
+
+impl AudioFile {
+    pub fn open(path: &Path, channel: usize) -> Result<AudioFile, String> {
+        let flac = path
+            .extension()
+            .is_some_and(|extension| extension.eq_ignore_ascii_case("flac"));
+        Ok(match flac {
+            true => AudioFile::Flac(FlacStream::open(path, channel)?),
+            false => AudioFile::Wav(WavStream::open(path, channel)?),
+        })
+    }
+
+    pub fn info(&self) -> WavInfo {
+        match self {
+            AudioFile::Wav(stream) => stream.info(),
+            AudioFile::Flac(stream) => stream.info(),
+        }
+    }
+
+    pub fn read(&mut self, frames: usize, out: &mut Vec<f32>) -> Result<usize, String> {
+        match self {
+            AudioFile::Wav(stream) => stream.read(frames, out),
+            AudioFile::Flac(stream) => stream.read(frames, out),
+        }
+    }
+
+    pub fn clipped(&self) -> u64 {
+        match self {
+            AudioFile::Wav(stream) => stream.clipped(),
+            AudioFile::Flac(stream) => stream.clipped(),
+        }
     }
 }
 

@@ -1,4 +1,4 @@
-//! `tgm audio`: the audio features `tgm` computes from close-talk microphones (one WAV file per
+//! `tgm audio`: the audio features `tgm` computes from close-talk microphones (one WAV or FLAC file per
 //! microphone, on one clock), hop by hop, so a researcher can check them against another tool
 //! before converting raw-audio sessions.
 //!
@@ -6,14 +6,14 @@
 //! that ends before the others or before its own header says is a loss (exit 3), since hops stop
 //! where the first file ends; clipped samples, digital silence and channels left unread are
 //! notices. What makes the files unusable together (a sample rate that differs, or that cannot
-//! carry the F0 range, a file that is not a WAV file) is an error naming the file.
+//! carry the F0 range, a file that is not a WAV or FLAC file) is an error naming the file.
 
 use super::{arguments, shown, Versioned};
 use anyhow::{bail, Result};
 use serde::Serialize;
 use std::io::Write;
 use std::path::PathBuf;
-use tgm::audio::pcm::{WavInfo, WavStream};
+use tgm::audio::pcm::{AudioFile, WavInfo};
 use tgm::audio::{ExtractionConfig, Extractor, Hop};
 use tgm::status::Outcome;
 
@@ -36,7 +36,8 @@ pub const AFTER_HELP: &str = concat!(
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// WAV files, one microphone each (channel 0), all at the same sample rate and starting at
+    /// WAV files (FLAC for a `.flac` name), one microphone each (channel 0), all at the same
+    /// sample rate and starting at
     /// the same instant.
     #[arg(required = true)]
     files: Vec<PathBuf>,
@@ -136,7 +137,7 @@ pub fn run(args: Args) -> Result<Outcome> {
     let mut streams = Vec::with_capacity(args.files.len());
     let mut infos: Vec<WavInfo> = Vec::with_capacity(args.files.len());
     for file in &args.files {
-        let stream = WavStream::open(file, 0)
+        let stream = AudioFile::open(file, 0)
             .map_err(|error| anyhow::anyhow!("{}: {error}", shown(file)))?;
         let info = stream.info();
         if let Err(problem) = config.validate_for(info.sample_rate) {

@@ -22,7 +22,7 @@ use super::diagnostics::Reporter;
 use super::order::Sink;
 use super::topic_map::{AudioInput, AudioMap};
 use super::{DiagnosticKind, Diagnostics};
-use crate::audio::pcm::{decode_channel, SampleFormat, WavStream};
+use crate::audio::pcm::{decode_channel, AudioFile, SampleFormat};
 use crate::audio::stream::{Alignment, Frame, Streams, TOLERANCE_NS};
 use crate::audio::{MAX_SAMPLE_RATE, MIN_SAMPLE_RATE};
 use crate::model::{Event, EventKind, LogTime, SessionInfo};
@@ -52,8 +52,8 @@ struct Microphone {
     info: Option<Format>,
     /// A gap declared while the stream was missing: its start, until samples come again.
     open_gap: Option<LogTime>,
-    /// A WAV file, while it has samples left.
-    file: Option<WavStream>,
+    /// A WAV or FLAC file, while it has samples left.
+    file: Option<AudioFile>,
     /// Where a WAV file ended.
     ended: Option<LogTime>,
 }
@@ -395,7 +395,7 @@ impl RawAudioStage {
         let mut problem = None;
         for microphone in &mut self.microphones {
             let path = Path::new(&microphone.source);
-            let stream = match WavStream::open(path, channel) {
+            let stream = match AudioFile::open(path, channel) {
                 Ok(stream) => stream,
                 Err(error) => {
                     problem = Some(format!("{}: {error}", microphone.source));
