@@ -18,7 +18,9 @@ What it does (issue 7):
    of the bare scan and of convert in paired rounds, and instruction counts;
 6. raw audio (issue 16): `tgm audio` on three simulated close-talk microphones at 16 kHz
    (`bench/bench.py` writes them with the standard library, cached like the corpora), CPU time
-   as a multiple of real time per microphone, and peak memory for two session lengths;
+   as a multiple of real time per microphone, and peak memory for two session lengths; and
+   `tgm convert` of a triad simulated with `--raw-audio wav`, through its map, at the same two
+   lengths (the whole pipeline from raw audio: CPU time per microphone, peak memory);
 7. writes the tables, the machine, date and commit and a pass/miss column per target into
    BENCHMARKS.md between the `bench:begin`/`bench:end` markers (the prose around them is kept),
    and every raw timing into `target/bench/results.json`.
@@ -121,6 +123,7 @@ PROFILES = {
 MAIN_SEED = 1
 LENGTH_SEED = 1001
 SIZE_SEED = 2001
+RAW_AUDIO_SEED = 3001
 PYTHON_WRITER = ROOT / "bench" / "python_writer.py"
 # Writers and layouts of the same content, in the order the report lists them.
 WRITERS = {
@@ -671,6 +674,61 @@ def measure_audio(profile):
     return rows
 
 
+def raw_audio_corpus(minutes, fingerprint):
+    """A triad of `minutes` simulated with `--raw-audio wav` (its MCAP, three WAV files and the
+    map), cached under target/bench-corpus/ like the other corpora."""
+    arguments = ["--groups", "3", "--minutes", str(minutes), "--seed", str(RAW_AUDIO_SEED),
+                 "--raw-audio", "wav"]
+    key = hashlib.sha256(json.dumps([arguments, fingerprint]).encode()).hexdigest()[:16]
+    folder = CORPUS_ROOT / f"raw-audio-m{minutes}-{key}"
+    if not (folder / "simulate.json").exists():
+        print(f"simulating raw audio: tgm simulate {' '.join(arguments)}", flush=True)
+        staging = folder.with_name(folder.name + ".partial")
+        shutil.rmtree(staging, ignore_errors=True)
+        staging.mkdir(parents=True)
+        result = checked(run_timed([str(TGM), "-q", "simulate", "--out", str(staging),
+                                    *arguments, "--json"]), "tgm simulate --raw-audio wav")
+        (staging / "simulate.json").write_text(result["stdout"])
+        shutil.rmtree(folder, ignore_errors=True)
+        staging.rename(folder)
+        for stale in CORPUS_ROOT.glob(f"raw-audio-m{minutes}-*"):
+            if stale != folder and stale.is_dir():
+                shutil.rmtree(stale, ignore_errors=True)
+    files = sorted(folder.glob("*.mcap"))
+    if len(files) != 1:
+        raise BenchError(f"{folder}: {len(files)} .mcap files, expected 1")
+    return {"mcap": files[0], "map": folder / "raw-audio-wav.toml", "seconds": minutes * 60}
+
+
+def measure_raw_convert(profile, fingerprint, scratch):
+    """`tgm convert --jobs 1` of a triad from its raw audio (WAV files through the map), on each
+    of the audio lengths: CPU time of `runs` runs after a warm-up, as a multiple of real time
+    per microphone; then max RSS."""
+    rows = []
+    for minutes in profile["audio_minutes"]:
+        session = raw_audio_corpus(minutes, fingerprint)
+        out = scratch / f"raw-convert-{minutes}"
+        command = [str(TGM), "-q", "convert", str(session["mcap"]), "--out", str(out), "--force",
+                   "--jobs", "1", "--map", str(session["map"])]
+        print(f"tgm convert from raw audio: {minutes}-min triad, warm-up + {profile['runs']} "
+              "runs", flush=True)
+        checked(run_timed(command), "tgm convert from raw audio")
+        runs = [checked(run_timed(command), "tgm convert from raw audio")
+                for _ in range(profile["runs"])]
+        audio = session["seconds"] * 3
+        rows.append({
+            "minutes": minutes,
+            "microphones": 3,
+            "seconds": session["seconds"],
+            "wall_s": summary([run["wall_s"] for run in runs]),
+            "cpu_s": summary([run["cpu_s"] for run in runs]),
+            "real_time_per_microphone": summary([audio / run["cpu_s"] for run in runs]),
+            "max_rss_kib": summary([max_rss_kib(command)
+                                    for _ in range(profile["memory_runs"])]),
+        })
+    return rows
+
+
 def linear_fit(xs, ys):
     """Least squares y = a + b x; returns a, b and R^2."""
     mean_x, mean_y = statistics.fmean(xs), statistics.fmean(ys)
@@ -1070,6 +1128,39 @@ def render_audio(results):
         f"{mb(long['max_rss_kib']['median']):.1f} / {mb(short['max_rss_kib']['median']):.1f} MB "
         f"= {growth:.2f}× | {verdict(growth <= MAX_MEMORY_GROWTH)} |",
     ]
+    return lines + render_raw_convert(results)
+
+
+def render_raw_convert(results):
+    """`tgm convert` from raw audio, or nothing for results measured before it."""
+    rows = results.get("raw_convert")
+    if not rows:
+        return []
+    lines = [
+        "",
+        "### Converting from raw audio (`tgm convert --jobs 1`, a triad simulated with "
+        "`--raw-audio wav`)",
+        "",
+        "The whole pipeline from three 16 kHz WAV files through the map `tgm simulate` writes "
+        "beside them: extraction, the merge with the recording's events, frames, features, "
+        "labels and the dataset. Real time per microphone = seconds of audio × 3 / CPU seconds.",
+        "",
+        "| session | wall time | CPU time | × real time per microphone | max RSS |",
+        "|---|---|---|---|---|",
+    ]
+    for row in rows:
+        speed = row["real_time_per_microphone"]
+        lines.append(
+            f"| {row['minutes']} min × {row['microphones']} | {seconds(row['wall_s'])} | "
+            f"{seconds(row['cpu_s'])} | {speed['median']:.0f}× ({speed['min']:.0f}–"
+            f"{speed['max']:.0f}) | {mb(row['max_rss_kib']['median']):.1f} MB |")
+    short, long = rows[0], rows[-1]
+    growth = long["max_rss_kib"]["median"] / short["max_rss_kib"]["median"]
+    lines += [
+        "",
+        f"Peak memory {mb(long['max_rss_kib']['median']):.1f} MB at {long['minutes']} min against "
+        f"{mb(short['max_rss_kib']['median']):.1f} MB at {short['minutes']} min ({growth:.2f}×).",
+    ]
     return lines
 
 
@@ -1196,6 +1287,8 @@ def main():
                                                          by_length[long]["files"], converter)
             results["instruction_lengths"] = [short, long]
             results["audio"] = measure_audio(profile)
+            results["raw_convert"] = measure_raw_convert(profile, fingerprint,
+                                                         pathlib.Path(scratch))
         results["load_before"] = load_before
         results["load_after"] = " ".join(pathlib.Path("/proc/loadavg").read_text().split()[:3])
         results["machine"] = machine()
@@ -1384,6 +1477,10 @@ def measure_audio_only(profile, args):
         results = {"profile": profile,
                    "load_before": " ".join(pathlib.Path("/proc/loadavg").read_text().split()[:3])}
         results["audio"] = measure_audio(profile)
+        version, source_hash = simulator_fingerprint()
+        with tempfile.TemporaryDirectory(prefix="tgm-bench-") as scratch:
+            results["raw_convert"] = measure_raw_convert(profile, [version, source_hash],
+                                                         pathlib.Path(scratch))
         results["load_after"] = " ".join(pathlib.Path("/proc/loadavg").read_text().split()[:3])
         results["machine"] = machine()
     except (BenchError, subprocess.CalledProcessError) as error:
