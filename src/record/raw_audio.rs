@@ -693,3 +693,111 @@ impl<S: Sink> Sink for WithAudio<'_, S> {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::DecisionReason;
+    use crate::record::topic_map::TopicMap;
+
+    const MS: u64 = 1_000_000;
+
+    fn stage() -> RawAudioStage {
+        let map = TopicMap::parse(
+            "t.toml",
+            "[session]\nparticipants = [\"a\", \"b\"]\n[audio]\ntopic = \"/m/{participant}\"\n\
+             sample_rate = 16000\nformat = \"S16LE\"\n",
+        )
+        .unwrap();
+        let session = SessionInfo {
+            session_id: "s".into(),
+            ..map.session.clone()
+        };
+        RawAudioStage::new("rec.mcap", map.audio.as_ref().unwrap(), &session, |id| {
+            format!("/m/{id}")
+        })
+    }
+
+    /// 100 ms of a microphone, ending at `end`.
+    fn block(node: usize, end: LogTime) -> RawAudio {
+        let samples = (0..1600).map(|i| 0.1 * (i as f32 * 0.05).sin()).collect();
+        RawAudio {
+            node,
+            time: Some(end),
+            pcm: Pcm::Floats(samples),
+        }
+    }
+
+    fn decision(at: LogTime) -> Event {
+        Event {
+            log_time: at,
+            kind: EventKind::DecisionPoint {
+                reason: DecisionReason::RobotTurn,
+            },
+        }
+    }
+
+    fn is_frame(event: &Event) -> bool {
+        matches!(event.kind, EventKind::Audio(_))
+    }
+
+    #[test]
+    fn frames_and_events_go_on_in_log_time_order_whatever_comes_first() {
+        let mut stage = stage();
+        let mut out = Vec::new();
+        let mut sink = |event: Event| out.push(event);
+        // An event before any audio waits for it.
+        stage.event(decision(5 * MS), &mut sink);
+        // Microphone 0 runs 200 ms ahead of microphone 1; events come in between.
+        for k in 1..=10u64 {
+            stage.samples(block(0, k * 100 * MS), "/m/a", k * 100 * MS, &mut sink);
+            if k > 2 {
+                stage.samples(
+                    block(1, (k - 2) * 100 * MS),
+                    "/m/b",
+                    k * 100 * MS,
+                    &mut sink,
+                );
+            }
+            stage.event(decision(k * 100 * MS - 50 * MS), &mut sink);
+        }
+        for k in 9..=10u64 {
+            stage.samples(block(1, k * 100 * MS), "/m/b", k * 100 * MS, &mut sink);
+        }
+        stage.finish(&mut sink);
+        let times: Vec<LogTime> = out.iter().map(|e| e.log_time).collect();
+        assert!(times.windows(2).all(|w| w[0] <= w[1]), "{times:?}");
+        // One second of audio from log time 0: 100 hops of two microphones; 11 events.
+        assert_eq!(out.iter().filter(|e| is_frame(e)).count(), 200);
+        assert_eq!(out.iter().filter(|e| !is_frame(e)).count(), 11);
+        assert_eq!(stage.into_diagnostics().summaries().count(), 0);
+    }
+
+    #[test]
+    fn a_microphone_that_stops_holds_the_events_back_no_longer_than_the_lag() {
+        let mut stage = stage();
+        let mut out: Vec<Event> = Vec::new();
+        for k in 1..=30u64 {
+            let mut sink = |event: Event| out.push(event);
+            stage.samples(block(0, k * 100 * MS), "/m/a", k * 100 * MS, &mut sink);
+            if k <= 2 {
+                stage.samples(block(1, k * 100 * MS), "/m/b", k * 100 * MS, &mut sink);
+            }
+            stage.event(decision(k * 100 * MS), &mut sink);
+        }
+        // By the event at 3 s, every event up to about 2 s has gone on.
+        let latest = out
+            .iter()
+            .filter(|e| !is_frame(e))
+            .map(|e| e.log_time)
+            .max()
+            .unwrap();
+        assert!(latest >= 1_900 * MS, "{latest}");
+        stage.finish(&mut |event: Event| out.push(event));
+        let times: Vec<LogTime> = out.iter().map(|e| e.log_time).collect();
+        assert!(times.windows(2).all(|w| w[0] <= w[1]));
+        let diagnostics = stage.into_diagnostics();
+        assert_eq!(diagnostics.count(DiagnosticKind::AudioGap), 1);
+        assert_eq!(diagnostics.count(DiagnosticKind::AudioSilent), 1);
+    }
+}

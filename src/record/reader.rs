@@ -23,6 +23,10 @@
 //! | `informational_field` | nothing: the message is used (the field is one the pipeline does not use) |
 //! | `suspicious_schema`, `wrong_encoding` | once per channel; its messages are skipped |
 //! | `no_tgm_messages` | reported at the end of a replay |
+//! | `audio_format` | a topic map's raw audio message is skipped (samples not as its format says) |
+//! | `audio_gap` | silence stands in for a raw audio stream's missing stretch (overlapping samples are dropped) |
+//! | `audio_unreadable` | a map's WAV or FLAC file cannot be used: the session has no audio frames |
+//! | `audio_clipped`, `audio_silent` | nothing: raw audio at full scale, or hops of digital silence |
 //!
 //! Chunks are read in *reading order*: file order, unless the summary's chunk index shows chunks
 //! written out of log-time order (some chunk starts before one earlier in the file). Then the
