@@ -302,12 +302,11 @@ impl RawAudioStage {
             return;
         }
         if self.streams.is_none() {
-            let mut extraction = self.map.extraction.clone();
+            let extraction = self.map.extraction.clone();
             if let Err(problem) = extraction.validate_for(rate) {
                 skip(&mut self.report, problem);
                 return;
             }
-            extraction.algorithm = crate::audio::ALGORITHM.into();
             self.streams = Some(Streams::new(self.microphones.len(), rate, extraction));
         }
         let streams = self.streams.as_mut().expect("made above");

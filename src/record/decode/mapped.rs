@@ -46,6 +46,18 @@ pub enum Leaf {
     Samples,
 }
 
+/// The element types a samples field may have: bytes in the stream's format (`uint8`), or signed
+/// integers (full scale by their width) and floats (full scale ±1.0). Unsigned wider integers
+/// have no common convention for their zero, so they are refused.
+const SAMPLE_TYPES: [Primitive; 6] = [
+    Primitive::UInt8,
+    Primitive::Int8,
+    Primitive::Int16,
+    Primitive::Int32,
+    Primitive::Float32,
+    Primitive::Float64,
+];
+
 /// A field path bound to a schema: the field index at each step, and an element index where the
 /// path says `[N]`.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -146,11 +158,12 @@ fn bind_at(
             (
                 FieldType::Primitive(primitive),
                 Multiplicity::Fixed(_) | Multiplicity::Sequence { .. },
-            ) if primitive.is_number() && primitive != Primitive::Bool => {
+            ) if SAMPLE_TYPES.contains(&primitive) => {
                 Ok(Bound::Samples(BoundPath { steps }, primitive))
             }
             _ => Err(format!(
-                "{path} is not a sequence of samples (uint8[] data, int16[], float32[])"
+                "{path} is not a sequence of samples (uint8[] data in the stream's format, or \
+                 int8[], int16[], int32[], float32[], float64[])"
             )),
         };
     }
@@ -658,7 +671,6 @@ impl MappedChannel {
                             for element in elements {
                                 values.push(match element {
                                     Value::Int(v) => *v,
-                                    Value::UInt(v) => i64::try_from(*v).unwrap_or(i64::MAX),
                                     _ => return Err(bad("a sample is not an integer")),
                                 });
                             }
