@@ -385,6 +385,10 @@ fn faults_in_audio_data_are_counted_with_topic_and_log_time() {
     let (code, report) = inspected(dir.path(), &clean);
     assert_eq!(code, 0, "{report}");
     assert_eq!(report["diagnostics"], serde_json::json!([]));
+    // Every message is used (the frames computed from them are not counted as messages): 2 info
+    // messages, 2 × 32 AudioData, 2 decisions.
+    assert_eq!(report["messages_read"], 68);
+    assert_eq!(report["messages_used"], 68);
 }
 
 /// Rewrites `path` as `seconds` of its samples at `rate` Hz.

@@ -77,13 +77,18 @@ use std::sync::Arc;
 struct Counted<S> {
     sink: S,
     used: u64,
+    /// The audio frames are computed from raw audio (a map's `[audio]`): they are no messages,
+    /// so they are not counted as used ones (the raw audio's messages are).
+    computed_audio: bool,
     first_event_time: Option<LogTime>,
     last_event_time: Option<LogTime>,
 }
 
 impl<S: Sink> Sink for Counted<S> {
     fn event(&mut self, event: Event) {
-        self.used += 1;
+        if !(self.computed_audio && matches!(event.kind, crate::model::EventKind::Audio(_))) {
+            self.used += 1;
+        }
         self.first_event_time.get_or_insert(event.log_time);
         self.last_event_time = Some(event.log_time);
         self.sink.event(event);
@@ -284,6 +289,7 @@ impl Recording {
         let mut counted = Counted {
             sink: on_event,
             used: 0,
+            computed_audio: (self.map.as_ref()).is_some_and(|map| map.audio.is_some()),
             first_event_time: None,
             last_event_time: None,
         };
@@ -330,9 +336,17 @@ impl Recording {
         let (channels, messages_read, diagnostics) = pass.finish(self.is_mcap, &mut counted);
         self.diagnostics = self.open_diagnostics.clone();
         self.diagnostics.merge(diagnostics);
+        // Raw audio messages are used, though they are passed on as computed frames.
+        let raw_audio_messages: u64 = match &self.map {
+            Some(map) if map.audio.is_some() => (channels.iter())
+                .filter(|channel| map.is_raw_audio_topic(&channel.topic))
+                .map(|channel| channel.used)
+                .sum(),
+            _ => 0,
+        };
         ReplayStats {
             messages_read,
-            messages_used: counted.used,
+            messages_used: counted.used + raw_audio_messages,
             first_event_time: counted.first_event_time,
             last_event_time: counted.last_event_time,
             channels,
