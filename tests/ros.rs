@@ -20,10 +20,10 @@ use tgm::record::Recording;
 /// A triad session, simulated, and its rewrite for `ros` (`ros2` or `ros1`); `None` (after a
 /// visible skip) without the Python writer.
 fn simulated_and_rewritten(dir: &Path, ros: &str) -> Option<(PathBuf, PathBuf)> {
-    let writer = if ros == "ros1" {
-        "mcap_ros1"
-    } else {
-        "mcap_ros2"
+    let writer = match ros {
+        "ros1" => "mcap_ros1",
+        "rig-json" => "mcap",
+        _ => "mcap_ros2",
     };
     if !python_with(&["mcap", writer]) {
         return None;
@@ -111,6 +111,62 @@ fn a_ros2_rewrite_through_the_map_gives_the_json_recordings_tables() {
 fn a_ros1_rewrite_through_the_map_gives_the_json_recordings_tables() {
     let dir = tempfile::tempdir().unwrap();
     same_tables_through_the_map(dir.path(), "ros1", &rig_map());
+}
+
+/// Heads given as a position and yaw, pitch and roll in degrees (worked out from the quaternions
+/// by the writer, in Python): the map turns them back into the quaternions the JSON original
+/// has, so the tables agree.
+#[test]
+fn head_angles_in_degrees_through_the_map_give_the_json_recordings_tables() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(rig_map()).unwrap();
+    let pose = "topic = \"/rig/heads/{participant}/pose\"\nfield = \".pose\"";
+    assert!(text.contains(pose));
+    let angles = "topic = \"/rig/heads/{participant}/angles\"\nposition = \".position\"\n\
+                  angles = { yaw = \".yaw\", pitch = \".pitch\", roll = \".roll\", \
+                  unit = \"degrees\", order = \"zyx\" }";
+    let map = dir.path().join("angles.toml");
+    std::fs::write(&map, text.replace(pose, angles)).unwrap();
+    same_tables_through_the_map(dir.path(), "angles", &map);
+}
+
+/// A lab that logs its own JSON, under its own schema names and JSON Schemas: the same map as
+/// the ROS 2 rig's (the fields are named alike) gives the tables of the contract's recording.
+#[test]
+fn a_rigs_own_json_through_the_map_gives_the_json_recordings_tables() {
+    let dir = tempfile::tempdir().unwrap();
+    same_tables_through_the_map(dir.path(), "rig-json", &rig_map());
+}
+
+/// Decisions from a behaviour tree's log (nav2_msgs/BehaviorTreeLog: each tick's status changes
+/// in `event_log`), read element by element through `[:]` with two conditions, by the example
+/// map examples/maps/behavior-tree.toml as it is: the JSON original's tables, and the ticks
+/// with no decision in them are not used.
+#[test]
+fn decisions_from_a_behaviour_tree_log_give_the_json_recordings_tables() {
+    let dir = tempfile::tempdir().unwrap();
+    let map = common::repo().join("examples/maps/behavior-tree.toml");
+    same_tables_through_the_map(dir.path(), "bt", &map);
+    let ros = dir.path().join("bt/sim-s11-g3.mcap");
+    if !ros.exists() {
+        return;
+    }
+    let output = run([
+        "inspect".as_ref(),
+        ros.as_os_str(),
+        "--json".as_ref(),
+        "--map".as_ref(),
+        map.as_os_str(),
+    ]);
+    let report: serde_json::Value =
+        serde_json::from_str(common::stdout(&output).trim()).expect("one JSON line");
+    let log = (report["channels"].as_array().unwrap().iter())
+        .find(|channel| channel["topic"] == "/behavior_tree_log")
+        .unwrap();
+    let plain = dir.path().join("from-json/graphs.parquet");
+    let decisions = read_table(&plain).num_rows() as u64;
+    assert_eq!(log["used"].as_u64(), Some(decisions), "{log}");
+    assert!(log["messages"].as_u64().unwrap() > decisions, "{log}");
 }
 
 /// The built-in ROS4HRI map, with the rig's own events (decisions, actions and topics have no
@@ -251,6 +307,67 @@ fn a_map_that_does_not_fit_the_recording_names_its_line_before_any_work() {
         }
         assert!(!out.exists(), "nothing is written");
     }
+}
+
+/// `optional = true`: a recording without the table's topic converts without that signal, with
+/// a notice naming the map's line; a field the schema lacks on a topic that is there is still
+/// an error.
+#[test]
+fn an_optional_table_whose_topic_is_absent_is_left_out_with_a_notice() {
+    let dir = tempfile::tempdir().unwrap();
+    let Some((original, ros)) = simulated_and_rewritten(dir.path(), "ros2") else {
+        return;
+    };
+    let text = std::fs::read_to_string(rig_map()).unwrap();
+    let gaze = "topic = \"/rig/robot/gaze_target\"";
+    let line = 1 + text.lines().position(|l| l == gaze).unwrap();
+    let absent = text.replace(gaze, "topic = \"/rig/robot/gaze\"\noptional = true");
+    let map = dir.path().join("optional.toml");
+    std::fs::write(&map, &absent).unwrap();
+    let out = dir.path().join("out");
+    let output = convert(&[&ros], &out, &["--map", map.to_str().unwrap()]);
+    assert_eq!(exit_code(&output), 0, "{}", stderr(&output));
+    let message = stderr(&output);
+    assert!(
+        message.contains(&format!(
+            "optional.toml line {line}: [robot_gaze] topic \"/rig/robot/gaze\" is not in"
+        )) && message.contains("optional"),
+        "{message}"
+    );
+    // Without the robot's gaze no node is gazed at a decision, where in the JSON original the
+    // robot looks at someone at most decisions.
+    let plain = dir.path().join("plain");
+    assert_eq!(exit_code(&convert(&[&original], &plain, &[])), 0);
+    let gazed = |dataset: &Path| {
+        let nodes = read_table(&dataset.join("nodes.parquet"));
+        let column = nodes.column_by_name("gazed_now").unwrap();
+        let values = column.as_any().downcast_ref::<Float64Array>().unwrap();
+        values
+            .iter()
+            .flatten()
+            .filter(|&value| value == 1.0)
+            .count()
+    };
+    assert_eq!(gazed(&out), 0);
+    assert!(gazed(&plain) > 0);
+
+    let wrong_field = absent.replace(
+        "[speaking]\ntopic = \"/rig/voice/{participant}/is_speaking\"\nfield = \".data\"",
+        "[speaking]\ntopic = \"/rig/voice/{participant}/is_speaking\"\nfield = \".value\"\n\
+         optional = true",
+    );
+    std::fs::write(&map, &wrong_field).unwrap();
+    let output = convert(
+        &[&ros],
+        &dir.path().join("out2"),
+        &["--map", map.to_str().unwrap()],
+    );
+    assert_eq!(exit_code(&output), 1, "{}", stderr(&output));
+    assert!(
+        stderr(&output).contains("has no field \"value\""),
+        "{}",
+        stderr(&output)
+    );
 }
 
 /// A ROS 2 recording written here with the `mcap` crate: `std_msgs/Bool` speaking and a float32
@@ -556,6 +673,89 @@ fn a_ros1_recording_without_a_map_gets_advice_and_a_draft_map_that_converts() {
     the_draft_map("ros1", "ros1msg/ros1");
 }
 
+/// A ROS4HRI rig's draft: the person ↔ voice and face links as `[[links]]`, and the heads as
+/// the `face_<id>` frames of /tf, placed in the root of their tree (base_link, through the
+/// camera /tf_static places), from the tf messages; completed with the rig's events and the
+/// pitch scale, it gives the JSON original's tables.
+#[test]
+fn a_ros4hri_draft_has_the_links_and_the_heads_tf_frames() {
+    let dir = tempfile::tempdir().unwrap();
+    let Some((original, ros)) = simulated_and_rewritten(dir.path(), "ros4hri") else {
+        return;
+    };
+    let suggested = run([
+        "inspect".as_ref(),
+        ros.as_os_str(),
+        "--suggest-map".as_ref(),
+    ]);
+    assert_eq!(exit_code(&suggested), 0, "{}", stderr(&suggested));
+    let draft = common::stdout(&suggested);
+    let table: toml::Table = toml::from_str(&draft).expect("the draft is TOML");
+    let links: Vec<(&str, &str)> = table["links"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|link| {
+            (
+                link["topic"].as_str().unwrap(),
+                link["field"].as_str().unwrap(),
+            )
+        })
+        .collect();
+    assert_eq!(
+        links,
+        [
+            ("/humans/persons/{participant}/face_id", ".data"),
+            ("/humans/persons/{participant}/voice_id", ".data")
+        ],
+        "{draft}"
+    );
+    let head = table["head_pose"].as_table().unwrap();
+    let expected = [
+        ("topic", "/tf"),
+        ("static_topic", "/tf_static"),
+        ("frame", "face_{participant}"),
+        ("relative_to", "base_link"),
+        ("time", ".header.stamp"),
+    ];
+    for (key, value) in expected {
+        assert_eq!(
+            head[key].as_str(),
+            Some(value),
+            "head_pose.{key} in\n{draft}"
+        );
+    }
+    let gaze = table["robot_gaze"].as_table().unwrap();
+    assert_eq!(gaze["field"].as_str(), Some(".receiver"), "{draft}");
+    assert_eq!(gaze["when"]["field"].as_str(), Some(".sender"), "{draft}");
+    assert_eq!(gaze["when"]["equals"].as_str(), Some(""), "{draft}");
+    // The persons, not the voices (v0..) or faces (f0..).
+    assert!(
+        draft.contains("# participants = [\"p0\", \"p1\", \"p2\"]"),
+        "{draft}"
+    );
+
+    let rig = std::fs::read_to_string(rig_map()).unwrap();
+    let events = &rig[rig.find("[decision_point]").unwrap()..];
+    let completed = format!(
+        "{}\n{events}",
+        draft.replace("scale = 1.0", "scale = 500.0")
+    );
+    let map = dir.path().join("completed.toml");
+    std::fs::write(&map, completed).unwrap();
+    let from_json = dir.path().join("from-json");
+    let from_draft = dir.path().join("from-draft");
+    assert_eq!(exit_code(&convert(&[&original], &from_json, &[])), 0);
+    let output = convert(&[&ros], &from_draft, &["--map", map.to_str().unwrap()]);
+    assert_eq!(exit_code(&output), 0, "{}", stderr(&output));
+    for table in ["graphs", "nodes", "edges"] {
+        let file = format!("{table}.parquet");
+        let json = read_table(&from_json.join(&file));
+        let ros = read_table(&from_draft.join(&file));
+        assert_tables_match(table, &json, &ros);
+    }
+}
+
 #[test]
 fn suggest_map_refuses_a_recording_of_the_contract() {
     let dir = tempfile::tempdir().unwrap();
@@ -675,6 +875,11 @@ fn without_a_roster_anywhere_the_ids_the_topics_capture_are_the_roster() {
 /// A rosbag2 bag written by the rosbags package (tests/python/rosbag2_tf.py, whose docstring
 /// lists its transforms); `None` (after a visible skip) without it.
 fn rosbag2_tf_bag(dir: &Path) -> Option<PathBuf> {
+    rosbag2_tf_bag_with(dir, &[])
+}
+
+/// [`rosbag2_tf_bag`] with these `KEY=VALUE` entries as the bag's custom data.
+fn rosbag2_tf_bag_with(dir: &Path, custom_data: &[&str]) -> Option<PathBuf> {
     if !python_with(&["rosbags"]) {
         return None;
     }
@@ -683,6 +888,7 @@ fn rosbag2_tf_bag(dir: &Path) -> Option<PathBuf> {
     let written = std::process::Command::new("python3")
         .arg(&script)
         .arg(&bag)
+        .args(custom_data)
         .output()
         .expect("python3 runs");
     assert!(
@@ -787,6 +993,72 @@ fn head_frames_on_tf_are_chained_to_the_world_through_tf_static() {
             .contains("face_zed"),
         "{report}"
     );
+}
+
+#[test]
+fn a_bags_custom_data_gives_the_session_facts_the_map_leaves_out() {
+    let dir = tempfile::tempdir().unwrap();
+    let custom = [
+        "session_id=exp-7",
+        "participants=zed,b,a",
+        "task=brainstorming",
+    ];
+    let Some(bag) = rosbag2_tf_bag_with(dir.path(), &custom) else {
+        return;
+    };
+    let map_file = dir.path().join("tf.toml");
+    let without_session = &TF_MAP[TF_MAP.find("[head_pose]").unwrap()..];
+    let inspect = |map_text: &str| {
+        std::fs::write(&map_file, map_text).unwrap();
+        run([
+            "inspect".as_ref(),
+            bag.as_os_str(),
+            "--json".as_ref(),
+            "--map".as_ref(),
+            map_file.as_os_str(),
+        ])
+    };
+    let output = inspect(without_session);
+    let report: serde_json::Value =
+        serde_json::from_str(common::stdout(&output).trim()).expect("one JSON line");
+    // The bag's id, not its folder's name; its roster in its own (seat) order, not sorted.
+    assert_eq!(report["session"]["session_id"], "exp-7", "{report}");
+    assert_eq!(
+        report["session"]["participants"],
+        serde_json::json!(["zed", "b", "a"]),
+        "{report}"
+    );
+    assert_eq!(report["session"]["task"], "brainstorming", "{report}");
+    // The map's own [session] comes first.
+    let with_id = format!("[session]\nid = \"from-the-map\"\n{without_session}");
+    let output = inspect(&with_id);
+    let report: serde_json::Value =
+        serde_json::from_str(common::stdout(&output).trim()).expect("one JSON line");
+    assert_eq!(report["session"]["session_id"], "from-the-map");
+    assert_eq!(report["session"]["participants"][0], "zed");
+}
+
+#[test]
+fn a_bags_custom_data_with_a_bad_roster_is_refused_naming_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let Some(bag) = rosbag2_tf_bag_with(dir.path(), &["participants=a,a"]) else {
+        return;
+    };
+    let map_file = dir.path().join("tf.toml");
+    std::fs::write(&map_file, &TF_MAP[TF_MAP.find("[head_pose]").unwrap()..]).unwrap();
+    let output = convert(
+        &[&bag],
+        &dir.path().join("out"),
+        &["--map", map_file.to_str().unwrap()],
+    );
+    assert_eq!(exit_code(&output), 1, "{}", stderr(&output));
+    assert!(
+        stderr(&output).contains("the bag's custom_data `participants`")
+            && stderr(&output).contains("\"a\""),
+        "{}",
+        stderr(&output)
+    );
+    assert!(!dir.path().join("out").exists());
 }
 
 #[test]

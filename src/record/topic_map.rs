@@ -11,7 +11,8 @@
 //! a topic that no channel matches, or a field its schema does not have, is an error naming the
 //! map's line. The README's "Topic maps" section documents the format with a full example.
 
-use super::decode::mapped::{bind_path, child_frames, Leaf};
+use super::decode::angles::{AngleUnit, AxisOrder};
+use super::decode::mapped::{bind_path, child_frames, frame_links, Leaf};
 use super::decode::ros_definitions::{Definitions, Dialect};
 use super::decode::ros_wire;
 use super::decode::ros_wire::Wire;
@@ -38,6 +39,7 @@ pub const PRESETS: &[(&str, &str)] = &[("ros4hri", include_str!("../../maps/ros4
 pub const MAPPED_ENCODINGS: &[(&str, &str, Dialect, Wire)] = &[
     ("ros2msg", "cdr", Dialect::Ros2, Wire::Cdr),
     ("ros1msg", "ros1", Dialect::Ros1, Wire::Ros1),
+    ("jsonschema", "json", Dialect::JsonSchema, Wire::Json),
 ];
 
 /// The dialect and wire format of a channel's encodings, if a map can read them.
@@ -109,11 +111,18 @@ pub struct MapPath {
     pub line: usize,
 }
 
-/// `when = { field = ".kind", equals = "decision" }`.
+/// One condition of `when`: `{ field = ".kind", equals = "decision" }`, or
+/// `{ field = ".status", in = ["RUNNING", "SUCCESS"] }`.
 #[derive(Debug, Clone)]
 pub struct When {
     pub field: MapPath,
-    pub equals: toml::Value,
+    pub test: WhenTest,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum WhenTest {
+    Equals(toml::Value),
+    In(Vec<toml::Value>),
 }
 
 /// One signal's rule, as the map gives it.
@@ -125,12 +134,16 @@ pub struct Rule {
     pub line: usize,
     /// The message's field holding the participant id, when the topic does not capture it.
     pub participant: Option<MapPath>,
-    pub when: Option<When>,
+    /// Every condition must hold (`when` is one table or an array of them).
+    pub when: Vec<When>,
     /// `None`: the MCAP log time; else a field holding a `Time` (`.header.stamp`; for head
     /// frames, each transform's own).
     pub time: Option<MapPath>,
     /// A second topic of the same rule: `/tf_static` beside `/tf`, read when the recording has it.
     pub static_topic: Option<TopicPattern>,
+    /// `optional = true`: a recording without the topic is converted without the signal (one
+    /// map serves the rig's bags with and without it); else that recording is refused.
+    pub optional: bool,
     pub fields: RuleFields,
 }
 
@@ -146,6 +159,15 @@ pub enum RuleFields {
         pitch: Option<(MapPath, f64)>,
     },
     HeadPose(MapPath),
+    /// A head's position (a point: x, y, z) and its orientation as angles, each a number.
+    HeadAngles {
+        position: MapPath,
+        yaw: MapPath,
+        pitch: MapPath,
+        roll: Option<MapPath>,
+        unit: AngleUnit,
+        order: AxisOrder,
+    },
     /// Heads as frames of a tf tree (`tf2_msgs/TFMessage`): the field with the transforms, the
     /// head frame's name with `{participant}` in it, and the frame every head is placed in.
     HeadFrames {
@@ -294,8 +316,9 @@ pub struct TopicMap {
 struct Common {
     topic: Spanned<String>,
     participant: Option<Spanned<String>>,
-    when: Option<WhenTable>,
+    when: Option<Spanned<toml::Value>>,
     time: Option<Spanned<String>>,
+    optional: bool,
 }
 
 macro_rules! common {
@@ -305,6 +328,7 @@ macro_rules! common {
             participant: $table.participant,
             when: $table.when,
             time: $table.time,
+            optional: $table.optional,
         }
     };
 }
@@ -403,10 +427,10 @@ impl TopicMap {
                 }
                 _ => {}
             }
-            let when = common.when.map(|when| When {
-                field: path(when.field),
-                equals: when.equals,
-            });
+            let when = match common.when {
+                None => Vec::new(),
+                Some(when) => conditions(when, &line_of).map_err(|(line, p)| at(line, p))?,
+            };
             let static_topic = match static_topic {
                 Some(text) => {
                     let pattern = TopicPattern::new(&text).map_err(|p| at(line, p))?;
@@ -425,6 +449,7 @@ impl TopicMap {
                 when,
                 time: common.time.map(path).filter(|time| time.path != "log_time"),
                 static_topic,
+                optional: common.optional,
                 fields,
             });
             Ok(())
@@ -485,7 +510,9 @@ impl TopicMap {
         }
         if let Some(table) = file.head_pose {
             let line = line_of(table.topic.span());
-            let fields = match (table.frame, table.field) {
+            let angles = table.position.is_some() || table.angles.is_some();
+            let fields = match (table.frame.clone(), table.field.clone()) {
+                _ if angles => head_angles(&table, &path, &at, &line_of, line)?,
                 (None, Some(field)) => {
                     if let Some(extra) = table.relative_to.or(table.static_topic.clone()) {
                         return Err(at(
@@ -500,8 +527,9 @@ impl TopicMap {
                 (None, None) => {
                     return Err(at(
                         line,
-                        "[head_pose] needs `field` (a pose, such as PoseStamped's .pose) or \
-                         `frame` (a head frame of a tf tree, such as \"face_{participant}\")"
+                        "[head_pose] needs `field` (a pose, such as PoseStamped's .pose), \
+                         `frame` (a head frame of a tf tree, such as \"face_{participant}\") or \
+                         `position` and `angles` (yaw, pitch and roll fields)"
                             .into(),
                     ))
                 }
@@ -556,6 +584,7 @@ impl TopicMap {
                 participant: table.participant,
                 when: table.when,
                 time: table.time,
+                optional: table.optional,
             };
             push_with(Signal::HeadPose, common, fields, static_topic)?;
         }
@@ -650,7 +679,8 @@ impl TopicMap {
 
     /// The session facts of `recording`. What the map's `[session]` leaves out comes from the
     /// recording: its own `tgm.session` record when it has a usable one (id, roster, and the task
-    /// and site the map does not give); else the roster is the ids the map's topics capture from
+    /// and site the map does not give); then a rosbag2 bag's `custom_data` under the record's
+    /// keys (`session_id`, `participants`, `task`, `site`); else the roster is the ids the map's topics capture from
     /// the recording's channels (with links: the persons the links' topics capture), or, failing
     /// those, the ids its head frames capture on its tf topics (a pass over the file), after the
     /// aliases and sorted, since neither says anything of seats; and the id is the file name
@@ -679,6 +709,28 @@ impl TopicMap {
                 }
                 session.task = session.task.or_else(|| recorded.task.clone());
                 session.site = session.site.or_else(|| recorded.site.clone());
+            }
+        }
+        // A rosbag2 bag's custom data, under the `tgm.session` record's keys.
+        if session.participants.is_empty()
+            || session.session_id.is_empty()
+            || session.task.is_none()
+            || session.site.is_none()
+        {
+            if let Some(custom) = rosbag2::custom_data(recording)? {
+                if let (true, Some(roster)) =
+                    (session.participants.is_empty(), custom.get("participants"))
+                {
+                    session.participants = metadata::parse_roster(roster).map_err(|problem| {
+                        format!("the bag's custom_data `participants`: {problem}")
+                    })?;
+                }
+                if let (true, Some(id)) = (session.session_id.is_empty(), custom.get("session_id"))
+                {
+                    session.session_id = id.clone();
+                }
+                session.task = session.task.or_else(|| custom.get("task").cloned());
+                session.site = session.site.or_else(|| custom.get("site").cloned());
             }
         }
         // A roster made of the captured ids holds every alias's target that occurs: an alias of a
@@ -822,6 +874,17 @@ impl TopicMap {
                 .iter()
                 .filter(|channel| rule.topic.matches(&channel.topic) != TopicMatch::No)
                 .collect();
+            if matching.is_empty() && rule.optional {
+                tracing::info!(
+                    "{} line {}: [{}] topic {:?} is not in {file}; it is optional, so that \
+                     recording is converted without it",
+                    self.name,
+                    rule.line,
+                    rule.signal.table(),
+                    rule.topic.text
+                );
+                continue;
+            }
             if matching.is_empty() {
                 let topics: Vec<&str> = channels.iter().map(|c| c.topic.as_str()).collect();
                 return Err(at(
@@ -910,7 +973,7 @@ impl Rule {
         if let Some(participant) = &self.participant {
             paths.push((participant, Leaf::Text));
         }
-        if let Some(when) = &self.when {
+        for when in &self.when {
             paths.push((&when.field, Leaf::Any));
         }
         if let Some(time) = self.time_at_root() {
@@ -926,6 +989,19 @@ impl Rule {
                 }
             }
             RuleFields::HeadPose(field) => paths.push((field, Leaf::Pose)),
+            RuleFields::HeadAngles {
+                position,
+                yaw,
+                pitch,
+                roll,
+                ..
+            } => {
+                paths.push((position, Leaf::Point));
+                paths.extend([yaw, pitch].map(|angle| (angle, Leaf::Number)));
+                if let Some(roll) = roll {
+                    paths.push((roll, Leaf::Number));
+                }
+            }
             RuleFields::HeadFrames { transforms, .. } => paths.push((
                 transforms,
                 Leaf::Transforms {
@@ -962,6 +1038,113 @@ impl Rule {
         }
         paths
     }
+}
+
+/// The fields of a `[head_pose]` given as a position and angles (`position`, `angles`), which
+/// neither `field` nor a tf `frame` go with.
+fn head_angles(
+    table: &HeadPoseTable,
+    path: &impl Fn(Spanned<String>) -> MapPath,
+    at: &impl Fn(usize, String) -> MapError,
+    line_of: &impl Fn(std::ops::Range<usize>) -> usize,
+    line: usize,
+) -> Result<RuleFields, MapError> {
+    let (Some(position), Some(angles)) = (&table.position, &table.angles) else {
+        return Err(at(
+            line,
+            "[head_pose] with angles needs both `position` (a point: x, y, z) and `angles` \
+             (`{ yaw = \".yaw\", pitch = \".pitch\" }`, optionally roll, unit and order)"
+                .into(),
+        ));
+    };
+    let extra = [
+        &table.field,
+        &table.frame,
+        &table.relative_to,
+        &table.static_topic,
+    ];
+    if let Some(extra) = extra.into_iter().flatten().next() {
+        return Err(at(
+            line_of(extra.span()),
+            "`position` and `angles` give the head pose: not with `field`, `frame`, \
+             `relative_to` or `static_topic`"
+                .into(),
+        ));
+    }
+    let order = match &angles.order {
+        None => AxisOrder::YAW_PITCH_ROLL,
+        Some(order) => AxisOrder::parse(order.get_ref())
+            .map_err(|problem| at(line_of(order.span()), problem))?,
+    };
+    Ok(RuleFields::HeadAngles {
+        position: path(position.clone()),
+        yaw: path(angles.yaw.clone()),
+        pitch: path(angles.pitch.clone()),
+        roll: angles.roll.clone().map(path),
+        unit: angles.unit.unwrap_or(AngleUnit::Radians),
+        order,
+    })
+}
+
+/// The conditions of a `when`: one table, or an array of tables that must all hold; `Err` has
+/// the line of the `when`. (Read from a plain value: a serde enum of the two forms would lose
+/// the spans that name lines.)
+fn conditions(
+    when: Spanned<toml::Value>,
+    line_of: &impl Fn(std::ops::Range<usize>) -> usize,
+) -> Result<Vec<When>, (usize, String)> {
+    let line = line_of(when.span());
+    let tables = match when.into_inner() {
+        toml::Value::Table(table) => vec![table],
+        toml::Value::Array(items) if !items.is_empty() => items
+            .into_iter()
+            .map(|item| match item {
+                toml::Value::Table(table) => Ok(table),
+                other => Err((
+                    line,
+                    format!(
+                        "`when` lists conditions (tables), not a {}",
+                        other.type_str()
+                    ),
+                )),
+            })
+            .collect::<Result<_, _>>()?,
+        _ => {
+            return Err((
+                line,
+                "`when` is { field = \".kind\", equals = \"...\" } (or `in = [...]`), or an \
+                 array of such conditions, all of which must hold"
+                    .into(),
+            ))
+        }
+    };
+    let mut conditions = Vec::new();
+    for mut table in tables {
+        let Some(toml::Value::String(field)) = table.remove("field") else {
+            return Err((line, "a `when` condition needs `field`, a string".into()));
+        };
+        let test = match (table.remove("equals"), table.remove("in")) {
+            (Some(value), None) => WhenTest::Equals(value),
+            (None, Some(toml::Value::Array(values))) if !values.is_empty() => WhenTest::In(values),
+            _ => {
+                return Err((
+                    line,
+                    format!("the `when` condition on {field} needs `equals` or `in` (an array), one of them"),
+                ))
+            }
+        };
+        if let Some(key) = table.keys().next() {
+            return Err((
+                line,
+                format!("`when` has no key {key:?} (field, equals, in)"),
+            ));
+        }
+        conditions.push(When {
+            field: MapPath { path: field, line },
+            test,
+        });
+    }
+    Ok(conditions)
 }
 
 /// Every alias must name someone on the roster.
@@ -1057,6 +1240,66 @@ pub fn channel_definitions(path: &Path) -> std::io::Result<Vec<ChannelDefinition
         }
     }
     Ok(channels)
+}
+
+/// A transform a recording's tf topics carry: the topic, the parent frame and the child frame.
+pub type TfLink = (String, String, String);
+
+/// Distinct links [`tf_links`] keeps at most: a tf tree has tens of frames, so more is a file
+/// that makes up frame names, and its draft would be no use.
+pub const MAX_TF_LINKS: usize = 10_000;
+
+/// Every distinct (topic, parent, child) of the transforms on the recording's channels whose
+/// schema holds a list of transforms at `.transforms` (`tf2_msgs/TFMessage`), sorted, for a
+/// draft map: one pass over the file, decoding only those channels' messages (one that does not
+/// decode is skipped: the replay reports it).
+pub fn tf_links(recording: &Path) -> std::io::Result<Vec<TfLink>> {
+    let channels = channel_definitions(recording)?;
+    let mut readers = HashMap::new();
+    for channel in &channels {
+        let Some((dialect, wire)) =
+            mapped_encoding(&channel.schema_encoding, &channel.message_encoding)
+        else {
+            continue;
+        };
+        let Ok(definitions) =
+            Definitions::parse(&channel.schema_name, &channel.schema_data, dialect)
+        else {
+            continue;
+        };
+        let leaf = Leaf::Transforms { stamped: false };
+        if let Ok(bound) = bind_path(&definitions, ".transforms", leaf) {
+            readers.insert(
+                channel.id,
+                (definitions, wire, bound, channel.topic.clone()),
+            );
+        }
+    }
+    let mut links = std::collections::BTreeSet::new();
+    if readers.is_empty() {
+        return Ok(Vec::new());
+    }
+    for_each_record(File::open(recording)?, |opcode, body| {
+        let Some(message) = (opcode == op::MESSAGE)
+            .then(|| wire::message(body).ok())
+            .flatten()
+        else {
+            return;
+        };
+        let Some((definitions, wire, bound, topic)) = readers.get(&message.channel_id) else {
+            return;
+        };
+        let Ok(value) = ros_wire::decode(definitions, *wire, message.data) else {
+            return;
+        };
+        for (parent, child) in frame_links(bound, &value) {
+            if links.len() < MAX_TF_LINKS {
+                let trim = |frame: &str| frame.trim_start_matches('/').to_string();
+                links.insert((topic.clone(), trim(parent), trim(child)));
+            }
+        }
+    });
+    Ok(links.into_iter().collect())
 }
 
 /// Schema and channel records of a file without a summary, chunks included.
@@ -1169,9 +1412,10 @@ fn audio_map(
                 topic: pattern,
                 line,
                 participant: None,
-                when: None,
+                when: Vec::new(),
                 time: table.time.map(path).filter(|time| time.path != "log_time"),
                 static_topic: None,
+                optional: false,
                 fields: RuleFields::Audio(field),
             };
             let mut rules = vec![audio];
@@ -1194,9 +1438,10 @@ fn audio_map(
                     topic: pattern,
                     line: info_line,
                     participant: None,
-                    when: None,
+                    when: Vec::new(),
                     time: None,
                     static_topic: None,
+                    optional: false,
                     fields: RuleFields::AudioInfo {
                         rate: named(table.info_rate, ".sample_rate"),
                         channels: named(table.info_channels, ".channels"),
@@ -1379,18 +1624,13 @@ struct SessionTable {
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
-struct WhenTable {
-    field: Spanned<String>,
-    equals: toml::Value,
-}
-
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
 struct FieldTable {
     topic: Spanned<String>,
     participant: Option<Spanned<String>>,
-    when: Option<WhenTable>,
+    when: Option<Spanned<toml::Value>>,
     time: Option<Spanned<String>>,
+    #[serde(default)]
+    optional: bool,
     field: Spanned<String>,
 }
 
@@ -1399,14 +1639,32 @@ struct FieldTable {
 struct HeadPoseTable {
     topic: Spanned<String>,
     participant: Option<Spanned<String>>,
-    when: Option<WhenTable>,
+    when: Option<Spanned<toml::Value>>,
     time: Option<Spanned<String>>,
+    #[serde(default)]
+    optional: bool,
     /// A pose; with `frame`, the transforms (default `.transforms`).
     field: Option<Spanned<String>>,
     /// The head frame of a tf tree, with `{participant}` in it.
     frame: Option<Spanned<String>>,
     relative_to: Option<Spanned<String>>,
     static_topic: Option<Spanned<String>>,
+    /// With `angles`: the head's position, a point (x, y, z).
+    position: Option<Spanned<String>>,
+    angles: Option<AnglesTable>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct AnglesTable {
+    yaw: Spanned<String>,
+    pitch: Spanned<String>,
+    /// Absent: 0 (a tracker that gives yaw and pitch only).
+    roll: Option<Spanned<String>>,
+    /// Absent: radians (REP 103).
+    unit: Option<AngleUnit>,
+    /// Absent: "zyx".
+    order: Option<Spanned<String>>,
 }
 
 #[derive(Deserialize)]
@@ -1414,8 +1672,10 @@ struct HeadPoseTable {
 struct EnergyTable {
     topic: Spanned<String>,
     participant: Option<Spanned<String>>,
-    when: Option<WhenTable>,
+    when: Option<Spanned<toml::Value>>,
     time: Option<Spanned<String>>,
+    #[serde(default)]
+    optional: bool,
     field: Spanned<String>,
     unit: Option<EnergyUnit>,
 }
@@ -1434,8 +1694,10 @@ struct PitchTable {
 struct ValuesTable {
     topic: Spanned<String>,
     participant: Option<Spanned<String>>,
-    when: Option<WhenTable>,
+    when: Option<Spanned<toml::Value>>,
     time: Option<Spanned<String>>,
+    #[serde(default)]
+    optional: bool,
     field: Spanned<String>,
     #[serde(default)]
     values: BTreeMap<String, Spanned<String>>,
@@ -1446,8 +1708,10 @@ struct ValuesTable {
 struct ActionTable {
     topic: Spanned<String>,
     participant: Option<Spanned<String>>,
-    when: Option<WhenTable>,
+    when: Option<Spanned<toml::Value>>,
     time: Option<Spanned<String>>,
+    #[serde(default)]
+    optional: bool,
     who: Spanned<String>,
     what: Spanned<String>,
     utterance: Option<Spanned<String>>,
@@ -1509,7 +1773,7 @@ values = { ask_opinion = "opinion" }
             (pitch.path.as_str(), pitch.line, *scale),
             (".pitch", 16, 500.0)
         );
-        assert_eq!(map.rules[2].when.as_ref().unwrap().field.line, 21);
+        assert_eq!(map.rules[2].when[0].field.line, 21);
     }
 
     #[test]
@@ -1538,6 +1802,60 @@ values = { ask_opinion = "opinion" }
             error.starts_with("rig.toml line 6: [speaking] is per participant"),
             "{error}"
         );
+    }
+
+    #[test]
+    fn when_is_one_condition_or_several_each_with_equals_or_in() {
+        let map = |when: &str| {
+            let text = format!(
+                "[session]\nparticipants = [\"a\", \"b\"]\n[topic_start]\ntopic = \"/t\"\n\
+                 field = \".q\"\nwhen = {when}\n"
+            );
+            TopicMap::parse("w.toml", &text).map_err(|error| error.to_string())
+        };
+        let good = map("[{ field = \".k\", in = [\"x\", 2] }, { field = \".s\", equals = true }]")
+            .unwrap();
+        let tests: Vec<(&str, &WhenTest)> = (good.rules[0].when.iter())
+            .map(|when| (when.field.path.as_str(), &when.test))
+            .collect();
+        assert_eq!(
+            tests,
+            [
+                (
+                    ".k",
+                    &WhenTest::In(vec![toml::Value::from("x"), toml::Value::from(2)])
+                ),
+                (".s", &WhenTest::Equals(toml::Value::from(true)))
+            ]
+        );
+        let cases = [
+            ("3", "w.toml line 6: `when` is {"),
+            ("[]", "w.toml line 6: `when` is {"),
+            (
+                "[1]",
+                "w.toml line 6: `when` lists conditions (tables), not a integer",
+            ),
+            (
+                "{ equals = 1 }",
+                "w.toml line 6: a `when` condition needs `field`",
+            ),
+            (
+                "{ field = \".k\", equals = 1, in = [1] }",
+                "w.toml line 6: the `when` condition on .k needs `equals` or `in`",
+            ),
+            (
+                "{ field = \".k\", in = [] }",
+                "w.toml line 6: the `when` condition on .k needs",
+            ),
+            (
+                "{ field = \".k\", equals = 1, is = 2 }",
+                "w.toml line 6: `when` has no key \"is\"",
+            ),
+        ];
+        for (when, expected) in cases {
+            let error = map(when).unwrap_err();
+            assert!(error.starts_with(expected), "{when}: {error}");
+        }
     }
 
     #[test]

@@ -32,6 +32,7 @@ pub mod writer;
 pub use stream::EventStream;
 pub use writer::{Compression, McapOptions, SessionWriter};
 
+use crate::atomic_file::write_atomically;
 use crate::model::{LogTime, SessionInfo};
 use crate::rng::Rng;
 use anyhow::{bail, Context, Result};
@@ -39,7 +40,7 @@ use conversation::Plan;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::fs;
-use std::io::{BufWriter, Write};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// What to simulate.
@@ -445,101 +446,43 @@ fn write_with_raw_audio<W: Write + std::io::Seek>(
     Ok(())
 }
 
-/// `<stem>.<participant>.wav` for each participant, written beside their final names and
-/// renamed into place together.
+/// `<stem>.<participant>.wav` for each participant, each written atomically. Each file is one
+/// rendering of the session (the same, from the seed), so only one file's writer is open at once.
 fn write_wav_files(simulation: &Simulation, out_dir: &Path, stem: &str) -> Result<Vec<PathBuf>> {
     let participants = &simulation.info.participants;
     let n = participants.len();
-    let finals: Vec<PathBuf> = participants
-        .iter()
-        .map(|id| out_dir.join(format!("{stem}.{id}.wav")))
-        .collect();
-    let partials: Vec<PathBuf> = finals
-        .iter()
-        .map(|path| {
-            let name = path.file_name().map(|n| n.to_string_lossy().into_owned());
-            path.with_file_name(format!(".{}.partial", name.unwrap_or_default()))
-        })
-        .collect();
     let spec = hound::WavSpec {
         channels: 1,
         sample_rate: raw_audio::SAMPLE_RATE,
         bits_per_sample: 16,
         sample_format: hound::SampleFormat::Int,
     };
-    let written = (|| -> Result<()> {
-        let mut writers = Vec::with_capacity(n);
-        for path in &partials {
-            writers.push(
-                hound::WavWriter::create(path, spec)
-                    .with_context(|| format!("creating {}", path.display()))?,
-            );
-        }
-        let mut synthesizer =
-            raw_audio::Synthesizer::new(n, Rng::stream(simulation.seed, streams::RAW_AUDIO));
-        let mut blocks: Vec<Vec<i16>> = vec![Vec::new(); n];
-        let mut events = simulation.events();
-        while let Some(event) = events.next() {
-            match &event.kind {
-                crate::model::EventKind::Audio(frame) if frame.participant + 1 == n => {}
-                _ => continue,
-            }
-            synthesizer.frame(events.microphones(), &mut blocks);
-            for (writer, block) in writers.iter_mut().zip(&mut blocks) {
-                for &sample in block.iter() {
+    let mut written = Vec::with_capacity(n);
+    for (microphone, id) in participants.iter().enumerate() {
+        let path = out_dir.join(format!("{stem}.{id}.wav"));
+        write_atomically(&path, |out| {
+            let mut writer = hound::WavWriter::new(out, spec)?;
+            let mut synthesizer =
+                raw_audio::Synthesizer::new(n, Rng::stream(simulation.seed, streams::RAW_AUDIO));
+            let mut blocks: Vec<Vec<i16>> = vec![Vec::new(); n];
+            let mut events = simulation.events();
+            while let Some(event) = events.next() {
+                match &event.kind {
+                    crate::model::EventKind::Audio(frame) if frame.participant + 1 == n => {}
+                    _ => continue,
+                }
+                synthesizer.frame(events.microphones(), &mut blocks);
+                for &sample in &blocks[microphone] {
                     writer.write_sample(sample)?;
                 }
-                block.clear();
+                blocks.iter_mut().for_each(Vec::clear);
             }
-        }
-        for writer in writers {
             writer.finalize()?;
-        }
-        Ok(())
-    })();
-    if let Err(error) = written {
-        for path in &partials {
-            let _ = fs::remove_file(path);
-        }
-        return Err(error);
+            Ok(())
+        })?;
+        written.push(path);
     }
-    for (partial, path) in partials.iter().zip(&finals) {
-        fs::rename(partial, path)
-            .with_context(|| format!("renaming {} to {}", partial.display(), path.display()))?;
-    }
-    Ok(finals)
-}
-
-/// Write `path` through a temporary file beside it, renamed into place when `fill` succeeded.
-pub(crate) fn write_atomically<T>(
-    path: &Path,
-    fill: impl FnOnce(&mut BufWriter<fs::File>) -> Result<T>,
-) -> Result<T> {
-    let file_name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let partial = path.with_file_name(format!(".{file_name}.partial"));
-    let file =
-        fs::File::create(&partial).with_context(|| format!("creating {}", partial.display()))?;
-    let mut out = BufWriter::new(file);
-    let result = fill(&mut out).and_then(|value| {
-        out.flush()?;
-        Ok(value)
-    });
-    match result {
-        Ok(value) => {
-            drop(out);
-            fs::rename(&partial, path)
-                .with_context(|| format!("renaming {} to {}", partial.display(), path.display()))?;
-            Ok(value)
-        }
-        Err(error) => {
-            drop(out);
-            let _ = fs::remove_file(&partial);
-            Err(error.context(format!("writing {}", path.display())))
-        }
-    }
+    Ok(written)
 }
 
 #[cfg(test)]

@@ -8,8 +8,9 @@
 //! person before it ([`MapState`]), so one message per topic per audio frame gives the frames the
 //! contract's single message would.
 
+use super::angles;
 use super::ros_definitions::{Definitions, FieldType, Multiplicity, Primitive};
-use super::ros_wire::{self, Value, Wire};
+use super::ros_wire::{self, Needed, Value, Wire};
 use super::transforms::{TfTree, Transform};
 use super::DecodeError;
 use crate::model::{
@@ -18,7 +19,7 @@ use crate::model::{
 };
 use crate::record::channels::{Monotonic, Reading};
 use crate::record::topic_map::{
-    EnergyUnit, Rule, RuleFields, TopicMap, TopicMatch, TopicPattern, ENERGY_FLOOR_DBFS,
+    EnergyUnit, Rule, RuleFields, TopicMap, TopicMatch, TopicPattern, WhenTest, ENERGY_FLOOR_DBFS,
 };
 use crate::record::DiagnosticKind;
 use std::collections::HashMap;
@@ -33,6 +34,8 @@ pub enum Leaf {
     Time,
     /// `geometry_msgs/Pose`: `position` (x, y, z) and `orientation` (x, y, z, w).
     Pose,
+    /// `geometry_msgs/Point`: x, y, z.
+    Point,
     /// Anything single (a `when` field is compared with the map's value).
     Any,
     /// A list of `geometry_msgs/TransformStamped` (tf2_msgs/TFMessage's `.transforms`): each
@@ -59,11 +62,15 @@ const SAMPLE_TYPES: [Primitive; 6] = [
 ];
 
 /// A field path bound to a schema: the field index at each step, and an element index where the
-/// path says `[N]`.
+/// path says `[N]` ([`EACH`] where it says `[:]`).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct BoundPath {
     steps: Vec<(usize, Option<usize>)>,
 }
+
+/// The element index of a `[:]` step: every element of the list, one at a time (a rule whose
+/// paths go through `[:]` reads each element of that list as one message of its own).
+const EACH: usize = usize::MAX;
 
 /// A bound leaf: a plain path, or the paths of the numbers a time or a pose is made of.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -71,6 +78,7 @@ pub enum Bound {
     Plain(BoundPath),
     Time([BoundPath; 2]),
     Pose([BoundPath; 7]),
+    Point([BoundPath; 3]),
     Transforms(Box<TransformPaths>),
     /// Samples, with the type of their elements.
     Samples(BoundPath, Primitive),
@@ -90,6 +98,12 @@ pub struct TransformPaths {
 /// Binds `path` (`.header.stamp`, `.poses[0].position`) to the root type of `definitions`,
 /// checking that what it reaches can be read as `leaf`.
 pub fn bind_path(definitions: &Definitions, path: &str, leaf: Leaf) -> Result<Bound, String> {
+    // The transforms are the whole list, however it is written (`.transforms` or, as Foxglove
+    // writes a list's elements, `.transforms[:]`).
+    let path = match leaf {
+        Leaf::Transforms { .. } => path.strip_suffix("[:]").unwrap_or(path),
+        _ => path,
+    };
     bind_at(definitions, 0, path, leaf)
 }
 
@@ -111,14 +125,19 @@ fn bind_at(
     for segment in rest.split('.') {
         let (name, element) = match segment.split_once('[') {
             None => (segment, None),
+            Some((name, ":]")) => (name, Some(EACH)),
             Some((name, index)) => {
                 let index = index
                     .strip_suffix(']')
                     .and_then(|index| index.parse::<usize>().ok())
-                    .ok_or_else(|| format!("{segment:?}: an element is [N]"))?;
+                    .filter(|&index| index != EACH)
+                    .ok_or_else(|| format!("{segment:?}: an element is [N], or [:] for each"))?;
                 (name, Some(index))
             }
         };
+        if element == Some(EACH) && steps.iter().any(|&(_, step)| step == Some(EACH)) {
+            return Err(format!("{path}: one [:] in a path"));
+        }
         if let Some((field_type, multiplicity)) = reached {
             match (field_type, multiplicity) {
                 (FieldType::Message(index), Multiplicity::One) => current = index,
@@ -140,7 +159,7 @@ fn bind_at(
             (Some(_), Multiplicity::One) => {
                 return Err(format!("{name} is not an array, so it has no [N]"))
             }
-            (Some(index), Multiplicity::Fixed(count)) if index >= count => {
+            (Some(index), Multiplicity::Fixed(count)) if index != EACH && index >= count => {
                 return Err(format!("{name} has {count} elements, so no [{index}]"))
             }
             (Some(_), _) => Multiplicity::One,
@@ -186,9 +205,10 @@ fn bind_at(
                 .iter()
                 .map(|f| f.name.as_str())
                 .collect();
+            // By name, not position: a JSON Schema's properties come in no set order.
             let (seconds, nanoseconds) = match names.as_slice() {
-                ["sec", "nanosec"] => ("sec", "nanosec"),
-                ["secs", "nsecs"] => ("secs", "nsecs"),
+                ["sec", "nanosec"] | ["nanosec", "sec"] => ("sec", "nanosec"),
+                ["secs", "nsecs"] | ["nsecs", "secs"] => ("secs", "nsecs"),
                 _ => return kind_problem("a time (sec and nanosec, or ROS 1 time)"),
             };
             let part = |name: &str| -> Result<BoundPath, String> {
@@ -224,6 +244,22 @@ fn bind_at(
             ]))
         }
         (Leaf::Pose, _) => kind_problem("a pose"),
+        (Leaf::Point, FieldType::Message(_)) => {
+            let part = |axis: &str| match bind_at(
+                definitions,
+                root,
+                &format!("{path}.{axis}"),
+                Leaf::Number,
+            ) {
+                Ok(Bound::Plain(path)) => Ok(path),
+                _ => Err(format!(
+                    "{path} is not a point (x, y, z numbers): {path}.{axis} is missing or not a \
+                     number"
+                )),
+            };
+            Ok(Bound::Point([part("x")?, part("y")?, part("z")?]))
+        }
+        (Leaf::Point, _) => kind_problem("a point"),
         (Leaf::Any, _) => kind_problem("a single value (a bool, number or string)"),
         (Leaf::Transforms { .. } | Leaf::Samples, _) => unreachable!("bound above"),
     }
@@ -287,6 +323,43 @@ fn bind_transforms(
 }
 
 impl BoundPath {
+    /// Marks the fields the path goes through, from type `root`, as needed; the type it ends
+    /// in, when that is a message (the element type of a list of transforms).
+    fn mark(&self, definitions: &Definitions, root: usize, needed: &mut Needed) -> Option<usize> {
+        let mut current = Some(root);
+        for &(field, _) in &self.steps {
+            let index = current?;
+            needed.mark(index, field);
+            current = match definitions.types[index].fields[field].field_type {
+                FieldType::Message(next) => Some(next),
+                FieldType::Primitive(_) => None,
+            };
+        }
+        current
+    }
+
+    /// The steps up to the list a `[:]` names, as a path to that list; `None` without `[:]`.
+    fn each_list(&self) -> Option<BoundPath> {
+        let position = self
+            .steps
+            .iter()
+            .position(|&(_, step)| step == Some(EACH))?;
+        let mut steps = self.steps[..=position].to_vec();
+        steps[position].1 = None;
+        Some(BoundPath { steps })
+    }
+
+    /// The path with its `[:]` made element `element`.
+    fn at(&self, element: usize) -> BoundPath {
+        let steps = (self.steps.iter())
+            .map(|&(field, step)| match step {
+                Some(EACH) => (field, Some(element)),
+                step => (field, step),
+            })
+            .collect();
+        BoundPath { steps }
+    }
+
     fn get<'v>(&self, mut value: &'v Value) -> Result<&'v Value, DecodeError> {
         for &(field, element) in &self.steps {
             let Value::Message(fields) = value else {
@@ -323,6 +396,50 @@ fn bad(detail: &str) -> DecodeError {
 }
 
 impl Bound {
+    /// Marks every field the leaf reads as needed.
+    fn mark(&self, definitions: &Definitions, needed: &mut Needed) {
+        let Bound::Transforms(paths) = self else {
+            for path in self.paths() {
+                path.mark(definitions, 0, needed);
+            }
+            return;
+        };
+        let Some(element) = paths.list.mark(definitions, 0, needed) else {
+            return;
+        };
+        let relative = [&paths.parent, &paths.child]
+            .into_iter()
+            .chain(&paths.numbers)
+            .chain(paths.stamp.iter().flatten());
+        for path in relative {
+            path.mark(definitions, element, needed);
+        }
+    }
+
+    /// Every path of the bound leaf.
+    fn paths(&self) -> Vec<&BoundPath> {
+        match self {
+            Bound::Plain(path) => vec![path],
+            Bound::Time(parts) => parts.iter().collect(),
+            Bound::Pose(parts) => parts.iter().collect(),
+            Bound::Point(parts) => parts.iter().collect(),
+            Bound::Transforms(paths) => vec![&paths.list],
+            Bound::Samples(path, _) => vec![path],
+        }
+    }
+
+    /// The leaf with its `[:]` made element `element`.
+    fn at(&self, element: usize) -> Bound {
+        match self {
+            Bound::Plain(path) => Bound::Plain(path.at(element)),
+            Bound::Time(parts) => Bound::Time(parts.clone().map(|part| part.at(element))),
+            Bound::Pose(parts) => Bound::Pose(parts.clone().map(|part| part.at(element))),
+            Bound::Point(parts) => Bound::Point(parts.clone().map(|part| part.at(element))),
+            Bound::Transforms(paths) => Bound::Transforms(paths.clone()),
+            Bound::Samples(path, primitive) => Bound::Samples(path.at(element), *primitive),
+        }
+    }
+
     fn plain(&self) -> &BoundPath {
         match self {
             Bound::Plain(path) => path,
@@ -404,6 +521,8 @@ pub struct Mapped {
 /// A channel routed by the topic map.
 pub struct MappedChannel {
     definitions: Definitions,
+    /// The fields the rules read: the rest of each message is stepped over.
+    needed: Needed,
     wire: Wire,
     rules: Vec<OwnedRule>,
     /// The log times of each rule's messages must increase (for per-participant rules: each
@@ -411,19 +530,52 @@ pub struct MappedChannel {
     /// signals (a decision and its action at one log time), told apart by `when`, and several
     /// people's audio at one log time.
     streams: Vec<Vec<Monotonic>>,
+    /// The (rule, node) streams one message stepped, kept to spare an allocation per message.
+    stepped: Vec<(usize, Option<usize>)>,
 }
 
 /// One rule of the map, bound to one channel's schema (the rule is cloned: a channel is built
 /// once per replay, and holding no borrow of the map keeps the routing free of lifetimes).
+#[derive(Clone)]
 struct OwnedRule {
     rule: Rule,
     participant: Participant,
-    when: Option<(Bound, toml::Value)>,
+    /// Every condition must hold.
+    when: Vec<(Bound, WhenTest)>,
     time: Option<Bound>,
     fields: Vec<Bound>,
+    /// The list the rule's `[:]` paths go through: each element is read on its own.
+    each: Option<BoundPath>,
 }
 
 impl OwnedRule {
+    /// The rule for element `element` of its `[:]` list.
+    fn at(&self, element: usize) -> OwnedRule {
+        OwnedRule {
+            rule: self.rule.clone(),
+            participant: match &self.participant {
+                Participant::Field(path) => Participant::Field(path.at(element)),
+                other => other.clone(),
+            },
+            when: (self.when.iter())
+                .map(|(field, test)| (field.at(element), test.clone()))
+                .collect(),
+            time: self.time.as_ref().map(|time| time.at(element)),
+            fields: self.fields.iter().map(|field| field.at(element)).collect(),
+            each: None,
+        }
+    }
+
+    /// Whether the message (or element) meets every condition.
+    fn meets(&self, value: &Value) -> Result<bool, DecodeError> {
+        for (field, test) in &self.when {
+            if !test.holds(field.plain().get(value)?) {
+                return Ok(false);
+            }
+        }
+        Ok(true)
+    }
+
     /// The node whose signal the message is, for a per-participant rule.
     fn node(
         &self,
@@ -516,26 +668,43 @@ impl MappedChannel {
             if rule.participant.is_some() {
                 fields.next();
             }
-            let when = (rule.when.as_ref())
-                .map(|when| (fields.next().expect("bound"), when.equals.clone()));
+            let when = (rule.when.iter())
+                .map(|when| (fields.next().expect("bound"), when.test.clone()))
+                .collect::<Vec<_>>();
             let time = match rule.time_at_root() {
                 Some(_) => fields.next(),
                 None => None,
             };
             let rest: Vec<Bound> = fields.collect();
+            let each = each_list(&participant, &when, &time, &rest, rule)?;
             bound.push(OwnedRule {
                 rule: (*rule).clone(),
                 participant,
                 when,
                 time,
                 fields: rest,
+                each,
             });
         }
         bound.sort_by_key(|rule| rule.rule.signal);
+        let mut needed = Needed::none(&definitions);
+        for rule in &bound {
+            if let Participant::Field(path) = &rule.participant {
+                path.mark(&definitions, 0, &mut needed);
+            }
+            let bounds = (rule.when.iter().map(|(field, _)| field))
+                .chain(&rule.time)
+                .chain(&rule.fields);
+            for leaf in bounds {
+                leaf.mark(&definitions, &mut needed);
+            }
+        }
         Ok(MappedChannel {
+            needed,
             definitions,
             wire,
             streams: vec![Vec::new(); bound.len()],
+            stepped: Vec::with_capacity(bound.len()),
             rules: bound,
         })
     }
@@ -551,40 +720,53 @@ impl MappedChannel {
         map: &TopicMap,
         state: &mut MapState,
     ) -> Result<Mapped, (DiagnosticKind, String)> {
-        let value = ros_wire::decode(&self.definitions, self.wire, payload).map_err(|problem| {
+        let decoded = ros_wire::decode_needed(&self.definitions, self.wire, payload, &self.needed);
+        let value = decoded.map_err(|problem| {
             let type_name = &self.definitions.root().name;
             DecodeError::BadPayload(format!("{type_name}: {problem}")).diagnostic(session)
         })?;
         let diagnostic = |error: DecodeError| error.diagnostic(session);
-        let mut matched = Vec::with_capacity(self.rules.len());
+        let mut matched: Vec<Matched> = Vec::with_capacity(self.rules.len());
+        let stepped = &mut self.stepped;
+        stepped.clear();
         for (index, rule) in self.rules.iter().enumerate() {
-            let meets = match &rule.when {
-                None => true,
-                Some((field, equals)) => {
-                    equal(field.plain().get(&value).map_err(diagnostic)?, equals)
-                }
+            let count = match &rule.each {
+                None => 1,
+                Some(list) => match list.get(&value).map_err(diagnostic)? {
+                    Value::List(elements) => elements.len(),
+                    _ => return Err(diagnostic(bad("a [:] field holds no list"))),
+                },
             };
-            if !meets {
-                continue;
+            for position in 0..count {
+                let at_element = rule.each.as_ref().map(|_| rule.at(position));
+                let rule = at_element.as_ref().unwrap_or(rule);
+                if !rule.meets(&value).map_err(diagnostic)? {
+                    continue;
+                }
+                let node = rule
+                    .node(&value, session, map, &state.links)
+                    .map_err(diagnostic)?;
+                // One message is one step of each stream, whatever number of its elements
+                // the stream takes.
+                if !stepped.contains(&(index, node)) {
+                    stepped.push((index, node));
+                    let streams = &mut self.streams[index];
+                    let slot = node.unwrap_or(0);
+                    if streams.len() <= slot {
+                        streams.resize(slot + 1, Monotonic::default());
+                    }
+                    let signal = rule.rule.signal.table();
+                    let step = streams[slot].step(log_time, reading);
+                    match node {
+                        Some(node) => step.check(format_args!(
+                            "[{signal}] of {} on this channel",
+                            session.participants[node]
+                        ))?,
+                        None => step.check(format_args!("[{signal}] on this channel"))?,
+                    }
+                }
+                matched.push((index, node, at_element));
             }
-            let node = rule
-                .node(&value, session, map, &state.links)
-                .map_err(diagnostic)?;
-            let streams = &mut self.streams[index];
-            let slot = node.unwrap_or(0);
-            if streams.len() <= slot {
-                streams.resize(slot + 1, Monotonic::default());
-            }
-            let signal = rule.rule.signal.table();
-            let step = streams[slot].step(log_time, reading);
-            match node {
-                Some(node) => step.check(format_args!(
-                    "[{signal}] of {} on this channel",
-                    session.participants[node]
-                ))?,
-                None => step.check(format_args!("[{signal}] on this channel"))?,
-            }
-            matched.push((index, node));
         }
         let mut dropped = Vec::new();
         let mut raw = (Vec::new(), Vec::new());
@@ -599,7 +781,7 @@ impl MappedChannel {
                 &mut raw,
             )
             .map_err(diagnostic)?;
-        for &(index, node) in &matched {
+        for &(index, node) in &self.stepped {
             self.streams[index][node.unwrap_or(0)].accept(log_time, reading);
         }
         Ok(Mapped {
@@ -615,7 +797,7 @@ impl MappedChannel {
     fn events(
         &self,
         value: &Value,
-        matched: &[(usize, Option<usize>)],
+        matched: &[Matched],
         session: &SessionInfo,
         map: &TopicMap,
         state: &mut MapState,
@@ -626,8 +808,8 @@ impl MappedChannel {
             state.speaking = vec![false; session.group_size()];
         }
         let mut events = Vec::new();
-        for &(index, node) in matched {
-            let rule = &self.rules[index];
+        for (index, node, at_element) in matched {
+            let (node, rule) = (*node, at_element.as_ref().unwrap_or(&self.rules[*index]));
             let time = match &rule.time {
                 Some(Bound::Time([seconds, nanoseconds])) => {
                     Some(stamp(seconds.number(value)?, nanoseconds.number(value)?)?)
@@ -749,6 +931,30 @@ impl MappedChannel {
                     }])
                 }
                 (
+                    RuleFields::HeadAngles {
+                        unit, order, roll, ..
+                    },
+                    [Bound::Point(point), yaw, pitch, rest @ ..],
+                ) => {
+                    let mut position = [0.0; 3];
+                    for (number, path) in position.iter_mut().zip(point) {
+                        *number = finite("position", path.number(value)?)?;
+                    }
+                    let angle = |field: &Bound| -> Result<f64, DecodeError> {
+                        Ok(unit.to_radians(finite("angle", field.plain().number(value)?)?))
+                    };
+                    let (yaw, pitch) = (angle(yaw)?, angle(pitch)?);
+                    let roll = match (roll, rest) {
+                        (Some(_), [field]) => angle(field)?,
+                        _ => 0.0,
+                    };
+                    EventKind::HeadPoses(vec![HeadPose {
+                        participant: node(),
+                        position,
+                        orientation: angles::quaternion(*order, yaw, pitch, roll),
+                    }])
+                }
+                (
                     RuleFields::HeadFrames {
                         frame, relative_to, ..
                     },
@@ -828,6 +1034,26 @@ impl MappedChannel {
             events.push((time, event));
         }
         Ok(events)
+    }
+}
+
+/// The (parent, child) frames of the transforms `bound` reaches in `value` (none when it
+/// reaches no list of transforms).
+pub fn frame_links<'v>(bound: &Bound, value: &'v Value) -> Vec<(&'v str, &'v str)> {
+    let Bound::Transforms(paths) = bound else {
+        return Vec::new();
+    };
+    match paths.list.get(value) {
+        Ok(Value::List(elements)) => elements
+            .iter()
+            .filter_map(|element| {
+                Some((
+                    paths.parent.text(element).ok()?,
+                    paths.child.text(element).ok()?,
+                ))
+            })
+            .collect(),
+        _ => Vec::new(),
     }
 }
 
@@ -946,12 +1172,60 @@ fn not_mapped<'a>(table: &str, text: &str, known: impl Iterator<Item = &'a Strin
 
 /// A `Time` as nanoseconds of log time.
 fn stamp(seconds: f64, nanoseconds: f64) -> Result<LogTime, DecodeError> {
-    if seconds < 0.0 || !(0.0..1e9).contains(&nanoseconds) {
-        return Err(bad(&format!(
-            "the stamp {seconds} s {nanoseconds} ns is not a time after 1970"
-        )));
+    let after_1970 = seconds >= 0.0 && (0.0..1e9).contains(&nanoseconds);
+    let time = (seconds as u64)
+        .checked_mul(1_000_000_000)
+        .and_then(|time| time.checked_add(nanoseconds as u64));
+    match time {
+        Some(time) if after_1970 => Ok(time),
+        _ => Err(bad(&format!(
+            "the stamp {seconds} s {nanoseconds} ns is not a time from 1970 to 2554"
+        ))),
     }
-    Ok(seconds as u64 * 1_000_000_000 + nanoseconds as u64)
+}
+
+/// A rule a message met: the rule's index, its node, and, for a rule read element by element,
+/// the rule at that element.
+type Matched = (usize, Option<usize>, Option<OwnedRule>);
+
+/// The list a rule's `[:]` paths go through; every `[:]` of a rule must be the same list.
+fn each_list(
+    participant: &Participant,
+    when: &[(Bound, WhenTest)],
+    time: &Option<Bound>,
+    fields: &[Bound],
+    rule: &Rule,
+) -> Result<Option<BoundPath>, String> {
+    let mut paths: Vec<&BoundPath> = Vec::new();
+    if let Participant::Field(path) = participant {
+        paths.push(path);
+    }
+    paths.extend(when.iter().flat_map(|(field, _)| field.paths()));
+    paths.extend(time.iter().flat_map(Bound::paths));
+    paths.extend(fields.iter().flat_map(Bound::paths));
+    let mut lists = paths.into_iter().filter_map(BoundPath::each_list);
+    let Some(list) = lists.next() else {
+        return Ok(None);
+    };
+    if lists.any(|other| other != list) {
+        return Err(format!(
+            "[{}] (line {}): its [:] paths go through different lists; a rule reads the \
+             elements of one list",
+            rule.signal.table(),
+            rule.line
+        ));
+    }
+    Ok(Some(list))
+}
+
+impl WhenTest {
+    /// Whether a decoded field passes the test.
+    fn holds(&self, value: &Value) -> bool {
+        match self {
+            WhenTest::Equals(wanted) => equal(value, wanted),
+            WhenTest::In(wanted) => wanted.iter().any(|wanted| equal(value, wanted)),
+        }
+    }
 }
 
 /// Whether a decoded field equals the map's `when` value.
@@ -1112,6 +1386,59 @@ field = ".db"
             .unwrap();
         assert!(heard.used);
         assert_eq!(state.speaking, [false, true], "bo speaks");
+    }
+
+    #[test]
+    fn a_path_through_each_element_binds_only_to_a_list_and_once() {
+        let text = "Change[] log\nChange[2] pair\nstring name\n===\nMSG: rig/Change\nstring node\n";
+        let definitions = Definitions::parse("rig/Log", text.as_bytes(), Dialect::Ros2).unwrap();
+        let Bound::Plain(path) = bind_path(&definitions, ".log[:].node", Leaf::Text).unwrap()
+        else {
+            panic!()
+        };
+        assert_eq!(
+            path.at(3),
+            BoundPath {
+                steps: vec![(0, Some(3)), (0, None)]
+            }
+        );
+        assert_eq!(
+            path.each_list(),
+            Some(BoundPath {
+                steps: vec![(0, None)]
+            })
+        );
+        assert!(bind_path(&definitions, ".pair[:].node", Leaf::Text).is_ok());
+        for (bad, expected) in [
+            (".name[:]", "name is not an array"),
+            (".log[:].node[:]", "one [:] in a path"),
+            (".log[x].node", "an element is [N], or [:] for each"),
+        ] {
+            let problem = bind_path(&definitions, bad, Leaf::Text).unwrap_err();
+            assert!(problem.contains(expected), "{bad}: {problem}");
+        }
+    }
+
+    #[test]
+    fn a_stamp_is_a_time_from_1970_until_u64_nanoseconds_end() {
+        assert_eq!(stamp(12.0, 500.0), Ok(12_000_000_500));
+        // u64 nanoseconds end in 2554: 18,446,744,073 s.
+        assert_eq!(
+            stamp(18_446_744_073.0, 709_551_615.0),
+            Ok(u64::MAX),
+            "the last representable time"
+        );
+        for (seconds, nanoseconds) in [
+            (18_446_744_074.0, 0.0),
+            (1e19, 0.0),
+            (-1.0, 0.0),
+            (1.0, 1e9),
+        ] {
+            assert!(
+                stamp(seconds, nanoseconds).is_err(),
+                "{seconds} s {nanoseconds} ns"
+            );
+        }
     }
 
     #[test]
