@@ -415,17 +415,24 @@ def measure_shards(profile, files, scratch):
             shutil.rmtree(parts, ignore_errors=True)
             shutil.rmtree(out, ignore_errors=True)
             started = time.perf_counter()
+            errors = [tempfile.TemporaryFile() for _ in range(count)]
             processes = [subprocess.Popen(shard_command(parts, index, count, 2 // count),
-                                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+                                          stdout=subprocess.DEVNULL, stderr=errors[index])
                          for index in range(count)]
-            for process in processes:
-                _, stderr = process.communicate()
+            shards_cpu = 0.0
+            for process, error in zip(processes, errors):
+                _, status, usage = os.wait4(process.pid, 0)
+                process.returncode = os.waitstatus_to_exitcode(status)
+                shards_cpu += usage.ru_utime + usage.ru_stime
+                error.seek(0)
+                message = error.read().decode(errors="replace")
+                error.close()
                 if process.returncode not in (0, 3):
-                    raise BenchError(f"tgm convert --shard failed: {stderr.decode()[-500:]}")
+                    raise BenchError(f"tgm convert --shard failed: {message[-500:]}")
             shards = time.perf_counter() - started
             merge = checked(run_timed(merge_command(parts, out)), f"tgm merge ({count} parts)")
             timings[count] = {"shards_s": shards, "merge_s": merge["wall_s"],
-                              "merge_cpu_s": merge["cpu_s"]}
+                              "shards_cpu_s": shards_cpu, "merge_cpu_s": merge["cpu_s"]}
         return timings
 
     print(f"shards: warm-up + {profile['runs']} interleaved rounds", flush=True)
@@ -435,7 +442,7 @@ def measure_shards(profile, files, scratch):
     for count in (1, 2):
         result[f"shards{count}"] = {
             key: summary([r[count][key] for r in rounds])
-            for key in ("shards_s", "merge_s", "merge_cpu_s")}
+            for key in ("shards_s", "merge_s", "shards_cpu_s", "merge_cpu_s")}
     return result
 
 
@@ -1368,15 +1375,25 @@ def render_shards(shards, main, corpus_sessions=10_000, workers=100):
     lines = [
         "`convert --shard K/N` then `tgm merge`:",
         "",
-        "| shards | shards' wall time | merge wall time | merge share of the work | sessions/s |",
-        "|---|---|---|---|---|",
+        "| shards | shards' wall time | merge wall time | merge share of the wall time | "
+        "shards' CPU time | merge CPU time | merge share of the work (CPU) | sessions/s |",
+        "|---|---|---|---|---|---|---|---|",
     ]
+    shares = []
     for count in (1, 2):
         row = shards[f"shards{count}"]
         shard_s, merge_s = row["shards_s"]["median"], row["merge_s"]["median"]
+        cpu = row.get("shards_cpu_s")
+        merge_cpu = row["merge_cpu_s"]["median"]
+        if cpu:
+            share = merge_cpu / (cpu["median"] + merge_cpu)
+            shares.append(share)
+            work = f"{seconds(cpu)} | {seconds(row['merge_cpu_s'])} | {share:.1%}"
+        else:
+            work = "– | – | –"
         lines.append(
             f"| {count} (`--jobs {2 // count}` each) | {seconds(row['shards_s'])} | "
-            f"{seconds(row['merge_s'])} | {merge_s / (shard_s + merge_s):.1%} | "
+            f"{seconds(row['merge_s'])} | {merge_s / (shard_s + merge_s):.1%} | {work} | "
             f"{sessions / (shard_s + merge_s):.1f} |")
     per_session = main["jobs1"]["cpu_s"]["median"] / sessions
     merge_per_session = shards["shards1"]["merge_cpu_s"]["median"] / sessions
@@ -1384,7 +1401,14 @@ def render_shards(shards, main, corpus_sessions=10_000, workers=100):
     merge_hours = corpus_sessions * merge_per_session / 3600
     lines += [
         "",
-        f"Merge goal ≤ 10 % of the conversion work. Paper estimate for {corpus_sessions:,} sessions "
+        "The work is CPU time (user + sys): on a batch engine the shards' work is spread over "
+        "the workers and the merge's is not, so the merge's share of the CPU is what it adds to "
+        "the whole job; its share of one machine's wall time is larger, because the shards use "
+        "both cores there and the merge mostly one."
+        + (f" Merge goal ≤ 10 % of the conversion work: {max(shares):.1%} at most, "
+           f"{verdict(max(shares) <= 0.10)}." if shares else ""),
+        "",
+        f"Paper estimate for {corpus_sessions:,} sessions "
         f"like these on {workers} workers: {per_session:.3f} CPU-s per session (one job) gives "
         f"{map_hours * 60:.1f} min of map step per worker; the one merge, at "
         f"{merge_per_session * 1000:.1f} CPU-ms per session, {merge_hours * 60:.1f} min, serial "
