@@ -765,7 +765,7 @@ impl MappedChannel {
                         None => step.check(format_args!("[{signal}] on this channel"))?,
                     }
                 }
-                matched.push((index, node, at_element));
+                matched.push((index, node, at_element.is_some().then_some(position)));
             }
         }
         let mut dropped = Vec::new();
@@ -808,8 +808,9 @@ impl MappedChannel {
             state.speaking = vec![false; session.group_size()];
         }
         let mut events = Vec::new();
-        for (index, node, at_element) in matched {
-            let (node, rule) = (*node, at_element.as_ref().unwrap_or(&self.rules[*index]));
+        for &(index, node, element) in matched {
+            let at_element = element.map(|element| self.rules[index].at(element));
+            let rule = at_element.as_ref().unwrap_or(&self.rules[index]);
             let time = match &rule.time {
                 Some(Bound::Time([seconds, nanoseconds])) => {
                     Some(stamp(seconds.number(value)?, nanoseconds.number(value)?)?)
@@ -1185,8 +1186,8 @@ fn stamp(seconds: f64, nanoseconds: f64) -> Result<LogTime, DecodeError> {
 }
 
 /// A rule a message met: the rule's index, its node, and, for a rule read element by element,
-/// the rule at that element.
-type Matched = (usize, Option<usize>, Option<OwnedRule>);
+/// the element.
+type Matched = (usize, Option<usize>, Option<usize>);
 
 /// The list a rule's `[:]` paths go through; every `[:]` of a rule must be the same list.
 fn each_list(
