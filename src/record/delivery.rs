@@ -266,12 +266,12 @@ fn deliver_mapped(
             return;
         }
     };
-    for (kind, detail) in mapped.dropped {
+    for (kind, detail) in mapped.dropped.drain(..) {
         skip(report, kind, detail);
     }
     // A message is used when a rule took it and none of its events came too late.
     let mut used = mapped.used;
-    for (time, mut kind) in mapped.events {
+    for (time, mut kind) in mapped.events.drain(..) {
         if let EventKind::Topic { index, .. } = &mut kind {
             *topics += 1;
             *index = *topics;
@@ -299,10 +299,10 @@ fn deliver_mapped(
         }
     }
     if let Some(audio) = audio {
-        for info in mapped.info {
+        for info in mapped.info.drain(..) {
             audio.info(info, topic, log_time);
         }
-        for samples in mapped.audio {
+        for samples in mapped.audio.drain(..) {
             audio.samples(samples, topic, log_time, on_event);
         }
     }

@@ -36,7 +36,7 @@ pub(super) enum Route {
         decoder: Box<dyn Decoder>,
     },
     /// A topic the map names, decoded by its rules.
-    Mapped(MappedChannel),
+    Mapped(Box<MappedChannel>),
     Ignored,
 }
 
@@ -236,7 +236,7 @@ fn decide_route(
             None => {}
             Some(Ok(mapped)) => {
                 channel.stats.contract = true;
-                return Route::Mapped(mapped);
+                return Route::Mapped(Box::new(mapped));
             }
             // The map was checked against the file's definitions before the replay; this is a
             // channel defined again differently, or one the check could not see.

@@ -10,7 +10,7 @@
 
 use super::angles;
 use super::ros_definitions::{Definitions, FieldType, Multiplicity, Primitive};
-use super::ros_wire::{self, Needed, Value, Wire};
+use super::ros_wire::{self, Needed, Plan, Value, Wire};
 use super::transforms::{TfTree, Transform};
 use super::DecodeError;
 use crate::model::{
@@ -66,6 +66,17 @@ const SAMPLE_TYPES: [Primitive; 6] = [
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct BoundPath {
     steps: Vec<(usize, Option<usize>)>,
+    /// Where a channel's [`Plan`] reads this path's leaf, when the channel has one.
+    slot: Option<usize>,
+}
+
+/// A decoded message, as the rules read it.
+#[derive(Debug, Clone, Copy)]
+pub enum Message<'v> {
+    /// The decoded tree (a rig's JSON, paths through lists, transforms, samples).
+    Tree(&'v Value),
+    /// The leaves a channel's [`Plan`] read, each path's at its slot.
+    Slots(&'v [Value]),
 }
 
 /// The element index of a `[:]` step: every element of the list, one at a time (a rule whose
@@ -169,7 +180,7 @@ fn bind_at(
     }
     let (field_type, multiplicity) = reached.expect("split yields a segment");
     if let Leaf::Transforms { stamped } = leaf {
-        let base = BoundPath { steps };
+        let base = BoundPath::new(steps);
         return bind_transforms(definitions, path, base, field_type, multiplicity, stamped);
     }
     if leaf == Leaf::Samples {
@@ -178,7 +189,7 @@ fn bind_at(
                 FieldType::Primitive(primitive),
                 Multiplicity::Fixed(_) | Multiplicity::Sequence { .. },
             ) if SAMPLE_TYPES.contains(&primitive) => {
-                Ok(Bound::Samples(BoundPath { steps }, primitive))
+                Ok(Bound::Samples(BoundPath::new(steps), primitive))
             }
             _ => Err(format!(
                 "{path} is not a sequence of samples (uint8[] data in the stream's format, or \
@@ -189,7 +200,7 @@ fn bind_at(
     if multiplicity != Multiplicity::One {
         return Err(format!("{path} is an array; name one element ({path}[0])"));
     }
-    let base = BoundPath { steps };
+    let base = BoundPath::new(steps);
     let kind_problem = |what: &str| Err(format!("{path} is not {what}"));
     match (leaf, field_type) {
         (Leaf::Any, FieldType::Primitive(_)) => Ok(Bound::Plain(base)),
@@ -323,6 +334,10 @@ fn bind_transforms(
 }
 
 impl BoundPath {
+    fn new(steps: Vec<(usize, Option<usize>)>) -> BoundPath {
+        BoundPath { steps, slot: None }
+    }
+
     /// Marks the fields the path goes through, from type `root`, as needed; the type it ends
     /// in, when that is a message (the element type of a list of transforms).
     fn mark(&self, definitions: &Definitions, root: usize, needed: &mut Needed) -> Option<usize> {
@@ -346,7 +361,7 @@ impl BoundPath {
             .position(|&(_, step)| step == Some(EACH))?;
         let mut steps = self.steps[..=position].to_vec();
         steps[position].1 = None;
-        Some(BoundPath { steps })
+        Some(BoundPath::new(steps))
     }
 
     /// The path with its `[:]` made element `element`.
@@ -357,10 +372,19 @@ impl BoundPath {
                 step => (field, step),
             })
             .collect();
-        BoundPath { steps }
+        BoundPath::new(steps)
     }
 
-    fn get<'v>(&self, mut value: &'v Value) -> Result<&'v Value, DecodeError> {
+    #[inline]
+    fn get<'v>(&self, message: Message<'v>) -> Result<&'v Value, DecodeError> {
+        match (message, self.slot) {
+            (Message::Tree(value), _) => self.walk(value),
+            (Message::Slots(slots), Some(slot)) => Ok(&slots[slot]),
+            (Message::Slots(_), None) => unreachable!("a channel's plan gives each path a slot"),
+        }
+    }
+
+    fn walk<'v>(&self, mut value: &'v Value) -> Result<&'v Value, DecodeError> {
         for &(field, element) in &self.steps {
             let Value::Message(fields) = value else {
                 return Err(bad("the message does not have the schema's shape"));
@@ -377,14 +401,14 @@ impl BoundPath {
         Ok(value)
     }
 
-    fn number(&self, value: &Value) -> Result<f64, DecodeError> {
-        self.get(value)?
+    fn number(&self, message: Message) -> Result<f64, DecodeError> {
+        self.get(message)?
             .as_f64()
             .ok_or_else(|| bad("a number field holds no number"))
     }
 
-    fn text<'v>(&self, value: &'v Value) -> Result<&'v str, DecodeError> {
-        match self.get(value)? {
+    fn text<'v>(&self, message: Message<'v>) -> Result<&'v str, DecodeError> {
+        match self.get(message)? {
             Value::String(text) => Ok(text),
             _ => Err(bad("a string field holds no string")),
         }
@@ -425,6 +449,18 @@ impl Bound {
             Bound::Point(parts) => parts.iter().collect(),
             Bound::Transforms(paths) => vec![&paths.list],
             Bound::Samples(path, _) => vec![path],
+        }
+    }
+
+    /// Every path of the bound leaf, to give each its slot; `None` for a list of transforms or
+    /// samples, which a [`Plan`] does not read.
+    fn leaf_paths_mut(&mut self) -> Option<Vec<&mut BoundPath>> {
+        match self {
+            Bound::Plain(path) => Some(vec![path]),
+            Bound::Time(parts) => Some(parts.iter_mut().collect()),
+            Bound::Pose(parts) => Some(parts.iter_mut().collect()),
+            Bound::Point(parts) => Some(parts.iter_mut().collect()),
+            Bound::Transforms(_) | Bound::Samples(..) => None,
         }
     }
 
@@ -505,7 +541,7 @@ pub struct StreamInfo {
 }
 
 /// What one message gave.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct Mapped {
     pub events: Vec<TimedEvent>,
     /// Raw audio, for the extractor ([`crate::record::raw_audio`]), and what info messages said.
@@ -518,11 +554,25 @@ pub struct Mapped {
     pub dropped: Vec<(DiagnosticKind, String)>,
 }
 
+impl Mapped {
+    fn clear(&mut self) {
+        self.events.clear();
+        self.audio.clear();
+        self.info.clear();
+        self.used = false;
+        self.dropped.clear();
+    }
+}
+
 /// A channel routed by the topic map.
 pub struct MappedChannel {
     definitions: Definitions,
     /// The fields the rules read: the rest of each message is stepped over.
     needed: Needed,
+    /// The leaves read straight into [`MappedChannel::slots`], when every rule's paths are
+    /// single fields; else each message is decoded into a tree.
+    plan: Option<Plan>,
+    slots: Vec<Value>,
     wire: Wire,
     rules: Vec<OwnedRule>,
     /// The log times of each rule's messages must increase (for per-participant rules: each
@@ -532,6 +582,10 @@ pub struct MappedChannel {
     streams: Vec<Vec<Monotonic>>,
     /// The (rule, node) streams one message stepped, kept to spare an allocation per message.
     stepped: Vec<(usize, Option<usize>)>,
+    /// The rules one message met, kept likewise.
+    matched: Vec<Matched>,
+    /// What the latest message gave, kept likewise.
+    mapped: Mapped,
 }
 
 /// One rule of the map, bound to one channel's schema (the rule is cloned: a channel is built
@@ -566,10 +620,35 @@ impl OwnedRule {
         }
     }
 
+    /// Every path the rule reads, to give each its slot; `None` when the rule reads a list (a
+    /// `[:]`, an element, transforms or samples), which a [`Plan`] does not.
+    fn leaf_paths_mut(&mut self) -> Option<Vec<&mut BoundPath>> {
+        if self.each.is_some() {
+            return None;
+        }
+        let mut paths = Vec::new();
+        if let Participant::Field(path) = &mut self.participant {
+            paths.push(path);
+        }
+        let bounds = (self.when.iter_mut().map(|(field, _)| field))
+            .chain(self.time.iter_mut())
+            .chain(self.fields.iter_mut());
+        for bound in bounds {
+            paths.extend(bound.leaf_paths_mut()?);
+        }
+        if paths
+            .iter()
+            .any(|path| path.steps.iter().any(|step| step.1.is_some()))
+        {
+            return None;
+        }
+        Some(paths)
+    }
+
     /// Whether the message (or element) meets every condition.
-    fn meets(&self, value: &Value) -> Result<bool, DecodeError> {
+    fn meets(&self, message: Message) -> Result<bool, DecodeError> {
         for (field, test) in &self.when {
-            if !test.holds(field.plain().get(value)?) {
+            if !test.holds(field.plain().get(message)?) {
                 return Ok(false);
             }
         }
@@ -579,7 +658,7 @@ impl OwnedRule {
     /// The node whose signal the message is, for a per-participant rule.
     fn node(
         &self,
-        value: &Value,
+        message: Message,
         session: &SessionInfo,
         map: &TopicMap,
         links: &Links,
@@ -589,7 +668,7 @@ impl OwnedRule {
             Participant::Captured(Ok(node)) => Ok(Some(*node)),
             // Not on the roster when the channel was routed; a link may name its person since.
             Participant::Captured(Err(id)) => resolve(session, map, links, id).map(Some),
-            Participant::Field(path) => resolve(session, map, links, path.text(value)?).map(Some),
+            Participant::Field(path) => resolve(session, map, links, path.text(message)?).map(Some),
         }
     }
 }
@@ -699,18 +778,27 @@ impl MappedChannel {
                 leaf.mark(&definitions, &mut needed);
             }
         }
+        let plan = match wire {
+            Wire::Json => None,
+            Wire::Cdr | Wire::Ros1 => plan(&definitions, &mut bound),
+        };
         Ok(MappedChannel {
             needed,
+            plan,
+            slots: Vec::new(),
             definitions,
             wire,
             streams: vec![Vec::new(); bound.len()],
             stepped: Vec::with_capacity(bound.len()),
+            matched: Vec::with_capacity(bound.len()),
+            mapped: Mapped::default(),
             rules: bound,
         })
     }
 
     /// The events of one payload at `log_time`, read as `reading` says, or the diagnostic that
     /// skips the message. A message that meets no rule's `when` gives none and is not used.
+    /// What it gave stays in the channel until the next message: take its events from there.
     pub fn decode(
         &mut self,
         payload: &[u8],
@@ -719,20 +807,43 @@ impl MappedChannel {
         session: &SessionInfo,
         map: &TopicMap,
         state: &mut MapState,
-    ) -> Result<Mapped, (DiagnosticKind, String)> {
-        let decoded = ros_wire::decode_needed(&self.definitions, self.wire, payload, &self.needed);
-        let value = decoded.map_err(|problem| {
-            let type_name = &self.definitions.root().name;
+    ) -> Result<&mut Mapped, (DiagnosticKind, String)> {
+        let MappedChannel {
+            definitions,
+            needed,
+            plan,
+            slots,
+            wire,
+            rules,
+            streams,
+            stepped,
+            matched,
+            mapped,
+        } = self;
+        let bad_payload = |problem: String| {
+            let type_name = &definitions.root().name;
             DecodeError::BadPayload(format!("{type_name}: {problem}")).diagnostic(session)
-        })?;
+        };
+        let tree;
+        let message = match plan {
+            Some(plan) => {
+                plan.decode(definitions, *wire, payload, slots)
+                    .map_err(bad_payload)?;
+                Message::Slots(slots)
+            }
+            None => {
+                tree = ros_wire::decode_needed(definitions, *wire, payload, needed)
+                    .map_err(bad_payload)?;
+                Message::Tree(&tree)
+            }
+        };
         let diagnostic = |error: DecodeError| error.diagnostic(session);
-        let mut matched: Vec<Matched> = Vec::with_capacity(self.rules.len());
-        let stepped = &mut self.stepped;
+        matched.clear();
         stepped.clear();
-        for (index, rule) in self.rules.iter().enumerate() {
+        for (index, rule) in rules.iter().enumerate() {
             let count = match &rule.each {
                 None => 1,
-                Some(list) => match list.get(&value).map_err(diagnostic)? {
+                Some(list) => match list.get(message).map_err(diagnostic)? {
                     Value::List(elements) => elements.len(),
                     _ => return Err(diagnostic(bad("a [:] field holds no list"))),
                 },
@@ -740,17 +851,17 @@ impl MappedChannel {
             for position in 0..count {
                 let at_element = rule.each.as_ref().map(|_| rule.at(position));
                 let rule = at_element.as_ref().unwrap_or(rule);
-                if !rule.meets(&value).map_err(diagnostic)? {
+                if !rule.meets(message).map_err(diagnostic)? {
                     continue;
                 }
                 let node = rule
-                    .node(&value, session, map, &state.links)
+                    .node(message, session, map, &state.links)
                     .map_err(diagnostic)?;
                 // One message is one step of each stream, whatever number of its elements
                 // the stream takes.
                 if !stepped.contains(&(index, node)) {
                     stepped.push((index, node));
-                    let streams = &mut self.streams[index];
+                    let streams = &mut streams[index];
                     let slot = node.unwrap_or(0);
                     if streams.len() <= slot {
                         streams.resize(slot + 1, Monotonic::default());
@@ -768,274 +879,266 @@ impl MappedChannel {
                 matched.push((index, node, at_element.is_some().then_some(position)));
             }
         }
-        let mut dropped = Vec::new();
-        let mut raw = (Vec::new(), Vec::new());
-        let events = self
-            .events(
-                &value,
-                &matched,
-                session,
-                map,
-                state,
-                &mut dropped,
-                &mut raw,
-            )
-            .map_err(diagnostic)?;
-        for &(index, node) in &self.stepped {
-            self.streams[index][node.unwrap_or(0)].accept(log_time, reading);
+        mapped.clear();
+        events(rules, message, matched, session, map, state, mapped).map_err(diagnostic)?;
+        for &(index, node) in stepped.iter() {
+            streams[index][node.unwrap_or(0)].accept(log_time, reading);
         }
-        Ok(Mapped {
-            events,
-            audio: raw.0,
-            info: raw.1,
-            used: !matched.is_empty(),
-            dropped,
-        })
+        mapped.used = !matched.is_empty();
+        Ok(mapped)
     }
+}
 
-    #[allow(clippy::too_many_arguments)]
-    fn events(
-        &self,
-        value: &Value,
-        matched: &[Matched],
-        session: &SessionInfo,
-        map: &TopicMap,
-        state: &mut MapState,
-        dropped: &mut Vec<(DiagnosticKind, String)>,
-        (audio, info): &mut (Vec<RawAudio>, Vec<StreamInfo>),
-    ) -> Result<Vec<TimedEvent>, DecodeError> {
-        if state.speaking.len() != session.group_size() {
-            state.speaking = vec![false; session.group_size()];
-        }
-        let mut events = Vec::new();
-        for &(index, node, element) in matched {
-            let at_element = element.map(|element| self.rules[index].at(element));
-            let rule = at_element.as_ref().unwrap_or(&self.rules[index]);
-            let time = match &rule.time {
-                Some(Bound::Time([seconds, nanoseconds])) => {
-                    Some(stamp(seconds.number(value)?, nanoseconds.number(value)?)?)
-                }
-                _ => None,
-            };
-            let whose = node;
-            let node =
-                || node.expect("per-participant rules have a participant (checked by the map)");
-            let event = match (&rule.rule.fields, rule.fields.as_slice()) {
-                (RuleFields::Link(_), [field]) => {
-                    // An empty id unlinks nothing: the person has no voice or face right now,
-                    // and the ids they had still name them.
-                    let rig = field.plain().text(value)?;
-                    if !rig.is_empty() {
-                        let person = session.participants[node()].clone();
-                        state.links.insert(rig.to_string(), person);
-                    }
-                    continue;
-                }
-                (RuleFields::Audio(_), [Bound::Samples(path, primitive)]) => {
-                    let pcm = match (path.get(value)?, primitive) {
-                        (Value::Bytes(bytes), Primitive::UInt8) => Pcm::Bytes(bytes.clone()),
-                        (Value::Bytes(bytes), _) => Pcm::Integers {
-                            values: bytes.iter().map(|&b| i64::from(b as i8)).collect(),
-                            bits: 8,
-                        },
-                        (Value::List(elements), Primitive::Float32 | Primitive::Float64) => {
-                            let mut floats = Vec::with_capacity(elements.len());
-                            for element in elements {
-                                let sample = element
-                                    .as_f64()
-                                    .ok_or_else(|| bad("a sample is not a number"))?;
-                                floats.push(finite("a sample", sample)? as f32);
-                            }
-                            Pcm::Floats(floats)
-                        }
-                        (Value::List(elements), primitive) => {
-                            let bits = 8 * primitive.size() as u32;
-                            let mut values = Vec::with_capacity(elements.len());
-                            for element in elements {
-                                values.push(match element {
-                                    Value::Int(v) => *v,
-                                    _ => return Err(bad("a sample is not an integer")),
-                                });
-                            }
-                            Pcm::Integers { values, bits }
-                        }
-                        _ => return Err(bad("the samples field holds no sequence")),
-                    };
-                    audio.push(RawAudio {
-                        node: node(),
-                        time,
-                        pcm,
-                    });
-                    continue;
-                }
-                (RuleFields::AudioInfo { .. }, [rate, channels, format @ ..]) => {
-                    let format = match format {
-                        [field] => Some(field.plain().text(value)?.to_string()),
-                        _ => None,
-                    };
-                    info.push(StreamInfo {
-                        node: whose,
-                        sample_rate: rate.plain().number(value)?,
-                        channels: channels.plain().number(value)?,
-                        format,
-                    });
-                    continue;
-                }
-                (RuleFields::Speaking(_), [field]) => {
-                    let speaking = match field.plain().get(value)? {
-                        Value::Bool(speaking) => *speaking,
-                        _ => return Err(bad("a bool field holds no bool")),
-                    };
-                    state.speaking[node()] = speaking;
-                    continue;
-                }
-                (RuleFields::Energy { unit, pitch, .. }, [energy, rest @ ..]) => {
-                    let raw = finite("energy", energy.plain().number(value)?)?;
-                    let energy = match unit {
-                        EnergyUnit::Dbfs => raw,
-                        EnergyUnit::LinearRms if raw < 0.0 => {
-                            return Err(bad(&format!("linear RMS {raw} is negative")))
-                        }
-                        EnergyUnit::LinearRms => (20.0 * raw.log10()).max(ENERGY_FLOOR_DBFS),
-                    };
-                    let pitch = match (pitch, rest) {
-                        (Some((_, scale)), [field]) => {
-                            let pitch = field.plain().number(value)? * scale;
-                            // A rig's float field cannot be null: 0 (or NaN, or below) is unvoiced.
-                            (pitch.is_finite() && pitch > 0.0).then_some(pitch)
-                        }
-                        _ => None,
-                    };
-                    EventKind::Audio(AudioFrame {
-                        participant: node(),
-                        energy,
-                        pitch,
-                        speaking: state.speaking[node()],
-                    })
-                }
-                (RuleFields::HeadPose(_), [Bound::Pose(parts)]) => {
-                    let mut numbers = [0.0; 7];
-                    for (number, path) in numbers.iter_mut().zip(parts) {
-                        *number = finite("pose", path.number(value)?)?;
-                    }
-                    let orientation = [numbers[3], numbers[4], numbers[5], numbers[6]];
-                    if orientation.iter().any(|c| !(-1.0..=1.0).contains(c)) {
-                        return Err(bad("an orientation component is outside [-1, 1]"));
-                    }
-                    if orientation.iter().map(|c| c * c).sum::<f64>() < 1e-12 {
-                        return Err(bad("the orientation is the zero quaternion"));
-                    }
-                    EventKind::HeadPoses(vec![HeadPose {
-                        participant: node(),
-                        position: [numbers[0], numbers[1], numbers[2]],
-                        orientation,
-                    }])
-                }
-                (
-                    RuleFields::HeadAngles {
-                        unit, order, roll, ..
-                    },
-                    [Bound::Point(point), yaw, pitch, rest @ ..],
-                ) => {
-                    let mut position = [0.0; 3];
-                    for (number, path) in position.iter_mut().zip(point) {
-                        *number = finite("position", path.number(value)?)?;
-                    }
-                    let angle = |field: &Bound| -> Result<f64, DecodeError> {
-                        Ok(unit.to_radians(finite("angle", field.plain().number(value)?)?))
-                    };
-                    let (yaw, pitch) = (angle(yaw)?, angle(pitch)?);
-                    let roll = match (roll, rest) {
-                        (Some(_), [field]) => angle(field)?,
-                        _ => 0.0,
-                    };
-                    EventKind::HeadPoses(vec![HeadPose {
-                        participant: node(),
-                        position,
-                        orientation: angles::quaternion(*order, yaw, pitch, roll),
-                    }])
-                }
-                (
-                    RuleFields::HeadFrames {
-                        frame, relative_to, ..
-                    },
-                    [Bound::Transforms(paths)],
-                ) => {
-                    let heads = tf_heads(value, paths, frame, session, map, state, dropped)?;
-                    for (node, child, time) in heads {
-                        match state.tf.pose(&child, relative_to) {
-                            Some(pose) => events.push((
-                                time,
-                                EventKind::HeadPoses(vec![HeadPose {
-                                    participant: node,
-                                    position: pose.translation,
-                                    orientation: pose.rotation,
-                                }]),
-                            )),
-                            None => dropped.push((
-                                DiagnosticKind::BadPayload,
-                                format!(
-                                    "frame {child:?} is not connected to {relative_to:?} by the \
-                                     transforms received so far; that head is skipped"
-                                ),
-                            )),
-                        }
-                    }
-                    continue;
-                }
-                (RuleFields::RobotGaze(_), [field]) => {
-                    let id = field.plain().text(value)?;
-                    // An empty id is nobody, as ROS4HRI's empty gaze sender is the robot.
-                    let target = match id {
-                        "" => None,
-                        id => Some(resolve(session, map, &state.links, id)?),
-                    };
-                    EventKind::RobotGaze { target }
-                }
-                (RuleFields::DecisionPoint { values, .. }, [field]) => {
-                    let text = field.plain().text(value)?;
-                    let reason = match values.get(text) {
-                        Some(reason) => *reason,
-                        None => match text {
-                            "robot_turn" => DecisionReason::RobotTurn,
-                            "participant_turn" => DecisionReason::ParticipantTurn,
-                            _ => return Err(not_mapped("decision_point", text, values.keys())),
-                        },
-                    };
-                    EventKind::DecisionPoint { reason }
-                }
-                (RuleFields::RobotAction { values, .. }, [who, what, utterance @ ..]) => {
-                    let who = match who.plain().text(value)? {
-                        "group" => Addressee::Group,
-                        id => Addressee::Participant(resolve(session, map, &state.links, id)?),
-                    };
-                    let name = what.plain().text(value)?;
-                    let what = match values.get(name) {
-                        Some(action) => *action,
-                        None => ActionKind::from_name(name)
-                            .ok_or_else(|| not_mapped("robot_action", name, values.keys()))?,
-                    };
-                    let utterance = match utterance {
-                        [field] => Some(field.plain().text(value)?.to_string())
-                            .filter(|text| !text.is_empty()),
-                        _ => None,
-                    };
-                    EventKind::RobotAction(RobotAction {
-                        who,
-                        what,
-                        utterance,
-                    })
-                }
-                (RuleFields::TopicStart(_), [field]) => EventKind::Topic {
-                    index: 0,
-                    question: field.plain().text(value)?.to_string(),
-                },
-                _ => unreachable!("a rule binds the fields its signal reads"),
-            };
-            events.push((time, event));
-        }
-        Ok(events)
+/// The events, raw audio and stream information of the rules `matched` in `message`, into
+/// `mapped`.
+#[allow(clippy::too_many_arguments)]
+fn events(
+    rules: &[OwnedRule],
+    message: Message,
+    matched: &[Matched],
+    session: &SessionInfo,
+    map: &TopicMap,
+    state: &mut MapState,
+    mapped: &mut Mapped,
+) -> Result<(), DecodeError> {
+    if state.speaking.len() != session.group_size() {
+        state.speaking = vec![false; session.group_size()];
     }
+    for &(index, node, element) in matched {
+        let at_element = element.map(|element| rules[index].at(element));
+        let rule = at_element.as_ref().unwrap_or(&rules[index]);
+        let time = match &rule.time {
+            Some(Bound::Time([seconds, nanoseconds])) => Some(stamp(
+                seconds.number(message)?,
+                nanoseconds.number(message)?,
+            )?),
+            _ => None,
+        };
+        let whose = node;
+        let node = || node.expect("per-participant rules have a participant (checked by the map)");
+        let event = match (&rule.rule.fields, rule.fields.as_slice()) {
+            (RuleFields::Link(_), [field]) => {
+                // An empty id unlinks nothing: the person has no voice or face right now,
+                // and the ids they had still name them.
+                let rig = field.plain().text(message)?;
+                if !rig.is_empty() {
+                    let person = session.participants[node()].clone();
+                    state.links.insert(rig.to_string(), person);
+                }
+                continue;
+            }
+            (RuleFields::Audio(_), [Bound::Samples(path, primitive)]) => {
+                let pcm = match (path.get(message)?, primitive) {
+                    (Value::Bytes(bytes), Primitive::UInt8) => Pcm::Bytes(bytes.clone()),
+                    (Value::Bytes(bytes), _) => Pcm::Integers {
+                        values: bytes.iter().map(|&b| i64::from(b as i8)).collect(),
+                        bits: 8,
+                    },
+                    (Value::List(elements), Primitive::Float32 | Primitive::Float64) => {
+                        let mut floats = Vec::with_capacity(elements.len());
+                        for element in elements {
+                            let sample = element
+                                .as_f64()
+                                .ok_or_else(|| bad("a sample is not a number"))?;
+                            floats.push(finite("a sample", sample)? as f32);
+                        }
+                        Pcm::Floats(floats)
+                    }
+                    (Value::List(elements), primitive) => {
+                        let bits = 8 * primitive.size() as u32;
+                        let mut values = Vec::with_capacity(elements.len());
+                        for element in elements {
+                            values.push(match element {
+                                Value::Int(v) => *v,
+                                _ => return Err(bad("a sample is not an integer")),
+                            });
+                        }
+                        Pcm::Integers { values, bits }
+                    }
+                    _ => return Err(bad("the samples field holds no sequence")),
+                };
+                mapped.audio.push(RawAudio {
+                    node: node(),
+                    time,
+                    pcm,
+                });
+                continue;
+            }
+            (RuleFields::AudioInfo { .. }, [rate, channels, format @ ..]) => {
+                let format = match format {
+                    [field] => Some(field.plain().text(message)?.to_string()),
+                    _ => None,
+                };
+                mapped.info.push(StreamInfo {
+                    node: whose,
+                    sample_rate: rate.plain().number(message)?,
+                    channels: channels.plain().number(message)?,
+                    format,
+                });
+                continue;
+            }
+            (RuleFields::Speaking(_), [field]) => {
+                let speaking = match field.plain().get(message)? {
+                    Value::Bool(speaking) => *speaking,
+                    _ => return Err(bad("a bool field holds no bool")),
+                };
+                state.speaking[node()] = speaking;
+                continue;
+            }
+            (RuleFields::Energy { unit, pitch, .. }, [energy, rest @ ..]) => {
+                let raw = finite("energy", energy.plain().number(message)?)?;
+                let energy = match unit {
+                    EnergyUnit::Dbfs => raw,
+                    EnergyUnit::LinearRms if raw < 0.0 => {
+                        return Err(bad(&format!("linear RMS {raw} is negative")))
+                    }
+                    EnergyUnit::LinearRms => (20.0 * raw.log10()).max(ENERGY_FLOOR_DBFS),
+                };
+                let pitch = match (pitch, rest) {
+                    (Some((_, scale)), [field]) => {
+                        let pitch = field.plain().number(message)? * scale;
+                        // A rig's float field cannot be null: 0 (or NaN, or below) is unvoiced.
+                        (pitch.is_finite() && pitch > 0.0).then_some(pitch)
+                    }
+                    _ => None,
+                };
+                EventKind::Audio(AudioFrame {
+                    participant: node(),
+                    energy,
+                    pitch,
+                    speaking: state.speaking[node()],
+                })
+            }
+            (RuleFields::HeadPose(_), [Bound::Pose(parts)]) => {
+                let mut numbers = [0.0; 7];
+                for (number, path) in numbers.iter_mut().zip(parts) {
+                    *number = finite("pose", path.number(message)?)?;
+                }
+                let orientation = [numbers[3], numbers[4], numbers[5], numbers[6]];
+                if orientation.iter().any(|c| !(-1.0..=1.0).contains(c)) {
+                    return Err(bad("an orientation component is outside [-1, 1]"));
+                }
+                if orientation.iter().map(|c| c * c).sum::<f64>() < 1e-12 {
+                    return Err(bad("the orientation is the zero quaternion"));
+                }
+                EventKind::HeadPoses(vec![HeadPose {
+                    participant: node(),
+                    position: [numbers[0], numbers[1], numbers[2]],
+                    orientation,
+                }])
+            }
+            (
+                RuleFields::HeadAngles {
+                    unit, order, roll, ..
+                },
+                [Bound::Point(point), yaw, pitch, rest @ ..],
+            ) => {
+                let mut position = [0.0; 3];
+                for (number, path) in position.iter_mut().zip(point) {
+                    *number = finite("position", path.number(message)?)?;
+                }
+                let angle = |field: &Bound| -> Result<f64, DecodeError> {
+                    Ok(unit.to_radians(finite("angle", field.plain().number(message)?)?))
+                };
+                let (yaw, pitch) = (angle(yaw)?, angle(pitch)?);
+                let roll = match (roll, rest) {
+                    (Some(_), [field]) => angle(field)?,
+                    _ => 0.0,
+                };
+                EventKind::HeadPoses(vec![HeadPose {
+                    participant: node(),
+                    position,
+                    orientation: angles::quaternion(*order, yaw, pitch, roll),
+                }])
+            }
+            (
+                RuleFields::HeadFrames {
+                    frame, relative_to, ..
+                },
+                [Bound::Transforms(paths)],
+            ) => {
+                let heads = tf_heads(
+                    message,
+                    paths,
+                    frame,
+                    session,
+                    map,
+                    state,
+                    &mut mapped.dropped,
+                )?;
+                for (node, child, time) in heads {
+                    match state.tf.pose(&child, relative_to) {
+                        Some(pose) => mapped.events.push((
+                            time,
+                            EventKind::HeadPoses(vec![HeadPose {
+                                participant: node,
+                                position: pose.translation,
+                                orientation: pose.rotation,
+                            }]),
+                        )),
+                        None => mapped.dropped.push((
+                            DiagnosticKind::BadPayload,
+                            format!(
+                                "frame {child:?} is not connected to {relative_to:?} by the \
+                                 transforms received so far; that head is skipped"
+                            ),
+                        )),
+                    }
+                }
+                continue;
+            }
+            (RuleFields::RobotGaze(_), [field]) => {
+                let id = field.plain().text(message)?;
+                // An empty id is nobody, as ROS4HRI's empty gaze sender is the robot.
+                let target = match id {
+                    "" => None,
+                    id => Some(resolve(session, map, &state.links, id)?),
+                };
+                EventKind::RobotGaze { target }
+            }
+            (RuleFields::DecisionPoint { values, .. }, [field]) => {
+                let text = field.plain().text(message)?;
+                let reason = match values.get(text) {
+                    Some(reason) => *reason,
+                    None => match text {
+                        "robot_turn" => DecisionReason::RobotTurn,
+                        "participant_turn" => DecisionReason::ParticipantTurn,
+                        _ => return Err(not_mapped("decision_point", text, values.keys())),
+                    },
+                };
+                EventKind::DecisionPoint { reason }
+            }
+            (RuleFields::RobotAction { values, .. }, [who, what, utterance @ ..]) => {
+                let who = match who.plain().text(message)? {
+                    "group" => Addressee::Group,
+                    id => Addressee::Participant(resolve(session, map, &state.links, id)?),
+                };
+                let name = what.plain().text(message)?;
+                let what = match values.get(name) {
+                    Some(action) => *action,
+                    None => ActionKind::from_name(name)
+                        .ok_or_else(|| not_mapped("robot_action", name, values.keys()))?,
+                };
+                let utterance = match utterance {
+                    [field] => Some(field.plain().text(message)?.to_string())
+                        .filter(|text| !text.is_empty()),
+                    _ => None,
+                };
+                EventKind::RobotAction(RobotAction {
+                    who,
+                    what,
+                    utterance,
+                })
+            }
+            (RuleFields::TopicStart(_), [field]) => EventKind::Topic {
+                index: 0,
+                question: field.plain().text(message)?.to_string(),
+            },
+            _ => unreachable!("a rule binds the fields its signal reads"),
+        };
+        mapped.events.push((time, event));
+    }
+    Ok(())
 }
 
 /// The (parent, child) frames of the transforms `bound` reaches in `value` (none when it
@@ -1044,13 +1147,13 @@ pub fn frame_links<'v>(bound: &Bound, value: &'v Value) -> Vec<(&'v str, &'v str
     let Bound::Transforms(paths) = bound else {
         return Vec::new();
     };
-    match paths.list.get(value) {
+    match paths.list.get(Message::Tree(value)) {
         Ok(Value::List(elements)) => elements
             .iter()
             .filter_map(|element| {
                 Some((
-                    paths.parent.text(element).ok()?,
-                    paths.child.text(element).ok()?,
+                    paths.parent.text(Message::Tree(element)).ok()?,
+                    paths.child.text(Message::Tree(element)).ok()?,
                 ))
             })
             .collect(),
@@ -1064,10 +1167,10 @@ pub fn child_frames<'v>(bound: &Bound, value: &'v Value) -> Vec<&'v str> {
     let Bound::Transforms(paths) = bound else {
         return Vec::new();
     };
-    match paths.list.get(value) {
+    match paths.list.get(Message::Tree(value)) {
         Ok(Value::List(elements)) => elements
             .iter()
-            .filter_map(|element| paths.child.text(element).ok())
+            .filter_map(|element| paths.child.text(Message::Tree(element)).ok())
             .collect(),
         _ => Vec::new(),
     }
@@ -1077,7 +1180,7 @@ pub fn child_frames<'v>(bound: &Bound, value: &'v Value) -> Vec<&'v str> {
 /// node, frame and time (its transform's stamp, when the map reads stamps), once per message
 /// (its last transform counts, as it does in the tree).
 fn tf_heads(
-    value: &Value,
+    message: Message,
     paths: &TransformPaths,
     frame: &TopicPattern,
     session: &SessionInfo,
@@ -1085,12 +1188,13 @@ fn tf_heads(
     state: &mut MapState,
     dropped: &mut Vec<(DiagnosticKind, String)>,
 ) -> Result<Vec<(usize, String, Option<LogTime>)>, DecodeError> {
-    let Value::List(elements) = paths.list.get(value)? else {
+    let Value::List(elements) = paths.list.get(message)? else {
         return Err(bad("the transforms are not a list"));
     };
     // Every transform is read before the tree changes, so a bad one costs the message whole.
     let mut read = Vec::with_capacity(elements.len());
     for element in elements {
+        let element = Message::Tree(element);
         let parent = paths.parent.text(element)?;
         let child = paths.child.text(element)?;
         let mut numbers = [0.0; 7];
@@ -1219,6 +1323,28 @@ fn each_list(
     Ok(Some(list))
 }
 
+/// The plan that reads every path of `rules` into a slot (paths that name one field share its
+/// slot), giving each path its slot; `None` when a rule reads a list.
+fn plan(definitions: &Definitions, rules: &mut [OwnedRule]) -> Option<Plan> {
+    let mut paths = Vec::new();
+    for rule in rules.iter_mut() {
+        paths.extend(rule.leaf_paths_mut()?);
+    }
+    let mut leaves: Vec<Vec<usize>> = Vec::new();
+    for path in paths {
+        let fields: Vec<usize> = path.steps.iter().map(|&(field, _)| field).collect();
+        let slot = match leaves.iter().position(|leaf| *leaf == fields) {
+            Some(slot) => slot,
+            None => {
+                leaves.push(fields);
+                leaves.len() - 1
+            }
+        };
+        path.slot = Some(slot);
+    }
+    Plan::compile(definitions, &leaves)
+}
+
 impl WhenTest {
     /// Whether a decoded field passes the test.
     fn holds(&self, value: &Value) -> bool {
@@ -1295,14 +1421,15 @@ field = ".db"
             .unwrap();
         let mut state = MapState::default();
         let mut decode = |payload: Vec<u8>, time: u64| {
-            channel.decode(
+            let decoded = channel.decode(
                 &payload,
                 time,
                 Reading::FileOrder,
                 &session,
                 &map,
                 &mut state,
-            )
+            );
+            decoded.map(|mapped| mapped.clone())
         };
         let frame = AudioFrame {
             participant: 1,
@@ -1397,18 +1524,8 @@ field = ".db"
         else {
             panic!()
         };
-        assert_eq!(
-            path.at(3),
-            BoundPath {
-                steps: vec![(0, Some(3)), (0, None)]
-            }
-        );
-        assert_eq!(
-            path.each_list(),
-            Some(BoundPath {
-                steps: vec![(0, None)]
-            })
-        );
+        assert_eq!(path.at(3), BoundPath::new(vec![(0, Some(3)), (0, None)]));
+        assert_eq!(path.each_list(), Some(BoundPath::new(vec![(0, None)])));
         assert!(bind_path(&definitions, ".pair[:].node", Leaf::Text).is_ok());
         for (bad, expected) in [
             (".name[:]", "name is not an array"),
@@ -1503,9 +1620,7 @@ field = ".db"
         let element = bind_path(&definitions, ".ps[1].x", Leaf::Number).unwrap();
         assert_eq!(
             element,
-            Bound::Plain(BoundPath {
-                steps: vec![(0, Some(1)), (0, None)]
-            })
+            Bound::Plain(BoundPath::new(vec![(0, Some(1)), (0, None)]))
         );
         assert!(bind_path(&definitions, ".pair[1]", Leaf::Number).is_ok());
         let beyond = bind_path(&definitions, ".pair[2]", Leaf::Number).unwrap_err();

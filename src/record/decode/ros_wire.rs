@@ -102,45 +102,144 @@ pub fn decode_needed(
     payload: &[u8],
     needed: &Needed,
 ) -> Result<Value, String> {
-    let mut reader = match wire {
-        Wire::Cdr => {
-            let Some(header) = payload.get(..4) else {
-                return Err(format!(
-                    "{} bytes, shorter than the 4-byte CDR encapsulation header",
-                    payload.len()
-                ));
-            };
-            let little_endian = match (header[0], header[1]) {
-                (0, 0) => false,
-                (0, 1) => true,
-                _ => {
-                    return Err(format!(
-                        "CDR encapsulation {:#04x}{:02x} is not plain CDR (big- or \
-                         little-endian); parameter lists and XCDR2 are not decoded",
-                        header[0], header[1]
-                    ))
+    if wire == Wire::Json {
+        return super::json_schema::decode(definitions, payload);
+    }
+    // Trailing bytes are allowed: CDR pads messages to 4 bytes, and writers may append.
+    Reader::new(wire, payload)?.message(definitions, 0, needed)
+}
+
+/// A decode compiled for the leaves one channel's rules read, when each is a single primitive
+/// reached through single fields (`.data`, `.header.stamp.sec`, `.pose.position.x`): each leaf
+/// is read straight into its slot and every other field stepped over, so a message costs no
+/// tree and no allocation. Paths through lists are read by [`decode_needed`].
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Plan {
+    steps: Vec<PlanStep>,
+    slots: usize,
+}
+
+#[derive(Debug, Clone, PartialEq, Eq)]
+struct PlanStep {
+    /// The field, as `(type index, field index)` in the definitions.
+    field: (usize, usize),
+    /// The slot a leaf is read into, and the leaf's primitive; `None` steps over the field.
+    leaf: Option<(usize, Primitive)>,
+    /// The field's path in the message (`header: stamp: sec`), for errors.
+    path: String,
+}
+
+impl Plan {
+    /// The plan that reads each of `leaves` (field indices from the root type, each leaf once)
+    /// into the slot of its position; `None` when a leaf is not a single primitive reached
+    /// through single fields.
+    pub fn compile(definitions: &Definitions, leaves: &[Vec<usize>]) -> Option<Plan> {
+        let mut steps = Vec::new();
+        let chosen: Vec<(&[usize], usize)> = (leaves.iter().enumerate())
+            .map(|(slot, leaf)| (leaf.as_slice(), slot))
+            .collect();
+        compile_type(definitions, 0, &chosen, "", &mut steps, 0)?;
+        Some(Plan {
+            steps,
+            slots: leaves.len(),
+        })
+    }
+
+    /// Reads one payload's leaves into `slots` (one per leaf, in the order they were compiled),
+    /// a string slot's text into the allocation it already has.
+    pub fn decode(
+        &self,
+        definitions: &Definitions,
+        wire: Wire,
+        payload: &[u8],
+        slots: &mut Vec<Value>,
+    ) -> Result<(), String> {
+        if slots.len() != self.slots {
+            slots.resize(self.slots, Value::Null);
+        }
+        let mut reader = Reader::new(wire, payload)?;
+        for step in &self.steps {
+            let field = || &definitions.types[step.field.0].fields[step.field.1];
+            let read = match step.leaf {
+                None => reader.skip_field(definitions, field()),
+                Some((slot, Primitive::String)) => {
+                    reader.string_into(field().string_bound, &mut slots[slot])
+                }
+                Some((slot, primitive)) => {
+                    (reader.primitive(primitive, None)).map(|value| put(&mut slots[slot], value))
                 }
             };
-            Reader {
-                data: payload,
-                position: 4,
-                origin: 4,
-                little_endian,
-                aligned: true,
-            }
+            read.map_err(|problem| format!("{}: {problem}", step.path))?;
         }
-        Wire::Json => return super::json_schema::decode(definitions, payload),
-        Wire::Ros1 => Reader {
-            data: payload,
-            position: 0,
-            origin: 0,
-            little_endian: true,
-            aligned: false,
-        },
-    };
-    let value = reader.message(definitions, 0, needed)?;
-    // Trailing bytes are allowed: CDR pads messages to 4 bytes, and writers may append.
-    Ok(value)
+        Ok(())
+    }
+}
+
+/// Writes a number or a bool into a slot. A slot holds its leaf's primitive, and a number's old
+/// value owns nothing: it is forgotten rather than dropped, sparing the drop glue's call on
+/// every leaf of every message.
+#[inline]
+fn put(slot: &mut Value, value: Value) {
+    let old = std::mem::replace(slot, value);
+    match old {
+        Value::Null | Value::Bool(_) | Value::Int(_) | Value::UInt(_) | Value::Float(_) => {
+            std::mem::forget(old)
+        }
+        Value::String(_) | Value::Bytes(_) | Value::List(_) | Value::Message(_) => drop(old),
+    }
+}
+
+/// The steps of type `type_index`, whose fields `leaves` go through (each leaf's remaining
+/// field indices, and its slot).
+fn compile_type(
+    definitions: &Definitions,
+    type_index: usize,
+    leaves: &[(&[usize], usize)],
+    prefix: &str,
+    steps: &mut Vec<PlanStep>,
+    depth: usize,
+) -> Option<()> {
+    // Resolution refuses cycles; the guard keeps the recursion bounded regardless.
+    if depth > 64 {
+        return None;
+    }
+    for (field_index, field) in definitions.types[type_index].fields.iter().enumerate() {
+        let path = format!("{prefix}{}", field.name);
+        let through: Vec<(&[usize], usize)> = (leaves.iter())
+            .filter(|(leaf, _)| leaf.first() == Some(&field_index))
+            .map(|&(leaf, slot)| (&leaf[1..], slot))
+            .collect();
+        let single = field.multiplicity == Multiplicity::One;
+        match (through.as_slice(), field.field_type) {
+            ([], _) => steps.push(PlanStep {
+                field: (type_index, field_index),
+                leaf: None,
+                path,
+            }),
+            (&[([], slot)], FieldType::Primitive(primitive)) if single => {
+                steps.push(PlanStep {
+                    field: (type_index, field_index),
+                    leaf: Some((slot, primitive)),
+                    path,
+                });
+            }
+            (_, FieldType::Message(inner)) if single => {
+                if through.iter().any(|(rest, _)| rest.is_empty()) {
+                    return None;
+                }
+                compile_type(
+                    definitions,
+                    inner,
+                    &through,
+                    &format!("{path}: "),
+                    steps,
+                    depth + 1,
+                )?;
+            }
+            _ => return None,
+        }
+    }
+    Some(())
 }
 
 struct Reader<'a> {
@@ -153,40 +252,113 @@ struct Reader<'a> {
 }
 
 impl<'a> Reader<'a> {
+    /// A reader past the payload's encapsulation header (CDR), or at its start (ROS 1).
+    fn new(wire: Wire, payload: &'a [u8]) -> Result<Reader<'a>, String> {
+        match wire {
+            Wire::Cdr => {
+                let Some(header) = payload.get(..4) else {
+                    return Err(format!(
+                        "{} bytes, shorter than the 4-byte CDR encapsulation header",
+                        payload.len()
+                    ));
+                };
+                let little_endian = match (header[0], header[1]) {
+                    (0, 0) => false,
+                    (0, 1) => true,
+                    _ => {
+                        return Err(format!(
+                            "CDR encapsulation {:#04x}{:02x} is not plain CDR (big- or \
+                             little-endian); parameter lists and XCDR2 are not decoded",
+                            header[0], header[1]
+                        ))
+                    }
+                };
+                Ok(Reader {
+                    data: payload,
+                    position: 4,
+                    origin: 4,
+                    little_endian,
+                    aligned: true,
+                })
+            }
+            Wire::Ros1 => Ok(Reader {
+                data: payload,
+                position: 0,
+                origin: 0,
+                little_endian: true,
+                aligned: false,
+            }),
+            Wire::Json => Err("a JSON payload has no binary reader".into()),
+        }
+    }
+
     fn remaining(&self) -> usize {
         self.data.len() - self.position
     }
 
+    /// Steps over the padding before a value of `size` bytes (1, 2, 4 or 8).
+    #[inline]
     fn align(&mut self, size: usize) -> Result<(), String> {
         if self.aligned && size > 1 {
-            let padding = (size - (self.position - self.origin) % size) % size;
+            let padding = (self.position - self.origin).wrapping_neg() & (size - 1);
             self.take(padding)?;
         }
         Ok(())
     }
 
+    #[inline]
     fn take(&mut self, count: usize) -> Result<&'a [u8], String> {
         if count > self.remaining() {
-            return Err(format!(
-                "the payload ends at byte {} where {count} more bytes are needed at byte {}",
-                self.data.len(),
-                self.position
-            ));
+            return Err(self.short(count));
         }
         let bytes = &self.data[self.position..self.position + count];
         self.position += count;
         Ok(bytes)
     }
 
+    /// Kept out of the readers' line so the common case stays small.
+    #[cold]
+    fn short(&self, count: usize) -> String {
+        format!(
+            "the payload ends at byte {} where {count} more bytes are needed at byte {}",
+            self.data.len(),
+            self.position
+        )
+    }
+
+    /// The next `N`-byte value (1, 2, 4 or 8), aligned, in the machine's byte order. The
+    /// decoder's innermost step: one bounds check, and the error built out of line.
+    #[inline(always)]
     fn fixed<const N: usize>(&mut self) -> Result<[u8; N], String> {
-        self.align(N)?;
-        let mut bytes: [u8; N] = self.take(N)?.try_into().expect("N bytes");
+        let padding = match self.aligned {
+            true => (self.position - self.origin).wrapping_neg() & (N - 1),
+            false => 0,
+        };
+        let start = self.position + padding;
+        let Some(bytes) = self.data.get(start..start + N) else {
+            return Err(self.short_of(padding, N));
+        };
+        let mut bytes: [u8; N] = bytes.try_into().expect("N bytes");
+        self.position = start + N;
         if self.little_endian != cfg!(target_endian = "little") {
             bytes.reverse();
         }
         Ok(bytes)
     }
 
+    /// The error of a value of `count` bytes after `padding` that the payload cannot hold:
+    /// the padding's own shortfall when it runs past the end, else the value's.
+    #[cold]
+    #[inline(never)]
+    fn short_of(&mut self, padding: usize, count: usize) -> String {
+        if padding > self.remaining() {
+            return self.short(padding);
+        }
+        self.position += padding;
+        self.short(count)
+    }
+
+    #[inline]
     fn u32(&mut self) -> Result<u32, String> {
         Ok(u32::from_ne_bytes(self.fixed()?))
     }
@@ -286,10 +458,19 @@ impl<'a> Reader<'a> {
         field: &Field,
         needed: &Needed,
     ) -> Result<Value, String> {
-        let primitive = match field.field_type {
-            FieldType::Message(index) => return self.message(definitions, index, needed),
-            FieldType::Primitive(primitive) => primitive,
-        };
+        match field.field_type {
+            FieldType::Message(index) => self.message(definitions, index, needed),
+            FieldType::Primitive(primitive) => self.primitive(primitive, field.string_bound),
+        }
+    }
+
+    /// One value of a primitive (a string of at most `string_bound` bytes).
+    #[inline(always)]
+    fn primitive(
+        &mut self,
+        primitive: Primitive,
+        string_bound: Option<usize>,
+    ) -> Result<Value, String> {
         Ok(match primitive {
             Primitive::Bool => Value::Bool(self.fixed::<1>()?[0] != 0),
             Primitive::Int8 => Value::Int(i8::from_ne_bytes(self.fixed()?).into()),
@@ -302,11 +483,24 @@ impl<'a> Reader<'a> {
             Primitive::UInt64 => Value::UInt(u64::from_ne_bytes(self.fixed()?)),
             Primitive::Float32 => Value::Float(f32::from_ne_bytes(self.fixed()?).into()),
             Primitive::Float64 => Value::Float(f64::from_ne_bytes(self.fixed()?)),
-            Primitive::String => Value::String(self.string(field.string_bound)?),
+            Primitive::String => Value::String(self.text(string_bound)?.to_owned()),
         })
     }
 
-    fn string(&mut self, bound: Option<usize>) -> Result<String, String> {
+    /// A string into `slot`, in the allocation the slot's string already has.
+    fn string_into(&mut self, bound: Option<usize>, slot: &mut Value) -> Result<(), String> {
+        let text = self.text(bound)?;
+        match slot {
+            Value::String(string) => {
+                string.clear();
+                string.push_str(text);
+            }
+            _ => *slot = Value::String(text.to_owned()),
+        }
+        Ok(())
+    }
+
+    fn text(&mut self, bound: Option<usize>) -> Result<&'a str, String> {
         let length = self.u32()? as usize;
         let mut bytes = self.take(length)?;
         if self.aligned {
@@ -323,7 +517,7 @@ impl<'a> Reader<'a> {
                 bytes.len()
             ));
         }
-        String::from_utf8(bytes.to_vec()).map_err(|_| "a string that is not UTF-8".into())
+        std::str::from_utf8(bytes).map_err(|_| "a string that is not UTF-8".into())
     }
 }
 
@@ -474,6 +668,75 @@ mod tests {
         assert!(decode(&definitions, Wire::Cdr, &[0, 2, 0, 0, 1, 0, 0, 0, 0]).is_err());
     }
 
+    /// The value at `path` (field indices) in a decoded tree.
+    fn at_path<'v>(mut value: &'v Value, path: &[usize]) -> &'v Value {
+        for &field in path {
+            let Value::Message(fields) = value else {
+                panic!("{path:?} goes through a leaf")
+            };
+            value = &fields[field];
+        }
+        value
+    }
+
+    #[test]
+    fn a_plan_reads_its_leaves_and_steps_over_the_rest() {
+        let definitions = pose_stamped();
+        // header.stamp.nanosec, pose.orientation.w, header.frame_id, pose.position.x
+        let leaves = [vec![0, 0, 1], vec![1, 1, 3], vec![0, 1], vec![1, 0, 0]];
+        let plan = Plan::compile(&definitions, &leaves).unwrap();
+        for little in [true, false] {
+            let mut slots = Vec::new();
+            let bytes = pose_stamped_bytes(little);
+            plan.decode(&definitions, Wire::Cdr, &bytes, &mut slots)
+                .unwrap();
+            assert_eq!(
+                slots,
+                [
+                    Value::UInt(500),
+                    Value::Float(0.5f64.sqrt()),
+                    Value::String("w".into()),
+                    Value::Float(1.0)
+                ]
+            );
+            // The next message's string goes into the slot's allocation.
+            plan.decode(&definitions, Wire::Cdr, &bytes, &mut slots)
+                .unwrap();
+            assert_eq!(slots[2], Value::String("w".into()));
+        }
+        // x sits at bytes 20..28 and y at 28..36; the two bytes before x are padding (18..20).
+        let bytes = pose_stamped_bytes(true);
+        for (cut, expected) in [
+            (30, "pose: position: y: the payload ends at byte 30 where 8 more bytes are needed at byte 28"),
+            (19, "pose: position: x: the payload ends at byte 19 where 2 more bytes are needed at byte 18"),
+            (24, "pose: position: x: the payload ends at byte 24 where 8 more bytes are needed at byte 20"),
+        ] {
+            let problem = plan
+                .decode(&definitions, Wire::Cdr, &bytes[..cut], &mut Vec::new())
+                .unwrap_err();
+            assert_eq!(problem, expected);
+        }
+    }
+
+    #[test]
+    fn a_plan_reads_single_primitives_only() {
+        let (definitions, _) = words_xs_bs();
+        // `words` is a list, `bs[…].n` goes through one, and `bs` is not a primitive.
+        for leaf in [vec![0], vec![2, 0], vec![2]] {
+            assert_eq!(Plan::compile(&definitions, &[leaf]), None);
+        }
+        let pose = pose_stamped();
+        assert_eq!(
+            Plan::compile(&pose, &[vec![1, 0]]),
+            None,
+            "a Point is a message"
+        );
+        assert!(
+            Plan::compile(&pose, &[]).is_some(),
+            "every field stepped over"
+        );
+    }
+
     proptest! {
         #[test]
         fn random_bytes_never_panic(bytes in proptest::collection::vec(any::<u8>(), 0..200)) {
@@ -521,6 +784,56 @@ mod tests {
                 }
                 needed.mark(1, 1);
                 let _ = decode_needed(&definitions, Wire::Cdr, &bytes, &needed);
+            }
+        }
+    }
+
+    proptest! {
+        /// A plan and the tree decode of the same fields agree on every mutation of a message:
+        /// the same leaves, or the same error.
+        #[test]
+        fn a_plan_agrees_with_the_tree(
+            edits in proptest::collection::vec((any::<prop::sample::Index>(), any::<u8>()), 0..6),
+            cut in any::<prop::sample::Index>(),
+            little in any::<bool>(),
+            mask in 1..16u8,
+        ) {
+            let definitions = pose_stamped();
+            let choices = [vec![0, 0, 0], vec![0, 1], vec![1, 0, 2], vec![1, 1, 0]];
+            let leaves: Vec<Vec<usize>> = (choices.iter().enumerate())
+                .filter(|(bit, _)| mask & (1 << bit) != 0)
+                .map(|(_, leaf)| leaf.clone())
+                .collect();
+            let plan = Plan::compile(&definitions, &leaves).unwrap();
+            let mut needed = Needed::none(&definitions);
+            for leaf in &leaves {
+                let mut type_index = 0;
+                for &field in leaf {
+                    needed.mark(type_index, field);
+                    if let FieldType::Message(next) =
+                        definitions.types[type_index].fields[field].field_type
+                    {
+                        type_index = next;
+                    }
+                }
+            }
+            let mut bytes = pose_stamped_bytes(little);
+            for (place, byte) in edits {
+                let at = place.index(bytes.len());
+                bytes[at] = byte;
+            }
+            bytes.truncate(cut.index(bytes.len() + 1));
+            let mut slots = Vec::new();
+            let planned = plan.decode(&definitions, Wire::Cdr, &bytes, &mut slots);
+            match decode_needed(&definitions, Wire::Cdr, &bytes, &needed) {
+                Ok(tree) => {
+                    prop_assert_eq!(planned, Ok(()));
+                    // By their Debug text, where a mutated float's NaN equals itself.
+                    for (leaf, slot) in leaves.iter().zip(&slots) {
+                        prop_assert_eq!(format!("{:?}", at_path(&tree, leaf)), format!("{slot:?}"));
+                    }
+                }
+                Err(problem) => prop_assert_eq!(planned, Err(problem)),
             }
         }
     }
