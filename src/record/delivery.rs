@@ -34,6 +34,9 @@ pub(super) struct Delivery<'a> {
     map_state: MapState,
     /// The map's raw audio, when it has an `[audio]` table.
     pub(super) audio: Option<RawAudioStage>,
+    /// The topic map (the routing's too): held here as well, so a message reads it while its
+    /// channel is borrowed from the routing.
+    map: Option<Arc<TopicMap>>,
 }
 
 impl<'a> Delivery<'a> {
@@ -58,7 +61,8 @@ impl<'a> Delivery<'a> {
         Delivery {
             audio,
             session,
-            routing: Routing::new(map),
+            routing: Routing::new(map.clone()),
+            map,
             reorder: Reorder::new(watermark),
             reading: Reading::FileOrder,
             position: 0,
@@ -110,7 +114,6 @@ impl<'a> Delivery<'a> {
         let position = self.position;
         let log_time = record.log_time;
         self.last_message_time = Some(log_time);
-        let map = self.routing.map.clone();
         let reading = self.reading;
         let Some(channel) = self.routing.channel_of_message(
             record.channel_id,
@@ -122,13 +125,13 @@ impl<'a> Delivery<'a> {
             return;
         };
         if let (Some(Route::Mapped(_)), Some(session), Some(map)) =
-            (&channel.route, self.session, map)
+            (&channel.route, self.session, self.map.as_deref())
         {
             deliver_mapped(
                 channel,
                 &record,
                 session,
-                &map,
+                map,
                 &mut self.map_state,
                 &mut self.topics,
                 (position, unread, reading),

@@ -22,6 +22,7 @@ use crate::record::topic_map::{
     EnergyUnit, Rule, RuleFields, TopicMap, TopicMatch, TopicPattern, WhenTest, ENERGY_FLOOR_DBFS,
 };
 use crate::record::DiagnosticKind;
+use std::cell::Cell;
 use std::collections::HashMap;
 
 /// What a field must hold for the rule that reads it.
@@ -493,6 +494,8 @@ pub struct MapState {
     tf: TfTree,
     /// The rig ids the map's links have named so far, with the roster id of each one's person.
     links: Links,
+    /// Counts the changes to `links`.
+    links_version: u64,
 }
 
 /// Rig id → roster id, as the map's links give them during a replay.
@@ -502,8 +505,15 @@ type Links = HashMap<String, String>;
 #[derive(Debug, Clone)]
 enum Participant {
     None,
-    /// Captured from the topic name: the node, or the rig's id when it is not in the roster.
-    Captured(Result<usize, String>),
+    /// Captured from the topic name: the node.
+    Captured(usize),
+    /// Captured from the topic name, a rig's id not in the roster: a link may name its person.
+    /// The node it resolved to is kept with the links' version it holds for, so a message
+    /// costs no lookup until a link changes.
+    Linked {
+        id: String,
+        resolved: Cell<Option<(u64, usize)>>,
+    },
     Field(BoundPath),
 }
 
@@ -573,6 +583,8 @@ pub struct MappedChannel {
     /// single fields; else each message is decoded into a tree.
     plan: Option<Plan>,
     slots: Vec<Value>,
+    /// The tree of the previous message, when there is no plan: the next one reuses it.
+    tree: Value,
     wire: Wire,
     rules: Vec<OwnedRule>,
     /// The log times of each rule's messages must increase (for per-participant rules: each
@@ -661,14 +673,22 @@ impl OwnedRule {
         message: Message,
         session: &SessionInfo,
         map: &TopicMap,
-        links: &Links,
+        state: &MapState,
     ) -> Result<Option<usize>, DecodeError> {
         match &self.participant {
             Participant::None => Ok(None),
-            Participant::Captured(Ok(node)) => Ok(Some(*node)),
-            // Not on the roster when the channel was routed; a link may name its person since.
-            Participant::Captured(Err(id)) => resolve(session, map, links, id).map(Some),
-            Participant::Field(path) => resolve(session, map, links, path.text(message)?).map(Some),
+            Participant::Captured(node) => Ok(Some(*node)),
+            Participant::Linked { id, resolved } => match resolved.get() {
+                Some((version, node)) if version == state.links_version => Ok(Some(node)),
+                _ => {
+                    let node = resolve(session, map, &state.links, id)?;
+                    resolved.set(Some((state.links_version, node)));
+                    Ok(Some(node))
+                }
+            },
+            Participant::Field(path) => {
+                resolve(session, map, &state.links, path.text(message)?).map(Some)
+            }
         }
     }
 }
@@ -728,7 +748,15 @@ impl MappedChannel {
                 (TopicMatch::Participant(id), _) => {
                     let id = map.roster_id(id);
                     let node = session.and_then(|session| session.node_index(id));
-                    Participant::Captured(node.ok_or_else(|| id.to_string()))
+                    match node {
+                        Some(node) => Participant::Captured(node),
+                        // Not on the roster when the channel was routed; a link may name its
+                        // person since.
+                        None => Participant::Linked {
+                            id: id.to_string(),
+                            resolved: Cell::new(None),
+                        },
+                    }
                 }
                 (_, Some(field)) => Participant::Field(
                     bind_path(&definitions, &field.path, Leaf::Text)?
@@ -786,6 +814,7 @@ impl MappedChannel {
             needed,
             plan,
             slots: Vec::new(),
+            tree: Value::Null,
             definitions,
             wire,
             streams: vec![Vec::new(); bound.len()],
@@ -813,6 +842,7 @@ impl MappedChannel {
             needed,
             plan,
             slots,
+            tree,
             wire,
             rules,
             streams,
@@ -824,7 +854,6 @@ impl MappedChannel {
             let type_name = &definitions.root().name;
             DecodeError::BadPayload(format!("{type_name}: {problem}")).diagnostic(session)
         };
-        let tree;
         let message = match plan {
             Some(plan) => {
                 plan.decode(definitions, *wire, payload, slots)
@@ -832,9 +861,9 @@ impl MappedChannel {
                 Message::Slots(slots)
             }
             None => {
-                tree = ros_wire::decode_needed(definitions, *wire, payload, needed)
+                ros_wire::decode_needed_into(definitions, *wire, payload, needed, tree)
                     .map_err(bad_payload)?;
-                Message::Tree(&tree)
+                Message::Tree(tree)
             }
         };
         let diagnostic = |error: DecodeError| error.diagnostic(session);
@@ -849,13 +878,19 @@ impl MappedChannel {
                 },
             };
             for position in 0..count {
-                let at_element = rule.each.as_ref().map(|_| rule.at(position));
-                let rule = at_element.as_ref().unwrap_or(rule);
+                let at_element;
+                let (rule, element) = match rule.each {
+                    None => (rule, None),
+                    Some(_) => {
+                        at_element = rule.at(position);
+                        (&at_element, Some(position))
+                    }
+                };
                 if !rule.meets(message).map_err(diagnostic)? {
                     continue;
                 }
                 let node = rule
-                    .node(message, session, map, &state.links)
+                    .node(message, session, map, state)
                     .map_err(diagnostic)?;
                 // One message is one step of each stream, whatever number of its elements
                 // the stream takes.
@@ -876,7 +911,7 @@ impl MappedChannel {
                         None => step.check(format_args!("[{signal}] on this channel"))?,
                     }
                 }
-                matched.push((index, node, at_element.is_some().then_some(position)));
+                matched.push((index, node, element));
             }
         }
         mapped.clear();
@@ -905,8 +940,14 @@ fn events(
         state.speaking = vec![false; session.group_size()];
     }
     for &(index, node, element) in matched {
-        let at_element = element.map(|element| rules[index].at(element));
-        let rule = at_element.as_ref().unwrap_or(&rules[index]);
+        let at_element;
+        let rule = match element {
+            None => &rules[index],
+            Some(element) => {
+                at_element = rules[index].at(element);
+                &at_element
+            }
+        };
         let time = match &rule.time {
             Some(Bound::Time([seconds, nanoseconds])) => Some(stamp(
                 seconds.number(message)?,
@@ -922,8 +963,11 @@ fn events(
                 // and the ids they had still name them.
                 let rig = field.plain().text(message)?;
                 if !rig.is_empty() {
-                    let person = session.participants[node()].clone();
-                    state.links.insert(rig.to_string(), person);
+                    let person = &session.participants[node()];
+                    if state.links.get(rig) != Some(person) {
+                        state.links.insert(rig.to_string(), person.clone());
+                        state.links_version += 1;
+                    }
                 }
                 continue;
             }
@@ -1514,6 +1558,24 @@ field = ".db"
             .unwrap();
         assert!(heard.used);
         assert_eq!(state.speaking, [false, true], "bo speaks");
+        // The voice passes to ann: her link names it, and the next message is hers.
+        let mut ann_link = channel("/persons/ann/voice_id", "std_msgs/String", "string data\n");
+        ann_link
+            .decode(&v7, 4, Reading::FileOrder, &session, &map, &mut state)
+            .unwrap();
+        let silent = [0, 1, 0, 0, 0];
+        voice
+            .decode(&silent, 5, Reading::FileOrder, &session, &map, &mut state)
+            .unwrap();
+        assert_eq!(
+            state.speaking,
+            [false, true],
+            "ann is silent, bo's flag stays"
+        );
+        voice
+            .decode(&speaking, 6, Reading::FileOrder, &session, &map, &mut state)
+            .unwrap();
+        assert_eq!(state.speaking, [true, true], "ann speaks");
     }
 
     #[test]

@@ -102,11 +102,27 @@ pub fn decode_needed(
     payload: &[u8],
     needed: &Needed,
 ) -> Result<Value, String> {
+    let mut value = Value::Null;
+    decode_needed_into(definitions, wire, payload, needed, &mut value)?;
+    Ok(value)
+}
+
+/// [`decode_needed`] into `tree`, reusing the allocations it has: a channel keeps the tree of
+/// its previous message, and the next one has the same shape. After an error the tree holds
+/// part of the message and must not be read.
+pub fn decode_needed_into(
+    definitions: &Definitions,
+    wire: Wire,
+    payload: &[u8],
+    needed: &Needed,
+    tree: &mut Value,
+) -> Result<(), String> {
     if wire == Wire::Json {
-        return super::json_schema::decode(definitions, payload);
+        *tree = super::json_schema::decode(definitions, payload)?;
+        return Ok(());
     }
     // Trailing bytes are allowed: CDR pads messages to 4 bytes, and writers may append.
-    Reader::new(wire, payload)?.message(definitions, 0, needed)
+    Reader::new(wire, payload)?.message_into(definitions, 0, needed, tree)
 }
 
 /// A decode compiled for the leaves one channel's rules read, when each is a single primitive
@@ -166,7 +182,7 @@ impl Plan {
                     reader.string_into(field().string_bound, &mut slots[slot])
                 }
                 Some((slot, primitive)) => {
-                    (reader.primitive(primitive, None)).map(|value| put(&mut slots[slot], value))
+                    (reader.primitive(primitive)).map(|value| put(&mut slots[slot], value))
                 }
             };
             read.map_err(|problem| format!("{}: {problem}", step.path))?;
@@ -363,22 +379,31 @@ impl<'a> Reader<'a> {
         Ok(u32::from_ne_bytes(self.fixed()?))
     }
 
-    fn message(
+    /// Message `index` into `into`, in the allocations `into` already has (the tree of the
+    /// channel's previous message, which has the same shape but for lists' lengths).
+    fn message_into(
         &mut self,
         definitions: &Definitions,
         index: usize,
         needed: &Needed,
-    ) -> Result<Value, String> {
+        into: &mut Value,
+    ) -> Result<(), String> {
         let fields = &definitions.types[index].fields;
-        let mut values = Vec::with_capacity(fields.len());
-        for (position, field) in fields.iter().enumerate() {
-            let value = match needed.has(index, position) {
-                true => self.field(definitions, field, needed),
-                false => self.skip_field(definitions, field).map(|()| Value::Null),
-            };
-            values.push(value.map_err(|problem| format!("{}: {problem}", field.name))?);
+        if !matches!(into, Value::Message(_)) {
+            *into = Value::Message(Vec::with_capacity(fields.len()));
         }
-        Ok(Value::Message(values))
+        let Value::Message(values) = into else {
+            unreachable!("made a message above")
+        };
+        values.resize(fields.len(), Value::Null);
+        for ((position, field), slot) in fields.iter().enumerate().zip(values) {
+            let read = match needed.has(index, position) {
+                true => self.field_into(definitions, field, needed, slot),
+                false => (self.skip_field(definitions, field)).map(|()| put(slot, Value::Null)),
+            };
+            read.map_err(|problem| format!("{}: {problem}", field.name))?;
+        }
+        Ok(())
     }
 
     /// The elements a field holds on the wire, its sequence count read and checked.
@@ -432,45 +457,64 @@ impl<'a> Reader<'a> {
         Ok(())
     }
 
-    fn field(
+    fn field_into(
         &mut self,
         definitions: &Definitions,
         field: &Field,
         needed: &Needed,
-    ) -> Result<Value, String> {
+        into: &mut Value,
+    ) -> Result<(), String> {
         if field.multiplicity == Multiplicity::One {
-            return self.one(definitions, field, needed);
+            return self.one_into(definitions, field, needed, into);
         }
         let count = self.count(definitions, field)?;
         if let FieldType::Primitive(Primitive::UInt8 | Primitive::Int8) = field.field_type {
-            return Ok(Value::Bytes(self.take(count)?.to_vec()));
+            let bytes = self.take(count)?;
+            match into {
+                Value::Bytes(kept) => {
+                    kept.clear();
+                    kept.extend_from_slice(bytes);
+                }
+                _ => *into = Value::Bytes(bytes.to_vec()),
+            }
+            return Ok(());
         }
-        let mut elements = Vec::with_capacity(count);
-        for _ in 0..count {
-            elements.push(self.one(definitions, field, needed)?);
+        if !matches!(into, Value::List(_)) {
+            *into = Value::List(Vec::with_capacity(count));
         }
-        Ok(Value::List(elements))
+        let Value::List(elements) = into else {
+            unreachable!("made a list above")
+        };
+        elements.truncate(count);
+        for position in 0..count {
+            if position == elements.len() {
+                elements.push(Value::Null);
+            }
+            self.one_into(definitions, field, needed, &mut elements[position])?;
+        }
+        Ok(())
     }
 
-    fn one(
+    fn one_into(
         &mut self,
         definitions: &Definitions,
         field: &Field,
         needed: &Needed,
-    ) -> Result<Value, String> {
+        into: &mut Value,
+    ) -> Result<(), String> {
         match field.field_type {
-            FieldType::Message(index) => self.message(definitions, index, needed),
-            FieldType::Primitive(primitive) => self.primitive(primitive, field.string_bound),
+            FieldType::Message(index) => self.message_into(definitions, index, needed, into),
+            FieldType::Primitive(Primitive::String) => self.string_into(field.string_bound, into),
+            FieldType::Primitive(primitive) => {
+                put(into, self.primitive(primitive)?);
+                Ok(())
+            }
         }
     }
 
-    /// One value of a primitive (a string of at most `string_bound` bytes).
+    /// One number or bool (strings are read into their slot by [`Reader::string_into`]).
     #[inline(always)]
-    fn primitive(
-        &mut self,
-        primitive: Primitive,
-        string_bound: Option<usize>,
-    ) -> Result<Value, String> {
+    fn primitive(&mut self, primitive: Primitive) -> Result<Value, String> {
         Ok(match primitive {
             Primitive::Bool => Value::Bool(self.fixed::<1>()?[0] != 0),
             Primitive::Int8 => Value::Int(i8::from_ne_bytes(self.fixed()?).into()),
@@ -483,7 +527,7 @@ impl<'a> Reader<'a> {
             Primitive::UInt64 => Value::UInt(u64::from_ne_bytes(self.fixed()?)),
             Primitive::Float32 => Value::Float(f32::from_ne_bytes(self.fixed()?).into()),
             Primitive::Float64 => Value::Float(f64::from_ne_bytes(self.fixed()?)),
-            Primitive::String => Value::String(self.text(string_bound)?.to_owned()),
+            Primitive::String => unreachable!("strings are read by string_into"),
         })
     }
 
@@ -680,6 +724,30 @@ mod tests {
     }
 
     #[test]
+    fn a_kept_tree_shrinks_and_grows_its_lists() {
+        let (definitions, one_of_each) = words_xs_bs();
+        let needed = Needed::all(&definitions);
+        let mut empty = vec![0, 1, 0, 0];
+        for _ in 0..3 {
+            empty.extend(0u32.to_le_bytes());
+        }
+        let mut kept = Value::Null;
+        decode_needed_into(&definitions, Wire::Cdr, &one_of_each, &needed, &mut kept).unwrap();
+        let element = Value::Message(vec![Value::UInt(7), Value::String(String::new())]);
+        let full = Value::Message(vec![
+            Value::List(vec![Value::String("hi".into())]),
+            Value::List(vec![Value::Float(2.5)]),
+            Value::List(vec![element]),
+        ]);
+        assert_eq!(kept, full);
+        decode_needed_into(&definitions, Wire::Cdr, &empty, &needed, &mut kept).unwrap();
+        let lists = vec![Value::List(Vec::new()); 3];
+        assert_eq!(kept, Value::Message(lists));
+        decode_needed_into(&definitions, Wire::Cdr, &one_of_each, &needed, &mut kept).unwrap();
+        assert_eq!(kept, full);
+    }
+
+    #[test]
     fn a_plan_reads_its_leaves_and_steps_over_the_rest() {
         let definitions = pose_stamped();
         // header.stamp.nanosec, pose.orientation.w, header.frame_id, pose.position.x
@@ -834,6 +902,67 @@ mod tests {
                     }
                 }
                 Err(problem) => prop_assert_eq!(planned, Err(problem)),
+            }
+        }
+    }
+
+    proptest! {
+        /// A tree kept from message to message reads each as a fresh tree would, whatever the
+        /// lists' lengths and whatever an earlier message left after an error.
+        #[test]
+        fn a_kept_tree_reads_each_message_as_a_fresh_one(
+            messages in proptest::collection::vec(
+                (proptest::collection::vec(0..4usize, 3), proptest::collection::vec(
+                    (any::<prop::sample::Index>(), any::<u8>()), 0..3)),
+                1..6),
+        ) {
+            let definitions = Definitions::parse(
+                "rig/A",
+                b"string[] words\nfloat64[<=3] xs\nrig/B[] bs\nuint8[] raw\n===\nMSG: rig/B\nuint32 n\nstring s\n",
+                Dialect::Ros2,
+            ).unwrap();
+            let needed = Needed::all(&definitions);
+            let mut kept = Value::Null;
+            for (lengths, edits) in messages {
+                let mut bytes = vec![0, 1, 0, 0];
+                bytes.extend((lengths[0] as u32).to_le_bytes());
+                for word in 0..lengths[0] {
+                    let text = format!("w{word}");
+                    bytes.extend((text.len() as u32 + 1).to_le_bytes());
+                    bytes.extend(text.as_bytes());
+                    bytes.push(0);
+                    while bytes.len() % 4 != 0 {
+                        bytes.push(0);
+                    }
+                }
+                bytes.extend((lengths[1].min(3) as u32).to_le_bytes());
+                while lengths[1] > 0 && (bytes.len() - 4) % 8 != 0 {
+                    bytes.push(0);
+                }
+                for x in 0..lengths[1].min(3) {
+                    bytes.extend((x as f64 + 0.5).to_le_bytes());
+                }
+                bytes.extend((lengths[2] as u32).to_le_bytes());
+                for n in 0..lengths[2] {
+                    bytes.extend((n as u32).to_le_bytes());
+                    bytes.extend(1u32.to_le_bytes());
+                    bytes.extend([0, 0, 0, 0]); // "", its NUL and padding
+                }
+                bytes.extend((lengths[0] as u32).to_le_bytes());
+                bytes.extend(vec![7; lengths[0]]);
+                for (place, byte) in edits {
+                    let at = place.index(bytes.len());
+                    bytes[at] = byte;
+                }
+                let fresh = decode_needed(&definitions, Wire::Cdr, &bytes, &needed);
+                let reused = decode_needed_into(&definitions, Wire::Cdr, &bytes, &needed, &mut kept);
+                match fresh {
+                    Ok(fresh) => {
+                        prop_assert_eq!(reused, Ok(()));
+                        prop_assert_eq!(format!("{fresh:?}"), format!("{kept:?}"));
+                    }
+                    Err(problem) => prop_assert_eq!(reused, Err(problem)),
+                }
             }
         }
     }
