@@ -17,7 +17,7 @@ use crate::model::{
     ActionKind, Addressee, AudioFrame, DecisionReason, EventKind, HeadPose, LogTime, RobotAction,
     SessionInfo,
 };
-use crate::record::channels::{Monotonic, Reading};
+use crate::record::channels::{Monotonic, Reading, Step};
 use crate::record::topic_map::{
     EnergyUnit, Rule, RuleFields, TopicMap, TopicMatch, TopicPattern, WhenTest, ENERGY_FLOOR_DBFS,
 };
@@ -901,14 +901,17 @@ impl MappedChannel {
                     if streams.len() <= slot {
                         streams.resize(slot + 1, Monotonic::default());
                     }
-                    let signal = rule.rule.signal.table();
                     let step = streams[slot].step(log_time, reading);
-                    match node {
-                        Some(node) => step.check(format_args!(
-                            "[{signal}] of {} on this channel",
-                            session.participants[node]
-                        ))?,
-                        None => step.check(format_args!("[{signal}] on this channel"))?,
+                    // A step forward, the common case, builds no name of the stream.
+                    if !matches!(step, Step::Forward) {
+                        let signal = rule.rule.signal.table();
+                        match node {
+                            Some(node) => step.check(format_args!(
+                                "[{signal}] of {} on this channel",
+                                session.participants[node]
+                            ))?,
+                            None => step.check(format_args!("[{signal}] on this channel"))?,
+                        }
                     }
                 }
                 matched.push((index, node, element));

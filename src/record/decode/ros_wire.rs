@@ -191,17 +191,33 @@ impl Plan {
     }
 }
 
-/// Writes a number or a bool into a slot. A slot holds its leaf's primitive, and a number's old
-/// value owns nothing: it is forgotten rather than dropped, sparing the drop glue's call on
-/// every leaf of every message.
-#[inline]
-fn put(slot: &mut Value, value: Value) {
-    let old = std::mem::replace(slot, value);
-    match old {
-        Value::Null | Value::Bool(_) | Value::Int(_) | Value::UInt(_) | Value::Float(_) => {
-            std::mem::forget(old)
+/// A number or a bool as read, before it is put in a [`Value`].
+#[derive(Debug, Clone, Copy)]
+enum Scalar {
+    Bool(bool),
+    Int(i64),
+    UInt(u64),
+    Float(f64),
+}
+
+/// Writes a number or a bool into a slot. A slot holds the same kind of value from message to
+/// message, so only the number is written: moving whole values through the stack and dropping
+/// the old one cost more than the read itself.
+#[inline(always)]
+fn put(slot: &mut Value, scalar: Scalar) {
+    match (slot, scalar) {
+        (Value::Bool(kept), Scalar::Bool(value)) => *kept = value,
+        (Value::Int(kept), Scalar::Int(value)) => *kept = value,
+        (Value::UInt(kept), Scalar::UInt(value)) => *kept = value,
+        (Value::Float(kept), Scalar::Float(value)) => *kept = value,
+        (slot, scalar) => {
+            *slot = match scalar {
+                Scalar::Bool(value) => Value::Bool(value),
+                Scalar::Int(value) => Value::Int(value),
+                Scalar::UInt(value) => Value::UInt(value),
+                Scalar::Float(value) => Value::Float(value),
+            }
         }
-        Value::String(_) | Value::Bytes(_) | Value::List(_) | Value::Message(_) => drop(old),
     }
 }
 
@@ -399,7 +415,11 @@ impl<'a> Reader<'a> {
         for ((position, field), slot) in fields.iter().enumerate().zip(values) {
             let read = match needed.has(index, position) {
                 true => self.field_into(definitions, field, needed, slot),
-                false => (self.skip_field(definitions, field)).map(|()| put(slot, Value::Null)),
+                false => self.skip_field(definitions, field).map(|()| {
+                    if !matches!(slot, Value::Null) {
+                        *slot = Value::Null;
+                    }
+                }),
             };
             read.map_err(|problem| format!("{}: {problem}", field.name))?;
         }
@@ -514,19 +534,19 @@ impl<'a> Reader<'a> {
 
     /// One number or bool (strings are read into their slot by [`Reader::string_into`]).
     #[inline(always)]
-    fn primitive(&mut self, primitive: Primitive) -> Result<Value, String> {
+    fn primitive(&mut self, primitive: Primitive) -> Result<Scalar, String> {
         Ok(match primitive {
-            Primitive::Bool => Value::Bool(self.fixed::<1>()?[0] != 0),
-            Primitive::Int8 => Value::Int(i8::from_ne_bytes(self.fixed()?).into()),
-            Primitive::UInt8 => Value::UInt(u8::from_ne_bytes(self.fixed()?).into()),
-            Primitive::Int16 => Value::Int(i16::from_ne_bytes(self.fixed()?).into()),
-            Primitive::UInt16 => Value::UInt(u16::from_ne_bytes(self.fixed()?).into()),
-            Primitive::Int32 => Value::Int(i32::from_ne_bytes(self.fixed()?).into()),
-            Primitive::UInt32 => Value::UInt(self.u32()?.into()),
-            Primitive::Int64 => Value::Int(i64::from_ne_bytes(self.fixed()?)),
-            Primitive::UInt64 => Value::UInt(u64::from_ne_bytes(self.fixed()?)),
-            Primitive::Float32 => Value::Float(f32::from_ne_bytes(self.fixed()?).into()),
-            Primitive::Float64 => Value::Float(f64::from_ne_bytes(self.fixed()?)),
+            Primitive::Bool => Scalar::Bool(self.fixed::<1>()?[0] != 0),
+            Primitive::Int8 => Scalar::Int(i8::from_ne_bytes(self.fixed()?).into()),
+            Primitive::UInt8 => Scalar::UInt(u8::from_ne_bytes(self.fixed()?).into()),
+            Primitive::Int16 => Scalar::Int(i16::from_ne_bytes(self.fixed()?).into()),
+            Primitive::UInt16 => Scalar::UInt(u16::from_ne_bytes(self.fixed()?).into()),
+            Primitive::Int32 => Scalar::Int(i32::from_ne_bytes(self.fixed()?).into()),
+            Primitive::UInt32 => Scalar::UInt(self.u32()?.into()),
+            Primitive::Int64 => Scalar::Int(i64::from_ne_bytes(self.fixed()?)),
+            Primitive::UInt64 => Scalar::UInt(u64::from_ne_bytes(self.fixed()?)),
+            Primitive::Float32 => Scalar::Float(f32::from_ne_bytes(self.fixed()?).into()),
+            Primitive::Float64 => Scalar::Float(f64::from_ne_bytes(self.fixed()?)),
             Primitive::String => unreachable!("strings are read by string_into"),
         })
     }
