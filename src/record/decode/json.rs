@@ -20,6 +20,7 @@ use crate::model::{
 use serde::{Deserialize, Deserializer};
 use std::borrow::Cow;
 
+#[cfg_attr(test, derive(Debug))]
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct AudioPayload<'a> {
@@ -35,6 +36,7 @@ struct AudioPayload<'a> {
     speaking: bool,
 }
 
+#[cfg_attr(test, derive(Debug))]
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct HeadPosesPayload<'a> {
@@ -42,6 +44,7 @@ struct HeadPosesPayload<'a> {
     heads: Vec<HeadPayload<'a>>,
 }
 
+#[cfg_attr(test, derive(Debug))]
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct HeadPayload<'a> {
@@ -54,6 +57,7 @@ struct HeadPayload<'a> {
     orientation: Quaternion,
 }
 
+#[cfg_attr(test, derive(Debug))]
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct Vector3 {
@@ -62,6 +66,7 @@ struct Vector3 {
     z: f64,
 }
 
+#[cfg_attr(test, derive(Debug))]
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct Quaternion {
@@ -114,16 +119,21 @@ pub(super) const REGISTRATION: Registration = Registration {
 /// The payload structs below follow the contract's schemas (`schemas/`), so the schema text a
 /// file carries is not read.
 fn build(kind: SchemaKind, _schema_data: &[u8]) -> Box<dyn Decoder> {
-    Box::new(JsonDecoder { kind })
+    Box::new(JsonDecoder {
+        kind,
+        layout: fast::Layout::default(),
+    })
 }
 
 struct JsonDecoder {
     kind: SchemaKind,
+    /// The layout of the channel's latest payload, for the fast path.
+    layout: fast::Layout,
 }
 
 impl Decoder for JsonDecoder {
     fn decode(&mut self, payload: &[u8], session: &SessionInfo) -> Result<Decoded, DecodeError> {
-        decode(self.kind, payload, session)
+        decode_in(self.kind, payload, session, &mut self.layout)
     }
 }
 
@@ -137,25 +147,33 @@ where
     Option::<T>::deserialize(deserializer)
 }
 
-/// Decodes one payload of schema `kind`, resolving participant ids against `session`.
-pub fn decode(
+/// [`decode_in`] of a channel's first payload.
+#[cfg(test)]
+fn decode(kind: SchemaKind, payload: &[u8], session: &SessionInfo) -> Result<Decoded, DecodeError> {
+    decode_in(kind, payload, session, &mut fast::Layout::default())
+}
+
+/// Decodes one payload of schema `kind` on a channel whose payloads so far were in `layout`,
+/// resolving participant ids against `session`.
+fn decode_in(
     kind: SchemaKind,
     payload: &[u8],
     session: &SessionInfo,
+    layout: &mut fast::Layout,
 ) -> Result<Decoded, DecodeError> {
     let plain = |kind| Ok(Decoded::plain(kind));
     match kind {
         // The two high-rate schemas try the byte-level reader first: serde_json dominated the
         // conversion's profile (issue 7), and the checks below run on either parser's result.
         SchemaKind::AudioFeatures => {
-            let parsed = match fast::audio(payload, session) {
+            let parsed = match fast::audio(payload, session, layout) {
                 Some(parsed) => parsed,
                 None => parse(payload)?,
             };
             plain(audio(parsed, session)?)
         }
         SchemaKind::HeadPoses => {
-            let parsed = match fast::head_poses(payload, session) {
+            let parsed = match fast::head_poses(payload, session, layout) {
                 Some(parsed) => parsed,
                 None => parse(payload)?,
             };

@@ -13,20 +13,50 @@ use super::{AudioPayload, HeadPayload, HeadPosesPayload, Quaternion, Vector3};
 use crate::model::SessionInfo;
 use std::borrow::Cow;
 
-/// The `tgm.AudioFeatures` payload, if the fast path reads it.
-///
-/// The layout tgm's simulator and serde_json write (members in schema order, no whitespace) is
-/// matched first, by its literal punctuation: the general reader below costs some 800 more
-/// instructions per message on it (BENCHMARKS.md), and nearly every message of a tgm recording
-/// is in that layout.
-/// Participant ids are looked up in `session`'s roster as they are read ([`Cursor::participant`]).
-pub(super) fn audio<'a>(payload: &'a [u8], session: &'a SessionInfo) -> Option<AudioPayload<'a>> {
-    canonical_audio(payload, session).or_else(|| any_layout_audio(payload, session))
+/// Whether a channel's payloads are in another layout than the compact one: once one was read
+/// by the schema-order reader, that reader (which takes the compact layout too) is tried first.
+/// A channel's payloads come from one writer, so nearly all are in one layout, and the compact
+/// reader costs some 70 instructions to decline a payload, a sixth of an audio frame's whole
+/// reading.
+#[derive(Debug, Default, Clone, Copy)]
+pub(super) struct Layout {
+    spaced: bool,
 }
 
+/// The `tgm.AudioFeatures` payload, if the fast path reads it.
+///
+/// Three readers, each declining what it does not know: the layout tgm's simulator and
+/// serde_json write (members in schema order, no whitespace), matched by its literal
+/// punctuation; members in schema order with any whitespace (Python's `json.dumps` writes them
+/// so); and any layout. Each is cheaper than the next on what it takes (the general reader costs
+/// some 800 more instructions per message than the first, BENCHMARKS.md), and nearly every
+/// message of a recording is in one of the first two layouts, which `layout` tells apart.
+/// Participant ids are looked up in `session`'s roster as they are read ([`Cursor::participant`]).
+pub(super) fn audio<'a>(
+    payload: &'a [u8],
+    session: &'a SessionInfo,
+    layout: &mut Layout,
+) -> Option<AudioPayload<'a>> {
+    if !layout.spaced {
+        if let Some(read) = canonical_audio(payload, session) {
+            return Some(read);
+        }
+    }
+    if let Some(read) = schema_order_audio(payload, session) {
+        layout.spaced = true;
+        return Some(read);
+    }
+    any_layout_audio(payload, session)
+}
+
+#[inline(always)]
 fn canonical_audio<'a>(payload: &'a [u8], session: &'a SessionInfo) -> Option<AudioPayload<'a>> {
     let mut cursor = Cursor::new(payload);
     cursor.literal(br#"{"participant":"#)?;
+    // A payload in another layout is declined before its id is looked up.
+    if cursor.peek() != b'"' {
+        return None;
+    }
     let (participant, node) = cursor.participant(session)?;
     cursor.literal(br#","energy":"#)?;
     let energy = cursor.number()?;
@@ -49,6 +79,34 @@ fn canonical_audio<'a>(payload: &'a [u8], session: &'a SessionInfo) -> Option<Au
     })
 }
 
+/// The members in schema order, with any whitespace between tokens ([`Cursor::member`]).
+#[inline(never)]
+fn schema_order_audio<'a>(payload: &'a [u8], session: &'a SessionInfo) -> Option<AudioPayload<'a>> {
+    let mut cursor = Cursor::new(payload);
+    cursor.member(br#"{"participant":"#, br#"{"participant": "#)?;
+    let (participant, node) = cursor.participant(session)?;
+    cursor.member(br#","energy":"#, br#", "energy": "#)?;
+    let energy = cursor.number()?;
+    cursor.member(br#","pitch":"#, br#", "pitch": "#)?;
+    let pitch = if cursor.null() {
+        None
+    } else {
+        Some(cursor.number()?)
+    };
+    cursor.member(br#","speaking":"#, br#", "speaking": "#)?;
+    let speaking = cursor.boolean()?;
+    cursor.punctuation(b'}')?;
+    cursor.end()?;
+    Some(AudioPayload {
+        participant,
+        node,
+        energy,
+        pitch,
+        speaking,
+    })
+}
+
+#[inline(never)]
 fn any_layout_audio<'a>(payload: &'a [u8], session: &'a SessionInfo) -> Option<AudioPayload<'a>> {
     let mut cursor = Cursor::new(payload);
     let mut participant = None;
@@ -62,7 +120,7 @@ fn any_layout_audio<'a>(payload: &'a [u8], session: &'a SessionInfo) -> Option<A
         } else if is(key, b"energy") {
             once(&mut energy, cursor.number()?)
         } else if is(key, b"pitch") {
-            let value = if cursor.literal(b"null").is_some() {
+            let value = if cursor.null() {
                 None
             } else {
                 Some(cursor.number()?)
@@ -85,15 +143,26 @@ fn any_layout_audio<'a>(payload: &'a [u8], session: &'a SessionInfo) -> Option<A
     })
 }
 
-/// The `tgm.HeadPoses` payload, if the fast path reads it; the canonical layout first, as for
+/// The `tgm.HeadPoses` payload, if the fast path reads it; by the same three readers as
 /// [`audio`].
 pub(super) fn head_poses<'a>(
     payload: &'a [u8],
     session: &'a SessionInfo,
+    layout: &mut Layout,
 ) -> Option<HeadPosesPayload<'a>> {
-    canonical_head_poses(payload, session).or_else(|| any_layout_head_poses(payload, session))
+    if !layout.spaced {
+        if let Some(read) = canonical_head_poses(payload, session) {
+            return Some(read);
+        }
+    }
+    if let Some(read) = schema_order_head_poses(payload, session) {
+        layout.spaced = true;
+        return Some(read);
+    }
+    any_layout_head_poses(payload, session)
 }
 
+#[inline(always)]
 fn canonical_head_poses<'a>(
     payload: &'a [u8],
     session: &'a SessionInfo,
@@ -145,6 +214,58 @@ fn canonical_head<'a>(
     })
 }
 
+#[inline(never)]
+fn schema_order_head_poses<'a>(
+    payload: &'a [u8],
+    session: &'a SessionInfo,
+) -> Option<HeadPosesPayload<'a>> {
+    let mut cursor = Cursor::new(payload);
+    cursor.member(br#"{"heads":"#, br#"{"heads": "#)?;
+    let mut heads = Vec::new();
+    cursor.array(|cursor| {
+        heads.push(schema_order_head(cursor, session)?);
+        Some(())
+    })?;
+    cursor.punctuation(b'}')?;
+    cursor.end()?;
+    Some(HeadPosesPayload { heads })
+}
+
+fn schema_order_head<'a>(
+    cursor: &mut Cursor<'a>,
+    session: &'a SessionInfo,
+) -> Option<HeadPayload<'a>> {
+    cursor.member(br#"{"participant":"#, br#"{"participant": "#)?;
+    let (participant, node) = cursor.participant(session)?;
+    cursor.member(br#","position":"#, br#", "position": "#)?;
+    cursor.member(br#"{"x":"#, br#"{"x": "#)?;
+    let x = cursor.number()?;
+    cursor.member(br#","y":"#, br#", "y": "#)?;
+    let y = cursor.number()?;
+    cursor.member(br#","z":"#, br#", "z": "#)?;
+    let z = cursor.number()?;
+    let position = Vector3 { x, y, z };
+    cursor.punctuation(b'}')?;
+    cursor.member(br#","orientation":"#, br#", "orientation": "#)?;
+    cursor.member(br#"{"x":"#, br#"{"x": "#)?;
+    let x = cursor.number()?;
+    cursor.member(br#","y":"#, br#", "y": "#)?;
+    let y = cursor.number()?;
+    cursor.member(br#","z":"#, br#", "z": "#)?;
+    let z = cursor.number()?;
+    cursor.member(br#","w":"#, br#", "w": "#)?;
+    let w = cursor.number()?;
+    cursor.punctuation(b'}')?;
+    cursor.punctuation(b'}')?;
+    Some(HeadPayload {
+        participant,
+        node,
+        position,
+        orientation: Quaternion { x, y, z, w },
+    })
+}
+
+#[inline(never)]
 fn any_layout_head_poses<'a>(
     payload: &'a [u8],
     session: &'a SessionInfo,
@@ -230,15 +351,22 @@ impl<'a> Cursor<'a> {
     /// Skips JSON's four whitespace bytes, as serde_json does between any two tokens.
     #[inline(always)]
     fn whitespace(&mut self) {
-        while matches!(self.peek(), b' ' | b'\n' | b'\t' | b'\r') {
+        // One comparison when no whitespace follows, the common case: every byte JSON calls
+        // whitespace is at most a space.
+        while self.peek() <= b' ' && matches!(self.peek(), b' ' | b'\n' | b'\t' | b'\r') {
             self.position += 1;
         }
     }
 
     /// The byte `expected`, after any whitespace.
+    ///
+    /// Whitespace is looked for only when the expected byte is not there, here and before
+    /// values, so that payloads without any cost no comparison for it.
     #[inline(always)]
     fn punctuation(&mut self, expected: u8) -> Option<()> {
-        self.whitespace();
+        if self.peek() != expected {
+            self.whitespace();
+        }
         if self.peek() == expected {
             self.position += 1;
             Some(())
@@ -260,9 +388,45 @@ impl<'a> Cursor<'a> {
         }
     }
 
+    /// The punctuation before a member's value, given as its compact text (`,"energy":`: the
+    /// byte before the key, the quoted key, the colon) and as Python's `json.dumps` writes it by
+    /// default (`, "energy": `), with any whitespace between and after the tokens. Each text is
+    /// compared in one go (a few loads) before the tokens are taken one by one. A key has no escape or control character, so its
+    /// bytes are what a string scan would give. Whitespace after the colon is left to the value's
+    /// reader.
+    #[inline(always)]
+    fn member<const COMPACT: usize, const SPACED: usize>(
+        &mut self,
+        compact: &[u8; COMPACT],
+        spaced: &[u8; SPACED],
+    ) -> Option<()> {
+        if self.literal(compact).is_some() || self.literal(spaced).is_some() {
+            return Some(());
+        }
+        self.member_tokens(compact)
+    }
+
+    /// [`Self::member`] in any other layout: `compact` is one punctuation byte, the quoted key
+    /// and a colon.
+    #[inline(always)]
+    fn member_tokens<const LENGTH: usize>(&mut self, compact: &[u8; LENGTH]) -> Option<()> {
+        let (&before, rest) = compact.split_first()?;
+        let (&colon, key) = rest.split_last()?;
+        self.punctuation(before)?;
+        self.whitespace();
+        let end = self.position.checked_add(key.len())?;
+        if self.bytes.get(self.position..end)? != key {
+            return None;
+        }
+        self.position = end;
+        self.punctuation(colon)
+    }
+
     /// Nothing but whitespace is left.
     fn end(&mut self) -> Option<()> {
-        self.whitespace();
+        if self.position != self.bytes.len() {
+            self.whitespace();
+        }
         (self.position == self.bytes.len()).then_some(())
     }
 
@@ -387,10 +551,7 @@ impl<'a> Cursor<'a> {
     /// per message), and the checks after the fast path need not look the id up again.
     #[inline(always)]
     fn participant(&mut self, session: &'a SessionInfo) -> Option<(Cow<'a, str>, Option<usize>)> {
-        if self.peek() != b'"' {
-            return None;
-        }
-        self.position += 1;
+        self.punctuation(b'"')?;
         let raw = self.raw_string()?;
         Some(match session.roster_entry(raw) {
             Some((node, text)) => (Cow::Borrowed(text), Some(node)),
@@ -398,7 +559,12 @@ impl<'a> Cursor<'a> {
         })
     }
 
+    /// `true` or `false`, after any whitespace.
+    #[inline(always)]
     fn boolean(&mut self) -> Option<bool> {
+        if !matches!(self.peek(), b't' | b'f') {
+            self.whitespace();
+        }
         if self.literal(b"true").is_some() {
             Some(true)
         } else {
@@ -406,11 +572,24 @@ impl<'a> Cursor<'a> {
         }
     }
 
-    /// A finite number in JSON's grammar, `-?(0|[1-9][0-9]*)(\.[0-9]+)?([eE][+-]?[0-9]+)?`.
+    /// Whether `null` is next (after any whitespace); the cursor past it if so.
+    #[inline(always)]
+    fn null(&mut self) -> bool {
+        if self.peek() != b'n' {
+            self.whitespace();
+        }
+        self.literal(b"null").is_some()
+    }
+
+    /// A finite number in JSON's grammar, `-?(0|[1-9][0-9]*)(\.[0-9]+)?([eE][+-]?[0-9]+)?`,
+    /// after any whitespace.
     /// The caller checks that punctuation or whitespace follows, which declines a valid prefix
     /// of a longer token (`01`, `1.2.3`).
     #[inline(always)]
     fn number(&mut self) -> Option<f64> {
+        if !matches!(self.peek(), b'-' | b'0'..=b'9') {
+            self.whitespace();
+        }
         let rest = self.bytes.get(self.position..)?;
         // A NUL past the end is neither digit nor sign, so it ends every part of the token.
         let at = |index: usize| rest.get(index).copied().unwrap_or(0);
@@ -500,7 +679,7 @@ const POWERS_OF_TEN: [f64; 23] = [
 
 #[cfg(test)]
 mod tests {
-    use super::super::{audio as check_audio, decode, head_poses as check_heads, parse};
+    use super::super::{audio as check_audio, decode, decode_in, head_poses as check_heads, parse};
     use super::super::{DecodeError, Decoded, SchemaKind};
     use super::*;
     use crate::model::{AudioFrame, EventKind, HeadPose, SessionInfo};
@@ -528,15 +707,42 @@ mod tests {
         }
     }
 
+    /// Both states a channel's [`Layout`] can be in.
+    fn layouts() -> [Layout; 2] {
+        [Layout { spaced: false }, Layout { spaced: true }]
+    }
+
     /// `Debug` prints every finite `f64` so that it reads back to the same bits (and tells
-    /// `-0.0` from `0.0`), so equal text is a bit-for-bit comparison of the outcomes.
+    /// `-0.0` from `0.0`), so equal text is a bit-for-bit comparison of the outcomes; whichever
+    /// layout the channel's latest payload was in.
     fn assert_agrees(kind: SchemaKind, payload: &[u8], session: &SessionInfo) {
-        assert_eq!(
-            format!("{:?}", decode(kind, payload, session)),
-            format!("{:?}", serde_only(kind, payload, session)),
-            "{}",
-            String::from_utf8_lossy(payload)
-        );
+        let expected = format!("{:?}", serde_only(kind, payload, session));
+        for mut layout in layouts() {
+            assert_eq!(
+                format!("{:?}", decode_in(kind, payload, session, &mut layout)),
+                expected,
+                "{} after {layout:?}",
+                String::from_utf8_lossy(payload)
+            );
+        }
+    }
+
+    /// The fast path's reading of an audio payload, the same whichever layout came before.
+    fn audio<'a>(payload: &'a [u8], session: &'a SessionInfo) -> Option<AudioPayload<'a>> {
+        let [mut compact, mut spaced] = layouts();
+        let read = super::audio(payload, session, &mut compact);
+        let again = super::audio(payload, session, &mut spaced);
+        assert_eq!(format!("{read:?}"), format!("{again:?}"));
+        read
+    }
+
+    /// As [`audio`], for head poses.
+    fn head_poses<'a>(payload: &'a [u8], session: &'a SessionInfo) -> Option<HeadPosesPayload<'a>> {
+        let [mut compact, mut spaced] = layouts();
+        let read = super::head_poses(payload, session, &mut compact);
+        let again = super::head_poses(payload, session, &mut spaced);
+        assert_eq!(format!("{read:?}"), format!("{again:?}"));
+        read
     }
 
     fn audio_with_energy(energy: &str) -> String {
@@ -646,6 +852,189 @@ mod tests {
             );
         }
         assert!(head_poses(b" {\"heads\" : [ \n ] } ", &roster).is_some_and(|p| p.heads.is_empty()));
+    }
+
+    /// The layout of Python's `json.dumps` and whitespace anywhere JSON allows it, members in
+    /// schema order: the schema-order reader's, to values worked out by hand.
+    #[test]
+    fn schema_order_in_any_whitespace_is_read() {
+        let roster = session(&["p0", "p1"]);
+        let python =
+            br#"{"participant": "p1", "energy": -65.75, "pitch": 182.5, "speaking": true}"#;
+        assert!(canonical_audio(python, &roster).is_none());
+        let parsed = schema_order_audio(python, &roster).expect("schema order");
+        assert_eq!(
+            (parsed.node, parsed.energy, parsed.pitch, parsed.speaking),
+            (Some(1), -65.75, Some(182.5), true)
+        );
+        let compact = br#"{"participant":"p0","energy":-60,"pitch":null,"speaking":false}"#;
+        let parsed = schema_order_audio(compact, &roster).expect("compact is in schema order");
+        assert_eq!(
+            (parsed.node, parsed.energy, parsed.pitch, parsed.speaking),
+            (Some(0), -60.0, None, false)
+        );
+        let everywhere = " \t{\r\n\"participant\"\n:\t\"p0\" ,\"energy\" : -0 , \"pitch\" :null\n,\
+                          \"speaking\":false } \n";
+        let parsed = schema_order_audio(everywhere.as_bytes(), &roster).expect("any whitespace");
+        assert_eq!(parsed.energy.to_bits(), (-0.0f64).to_bits());
+        assert_eq!((parsed.pitch, parsed.speaking), (None, false));
+        for payload in [&python[..], compact, everywhere.as_bytes()] {
+            assert_agrees(SchemaKind::AudioFeatures, payload, &roster);
+        }
+
+        let heads = concat!(
+            r#"{"heads": [{"participant": "p0", "position": {"x": 0.5, "y": -1e-05, "z": 1.2E+1}, "#,
+            r#""orientation": {"x": 0, "y": -0.0, "z": 0.6, "w": 0.8}}, "#,
+            r#"{"participant": "p9", "position": {"x": 1, "y": 2, "z": 3}, "#,
+            r#""orientation": {"x": 0, "y": 0, "z": 0, "w": 1}}]}"#
+        );
+        assert!(canonical_head_poses(heads.as_bytes(), &roster).is_none());
+        let parsed = schema_order_head_poses(heads.as_bytes(), &roster).expect("schema order");
+        let [first, stranger] = &parsed.heads[..] else {
+            panic!("two heads");
+        };
+        assert_eq!((first.node, stranger.node), (Some(0), None));
+        assert_eq!(stranger.participant, "p9");
+        let position = &first.position;
+        assert_eq!((position.x, position.y, position.z), (0.5, -0.00001, 12.0));
+        let orientation = &first.orientation;
+        assert_eq!(orientation.y.to_bits(), (-0.0f64).to_bits());
+        assert_eq!((orientation.z, orientation.w), (0.6, 0.8));
+        let spread =
+            "\n{ \"heads\" :\t[\r\n{ \"participant\" : \"p1\" , \"position\" : { \"x\" : 1 \
+                      , \"y\" : 2 , \"z\" : 3 } , \"orientation\" : { \"x\" : 0 , \"y\" : 0 , \
+                      \"z\" : 0 , \"w\" : 1 } } ] } ";
+        let parsed = schema_order_head_poses(spread.as_bytes(), &roster).expect("any whitespace");
+        assert_eq!(parsed.heads.len(), 1);
+        assert_eq!(parsed.heads[0].orientation.w, 1.0);
+        let empty = schema_order_head_poses(b"{ \"heads\" : [ ] }", &roster).expect("no heads");
+        assert!(empty.heads.is_empty());
+        for payload in [heads, spread, "{ \"heads\" : [ ] }"] {
+            assert_agrees(SchemaKind::HeadPoses, payload.as_bytes(), &roster);
+        }
+    }
+
+    /// What the schema-order reader must not take, in Python's layout: escapes, repeated or
+    /// unknown keys, bytes JSON does not call whitespace, numbers outside f64, a cut or a tail.
+    #[test]
+    fn the_schema_order_reader_declines_what_it_does_not_know() {
+        let roster = session(&["p0", "p1"]);
+        let python = |energy: &str| {
+            format!(
+                r#"{{"participant": "p0", "energy": {energy}, "pitch": null, "speaking": true}}"#
+            )
+        };
+        let declined = [
+            r#"{"p\u0061rticipant": "p0", "energy": -30, "pitch": null, "speaking": true}"#.into(),
+            r#"{"participant": "p\u0030", "energy": -30, "pitch": null, "speaking": true}"#.into(),
+            r#"{"participant": "p0", "participant": "p0", "energy": -30, "pitch": null, "speaking": true}"#.into(),
+            r#"{"participant": "p0", "energy": -30, "pitch": null, "speaking": true, "pitch": null}"#.into(),
+            r#"{"participant": "p0", "energy": -30, "pitch": null, "speaking": true, "x": 1}"#.into(),
+            r#"{" participant": "p0", "energy": -30, "pitch": null, "speaking": true}"#.into(),
+            r#"{"participant" "p0", "energy": -30, "pitch": null, "speaking": true}"#.into(),
+            r#"{"participant": "p0" "energy": -30, "pitch": null, "speaking": true}"#.into(),
+            r#"{"participant": "p0", "energy": -30, "pitch": nul, "speaking": true}"#.into(),
+            r#"{"participant": "p0", "energy": -30, "pitch": null, "speaking": True}"#.into(),
+            "{\"participant\":\u{b}\"p0\", \"energy\": -30, \"pitch\": null, \"speaking\": true}".into(),
+            "{\"participant\": \"p0\",\u{c}\"energy\": -30, \"pitch\": null, \"speaking\": true}".into(),
+            "{\"participant\": \"p0\", \"energy\":\u{a0}-30, \"pitch\": null, \"speaking\": true}".into(),
+            format!("{} x", python("-30")),
+            format!("{}}}", python("-30")),
+            python("1e400"),
+            python("- 30"),
+            python("-030"),
+            python("30."),
+        ];
+        for payload in &declined {
+            assert!(
+                schema_order_audio(payload.as_bytes(), &roster).is_none(),
+                "{payload}"
+            );
+            assert!(audio(payload.as_bytes(), &roster).is_none(), "{payload}");
+            assert_agrees(SchemaKind::AudioFeatures, payload.as_bytes(), &roster);
+        }
+        assert!(matches!(
+            decode(
+                SchemaKind::AudioFeatures,
+                python("1e400").as_bytes(),
+                &roster
+            ),
+            Err(DecodeError::NonFinite(_))
+        ));
+        // Not in schema order: the general reader's, to the same values.
+        let shuffled = r#"{"energy": -30, "participant": "p0", "pitch": null, "speaking": true}"#;
+        assert!(schema_order_audio(shuffled.as_bytes(), &roster).is_none());
+        assert!(audio(shuffled.as_bytes(), &roster).is_some());
+        assert_agrees(SchemaKind::AudioFeatures, shuffled.as_bytes(), &roster);
+        // Numbers far from the simulator's, in the grammar: read, to serde_json's bits.
+        for energy in [
+            "-0",
+            "1E+2",
+            "2.5e-3",
+            "123456789012345678901234567890",
+            "-1e-400",
+        ] {
+            let payload = python(energy);
+            assert!(
+                schema_order_audio(payload.as_bytes(), &roster).is_some(),
+                "{energy}"
+            );
+            assert_agrees(SchemaKind::AudioFeatures, payload.as_bytes(), &roster);
+        }
+        // Cut anywhere before the closing brace.
+        let whole = python("-30");
+        for end in 0..whole.len() {
+            let cut = &whole.as_bytes()[..end];
+            assert!(audio(cut, &roster).is_none(), "{}", &whole[..end]);
+            assert_agrees(SchemaKind::AudioFeatures, cut, &roster);
+        }
+        let head = r#"{"participant": "p0", "position": {"x": 0, "y": 0, "z": 1}, "orientation": {"x": 0, "y": 0, "z": 0, "w": 1}}"#;
+        let heads = format!(r#"{{"heads": [{head}, {head}]}}"#);
+        for end in 0..heads.len() {
+            let cut = &heads.as_bytes()[..end];
+            assert!(head_poses(cut, &roster).is_none(), "{}", &heads[..end]);
+            assert_agrees(SchemaKind::HeadPoses, cut, &roster);
+        }
+        for payload in [
+            format!(r#"{{"heads": [{head}, ]}}"#),
+            format!(
+                r#"{{"heads": [{}]}}"#,
+                head.replace(r#""y": 0, "z": 1"#, r#""z": 1, "y": 0"#)
+            ),
+            format!(
+                r#"{{"heads": [{}]}}"#,
+                head.replace(r#""w": 1"#, r#""w": 1, "w": 1"#)
+            ),
+        ] {
+            assert!(
+                schema_order_head_poses(payload.as_bytes(), &roster).is_none(),
+                "{payload}"
+            );
+            assert_agrees(SchemaKind::HeadPoses, payload.as_bytes(), &roster);
+        }
+    }
+
+    /// A channel's layout is the one its latest payload was read in; either reader first, a
+    /// payload gets the same reading.
+    #[test]
+    fn a_channel_remembers_its_layout() {
+        let roster = session(&["p0"]);
+        let python = br#"{"participant": "p0", "energy": -30, "pitch": null, "speaking": true}"#;
+        let compact = br#"{"participant":"p0","energy":-30,"pitch":null,"speaking":true}"#;
+        let shuffled = br#"{"speaking": true, "participant": "p0", "energy": -30, "pitch": null}"#;
+        let mut layout = Layout::default();
+        assert!(super::audio(compact, &roster, &mut layout).is_some());
+        assert!(!layout.spaced);
+        assert!(super::audio(python, &roster, &mut layout).is_some());
+        assert!(layout.spaced);
+        // The schema-order reader takes the compact layout too: no reason to switch back.
+        assert!(super::audio(compact, &roster, &mut layout).is_some());
+        assert!(layout.spaced);
+        // Only the general reader takes this one; it tells nothing of the next.
+        assert!(super::audio(shuffled, &roster, &mut layout).is_some());
+        assert!(layout.spaced);
+        assert!(super::audio(b"{}", &roster, &mut layout).is_none());
+        assert!(layout.spaced);
     }
 
     #[test]
@@ -839,15 +1228,34 @@ mod tests {
         )
     }
 
-    /// How a payload is laid out: `None` is serde_json's (and the simulator's) compact form in
-    /// schema order; a seed picks whitespace before and after every token and a member order
-    /// for every object.
-    struct Layout(Option<u64>);
+    /// How a payload is written: serde_json's (and the simulator's) compact form in schema order
+    /// (no seed, not Python's); Python's `json.dumps` default, `", "` and `": "` in schema order
+    /// (`python`); or, from a seed, whitespace picked before and after every token, and the
+    /// members of every object in an order picked too when `shuffle` is set.
+    #[derive(Debug, Clone)]
+    struct Render {
+        seed: Option<u64>,
+        shuffle: bool,
+        python: bool,
+    }
 
-    impl Layout {
+    impl Render {
+        /// Compact without a seed; with one, any whitespace and any member order.
+        fn from(seed: Option<u64>) -> Render {
+            Render {
+                seed,
+                shuffle: true,
+                python: false,
+            }
+        }
+
+        fn in_schema_order(&self) -> bool {
+            self.seed.is_none() || !self.shuffle
+        }
+
         /// splitmix64: a seed from proptest, expanded into as many choices as a payload needs.
         fn next(&mut self) -> Option<u64> {
-            let state = self.0.as_mut()?;
+            let state = self.seed.as_mut()?;
             *state = state.wrapping_add(0x9e37_79b9_7f4a_7c15);
             let mut mixed = *state;
             mixed = (mixed ^ (mixed >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
@@ -855,50 +1263,80 @@ mod tests {
             Some(mixed ^ (mixed >> 31))
         }
 
-        fn whitespace(&mut self) -> &'static str {
+        /// The whitespace at one place between tokens; `python` is what `json.dumps` puts there.
+        fn gap(&mut self, python: &'static str) -> &'static str {
+            if self.python {
+                return python;
+            }
             const CHOICES: [&str; 10] = ["", "", "", "", " ", " ", "\n", "\t", "\r\n", " \n\t\r "];
             self.next()
                 .map_or("", |choice| CHOICES[choice as usize % CHOICES.len()])
         }
 
         fn render(&mut self, value: &Json) -> String {
-            let mut text = self.whitespace().to_string();
+            self.render_after(value, "")
+        }
+
+        /// `value`, after `python_lead` in Python's layout.
+        fn render_after(&mut self, value: &Json, python_lead: &'static str) -> String {
+            let separator = |index: usize| if index > 0 { " " } else { "" };
+            let mut text = self.gap(python_lead).to_string();
             match value {
                 Json::Token(token) => text.push_str(token),
                 Json::Object(members) => {
                     let mut members: Vec<&(String, Json)> = members.iter().collect();
-                    for index in (1..members.len()).rev() {
-                        if let Some(choice) = self.next() {
-                            members.swap(index, choice as usize % (index + 1));
+                    if self.shuffle {
+                        for index in (1..members.len()).rev() {
+                            if let Some(choice) = self.next() {
+                                members.swap(index, choice as usize % (index + 1));
+                            }
                         }
                     }
-                    let members: Vec<String> = members
-                        .into_iter()
-                        .map(|(key, value)| {
-                            let before = self.whitespace();
-                            let after = self.whitespace();
-                            format!("{before}\"{key}\"{after}:{}", self.render(value))
+                    let members: Vec<String> = (members.into_iter().enumerate())
+                        .map(|(index, (key, value))| {
+                            let before = self.gap(separator(index));
+                            let after = self.gap("");
+                            let value = self.render_after(value, " ");
+                            format!("{before}\"{key}\"{after}:{value}")
                         })
                         .collect();
                     text.push('{');
                     text.push_str(&members.join(","));
-                    text.push_str(self.whitespace());
+                    text.push_str(self.gap(""));
                     text.push('}');
                 }
                 Json::Array(elements) => {
-                    let elements: Vec<String> = elements
-                        .iter()
-                        .map(|element| self.render(element))
+                    let elements: Vec<String> = (elements.iter().enumerate())
+                        .map(|(index, element)| self.render_after(element, separator(index)))
                         .collect();
                     text.push('[');
                     text.push_str(&elements.join(","));
-                    text.push_str(self.whitespace());
+                    text.push_str(self.gap(""));
                     text.push(']');
                 }
             }
-            text.push_str(self.whitespace());
+            text.push_str(self.gap(""));
             text
         }
+    }
+
+    /// Every way of writing a payload, in equal shares: compact, Python's, any whitespace in
+    /// schema order, any whitespace in any order.
+    fn render_style() -> impl Strategy<Value = Render> {
+        prop_oneof![
+            Just(Render::from(None)),
+            Just(Render {
+                seed: None,
+                shuffle: false,
+                python: true
+            }),
+            any::<u64>().prop_map(|seed| Render {
+                seed: Some(seed),
+                shuffle: false,
+                python: false
+            }),
+            any::<u64>().prop_map(|seed| Render::from(Some(seed))),
+        ]
     }
 
     /// A finite `f64` of any magnitude, or one of the tracker's ordinary size.
@@ -1071,22 +1509,37 @@ mod tests {
         #[test]
         fn audio_in_any_layout_is_taken_and_agrees(
             (roster, payload) in audio_payload(),
-            seed in prop::option::of(any::<u64>()),
+            style in render_style(),
         ) {
             let roster = roster_session(&roster);
-            let payload = Layout(seed).render(&payload);
+            let payload = style.clone().render(&payload);
             prop_assert!(audio(payload.as_bytes(), &roster).is_some(), "{}", payload);
+            // Members in schema order, in whatever whitespace, are the schema-order reader's.
+            if style.in_schema_order() {
+                prop_assert!(
+                    schema_order_audio(payload.as_bytes(), &roster).is_some(),
+                    "{}",
+                    payload
+                );
+            }
             assert_agrees(SchemaKind::AudioFeatures, payload.as_bytes(), &roster);
         }
 
         #[test]
         fn head_poses_in_any_layout_are_taken_and_agree(
             (roster, payload) in head_poses_payload(),
-            seed in prop::option::of(any::<u64>()),
+            style in render_style(),
         ) {
             let roster = roster_session(&roster);
-            let payload = Layout(seed).render(&payload);
+            let payload = style.clone().render(&payload);
             prop_assert!(head_poses(payload.as_bytes(), &roster).is_some(), "{}", payload);
+            if style.in_schema_order() {
+                prop_assert!(
+                    schema_order_head_poses(payload.as_bytes(), &roster).is_some(),
+                    "{}",
+                    payload
+                );
+            }
             assert_agrees(SchemaKind::HeadPoses, payload.as_bytes(), &roster);
         }
 
@@ -1094,14 +1547,14 @@ mod tests {
         fn escaped_strings_are_left_to_serde(
             (roster, audio_payload) in audio_payload(),
             (_, heads_payload) in head_poses_payload(),
-            seed in prop::option::of(any::<u64>()),
+            style in render_style(),
             index in any::<prop::sample::Index>(),
         ) {
             let roster = roster_session(&roster);
-            let payload = escaped(&Layout(seed).render(&audio_payload), index);
+            let payload = escaped(&style.clone().render(&audio_payload), index);
             prop_assert!(audio(payload.as_bytes(), &roster).is_none(), "{}", payload);
             assert_agrees(SchemaKind::AudioFeatures, payload.as_bytes(), &roster);
-            let payload = escaped(&Layout(seed).render(&heads_payload), index);
+            let payload = escaped(&style.clone().render(&heads_payload), index);
             prop_assert!(head_poses(payload.as_bytes(), &roster).is_none(), "{}", payload);
             assert_agrees(SchemaKind::HeadPoses, payload.as_bytes(), &roster);
         }
@@ -1109,23 +1562,47 @@ mod tests {
         #[test]
         fn mutated_audio_is_declined_or_agrees(
             (roster, payload) in audio_payload(),
-            seed in prop::option::of(any::<u64>()),
+            style in render_style(),
             index in any::<prop::sample::Index>(),
             insert in inserted_byte(),
         ) {
-            let bytes = mutated(&Layout(seed).render(&payload), index, insert);
+            let bytes = mutated(&style.clone().render(&payload), index, insert);
             assert_agrees(SchemaKind::AudioFeatures, &bytes, &roster_session(&roster));
         }
 
         #[test]
         fn mutated_head_poses_are_declined_or_agree(
             (roster, payload) in head_poses_payload(),
-            seed in prop::option::of(any::<u64>()),
+            style in render_style(),
             index in any::<prop::sample::Index>(),
             insert in inserted_byte(),
         ) {
-            let bytes = mutated(&Layout(seed).render(&payload), index, insert);
+            let bytes = mutated(&style.clone().render(&payload), index, insert);
             assert_agrees(SchemaKind::HeadPoses, &bytes, &roster_session(&roster));
+        }
+
+        /// A payload cut anywhere before its closing brace is declined, in any layout.
+        #[test]
+        fn truncated_payloads_are_declined_and_agree(
+            (roster, audio_payload) in audio_payload(),
+            (_, heads_payload) in head_poses_payload(),
+            style in render_style(),
+            cut in any::<prop::sample::Index>(),
+        ) {
+            let roster = roster_session(&roster);
+            for (kind, payload) in [
+                (SchemaKind::AudioFeatures, style.clone().render(&audio_payload)),
+                (SchemaKind::HeadPoses, style.clone().render(&heads_payload)),
+            ] {
+                let closing = payload.rfind('}').expect("an object");
+                let bytes = &payload.as_bytes()[..cut.index(closing + 1)];
+                let taken = match kind {
+                    SchemaKind::AudioFeatures => audio(bytes, &roster).is_some(),
+                    _ => head_poses(bytes, &roster).is_some(),
+                };
+                prop_assert!(!taken, "{}", String::from_utf8_lossy(bytes));
+                assert_agrees(kind, bytes, &roster);
+            }
         }
 
         /// Short decimals take Clinger's exact path; it must give `str::parse`'s bits.
