@@ -267,6 +267,11 @@ fn complete(
     outputs: &mut Vec<SessionOutput>,
     out: &mut Vec<DecisionGraph>,
 ) {
+    // Nearly every event makes nothing known; a drain of nothing still costs some 60
+    // instructions an event.
+    if outputs.is_empty() {
+        return;
+    }
     for output in outputs.drain(..) {
         match output {
             SessionOutput::Decision(graph) => *waiting = Some(graph),

@@ -386,6 +386,8 @@ impl<'a> Records<'a> {
 impl<'a> Iterator for Records<'a> {
     type Item = Result<RawRecord<'a>>;
 
+    /// Inlined into the loops over a chunk's records, which call it once per message.
+    #[inline]
     fn next(&mut self) -> Option<Self::Item> {
         if self.failed || self.offset >= self.data.len() {
             return None;
