@@ -360,8 +360,8 @@ impl<'a> Cursor<'a> {
 
     /// The byte `expected`, after any whitespace.
     ///
-    /// Whitespace is looked for only when the expected byte is not there, here and before
-    /// values, so that payloads without any cost no comparison for it.
+    /// Whitespace is looked for only where the expected byte is not, here and before values, so
+    /// that a payload without whitespace costs no comparison for it.
     #[inline(always)]
     fn punctuation(&mut self, expected: u8) -> Option<()> {
         if self.peek() != expected {
@@ -390,10 +390,10 @@ impl<'a> Cursor<'a> {
 
     /// The punctuation before a member's value, given as its compact text (`,"energy":`: the
     /// byte before the key, the quoted key, the colon) and as Python's `json.dumps` writes it by
-    /// default (`, "energy": `), with any whitespace between and after the tokens. Each text is
-    /// compared in one go (a few loads) before the tokens are taken one by one. A key has no escape or control character, so its
-    /// bytes are what a string scan would give. Whitespace after the colon is left to the value's
-    /// reader.
+    /// default (`, "energy": `), with any whitespace between the tokens. Each text is compared in
+    /// one go (a few loads) before the tokens are taken one by one. A key has no escape or
+    /// control character, so its bytes are what a string scan would give. Whitespace after the
+    /// colon is left to the value's reader.
     #[inline(always)]
     fn member<const COMPACT: usize, const SPACED: usize>(
         &mut self,
