@@ -37,7 +37,6 @@ impl SessionInfo {
     /// The node and the roster's text of an id given as bytes, if they are a roster entry's.
     /// A payload reader can take ids this way before any UTF-8 check: bytes equal to an entry's
     /// are that entry's text.
-    #[inline]
     pub fn roster_entry(&self, wanted: &[u8]) -> Option<(usize, &str)> {
         // Ids are a few bytes and this runs for every audio frame and head: comparing byte by
         // byte in line is cheaper than a call to memcmp for each roster entry.
