@@ -6,9 +6,16 @@ CARGO ?= cargo
 build:
 	$(CARGO) build --release --locked
 
-# The release build with line tables and symbols, for callgrind and perf: target/profiling/tgm.
-profiling:
-	$(CARGO) build --profile profiling --locked
+# The release build with symbols and tgm's line tables, for callgrind and perf:
+# target/profiling/tgm. Built in a copy of the release target, where only tgm recompiles (a
+# profile of its own rebuilds every dependency: 45 minutes on a 2-core machine).
+profiling: build
+	rm -rf target/profiling-build
+	mkdir -p target/profiling-build target/profiling
+	cp -a target/release target/profiling-build/release
+	CARGO_TARGET_DIR=target/profiling-build $(CARGO) rustc --release --locked --bin tgm \
+		--config 'profile.release.package.tgm.debug="line-tables-only"' -- -C strip=none
+	cp target/profiling-build/release/tgm target/profiling/tgm
 
 # Convert the bundled good fixtures with the embedded defaults (no arguments).
 demo: build

@@ -12,7 +12,7 @@
 //! map's line. The README's "Topic maps" section documents the format with a full example.
 
 use super::decode::angles::{AngleUnit, AxisOrder};
-use super::decode::mapped::{bind_path, child_frames, frame_links, Leaf};
+use super::decode::mapped::{bind_path, child_frames, frame_links, Bound, Leaf};
 use super::decode::ros_definitions::{Definitions, Dialect};
 use super::decode::ros_wire;
 use super::decode::ros_wire::Wire;
@@ -789,58 +789,25 @@ impl TopicMap {
     /// over the file, decoding only those topics' messages (one that does not decode is left to
     /// the replay to report).
     fn frame_participants(&self, recording: &Path) -> std::io::Result<Vec<String>> {
-        let channels = channel_definitions(recording)?;
-        let mut readers = HashMap::new();
-        for rule in &self.rules {
-            let RuleFields::HeadFrames {
-                transforms, frame, ..
-            } = &rule.fields
-            else {
-                continue;
-            };
-            for channel in &channels {
-                if rule.topic_match(&channel.topic) == TopicMatch::No {
-                    continue;
-                }
-                let Some((dialect, wire)) =
-                    mapped_encoding(&channel.schema_encoding, &channel.message_encoding)
-                else {
-                    continue;
-                };
-                let Ok(definitions) =
-                    Definitions::parse(&channel.schema_name, &channel.schema_data, dialect)
-                else {
-                    continue;
-                };
-                let leaf = Leaf::Transforms { stamped: false };
-                if let Ok(bound) = bind_path(&definitions, &transforms.path, leaf) {
-                    readers.insert(channel.id, (definitions, wire, bound, frame));
-                }
-            }
-        }
         let mut ids = std::collections::BTreeSet::new();
-        if readers.is_empty() {
-            return Ok(Vec::new());
-        }
-        for_each_record(File::open(recording)?, |opcode, body| {
-            let Some(message) = (opcode == op::MESSAGE)
-                .then(|| wire::message(body).ok())
-                .flatten()
-            else {
-                return;
-            };
-            let Some((definitions, wire, bound, frame)) = readers.get(&message.channel_id) else {
-                return;
-            };
-            let Ok(value) = ros_wire::decode(definitions, *wire, message.data) else {
-                return;
-            };
-            for child in child_frames(bound, &value) {
+        let heads = |channel: &ChannelDefinition| {
+            (self.rules.iter())
+                .filter(|rule| rule.topic_match(&channel.topic) != TopicMatch::No)
+                .filter_map(|rule| match &rule.fields {
+                    RuleFields::HeadFrames {
+                        transforms, frame, ..
+                    } => Some((transforms.path.as_str(), frame)),
+                    _ => None,
+                })
+                .collect()
+        };
+        scan_transforms(recording, heads, |frame, bound, value| {
+            for child in child_frames(bound, value) {
                 if let TopicMatch::Participant(id) = frame.matches(child.trim_start_matches('/')) {
                     ids.insert(self.roster_id(id).to_string());
                 }
             }
-        });
+        })?;
         Ok(ids.into_iter().collect())
     }
 
@@ -1254,9 +1221,35 @@ pub const MAX_TF_LINKS: usize = 10_000;
 /// draft map: one pass over the file, decoding only those channels' messages (one that does not
 /// decode is skipped: the replay reports it).
 pub fn tf_links(recording: &Path) -> std::io::Result<Vec<TfLink>> {
-    let channels = channel_definitions(recording)?;
+    let mut links = std::collections::BTreeSet::new();
+    let every = |channel: &ChannelDefinition| vec![(".transforms", channel.topic.clone())];
+    scan_transforms(recording, every, |topic, bound, value| {
+        for (parent, child) in frame_links(bound, value) {
+            if links.len() < MAX_TF_LINKS {
+                let trim = |frame: &str| frame.trim_start_matches('/').to_string();
+                links.insert((topic.clone(), trim(parent), trim(child)));
+            }
+        }
+    })?;
+    Ok(links.into_iter().collect())
+}
+
+/// One pass over the file, handing `visit` each message of the channels whose transforms
+/// `choose` names, decoded, with the transforms bound: `choose` gives a channel's candidates
+/// (the path of its transforms and what `visit` is told with them), the last whose path binds
+/// to the channel's schema counting. A channel whose encodings or schema a map does not read,
+/// and a message that does not decode, are passed over: the replay reports them.
+fn scan_transforms<'c, Tag>(
+    recording: &Path,
+    choose: impl Fn(&ChannelDefinition) -> Vec<(&'c str, Tag)>,
+    mut visit: impl FnMut(&Tag, &Bound, &ros_wire::Value),
+) -> std::io::Result<()> {
     let mut readers = HashMap::new();
-    for channel in &channels {
+    for channel in channel_definitions(recording)? {
+        let candidates = choose(&channel);
+        if candidates.is_empty() {
+            continue;
+        }
         let Some((dialect, wire)) =
             mapped_encoding(&channel.schema_encoding, &channel.message_encoding)
         else {
@@ -1268,16 +1261,14 @@ pub fn tf_links(recording: &Path) -> std::io::Result<Vec<TfLink>> {
             continue;
         };
         let leaf = Leaf::Transforms { stamped: false };
-        if let Ok(bound) = bind_path(&definitions, ".transforms", leaf) {
-            readers.insert(
-                channel.id,
-                (definitions, wire, bound, channel.topic.clone()),
-            );
+        let bound = (candidates.into_iter().rev())
+            .find_map(|(path, tag)| Some((bind_path(&definitions, path, leaf).ok()?, tag)));
+        if let Some((bound, tag)) = bound {
+            readers.insert(channel.id, (definitions, wire, bound, tag));
         }
     }
-    let mut links = std::collections::BTreeSet::new();
     if readers.is_empty() {
-        return Ok(Vec::new());
+        return Ok(());
     }
     for_each_record(File::open(recording)?, |opcode, body| {
         let Some(message) = (opcode == op::MESSAGE)
@@ -1286,20 +1277,14 @@ pub fn tf_links(recording: &Path) -> std::io::Result<Vec<TfLink>> {
         else {
             return;
         };
-        let Some((definitions, wire, bound, topic)) = readers.get(&message.channel_id) else {
+        let Some((definitions, wire, bound, tag)) = readers.get(&message.channel_id) else {
             return;
         };
-        let Ok(value) = ros_wire::decode(definitions, *wire, message.data) else {
-            return;
-        };
-        for (parent, child) in frame_links(bound, &value) {
-            if links.len() < MAX_TF_LINKS {
-                let trim = |frame: &str| frame.trim_start_matches('/').to_string();
-                links.insert((topic.clone(), trim(parent), trim(child)));
-            }
+        if let Ok(value) = ros_wire::decode(definitions, *wire, message.data) {
+            visit(tag, bound, &value);
         }
     });
-    Ok(links.into_iter().collect())
+    Ok(())
 }
 
 /// Schema and channel records of a file without a summary, chunks included.
