@@ -55,6 +55,8 @@ impl Value {
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Needed {
     fields: Vec<Vec<bool>>,
+    /// The fewest bytes a value of each type takes ([`least_sizes`]).
+    least: Vec<usize>,
 }
 
 impl Needed {
@@ -63,7 +65,8 @@ impl Needed {
         let fields = (definitions.types.iter())
             .map(|message| vec![true; message.fields.len()])
             .collect();
-        Needed { fields }
+        let least = least_sizes(definitions);
+        Needed { fields, least }
     }
 
     /// No field yet: [`Needed::mark`] adds them.
@@ -71,7 +74,8 @@ impl Needed {
         let fields = (definitions.types.iter())
             .map(|message| vec![false; message.fields.len()])
             .collect();
-        Needed { fields }
+        let least = least_sizes(definitions);
+        Needed { fields, least }
     }
 
     /// Marks field `field` of type `type_index`.
@@ -122,7 +126,7 @@ pub fn decode_needed_into(
         return Ok(());
     }
     // Trailing bytes are allowed: CDR pads messages to 4 bytes, and writers may append.
-    Reader::new(wire, payload)?.message_into(definitions, 0, needed, tree)
+    Reader::new(wire, payload, &needed.least)?.message_into(definitions, 0, needed, tree)
 }
 
 /// A decode compiled for the leaves one channel's rules read, when each is a single primitive
@@ -133,6 +137,8 @@ pub fn decode_needed_into(
 pub struct Plan {
     steps: Vec<PlanStep>,
     slots: usize,
+    /// The fewest bytes a value of each type takes ([`least_sizes`]).
+    least: Vec<usize>,
 }
 
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -158,6 +164,7 @@ impl Plan {
         Some(Plan {
             steps,
             slots: leaves.len(),
+            least: least_sizes(definitions),
         })
     }
 
@@ -173,7 +180,7 @@ impl Plan {
         if slots.len() != self.slots {
             slots.resize(self.slots, Value::Null);
         }
-        let mut reader = Reader::new(wire, payload)?;
+        let mut reader = Reader::new(wire, payload, &self.least)?;
         for step in &self.steps {
             let field = || &definitions.types[step.field.0].fields[step.field.1];
             let read = match step.leaf {
@@ -281,11 +288,13 @@ struct Reader<'a> {
     origin: usize,
     little_endian: bool,
     aligned: bool,
+    /// The fewest bytes a value of each type takes, to check a count against what remains.
+    least: &'a [usize],
 }
 
 impl<'a> Reader<'a> {
     /// A reader past the payload's encapsulation header (CDR), or at its start (ROS 1).
-    fn new(wire: Wire, payload: &'a [u8]) -> Result<Reader<'a>, String> {
+    fn new(wire: Wire, payload: &'a [u8], least: &'a [usize]) -> Result<Reader<'a>, String> {
         match wire {
             Wire::Cdr => {
                 let Some(header) = payload.get(..4) else {
@@ -311,6 +320,7 @@ impl<'a> Reader<'a> {
                     origin: 4,
                     little_endian,
                     aligned: true,
+                    least,
                 })
             }
             Wire::Ros1 => Ok(Reader {
@@ -319,6 +329,7 @@ impl<'a> Reader<'a> {
                 origin: 0,
                 little_endian: true,
                 aligned: false,
+                least,
             }),
             Wire::Json => Err("a JSON payload has no binary reader".into()),
         }
@@ -427,7 +438,7 @@ impl<'a> Reader<'a> {
     }
 
     /// The elements a field holds on the wire, its sequence count read and checked.
-    fn count(&mut self, definitions: &Definitions, field: &Field) -> Result<usize, String> {
+    fn count(&mut self, field: &Field) -> Result<usize, String> {
         let count = match field.multiplicity {
             Multiplicity::One => return Ok(1),
             Multiplicity::Fixed(count) => count,
@@ -439,7 +450,11 @@ impl<'a> Reader<'a> {
                 count
             }
         };
-        let least = least_size(definitions, field.field_type).max(1);
+        let least = match field.field_type {
+            FieldType::Primitive(primitive) => primitive.size(),
+            FieldType::Message(index) => self.least[index],
+        }
+        .max(1);
         if count > self.remaining() / least {
             return Err(format!(
                 "{count} elements of at least {least} bytes, but {} bytes remain",
@@ -451,7 +466,7 @@ impl<'a> Reader<'a> {
 
     /// Steps over a field the decode does not read.
     fn skip_field(&mut self, definitions: &Definitions, field: &Field) -> Result<(), String> {
-        let count = self.count(definitions, field)?;
+        let count = self.count(field)?;
         match field.field_type {
             FieldType::Primitive(Primitive::String) => {
                 for _ in 0..count {
@@ -487,7 +502,7 @@ impl<'a> Reader<'a> {
         if field.multiplicity == Multiplicity::One {
             return self.one_into(definitions, field, needed, into);
         }
-        let count = self.count(definitions, field)?;
+        let count = self.count(field)?;
         if let FieldType::Primitive(Primitive::UInt8 | Primitive::Int8) = field.field_type {
             let bytes = self.take(count)?;
             match into {
@@ -585,9 +600,12 @@ impl<'a> Reader<'a> {
     }
 }
 
-/// The fewest bytes one element of `field_type` takes, for checking a count against what remains.
-fn least_size(definitions: &Definitions, field_type: FieldType) -> usize {
-    least_size_at(definitions, field_type, 0)
+/// The fewest bytes a value of each type of `definitions` takes, for checking a count against
+/// what remains: computed once per channel, not per list read.
+fn least_sizes(definitions: &Definitions) -> Vec<usize> {
+    (0..definitions.types.len())
+        .map(|index| least_size_at(definitions, FieldType::Message(index), 0))
+        .collect()
 }
 
 fn least_size_at(definitions: &Definitions, field_type: FieldType, depth: usize) -> usize {
