@@ -34,8 +34,7 @@ pub(super) struct Delivery<'a> {
     map_state: MapState,
     /// The map's raw audio, when it has an `[audio]` table.
     pub(super) audio: Option<RawAudioStage>,
-    /// The topic map (the routing's too): held here as well, so a message reads it while its
-    /// channel is borrowed from the routing.
+    /// The topic map, when the recording is read through one.
     map: Option<Arc<TopicMap>>,
 }
 
@@ -61,7 +60,7 @@ impl<'a> Delivery<'a> {
         Delivery {
             audio,
             session,
-            routing: Routing::new(map.clone()),
+            routing: Routing::default(),
             map,
             reorder: Reorder::new(watermark),
             reading: Reading::FileOrder,
@@ -120,6 +119,7 @@ impl<'a> Delivery<'a> {
             log_time,
             reading,
             self.session,
+            self.map.as_deref(),
             report,
         ) else {
             return;

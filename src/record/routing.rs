@@ -19,7 +19,6 @@ use super::wire::{ChannelRecord, SchemaRecord};
 use super::DiagnosticKind;
 use crate::model::{LogTime, SessionInfo};
 use std::collections::{BTreeMap, HashMap};
-use std::sync::Arc;
 
 struct SchemaEntry {
     name: String,
@@ -58,17 +57,9 @@ pub(super) struct ChannelState {
 pub(super) struct Routing {
     schemas: HashMap<u16, SchemaEntry>,
     channels: BTreeMap<u16, ChannelState>,
-    pub(super) map: Option<Arc<TopicMap>>,
 }
 
 impl Routing {
-    pub(super) fn new(map: Option<Arc<TopicMap>>) -> Routing {
-        Routing {
-            map,
-            ..Routing::default()
-        }
-    }
-
     /// Keeps a schema definition; a second, different definition of the same id is reported and
     /// the first kept.
     pub(super) fn define_schema(&mut self, record: SchemaRecord, report: &mut Reporter) {
@@ -138,13 +129,15 @@ impl Routing {
     }
 
     /// The channel a message at `log_time`, read as `reading` says, was sent on, counted and
-    /// routed (at its first message); `None`, reported, when no channel record defines the id.
+    /// routed (at its first message, through `map` when there is one); `None`, reported, when
+    /// no channel record defines the id.
     pub(super) fn channel_of_message(
         &mut self,
         channel_id: u16,
         log_time: LogTime,
         reading: Reading,
         session: Option<&SessionInfo>,
+        map: Option<&TopicMap>,
         report: &mut Reporter,
     ) -> Option<&mut ChannelState> {
         let Some(channel) = self.channels.get_mut(&channel_id) else {
@@ -164,7 +157,6 @@ impl Routing {
             }
         }
         if channel.route.is_none() {
-            let map = self.map.as_deref();
             let route = decide_route(channel, &self.schemas, map, session, report, log_time);
             channel.route = Some(route);
         }
