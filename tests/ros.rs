@@ -213,12 +213,17 @@ fn the_ros4hri_map_is_built_in_and_its_roster_is_the_linked_persons() {
     );
     assert_eq!(exit_code(&output), 0, "{}", stderr(&output));
     let channels = report["channels"].as_array().unwrap();
+    let mut mapped_messages = 0;
     for channel in channels {
         let topic = channel["topic"].as_str().unwrap();
         if topic != "/rig/robot/events" {
             assert_eq!(channel["used"], channel["messages"], "{channel}");
+            mapped_messages += channel["messages"].as_u64().unwrap();
         }
     }
+    // The top figure counts messages, not the events they made: a speaking flag makes none of
+    // its own, a tf message moving three faces makes three.
+    assert_eq!(report["messages_used"], mapped_messages, "{report}");
 }
 
 fn same_tables_through_the_map(dir: &Path, flavour: &str, map: &Path) {

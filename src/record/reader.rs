@@ -73,22 +73,15 @@ use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-/// A replay's sink, counting the events passed on.
-struct Counted<S> {
+/// A replay's sink, keeping the log times of the first and the last event passed on.
+struct Spanned<S> {
     sink: S,
-    used: u64,
-    /// The audio frames are computed from raw audio (a map's `[audio]`): they are no messages,
-    /// so they are not counted as used ones (the raw audio's messages are).
-    computed_audio: bool,
     first_event_time: Option<LogTime>,
     last_event_time: Option<LogTime>,
 }
 
-impl<S: Sink> Sink for Counted<S> {
+impl<S: Sink> Sink for Spanned<S> {
     fn event(&mut self, event: Event) {
-        if !(self.computed_audio && matches!(event.kind, crate::model::EventKind::Audio(_))) {
-            self.used += 1;
-        }
         self.first_event_time.get_or_insert(event.log_time);
         self.last_event_time = Some(event.log_time);
         self.sink.event(event);
@@ -150,7 +143,10 @@ impl<T: Read + Seek + Send> ReadSeek for T {}
 pub struct ReplayStats {
     /// Message records read, on every channel.
     pub messages_read: u64,
-    /// Messages passed on as events.
+    /// Messages used, on every channel: the sum of the channels' `used`. A message is used when
+    /// the pipeline took what it holds, whether it made one event (a contract message), several
+    /// (a tf message moving three heads), none of its own (a speaking flag a map keeps for the
+    /// next audio frame), or audio frames computed from its samples.
     pub messages_used: u64,
     /// Log time of the first and the last event passed on.
     pub first_event_time: Option<LogTime>,
@@ -327,10 +323,8 @@ impl Recording {
     /// [`Recording::replay`] into a [`Sink`], which also hears the clock of the stream watermark
     /// (a file without a chunk index).
     pub fn replay_to(&mut self, on_event: impl Sink) -> ReplayStats {
-        let mut counted = Counted {
+        let mut spanned = Spanned {
             sink: on_event,
-            used: 0,
-            computed_audio: (self.map.as_ref()).is_some_and(|map| map.audio.is_some()),
             first_event_time: None,
             last_event_time: None,
         };
@@ -364,7 +358,7 @@ impl Recording {
         pass.learn_summary(&self.facts);
         if let (true, Some(follow)) = (self.is_mcap, &self.follow) {
             match LiveFile::open(&self.path, follow) {
-                Ok(file) => pass.read_file(file, &self.facts, &mut counted),
+                Ok(file) => pass.read_file(file, &self.facts, &mut spanned),
                 Err(error) => pass.unreadable(&error),
             }
         } else if self.is_mcap {
@@ -373,27 +367,19 @@ impl Recording {
                 None => File::open(&self.path).map(|file| Box::new(file) as Box<dyn ReadSeek>),
             };
             match (opened, &start_time_order) {
-                (Ok(file), Some(order)) => pass.read_chunks_in_order(file, order, &mut counted),
-                (Ok(file), None) => pass.read_file(file, &self.facts, &mut counted),
+                (Ok(file), Some(order)) => pass.read_chunks_in_order(file, order, &mut spanned),
+                (Ok(file), None) => pass.read_file(file, &self.facts, &mut spanned),
                 (Err(error), _) => pass.unreadable(&error),
             }
         }
-        let (channels, messages_read, diagnostics) = pass.finish(self.is_mcap, &mut counted);
+        let (channels, messages_read, diagnostics) = pass.finish(self.is_mcap, &mut spanned);
         self.diagnostics = self.open_diagnostics.clone();
         self.diagnostics.merge(diagnostics);
-        // Raw audio messages are used, though they are passed on as computed frames.
-        let raw_audio_messages: u64 = match &self.map {
-            Some(map) if map.audio.is_some() => (channels.iter())
-                .filter(|channel| map.is_raw_audio_topic(&channel.topic))
-                .map(|channel| channel.used)
-                .sum(),
-            _ => 0,
-        };
         ReplayStats {
             messages_read,
-            messages_used: counted.used + raw_audio_messages,
-            first_event_time: counted.first_event_time,
-            last_event_time: counted.last_event_time,
+            messages_used: channels.iter().map(|channel| channel.used).sum(),
+            first_event_time: spanned.first_event_time,
+            last_event_time: spanned.last_event_time,
             channels,
         }
     }

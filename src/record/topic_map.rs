@@ -811,14 +811,6 @@ impl TopicMap {
         Ok(ids.into_iter().collect())
     }
 
-    /// Whether `topic` carries raw audio or its info (`[audio]`'s topics).
-    pub fn is_raw_audio_topic(&self, topic: &str) -> bool {
-        self.rules.iter().any(|rule| {
-            matches!(rule.signal, Signal::Audio | Signal::AudioInfo)
-                && rule.topic_match(topic) != TopicMatch::No
-        })
-    }
-
     /// The roster id of a rig's participant id (through the aliases).
     pub fn roster_id<'a>(&'a self, rig_id: &'a str) -> &'a str {
         self.aliases.get(rig_id).map_or(rig_id, String::as_str)
