@@ -11,7 +11,7 @@
 use super::angles;
 use super::ros_definitions::{Definitions, FieldType, Multiplicity, Primitive};
 use super::ros_wire::{self, Needed, Plan, Value, Wire};
-use super::transforms::{TfTree, Transform};
+use super::transforms::{FrameId, TfTree, Transform};
 use super::DecodeError;
 use crate::model::{
     ActionKind, Addressee, AudioFrame, DecisionReason, EventKind, HeadPose, LogTime, RobotAction,
@@ -1113,8 +1113,9 @@ fn events(
                     state,
                     &mut mapped.dropped,
                 )?;
+                let reference = state.tf.frame(relative_to);
                 for (node, child, time) in heads {
-                    match state.tf.pose(&child, relative_to) {
+                    match state.tf.pose(child, reference) {
                         Some(pose) => mapped.events.push((
                             time,
                             EventKind::HeadPoses(vec![HeadPose {
@@ -1126,8 +1127,9 @@ fn events(
                         None => mapped.dropped.push((
                             DiagnosticKind::BadPayload,
                             format!(
-                                "frame {child:?} is not connected to {relative_to:?} by the \
-                                 transforms received so far; that head is skipped"
+                                "frame {:?} is not connected to {relative_to:?} by the \
+                                 transforms received so far; that head is skipped",
+                                state.tf.name(child)
                             ),
                         )),
                     }
@@ -1234,7 +1236,7 @@ fn tf_heads(
     map: &TopicMap,
     state: &mut MapState,
     dropped: &mut Vec<(DiagnosticKind, String)>,
-) -> Result<Vec<(usize, String, Option<LogTime>)>, DecodeError> {
+) -> Result<Vec<(usize, FrameId, Option<LogTime>)>, DecodeError> {
     let Value::List(elements) = paths.list.get(message)? else {
         return Err(bad("the transforms are not a list"));
     };
@@ -1263,16 +1265,16 @@ fn tf_heads(
         };
         read.push((parent, child, transform, time));
     }
-    let mut heads: Vec<(usize, String, Option<LogTime>)> = Vec::new();
+    let mut heads: Vec<(usize, FrameId, Option<LogTime>)> = Vec::new();
     for (parent, child, transform, time) in read {
-        state.tf.insert(parent, child, transform);
+        let frame_id = state.tf.insert(parent, child, transform);
         let TopicMatch::Participant(id) = frame.matches(child.trim_start_matches('/')) else {
             continue;
         };
         match resolve(session, map, &state.links, id) {
             Ok(node) => {
                 heads.retain(|(known, ..)| *known != node);
-                heads.push((node, child.to_string(), time));
+                heads.push((node, frame_id, time));
             }
             Err(_) => dropped.push((
                 DiagnosticKind::UnknownParticipant,

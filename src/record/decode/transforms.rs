@@ -98,52 +98,79 @@ fn rotate(q: [f64; 4], v: [f64; 3]) -> [f64; 3] {
 /// recording made cyclic (a → b → a) must not loop.
 const MAX_CHAIN: usize = 64;
 
+/// A frame of a [`TfTree`], by its place in the tree: a rig's frame names are looked up once per
+/// transform received, and the chain from a head to the common frame is then walked by index,
+/// where it cost a hash of each name on the way at every pose.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FrameId(usize);
+
 /// The latest transform of each child frame, as received on every tf topic of the replay; none
 /// expires, as ROS keeps `/tf_static`'s for the whole session.
 #[derive(Debug, Clone, Default)]
 pub struct TfTree {
-    /// Child frame → (parent frame, transform).
-    edges: HashMap<String, (String, Transform)>,
+    /// Frame name (without a leading `/`) → its place in `frames`.
+    ids: HashMap<String, FrameId>,
+    frames: Vec<Frame>,
+}
+
+#[derive(Debug, Clone)]
+struct Frame {
+    name: String,
+    /// The frame's parent and its place there; none for a frame that is only ever a parent (or
+    /// a reference no transform has named yet): a root.
+    parent: Option<(FrameId, Transform)>,
 }
 
 impl TfTree {
-    /// Keeps `transform` as `child`'s place in `parent` (ROS 1 names may start with `/`, which
-    /// tf2 ignores).
-    pub fn insert(&mut self, parent: &str, child: &str, transform: Transform) {
-        let (parent, child) = (
-            parent.trim_start_matches('/'),
-            child.trim_start_matches('/'),
-        );
-        // A tracker sends the same frames at its frame rate: update in place, allocating only
-        // for a frame not seen before.
-        match self.edges.get_mut(child) {
-            Some((known_parent, known)) => {
-                if known_parent != parent {
-                    *known_parent = parent.to_string();
-                }
-                *known = transform;
-            }
-            None => {
-                self.edges
-                    .insert(child.to_string(), (parent.to_string(), transform));
-            }
+    /// The frame named `name` (ROS 1 names may start with `/`, which tf2 ignores), added as a
+    /// root if no transform has named it yet.
+    pub fn frame(&mut self, name: &str) -> FrameId {
+        let name = name.trim_start_matches('/');
+        if let Some(&id) = self.ids.get(name) {
+            return id;
         }
+        let id = FrameId(self.frames.len());
+        self.frames.push(Frame {
+            name: name.to_string(),
+            parent: None,
+        });
+        self.ids.insert(name.to_string(), id);
+        id
+    }
+
+    /// The name of a frame of this tree.
+    pub fn name(&self, frame: FrameId) -> &str {
+        &self.frames[frame.0].name
+    }
+
+    /// Keeps `transform` as `child`'s place in `parent`; the child's frame.
+    pub fn insert(&mut self, parent: &str, child: &str, transform: Transform) -> FrameId {
+        let child = self.frame(child);
+        // A tracker sends the same frames at its frame rate: the parent is looked up only when
+        // it is not the one the child had.
+        let parent = match self.frames[child.0].parent {
+            Some((known, _)) if self.frames[known.0].name == parent.trim_start_matches('/') => {
+                known
+            }
+            _ => self.frame(parent),
+        };
+        self.frames[child.0].parent = Some((parent, transform));
+        child
     }
 
     /// The pose of `frame` in `reference`: the transform from `frame` to `reference` through
     /// their common ancestor; `None` when the transforms so far do not connect them.
-    pub fn pose(&self, frame: &str, reference: &str) -> Option<Transform> {
-        let (root, in_root) = self.to_root(frame.trim_start_matches('/'))?;
-        let (reference_root, reference_in_root) =
-            self.to_root(reference.trim_start_matches('/'))?;
+    pub fn pose(&self, frame: FrameId, reference: FrameId) -> Option<Transform> {
+        let (root, in_root) = self.to_root(frame)?;
+        let (reference_root, reference_in_root) = self.to_root(reference)?;
         (root == reference_root).then(|| reference_in_root.inverse().then_inner(&in_root))
     }
 
     /// The root of `frame`'s tree and `frame`'s pose in it.
-    fn to_root<'a>(&'a self, mut frame: &'a str) -> Option<(&'a str, Transform)> {
+    fn to_root(&self, mut frame: FrameId) -> Option<(FrameId, Transform)> {
         let mut pose = Transform::IDENTITY;
         for _ in 0..MAX_CHAIN {
-            match self.edges.get(frame) {
+            match self.frames[frame.0].parent {
                 None => return Some((frame, pose)),
                 Some((parent, transform)) => {
                     pose = transform.then_inner(&pose);
@@ -201,7 +228,17 @@ mod tests {
             "face_a",
             Transform::new([2.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]).unwrap(),
         );
-        let pose = tree.pose("face_a", "world").unwrap();
+        let (face, world, camera) = (
+            tree.frame("face_a"),
+            tree.frame("/world"),
+            tree.frame("camera"),
+        );
+        assert_eq!(
+            tree.name(world),
+            "world",
+            "the leading slash is not part of the name"
+        );
+        let pose = tree.pose(face, world).unwrap();
         // (1, 0, 0) + R_z(90°)(2, 0, 0) = (1, 2, 0); a quarter then a half turn is three
         // quarters: (0, 0, sin 135°, cos 135°) = (0, 0, √½, −√½), facing the world's −y.
         assert!(close(pose.translation, [1.0, 2.0, 0.0]), "{pose:?}");
@@ -211,25 +248,64 @@ mod tests {
             [0.0, -1.0, 0.0]
         ));
         // In the camera's own frame the face is where the transform put it.
-        let in_camera = tree.pose("face_a", "camera").unwrap();
+        let in_camera = tree.pose(face, camera).unwrap();
         assert!(close(in_camera.translation, [2.0, 0.0, 0.0]));
         // The world's origin in the face's frame, through the inverse: from the face at
         // (1, 2, 0) the origin is (−1, −2, 0) away in world axes; the face's +x is the world's −y
         // and its +y the world's +x, so the origin is at (2, −1, 0) in the face's axes.
-        let world_in_face = tree.pose("world", "face_a").unwrap();
+        let world_in_face = tree.pose(world, face).unwrap();
         assert!(
             close(world_in_face.translation, [2.0, -1.0, 0.0]),
             "{world_in_face:?}"
         );
-        assert!(tree.pose("face_a", "elsewhere").is_none(), "not connected");
+        let elsewhere = tree.frame("elsewhere");
+        assert!(tree.pose(face, elsewhere).is_none(), "not connected");
+        assert!(
+            tree.pose(elsewhere, elsewhere).is_some(),
+            "a frame is where it is"
+        );
+    }
+
+    #[test]
+    fn a_frame_that_changes_parent_is_placed_through_its_new_one() {
+        let mut tree = TfTree::default();
+        let world = tree.frame("world");
+        tree.insert(
+            "world",
+            "left",
+            Transform::new([0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]).unwrap(),
+        );
+        tree.insert(
+            "world",
+            "right",
+            Transform::new([0.0, -1.0, 0.0], [0.0, 0.0, 0.0, 1.0]).unwrap(),
+        );
+        let step = Transform::new([1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]).unwrap();
+        let face = tree.insert("left", "face", step);
+        assert!(close(
+            tree.pose(face, world).unwrap().translation,
+            [1.0, 1.0, 0.0]
+        ));
+        // The same id, handed over to the other camera: (0, −1, 0) + (1, 0, 0).
+        assert_eq!(tree.insert("/right", "/face", step), face);
+        assert!(close(
+            tree.pose(face, world).unwrap().translation,
+            [1.0, -1.0, 0.0]
+        ));
+        // And back, its parent's name with a slash this time.
+        tree.insert("/left", "face", step);
+        assert!(close(
+            tree.pose(face, world).unwrap().translation,
+            [1.0, 1.0, 0.0]
+        ));
     }
 
     #[test]
     fn a_cyclic_tree_and_a_zero_rotation_are_refused() {
         let mut tree = TfTree::default();
-        tree.insert("a", "b", Transform::IDENTITY);
-        tree.insert("b", "a", Transform::IDENTITY);
-        assert!(tree.pose("a", "b").is_none());
+        let b = tree.insert("a", "b", Transform::IDENTITY);
+        let a = tree.insert("b", "a", Transform::IDENTITY);
+        assert!(tree.pose(a, b).is_none());
         assert!(Transform::new([0.0; 3], [0.0; 4]).is_none());
         let scaled = Transform::new([0.0; 3], [0.0, 0.0, 0.0, 2.0]).unwrap();
         assert_eq!(scaled.rotation, [0.0, 0.0, 0.0, 1.0]);
