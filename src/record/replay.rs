@@ -8,6 +8,7 @@ use super::delivery::Delivery;
 use super::diagnostics::Reporter;
 use super::framing::{FrameError, Framer, MAX_RECORD_BYTES};
 use super::order::{Sink, Unread, Watermark};
+use super::routing::Routing;
 use super::summary::{ChunkToRead, SummaryFacts};
 use super::topic_map::TopicMap;
 use super::wire::{self, op};
@@ -40,13 +41,49 @@ pub(super) struct Pass<'a> {
     report: Reporter,
     delivery: Delivery<'a>,
     chunks: ChunkDecoder,
-    /// Messages of the latest chunk, `(channel id, offset inside the chunk)`, while its message
-    /// indexes may still come; `None` when there is no complete, intact chunk to check them
-    /// against.
-    chunk_messages: Option<(u64, Vec<(u16, usize)>)>,
+    /// Messages of the latest chunk while its message indexes may still come; `None` when there
+    /// is no complete, intact chunk to check them against.
+    chunk_messages: Option<ChunkMessages>,
     /// The Statistics record of the summary, checked at the end.
     statistics: Option<wire::StatisticsRecord>,
     data_end_seen: bool,
+}
+
+/// The messages of a chunk, for its message indexes to be checked against.
+struct ChunkMessages {
+    /// The chunk's offset in the file.
+    offset: u64,
+    /// `(channel id, offset inside the chunk)` of each message, in the chunk's order.
+    seen: Vec<(u16, usize)>,
+    /// How many of `seen` each channel has, by its place in the routing's table: counted in one
+    /// pass at the chunk's first message index, where counting at each index cost a pass over
+    /// the chunk per channel.
+    per_channel: Option<Vec<usize>>,
+}
+
+impl ChunkMessages {
+    /// How many messages of the chunk are on `channel_id`.
+    fn count(&mut self, channel_id: u16, routing: &Routing) -> usize {
+        let counted = routing.place(channel_id).and_then(|place| {
+            let seen = &self.seen;
+            let per_channel = self.per_channel.get_or_insert_with(|| {
+                let mut counts = vec![0; routing.channel_count()];
+                for &(id, _) in seen {
+                    if let Some(place) = routing.place(id) {
+                        counts[place] += 1;
+                    }
+                }
+                counts
+            });
+            // A channel defined after the counts were taken is counted below.
+            per_channel.get(place).copied()
+        });
+        counted.unwrap_or_else(|| {
+            (self.seen.iter())
+                .filter(|(channel, _)| *channel == channel_id)
+                .count()
+        })
+    }
 }
 
 impl<'a> Pass<'a> {
@@ -363,16 +400,14 @@ impl<'a> Pass<'a> {
                 return;
             }
         };
-        let Some((chunk_offset, seen)) = &self.chunk_messages else {
+        let Some(chunk) = &mut self.chunk_messages else {
             return;
         };
-        let found = seen
-            .iter()
-            .filter(|(channel, _)| *channel == index.channel_id)
-            .count();
+        let found = chunk.count(index.channel_id, &self.delivery.routing);
         if found >= index.entries.len() {
             return;
         }
+        let (chunk_offset, seen) = (chunk.offset, &chunk.seen);
         let topic = self
             .delivery
             .routing
@@ -411,7 +446,7 @@ impl<'a> Pass<'a> {
         let mut seen = self
             .chunk_messages
             .take()
-            .map(|(_, mut seen)| {
+            .map(|ChunkMessages { mut seen, .. }| {
                 seen.clear();
                 seen
             })
@@ -473,7 +508,13 @@ impl<'a> Pass<'a> {
             )
         });
         match result {
-            Ok(()) if extent == Extent::Complete => self.chunk_messages = Some((offset, seen)),
+            Ok(()) if extent == Extent::Complete => {
+                self.chunk_messages = Some(ChunkMessages {
+                    offset,
+                    seen,
+                    per_channel: None,
+                })
+            }
             Ok(()) => {}
             Err(ChunkProblem::BadCrc { saved, calculated }) => self.report.emit(
                 DiagnosticKind::BadChunkCrc,
@@ -617,5 +658,42 @@ impl Pass<'_> {
                 ),
             );
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::record::wire::ChannelRecord;
+
+    fn define(routing: &mut Routing, id: u16) {
+        let record = ChannelRecord {
+            id,
+            schema_id: 0,
+            topic: "/t",
+            message_encoding: "json",
+        };
+        routing.define_channel(record, 2, &mut Reporter::new("f.mcap"));
+    }
+
+    #[test]
+    fn a_chunks_messages_are_counted_per_channel_whenever_the_channel_was_defined() {
+        let mut routing = Routing::default();
+        define(&mut routing, 5);
+        define(&mut routing, 1);
+        // Channel 9 is not defined when the chunk is read; 1 and 5 are.
+        let mut chunk = ChunkMessages {
+            offset: 0,
+            seen: vec![(1, 0), (5, 10), (9, 20), (1, 30), (1, 40), (9, 50)],
+            per_channel: None,
+        };
+        assert_eq!(chunk.count(1, &routing), 3);
+        assert_eq!(chunk.count(5, &routing), 1);
+        assert_eq!(chunk.count(9, &routing), 2);
+        assert_eq!(chunk.count(2, &routing), 0);
+        // Defined after the counts were taken (a summary's definition), it is still counted.
+        define(&mut routing, 9);
+        assert_eq!(chunk.count(9, &routing), 2);
+        assert_eq!(chunk.count(1, &routing), 3);
     }
 }

@@ -18,7 +18,7 @@ use super::topic_map::TopicMap;
 use super::wire::{ChannelRecord, SchemaRecord};
 use super::DiagnosticKind;
 use crate::model::{LogTime, SessionInfo};
-use std::collections::{BTreeMap, HashMap};
+use std::collections::HashMap;
 
 struct SchemaEntry {
     name: String,
@@ -56,7 +56,54 @@ pub(super) struct ChannelState {
 #[derive(Default)]
 pub(super) struct Routing {
     schemas: HashMap<u16, SchemaEntry>,
-    channels: BTreeMap<u16, ChannelState>,
+    channels: ChannelTable,
+}
+
+/// The channels by id. Every message looks its channel up, so the lookup is an index into a
+/// table of the ids defined (at most 2¹⁶ places of 4 bytes, grown only to the largest id a file
+/// defines), where a search tree compared keys at every message.
+#[derive(Default)]
+struct ChannelTable {
+    /// Channel id → its place in `states`, or `NONE`.
+    places: Vec<u32>,
+    states: Vec<ChannelState>,
+}
+
+impl ChannelTable {
+    const NONE: u32 = u32::MAX;
+
+    fn place(&self, id: u16) -> Option<usize> {
+        match self.places.get(usize::from(id)) {
+            Some(&place) if place != Self::NONE => Some(place as usize),
+            _ => None,
+        }
+    }
+
+    fn get(&self, id: u16) -> Option<&ChannelState> {
+        self.place(id).map(|place| &self.states[place])
+    }
+
+    fn get_mut(&mut self, id: u16) -> Option<&mut ChannelState> {
+        self.place(id).map(|place| &mut self.states[place])
+    }
+
+    /// Adds a channel whose id is not in the table.
+    fn insert(&mut self, id: u16, state: ChannelState) {
+        let index = usize::from(id);
+        if self.places.len() <= index {
+            self.places.resize(index + 1, Self::NONE);
+        }
+        // At most 2¹⁶ channels, so the place fits.
+        self.places[index] = self.states.len() as u32;
+        self.states.push(state);
+    }
+
+    /// The channels in id order.
+    fn into_values(self) -> impl Iterator<Item = ChannelState> {
+        let mut states = self.states;
+        states.sort_by_key(|state| state.stats.channel_id);
+        states.into_iter()
+    }
 }
 
 impl Routing {
@@ -91,7 +138,7 @@ impl Routing {
         group_size: usize,
         report: &mut Reporter,
     ) {
-        if let Some(known) = self.channels.get(&record.id) {
+        if let Some(known) = self.channels.get(record.id) {
             let same = known.schema_id == record.schema_id
                 && known.stats.topic == record.topic
                 && known.stats.message_encoding == record.message_encoding;
@@ -140,7 +187,7 @@ impl Routing {
         map: Option<&TopicMap>,
         report: &mut Reporter,
     ) -> Option<&mut ChannelState> {
-        let Some(channel) = self.channels.get_mut(&channel_id) else {
+        let Some(channel) = self.channels.get_mut(channel_id) else {
             let detail = format!(
                 "a message on channel id {channel_id}, which no channel record defines, was \
                  skipped"
@@ -164,13 +211,23 @@ impl Routing {
     }
 
     pub(super) fn channel(&self, channel_id: u16) -> Option<&ChannelState> {
-        self.channels.get(&channel_id)
+        self.channels.get(channel_id)
+    }
+
+    /// A defined channel's place: a number below [`Self::channel_count`], the same for the whole
+    /// replay.
+    pub(super) fn place(&self, channel_id: u16) -> Option<usize> {
+        self.channels.place(channel_id)
+    }
+
+    /// How many channels are defined.
+    pub(super) fn channel_count(&self) -> usize {
+        self.channels.states.len()
     }
 
     /// Whether any message was read on a contract schema.
     pub(super) fn has_contract_messages(&self) -> bool {
-        self.channels
-            .values()
+        (self.channels.states.iter())
             .any(|channel| channel.stats.contract && channel.stats.messages > 0)
     }
 
@@ -288,4 +345,39 @@ fn decide_route(
         return Route::Ignored;
     };
     Route::Contract { kind, decoder }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn state(id: u16) -> ChannelState {
+        ChannelState {
+            schema_id: 1,
+            route: None,
+            stats: ChannelStats::new(id, &format!("/topic/{id}"), "json"),
+            gaps: GapsInLogTimeOrder::default(),
+            stream: Monotonic::default(),
+            participants: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn channels_are_found_by_id_whatever_order_they_were_defined_in() {
+        let mut table = ChannelTable::default();
+        for id in [7, u16::MAX, 0, 3] {
+            table.insert(id, state(id));
+        }
+        for id in [7, u16::MAX, 0, 3] {
+            assert_eq!(table.get(id).unwrap().stats.topic, format!("/topic/{id}"));
+        }
+        // Ids between and beyond the defined ones are none.
+        for id in [1, 2, 4, 6, 8, 1000, u16::MAX - 1] {
+            assert!(table.get(id).is_none(), "{id}");
+        }
+        table.get_mut(3).unwrap().stats.messages = 5;
+        assert_eq!(table.get(3).unwrap().stats.messages, 5);
+        let order: Vec<u16> = table.into_values().map(|s| s.stats.channel_id).collect();
+        assert_eq!(order, [0, 3, 7, u16::MAX]);
+    }
 }
