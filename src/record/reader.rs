@@ -81,6 +81,7 @@ struct Spanned<S> {
 }
 
 impl<S: Sink> Sink for Spanned<S> {
+    #[inline]
     fn event(&mut self, event: Event) {
         self.first_event_time.get_or_insert(event.log_time);
         self.last_event_time = Some(event.log_time);

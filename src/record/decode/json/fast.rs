@@ -32,6 +32,10 @@ pub(super) struct Layout {
 /// some 800 more instructions per message than the first, BENCHMARKS.md), and nearly every
 /// message of a recording is in one of the first two layouts, which `layout` tells apart.
 /// Participant ids are looked up in `session`'s roster as they are read ([`Cursor::participant`]).
+///
+/// Kept out of line: inlined into the decoder's dispatch, the readers lost registers to the
+/// other schemas' paths (callgrind: some 11 M more instructions for a 20-minute session).
+#[inline(never)]
 pub(super) fn audio<'a>(
     payload: &'a [u8],
     session: &'a SessionInfo,
@@ -144,7 +148,8 @@ fn any_layout_audio<'a>(payload: &'a [u8], session: &'a SessionInfo) -> Option<A
 }
 
 /// The `tgm.HeadPoses` payload, if the fast path reads it; by the same three readers as
-/// [`audio`].
+/// [`audio`], and out of line for the same reason.
+#[inline(never)]
 pub(super) fn head_poses<'a>(
     payload: &'a [u8],
     session: &'a SessionInfo,
