@@ -492,6 +492,10 @@ pub struct MapState {
     speaking: Vec<bool>,
     /// Every transform received on the map's tf topics.
     tf: TfTree,
+    /// The child frames of the latest tf message, in its order, and the latest reference frame:
+    /// the next message most likely names the same ([`TfTree::frame_hinted`]).
+    tf_children: Vec<FrameId>,
+    tf_reference: Option<FrameId>,
     /// The rig ids the map's links have named so far, with the roster id of each one's person.
     links: Links,
     /// Counts the changes to `links`.
@@ -1113,7 +1117,8 @@ fn events(
                     state,
                     &mut mapped.dropped,
                 )?;
-                let reference = state.tf.frame(relative_to);
+                let reference = state.tf.frame_hinted(relative_to, state.tf_reference);
+                state.tf_reference = Some(reference);
                 for (node, child, time) in heads {
                     match state.tf.pose(child, reference) {
                         Some(pose) => mapped.events.push((
@@ -1266,8 +1271,13 @@ fn tf_heads(
         read.push((parent, child, transform, time));
     }
     let mut heads: Vec<(usize, FrameId, Option<LogTime>)> = Vec::new();
-    for (parent, child, transform, time) in read {
-        let frame_id = state.tf.insert(parent, child, transform);
+    for (position, (parent, child, transform, time)) in read.into_iter().enumerate() {
+        let hint = state.tf_children.get(position).copied();
+        let frame_id = state.tf.insert_hinted(parent, child, hint, transform);
+        match state.tf_children.get_mut(position) {
+            Some(kept) => *kept = frame_id,
+            None => state.tf_children.push(frame_id),
+        }
         let TopicMatch::Participant(id) = frame.matches(child.trim_start_matches('/')) else {
             continue;
         };

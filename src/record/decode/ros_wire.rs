@@ -422,7 +422,11 @@ impl<'a> Reader<'a> {
         let Value::Message(values) = into else {
             unreachable!("made a message above")
         };
-        values.resize(fields.len(), Value::Null);
+        // A kept tree has its message's fields already; `resize` is a call even when it
+        // changes nothing (some 50 instructions a message, 3 % of a tf-heavy replay).
+        if values.len() != fields.len() {
+            values.resize(fields.len(), Value::Null);
+        }
         for ((position, field), slot) in fields.iter().enumerate().zip(values) {
             let read = match needed.has(index, position) {
                 true => self.field_into(definitions, field, needed, slot),

@@ -125,7 +125,17 @@ impl TfTree {
     /// The frame named `name` (ROS 1 names may start with `/`, which tf2 ignores), added as a
     /// root if no transform has named it yet.
     pub fn frame(&mut self, name: &str) -> FrameId {
+        self.frame_hinted(name, None)
+    }
+
+    /// [`Self::frame`], given the frame the caller expects `name` to be: a tracker sends the
+    /// same frames in the same order at its frame rate, so comparing one name is enough where
+    /// looking it up would hash it.
+    pub fn frame_hinted(&mut self, name: &str, hint: Option<FrameId>) -> FrameId {
         let name = name.trim_start_matches('/');
+        if let Some(hint) = hint.filter(|hint| self.frames[hint.0].name == name) {
+            return hint;
+        }
         if let Some(&id) = self.ids.get(name) {
             return id;
         }
@@ -145,7 +155,19 @@ impl TfTree {
 
     /// Keeps `transform` as `child`'s place in `parent`; the child's frame.
     pub fn insert(&mut self, parent: &str, child: &str, transform: Transform) -> FrameId {
-        let child = self.frame(child);
+        self.insert_hinted(parent, child, None, transform)
+    }
+
+    /// [`Self::insert`], given the frame the caller expects `child` to be
+    /// ([`Self::frame_hinted`]).
+    pub fn insert_hinted(
+        &mut self,
+        parent: &str,
+        child: &str,
+        hint: Option<FrameId>,
+        transform: Transform,
+    ) -> FrameId {
+        let child = self.frame_hinted(child, hint);
         // A tracker sends the same frames at its frame rate: the parent is looked up only when
         // it is not the one the child had.
         let parent = match self.frames[child.0].parent {
@@ -297,6 +319,27 @@ mod tests {
         assert!(close(
             tree.pose(face, world).unwrap().translation,
             [1.0, 1.0, 0.0]
+        ));
+    }
+
+    #[test]
+    fn a_hint_is_taken_only_when_it_names_the_frame() {
+        let mut tree = TfTree::default();
+        let left = tree.insert("world", "left", Transform::IDENTITY);
+        let right = tree.insert("world", "right", Transform::IDENTITY);
+        assert_eq!(tree.frame_hinted("left", Some(left)), left);
+        assert_eq!(tree.frame_hinted("/left", Some(left)), left);
+        // A wrong hint (the tracker's order changed) is looked past.
+        assert_eq!(tree.frame_hinted("left", Some(right)), left);
+        let step = Transform::new([1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]).unwrap();
+        let face = tree.insert_hinted("right", "face", Some(left), step);
+        assert_ne!(face, left);
+        assert_eq!(tree.name(face), "face");
+        let world = tree.frame("world");
+        assert!(close(tree.pose(left, world).unwrap().translation, [0.0; 3]));
+        assert!(close(
+            tree.pose(face, world).unwrap().translation,
+            [1.0, 0.0, 0.0]
         ));
     }
 
