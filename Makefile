@@ -25,11 +25,11 @@ demo: build
 test:
 	$(CARGO) test --locked
 	$(CARGO) fmt --check
-	$(CARGO) clippy --locked --all-targets -- -D warnings
+	$(CARGO) clippy --locked --workspace --all-targets -- -D warnings
 
 lint:
 	$(CARGO) fmt --check
-	$(CARGO) clippy --locked --all-targets -- -D warnings
+	$(CARGO) clippy --locked --workspace --all-targets -- -D warnings
 
 # Regenerate the committed fixtures (a test checks regeneration is byte-identical).
 fixtures:

@@ -3,7 +3,7 @@
 
 What it does (issue 7):
 
-1. builds the release binary and the `bare_scan` example (`cargo build --release --locked`);
+1. builds the release binary and the bare scan (`cargo build --release --locked -p tgm -p bare_scan`);
 2. generates its corpora with `tgm simulate`, cached under `target/bench-corpus/`, keyed by the
    simulate arguments, `tgm --version` and a hash of the simulator's source and schemas;
 3. measures, as medians of several runs (min and max kept), on the main corpus (12 sessions of
@@ -62,7 +62,7 @@ import wave
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 TARGET = ROOT / "target"
 BUILT_TGM = TARGET / "release" / "tgm"
-BUILT_BARE_SCAN = TARGET / "release" / "examples" / "bare_scan"
+BUILT_BARE_SCAN = TARGET / "release" / "bare_scan"
 # The binaries measured: copies taken right after the build, because the shared target directory's
 # `target/release/tgm` is replaced by whoever builds next while the benchmark runs.
 BIN_DIR = TARGET / "bench" / "bin"
@@ -246,9 +246,11 @@ def build(skip):
             return
         print("--no-build: copying the existing release build", flush=True)
     else:
-        print("cargo build --release --locked --bins --example bare_scan", flush=True)
-        subprocess.run(["cargo", "build", "--release", "--locked", "--bins",
-                        "--example", "bare_scan"], cwd=ROOT, check=True)
+        # Not an example of tgm: building one would unify tgm's dev-dependencies' features into
+        # the binary measured (bench/bare_scan/Cargo.toml).
+        print("cargo build --release --locked -p tgm -p bare_scan", flush=True)
+        subprocess.run(["cargo", "build", "--release", "--locked", "-p", "tgm", "-p", "bare_scan"],
+                       cwd=ROOT, check=True)
     BIN_DIR.mkdir(parents=True, exist_ok=True)
     for built, copy in ((BUILT_TGM, TGM), (BUILT_BARE_SCAN, BARE_SCAN)):
         if not built.exists():

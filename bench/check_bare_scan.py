@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Check that the bare-scan example counts what is in a file, and refuses a bad chunk CRC.
+"""Check that the bare scan counts what is in a file, and refuses a bad chunk CRC.
 
 The expected figures never come from a reader:
 
@@ -117,7 +117,7 @@ def scan(binary, reader, paths):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--scan", default=str(ROOT / "target/release/examples/bare_scan"))
+    parser.add_argument("--scan", default=str(ROOT / "target/release/bare_scan"))
     parser.add_argument("--tgm", default=str(ROOT / "target/release/tgm"))
     parser.add_argument("--conformance", default=str(ROOT / "tests/data/mcap-conformance"))
     args = parser.parse_args()

@@ -96,12 +96,16 @@ pub struct OutputEntry {
 }
 
 /// BLAKE3 of a file's contents, hex, streamed.
+///
+/// Read through `update_reader`'s 64 KiB buffer: `std::io::copy`'s 8 KiB reads are too short for
+/// the widest SIMD kernels (AVX-512 hashes 16 KiB at once).
 pub fn hash_file(path: &Path) -> Result<(u64, String)> {
     let mut hasher = blake3::Hasher::new();
-    let mut file = File::open(path).with_context(|| format!("opening {}", path.display()))?;
-    let size = std::io::copy(&mut file, &mut hasher)
+    let file = File::open(path).with_context(|| format!("opening {}", path.display()))?;
+    hasher
+        .update_reader(file)
         .with_context(|| format!("reading {}", path.display()))?;
-    Ok((size, hasher.finalize().to_hex().to_string()))
+    Ok((hasher.count(), hasher.finalize().to_hex().to_string()))
 }
 
 /// BLAKE3 of a value's JSON text, hex.
