@@ -564,6 +564,7 @@ fn the_draft_map(flavour: &str, encodings: &str) {
     let plain = run(["inspect".as_ref(), ros.as_os_str()]);
     assert_eq!(exit_code(&plain), 1, "{}", stderr(&plain));
     let message = stderr(&plain);
+    assert!(!message.contains("built-in map"), "{message}");
     for expected in [
         format!("a recording in {encodings} without the contract's schemas"),
         "--suggest-map > rig.toml".to_string(),
@@ -615,6 +616,7 @@ fn the_draft_map(flavour: &str, encodings: &str) {
         draft.contains("# participants = [\"p0\", \"p1\", \"p2\"]"),
         "{draft}"
     );
+    assert!(!draft.contains("built-in map"), "{draft}");
     let table: toml::Table = toml::from_str(&draft).expect("the draft is TOML");
     let get = |signal: &str, key: &str| {
         table[signal][key]
@@ -739,13 +741,26 @@ fn a_ros4hri_draft_has_the_links_and_the_heads_tf_frames() {
         draft.contains("# participants = [\"p0\", \"p1\", \"p2\"]"),
         "{draft}"
     );
+    // The voices' topics are the preset's: the draft says so, and takes the preset's pitch
+    // scale, which no field name tells (ros_rewrite.py divides pitch by 500 Hz, as ROS4HRI does).
+    assert!(
+        draft.contains("the ones tgm's built-in map `ros4hri` reads")
+            && draft.contains("`--map ros4hri` converts them"),
+        "{draft}"
+    );
+    assert_eq!(table["pitch"]["scale"].as_float(), Some(500.0), "{draft}");
+    let plain = run(["inspect".as_ref(), ros.as_os_str()]);
+    assert_eq!(exit_code(&plain), 1);
+    assert!(
+        stderr(&plain).contains("the built-in map ros4hri reads: try --map ros4hri"),
+        "{}",
+        stderr(&plain)
+    );
 
+    // Completed with the rig's events alone, the draft converts to the JSON original's tables.
     let rig = std::fs::read_to_string(rig_map()).unwrap();
     let events = &rig[rig.find("[decision_point]").unwrap()..];
-    let completed = format!(
-        "{}\n{events}",
-        draft.replace("scale = 1.0", "scale = 500.0")
-    );
+    let completed = format!("{draft}\n{events}");
     let map = dir.path().join("completed.toml");
     std::fs::write(&map, completed).unwrap();
     let from_json = dir.path().join("from-json");

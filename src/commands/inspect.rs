@@ -195,6 +195,9 @@ struct MapAdvice {
     found: Vec<Candidate>,
     /// The signals it does not.
     missing: Vec<&'static str>,
+    /// The built-in maps whose required topics the file has.
+    #[serde(skip)]
+    presets: Vec<&'static str>,
 }
 
 impl MapAdvice {
@@ -210,6 +213,7 @@ impl MapAdvice {
             encodings: draft.encodings,
             found: draft.found,
             missing: draft.missing,
+            presets: draft.presets,
         })
     }
 
@@ -224,11 +228,18 @@ impl MapAdvice {
                 names.join(", ")
             }
         };
+        let presets: String = (self.presets.iter())
+            .map(|preset| {
+                format!(
+                    "; its topics are the ones the built-in map {preset} reads: try --map {preset}"
+                )
+            })
+            .collect();
         format!(
             "{file}: a recording in {} without the contract's schemas, inspected without a topic \
              map: nothing in it can be converted as it is. `tgm inspect {file} --suggest-map > \
              rig.toml` drafts a map (with candidates for {}; none for {}); edit it, then pass \
-             --map rig.toml to inspect and convert",
+             --map rig.toml to inspect and convert{presets}",
             self.encodings.join(", "),
             list(&found),
             list(&self.missing)

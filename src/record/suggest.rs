@@ -14,7 +14,7 @@
 
 use super::decode::mapped::{bind_path, Leaf};
 use super::decode::ros_definitions::{Definitions, Dialect, FieldType, Multiplicity};
-use super::topic_map::{mapped_encoding, ChannelDefinition, TfLink};
+use super::topic_map::{mapped_encoding, ChannelDefinition, RuleFields, TfLink, TopicMap, PRESETS};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::fmt::Write;
@@ -151,6 +151,8 @@ pub struct Draft {
     pub links: Vec<Candidate>,
     /// The encoding pairs of the readable channels (`ros2msg/cdr`).
     pub encodings: Vec<String>,
+    /// The built-in maps ([`PRESETS`]) whose required topics are all here (`ros4hri`).
+    pub presets: Vec<&'static str>,
 }
 
 /// Field paths are listed this deep at most: deeper fields are rare in a rig's messages, and the
@@ -226,7 +228,11 @@ impl Draft {
             .collect();
         participants.sort();
         participants.dedup();
-        let found = candidates(&topics);
+        let presets = presets_followed(&topics);
+        let mut found = candidates(&topics);
+        for preset in &presets {
+            take_preset_scales(preset, &mut found);
+        }
         let missing = SIGNALS
             .iter()
             .copied()
@@ -240,6 +246,7 @@ impl Draft {
             missing,
             links,
             encodings,
+            presets,
         }
     }
 
@@ -340,6 +347,16 @@ impl Draft {
         line("# fill in what is commented out. `tgm inspect FILE --map THIS.toml` then shows what the");
         line("# map makes of a recording. README.md, \"Topic maps\", explains every key.");
         line("#");
+        for preset in &self.presets {
+            line(&format!(
+                "# These topics are the ones tgm's built-in map `{preset}` reads (maps/{preset}.toml):"
+            ));
+            line(&format!(
+                "# `--map {preset}` converts them as the standard defines them. What it leaves to the"
+            ));
+            line("# rig (decisions, robot actions, topics) goes in a copy of it, with the tables below.");
+            line("#");
+        }
         line("# The topics a map can read, with the fields it can name:");
         for topic in &self.topics {
             let ids = if topic.per_participant() {
@@ -672,6 +689,55 @@ fn link_candidates(topics: &[TopicEntry]) -> Vec<Candidate> {
         .collect()
 }
 
+/// The built-in maps whose every required topic (each table not `optional`) is one of
+/// `topics`: a rig that follows a standard is read better by the standard's map than by names.
+fn presets_followed(topics: &[TopicEntry]) -> Vec<&'static str> {
+    PRESETS
+        .iter()
+        .filter(|(name, text)| {
+            let Ok(map) = TopicMap::parse(name, text) else {
+                return false;
+            };
+            let mut required = map.rules.iter().filter(|rule| !rule.optional).peekable();
+            required.peek().is_some()
+                && required.all(|rule| topics.iter().any(|t| t.pattern == rule.topic.text))
+        })
+        .map(|(name, _)| *name)
+        .collect()
+}
+
+/// The pitch scale of `preset`, for a pitch candidate on the topic and field the preset reads
+/// it from: no name tells that ROS4HRI normalises pitch to 500 Hz, the standard does.
+fn take_preset_scales(preset: &str, found: &mut [Candidate]) {
+    let Some(map) = PRESETS
+        .iter()
+        .find(|(name, _)| *name == preset)
+        .and_then(|(name, text)| TopicMap::parse(name, text).ok())
+    else {
+        return;
+    };
+    for rule in &map.rules {
+        let RuleFields::Energy {
+            pitch: Some((path, scale)),
+            ..
+        } = &rule.fields
+        else {
+            continue;
+        };
+        let pitch = found.iter_mut().find(|candidate| {
+            candidate.signal == "pitch"
+                && candidate.topic == rule.topic.text
+                && candidate.field == path.path
+        });
+        if let Some(candidate) = pitch {
+            for key in candidate.keys.iter_mut().filter(|key| key.0 == "scale") {
+                key.1 = format!("{scale:?}");
+                key.2 = "Hz per unit, as the built-in map reads this topic";
+            }
+        }
+    }
+}
+
 fn candidates(topics: &[TopicEntry]) -> Vec<Candidate> {
     let mut found = Vec::new();
     let candidate =
@@ -905,6 +971,57 @@ mod tests {
             schema_encoding: "ros2msg".into(),
             schema_data: text.as_bytes().to_vec(),
         }
+    }
+
+    #[test]
+    fn a_rig_with_every_required_topic_of_a_preset_is_pointed_to_it() {
+        let voice = |id: &str, leaf: &str| format!("/humans/voices/{id}/{leaf}");
+        let features = "float32 rms\nfloat32 pitch\n";
+        let speaking = |id: &str| {
+            channel(
+                &voice(id, "is_speaking"),
+                "std_msgs/msg/Bool",
+                "bool data\n",
+            )
+        };
+        let audio = |id: &str| {
+            channel(
+                &voice(id, "features"),
+                "hri_msgs/msg/AudioFeatures",
+                features,
+            )
+        };
+        let all = [speaking("v1"), speaking("v2"), audio("v1"), audio("v2")];
+        let draft = Draft::of(&all);
+        assert_eq!(draft.presets, ["ros4hri"]);
+        let pitch = draft.found.iter().find(|c| c.signal == "pitch").unwrap();
+        let scale: Vec<&str> = (pitch.keys.iter())
+            .filter(|key| key.0 == "scale")
+            .map(|key| key.1.as_str())
+            .collect();
+        assert_eq!(scale, ["500.0"]);
+        assert!(draft
+            .to_toml("rig.mcap", "0")
+            .contains("`--map ros4hri` converts them"));
+
+        // Without the features the preset requires, the draft is on its own, scale and all.
+        let draft = Draft::of(&all[..2]);
+        assert!(draft.presets.is_empty());
+        assert!(!draft.to_toml("rig.mcap", "0").contains("built-in map"));
+        // The same messages on other topics are no preset's either.
+        let elsewhere = [
+            channel("/rig/v1/features", "hri_msgs/msg/AudioFeatures", features),
+            channel("/rig/v2/features", "hri_msgs/msg/AudioFeatures", features),
+            channel("/rig/v1/is_speaking", "std_msgs/msg/Bool", "bool data\n"),
+            channel("/rig/v2/is_speaking", "std_msgs/msg/Bool", "bool data\n"),
+        ];
+        let draft = Draft::of(&elsewhere);
+        assert!(draft.presets.is_empty());
+        let pitch = draft.found.iter().find(|c| c.signal == "pitch").unwrap();
+        assert!(pitch
+            .keys
+            .iter()
+            .any(|key| key.0 == "scale" && key.1 == "1.0"));
     }
 
     #[test]
