@@ -224,6 +224,45 @@ fn the_ros4hri_map_is_built_in_and_its_roster_is_the_linked_persons() {
     // The top figure counts messages, not the events they made: a speaking flag makes none of
     // its own, a tf message moving three faces makes three.
     assert_eq!(report["messages_used"], mapped_messages, "{report}");
+
+    // The preset has no decisions (ROS4HRI has no standard for them): inspect says so, the
+    // robot's events are named as the topic no rule reads, and a conversion through the preset
+    // alone, which finds no decision point, says why its dataset is empty.
+    let said = stderr(&output);
+    assert!(
+        said.contains("the built-in map ros4hri has no [decision_point] table"),
+        "{said}"
+    );
+    let events = diagnostic_detail(&report, "unknown_schema");
+    assert!(
+        events.contains("no rule of the built-in map ros4hri names its topic"),
+        "{events}"
+    );
+    let out = dir.path().join("preset-alone");
+    let output = convert(&[&ros], &out, &["--map", "ros4hri"]);
+    assert_eq!(exit_code(&output), 0, "{}", stderr(&output));
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
+    let graphs = (manifest["outputs"].as_array().unwrap().iter())
+        .find(|output| output["file"] == "graphs.parquet")
+        .unwrap();
+    assert_eq!(graphs["rows"], 0, "{manifest}");
+    assert!(
+        stderr(&output).contains(
+            "no session has a decision point, so the dataset has no graphs: does the map name \
+             the rig's decision messages?"
+        ),
+        "{}",
+        stderr(&output)
+    );
+}
+
+/// The first detail of a diagnostic kind in an inspect report.
+fn diagnostic_detail(report: &serde_json::Value, kind: &str) -> String {
+    (report["diagnostics"].as_array().unwrap().iter())
+        .find(|summary| summary["kind"] == kind)
+        .map(|summary| summary["first"]["detail"].as_str().unwrap().to_string())
+        .unwrap_or_default()
 }
 
 fn same_tables_through_the_map(dir: &Path, flavour: &str, map: &Path) {

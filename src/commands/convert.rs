@@ -111,6 +111,9 @@ pub fn run(args: Args) -> Result<Outcome> {
         Some(path) => Some(Arc::new(TopicMap::read(path)?)),
         None => None,
     };
+    if let Some(note) = map.as_deref().and_then(TopicMap::without_decision_points) {
+        tracing::warn!("{note}");
+    }
     let options = ConvertOptions {
         config: args.pipeline.config(),
         rule: args.labels.rule,
@@ -158,6 +161,13 @@ pub fn run(args: Args) -> Result<Outcome> {
     let report = convert(&inputs, &out, &options, &hooks)
         .with_context(|| format!("converting into {out}"))?;
     bar.finish_and_clear();
+    if report.decisions() == 0 && report.converted().next().is_some() {
+        let hint = match &options.map {
+            Some(_) => "does the map name the rig's decision messages?",
+            None => "the recordings have no tgm.DecisionPoint messages",
+        };
+        tracing::warn!("no session has a decision point, so the dataset has no graphs: {hint}");
+    }
 
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report.manifest)?);

@@ -95,6 +95,9 @@ pub fn run(args: Args) -> Result<Outcome> {
     let map = match &args.map {
         Some(path) => {
             let map = TopicMap::read(path)?;
+            if let Some(note) = map.without_decision_points() {
+                tracing::warn!("{note}");
+            }
             // A file that cannot be read is reported as such below, not as a map problem.
             for file in files.iter().flatten().filter(|file| file.is_file()) {
                 map.check(file)?;

@@ -313,10 +313,13 @@ fn decide_route(
                 ),
             );
         } else {
+            let unmapped = map.map_or(String::new(), |map| {
+                format!(", and no rule of {} names its topic", map.name)
+            });
             emit(
                 DiagnosticKind::UnknownSchema,
                 format!(
-                    "schema {:?} is not part of the contract; its messages are ignored",
+                    "schema {:?} is not part of the contract{unmapped}; its messages are ignored",
                     schema.name
                 ),
             );

@@ -334,6 +334,24 @@ macro_rules! common {
 }
 
 impl TopicMap {
+    /// What to tell a user of a map that names no decision points: a session gives a graph at
+    /// each decision point, so through such a map only a recording's own `tgm.DecisionPoint`
+    /// messages give any (the ROS4HRI preset leaves decisions to the rig). `None` otherwise.
+    pub fn without_decision_points(&self) -> Option<String> {
+        let names = self
+            .rules
+            .iter()
+            .any(|rule| rule.signal == Signal::DecisionPoint);
+        (!names).then(|| {
+            format!(
+                "{} has no [decision_point] table: a graph is made at each decision point, so \
+                 only tgm.DecisionPoint messages in the recordings give any; a rig's own decision \
+                 messages need a table (README.md, \"Topic maps\")",
+                self.name
+            )
+        })
+    }
+
     /// Reads the map file at `path`, or, when there is no such file, the built-in map of that
     /// name ([`PRESETS`]).
     pub fn read(path: &Path) -> Result<TopicMap, MapError> {
@@ -1725,6 +1743,21 @@ who = ".target"
 what = ".name"
 values = { ask_opinion = "opinion" }
 "#;
+
+    #[test]
+    fn a_map_without_decision_points_is_said_to_give_no_graphs_of_its_own() {
+        let map = TopicMap::parse("rig.toml", MAP).unwrap();
+        let note = map
+            .without_decision_points()
+            .expect("MAP has no [decision_point]");
+        assert!(
+            note.starts_with("rig.toml has no [decision_point] table"),
+            "{note}"
+        );
+        let decisions = "\n[decision_point]\ntopic = \"/robot/events\"\nfield = \".reason\"\n";
+        let map = TopicMap::parse("rig.toml", &format!("{MAP}{decisions}")).unwrap();
+        assert_eq!(map.without_decision_points(), None);
+    }
 
     #[test]
     fn a_map_parses_with_its_lines() {
