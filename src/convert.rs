@@ -728,12 +728,14 @@ fn replay_opened(
     }
     let Some(info) = info else {
         log.diagnostics = recording.diagnostics().clone();
-        return Err(skip_reason(
-            recording.diagnostics(),
-            &input.name,
-            entry,
-            options,
-        ));
+        let error = skip_reason(recording.diagnostics(), &input.name, entry, options);
+        return Err(match (&input.location, &options.map) {
+            (Location::Local(path), None) => match map_advice(path) {
+                Some(advice) => anyhow::anyhow!("{error}; {advice}"),
+                None => error,
+            },
+            _ => error,
+        });
     };
     // Decisions go to the part as they come, a chunk at a time, so memory does not grow with
     // the session's length. A session that turns out to be skipped loses its part folder.
@@ -801,6 +803,27 @@ fn named_summaries(diagnostics: &Diagnostics, name: &str) -> Vec<DiagnosticSumma
 }
 
 /// Why a session is left out, with its diagnostics recorded in its manifest entry.
+/// For a recording without session facts converted without a map: whether a topic map could
+/// read it (a ROS rig's recording), and how to get one. The skip reason alone (no `tgm.session`
+/// record) would send a new user looking for the wrong thing.
+fn map_advice(path: &Path) -> Option<String> {
+    let channels = crate::record::topic_map::channel_definitions(path).ok()?;
+    let draft = crate::record::suggest::Draft::of(&channels);
+    if !draft.has_readable_topics() {
+        return None;
+    }
+    let presets: String = (draft.presets.iter())
+        .map(|preset| {
+            format!("; its topics are the ones the built-in map {preset} reads (--map {preset})")
+        })
+        .collect();
+    Some(format!(
+        "it is a recording in {} without the contract's schemas: convert it through a topic \
+         map (--map), which `tgm inspect --suggest-map` drafts from it{presets}",
+        draft.encodings.join(", ")
+    ))
+}
+
 fn skip_reason(
     diagnostics: &Diagnostics,
     name: &str,

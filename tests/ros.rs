@@ -238,6 +238,13 @@ fn the_ros4hri_map_is_built_in_and_its_roster_is_the_linked_persons() {
         events.contains("no rule of the built-in map ros4hri names its topic"),
         "{events}"
     );
+    let unmapped = convert(&[&ros], &dir.path().join("unmapped"), &[]);
+    assert_eq!(exit_code(&unmapped), 1);
+    assert!(
+        stderr(&unmapped).contains("the built-in map ros4hri reads (--map ros4hri)"),
+        "{}",
+        stderr(&unmapped)
+    );
     let out = dir.path().join("preset-alone");
     let output = convert(&[&ros], &out, &["--map", "ros4hri"]);
     assert_eq!(exit_code(&output), 0, "{}", stderr(&output));
@@ -613,6 +620,17 @@ fn the_draft_map(flavour: &str, encodings: &str) {
     ] {
         assert!(message.contains(&expected), "{expected:?} in {message}");
     }
+    // Converted without a map, the session is skipped with the same advice.
+    let unmapped = convert(&[&ros], &dir.path().join("unmapped"), &[]);
+    assert_eq!(exit_code(&unmapped), 1, "{}", stderr(&unmapped));
+    let said = stderr(&unmapped);
+    assert!(
+        said.contains(&format!(
+            "it is a recording in {encodings} without the contract's schemas: convert it through \
+             a topic map (--map)"
+        )) && !said.contains("built-in map"),
+        "{said}"
+    );
     let text = common::stdout(&plain);
     assert!(
         text.contains("/rig/voice/p1/features")
