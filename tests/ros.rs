@@ -11,6 +11,7 @@ use arrow::datatypes::DataType;
 use common::{
     convert, diagnostic_counts, exit_code, python_with, read_json, read_table, run, stderr,
 };
+use std::ffi::OsStr;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use tgm::model::{AudioFrame, EventKind};
@@ -270,6 +271,39 @@ fn diagnostic_detail(report: &serde_json::Value, kind: &str) -> String {
         .find(|summary| summary["kind"] == kind)
         .map(|summary| summary["first"]["detail"].as_str().unwrap().to_string())
         .unwrap_or_default()
+}
+
+/// The preset on another rig's recording: the error names the preset's first topic the
+/// recording lacks, at its line, not the roster the preset then cannot find.
+#[test]
+fn the_ros4hri_map_on_another_rig_names_the_topic_it_lacks() {
+    let dir = tempfile::tempdir().unwrap();
+    let Some((_, ros)) = simulated_and_rewritten(dir.path(), "ros2") else {
+        return;
+    };
+    let preset = std::fs::read_to_string(common::repo().join("maps/ros4hri.toml")).unwrap();
+    let speaking = "topic = \"/humans/voices/{participant}/is_speaking\"";
+    let line = preset
+        .lines()
+        .position(|l| l.starts_with(speaking))
+        .unwrap()
+        + 1;
+    for command in ["inspect", "convert"] {
+        let out = dir.path().join(format!("{command}-out"));
+        let mut arguments: Vec<&OsStr> = vec![OsStr::new(command), ros.as_os_str()];
+        if command == "convert" {
+            arguments.extend([OsStr::new("--out"), out.as_os_str()]);
+        }
+        arguments.extend([OsStr::new("--map"), OsStr::new("ros4hri")]);
+        let output = run(arguments);
+        assert_eq!(exit_code(&output), 1, "{}", stderr(&output));
+        let expected = format!(
+            "the built-in map ros4hri line {line}: [speaking] topic \
+             \"/humans/voices/{{participant}}/is_speaking\" matches no channel of the recording"
+        );
+        assert!(stderr(&output).contains(&expected), "{}", stderr(&output));
+        assert!(!out.exists(), "{command} wrote nothing");
+    }
 }
 
 fn same_tables_through_the_map(dir: &Path, flavour: &str, map: &Path) {

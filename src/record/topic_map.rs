@@ -841,28 +841,18 @@ impl TopicMap {
         let channels = channel_definitions(recording)
             .map_err(|error| MapError(format!("reading {}: {error}", recording.display())))?;
         let file = recording.display();
-        self.session_for(recording)
-            .map_err(|problem| MapError(format!("{} [session]: {problem} ({file})", self.name)))?;
+        let at = |line: usize, problem: String| {
+            MapError(format!("{} line {line}: {problem} ({file})", self.name))
+        };
+        // The topics first: a map made for another rig is told by a topic it names that is
+        // not there, which says more than the roster it then cannot find.
+        let mut present = Vec::with_capacity(self.rules.len());
         for rule in &self.rules {
-            let at = |line: usize, problem: String| {
-                MapError(format!("{} line {line}: {problem} ({file})", self.name))
-            };
             let matching: Vec<&ChannelDefinition> = channels
                 .iter()
                 .filter(|channel| rule.topic.matches(&channel.topic) != TopicMatch::No)
                 .collect();
-            if matching.is_empty() && rule.optional {
-                tracing::info!(
-                    "{} line {}: [{}] topic {:?} is not in {file}; it is optional, so that \
-                     recording is converted without it",
-                    self.name,
-                    rule.line,
-                    rule.signal.table(),
-                    rule.topic.text
-                );
-                continue;
-            }
-            if matching.is_empty() {
+            if matching.is_empty() && !rule.optional {
                 let topics: Vec<&str> = channels.iter().map(|c| c.topic.as_str()).collect();
                 return Err(at(
                     rule.line,
@@ -877,6 +867,22 @@ impl TopicMap {
                         }
                     ),
                 ));
+            }
+            present.push((rule, matching));
+        }
+        self.session_for(recording)
+            .map_err(|problem| MapError(format!("{} [session]: {problem} ({file})", self.name)))?;
+        for (rule, matching) in present {
+            if matching.is_empty() {
+                tracing::info!(
+                    "{} line {}: [{}] topic {:?} is not in {file}; it is optional, so that \
+                     recording is converted without it",
+                    self.name,
+                    rule.line,
+                    rule.signal.table(),
+                    rule.topic.text
+                );
+                continue;
             }
             let statics = channels.iter().filter(|channel| {
                 rule.topic.matches(&channel.topic) == TopicMatch::No
