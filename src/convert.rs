@@ -802,7 +802,6 @@ fn named_summaries(diagnostics: &Diagnostics, name: &str) -> Vec<DiagnosticSumma
         .collect()
 }
 
-/// Why a session is left out, with its diagnostics recorded in its manifest entry.
 /// For a recording without session facts converted without a map: whether a topic map could
 /// read it (a ROS rig's recording), and how to get one. The skip reason alone (no `tgm.session`
 /// record) would send a new user looking for the wrong thing.
@@ -824,6 +823,7 @@ fn map_advice(path: &Path) -> Option<String> {
     ))
 }
 
+/// Why a session is left out, with its diagnostics recorded in its manifest entry.
 fn skip_reason(
     diagnostics: &Diagnostics,
     name: &str,
