@@ -807,8 +807,12 @@ fn named_summaries(diagnostics: &Diagnostics, name: &str) -> Vec<DiagnosticSumma
 /// record) would send a new user looking for the wrong thing.
 fn map_advice(path: &Path) -> Option<String> {
     let channels = crate::record::topic_map::channel_definitions(path).ok()?;
+    // A recording of the contract that lacks only its session record needs that, not a map.
+    let contract = (channels.iter()).any(|channel| {
+        crate::record::decode::SchemaKind::from_name(&channel.schema_name).is_some()
+    });
     let draft = crate::record::suggest::Draft::of(&channels);
-    if !draft.has_readable_topics() {
+    if contract || !draft.has_readable_topics() {
         return None;
     }
     let presets: String = (draft.presets.iter())

@@ -983,6 +983,71 @@ fn without_a_roster_anywhere_the_ids_the_topics_capture_are_the_roster() {
     );
 }
 
+/// Converted without a map, a rig's recording is skipped with the map advice; a recording of
+/// the contract that lacks only its session record is not sent to a map, whatever else it has.
+#[test]
+fn only_a_recording_without_the_contract_is_sent_to_a_map() {
+    let dir = tempfile::tempdir().unwrap();
+    let rig = dir.path().join("rig.mcap");
+    small_recording(&rig, true);
+    let mixed = dir.path().join("mixed.mcap");
+    {
+        let file = std::io::BufWriter::new(std::fs::File::create(&mixed).unwrap());
+        let mut writer = mcap::Writer::new(file).unwrap();
+        let audio = writer
+            .add_schema("tgm.AudioFeatures", "jsonschema", b"{}")
+            .unwrap();
+        let flag = writer
+            .add_schema("std_msgs/msg/Bool", "ros2msg", b"bool data\n")
+            .unwrap();
+        let audio = writer
+            .add_channel(audio, "/audio", "json", &Default::default())
+            .unwrap();
+        let flag = writer
+            .add_channel(flag, "/v/a/speaking", "cdr", &Default::default())
+            .unwrap();
+        for (channel, data) in [
+            (
+                audio,
+                br#"{"participant":"a","energy":-40.0,"pitch":null,"speaking":false}"#.to_vec(),
+            ),
+            (flag, vec![0, 1, 0, 0, 1]),
+        ] {
+            let header = mcap::records::MessageHeader {
+                channel_id: channel,
+                sequence: 0,
+                log_time: 1_000_000_000,
+                publish_time: 1_000_000_000,
+            };
+            writer.write_to_known_channel(&header, &data).unwrap();
+        }
+        writer.finish().unwrap();
+    }
+    // With a session that converts, the dataset is written and its manifest has each reason.
+    let good = common::repo().join("fixtures/dyad.mcap");
+    let out = dir.path().join("out");
+    let output = convert(&[&good, &rig, &mixed], &out, &[]);
+    assert_eq!(exit_code(&output), 3, "{}", stderr(&output));
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
+    let reason = |file: &str| {
+        (manifest["inputs"].as_array().unwrap().iter())
+            .find(|input| input["path"].as_str().unwrap().ends_with(file))
+            .and_then(|input| input["skip_reason"].as_str())
+            .unwrap_or_default()
+            .to_string()
+    };
+    assert!(
+        reason("rig.mcap").contains("convert it through a topic map"),
+        "{manifest}"
+    );
+    let mixed_reason = reason("mixed.mcap");
+    assert!(
+        mixed_reason.contains("missing_session_metadata") && !mixed_reason.contains("topic map"),
+        "{manifest}"
+    );
+}
+
 /// A rosbag2 bag written by the rosbags package (tests/python/rosbag2_tf.py, whose docstring
 /// lists its transforms); `None` (after a visible skip) without it.
 fn rosbag2_tf_bag(dir: &Path) -> Option<PathBuf> {
