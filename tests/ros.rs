@@ -249,8 +249,7 @@ fn the_ros4hri_map_is_built_in_and_its_roster_is_the_linked_persons() {
     let out = dir.path().join("preset-alone");
     let output = convert(&[&ros], &out, &["--map", "ros4hri"]);
     assert_eq!(exit_code(&output), 0, "{}", stderr(&output));
-    let manifest: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
+    let manifest = read_json(&out.join("manifest.json"));
     let graphs = (manifest["outputs"].as_array().unwrap().iter())
         .find(|output| output["file"] == "graphs.parquet")
         .unwrap();
@@ -1028,8 +1027,7 @@ fn only_a_recording_without_the_contract_is_sent_to_a_map() {
     let out = dir.path().join("out");
     let output = convert(&[&good, &rig, &mixed], &out, &[]);
     assert_eq!(exit_code(&output), 3, "{}", stderr(&output));
-    let manifest: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
+    let manifest = read_json(&out.join("manifest.json"));
     let reason = |file: &str| {
         (manifest["inputs"].as_array().unwrap().iter())
             .find(|input| input["path"].as_str().unwrap().ends_with(file))

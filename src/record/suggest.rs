@@ -228,11 +228,12 @@ impl Draft {
             .collect();
         participants.sort();
         participants.dedup();
-        let presets = presets_followed(&topics);
+        let followed = presets_followed(&topics);
         let mut found = candidates(&topics);
-        for preset in &presets {
+        for (_, preset) in &followed {
             take_preset_scales(preset, &mut found);
         }
+        let presets = followed.into_iter().map(|(name, _)| name).collect();
         let missing = SIGNALS
             .iter()
             .copied()
@@ -690,33 +691,24 @@ fn link_candidates(topics: &[TopicEntry]) -> Vec<Candidate> {
 }
 
 /// The built-in maps whose every required topic (each table not `optional`) is one of
-/// `topics`: a rig that follows a standard is read better by the standard's map than by names.
-fn presets_followed(topics: &[TopicEntry]) -> Vec<&'static str> {
+/// `topics`, by name: a rig that follows a standard is read better by the standard's map than by
+/// names.
+fn presets_followed(topics: &[TopicEntry]) -> Vec<(&'static str, TopicMap)> {
     PRESETS
         .iter()
-        .filter(|(name, text)| {
-            let Ok(map) = TopicMap::parse(name, text) else {
-                return false;
-            };
+        .filter_map(|&(name, text)| Some((name, TopicMap::parse(name, text).ok()?)))
+        .filter(|(_, map)| {
             let mut required = map.rules.iter().filter(|rule| !rule.optional).peekable();
             required.peek().is_some()
                 && required.all(|rule| topics.iter().any(|t| t.pattern == rule.topic.text))
         })
-        .map(|(name, _)| *name)
         .collect()
 }
 
 /// The pitch scale of `preset`, for a pitch candidate on the topic and field the preset reads
 /// it from: no name tells that ROS4HRI normalises pitch to 500 Hz, the standard does.
-fn take_preset_scales(preset: &str, found: &mut [Candidate]) {
-    let Some(map) = PRESETS
-        .iter()
-        .find(|(name, _)| *name == preset)
-        .and_then(|(name, text)| TopicMap::parse(name, text).ok())
-    else {
-        return;
-    };
-    for rule in &map.rules {
+fn take_preset_scales(preset: &TopicMap, found: &mut [Candidate]) {
+    for rule in &preset.rules {
         let RuleFields::Energy {
             pitch: Some((path, scale)),
             ..
