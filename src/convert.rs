@@ -10,18 +10,19 @@
 use crate::annotate::Rule;
 use crate::config::PipelineConfig;
 use crate::dataset::card::write_card;
-use crate::dataset::manifest::{hash_file, table_outputs, InputEntry, InputStatus};
+use crate::dataset::manifest::{table_outputs, InputEntry, InputStatus};
 use crate::dataset::relabel::{merge_and_label, Threshold, CHUNK_DECISIONS};
 use crate::dataset::writer::TableRows;
 use crate::dataset::{DatasetWriter, Manifest, SessionGraphs};
 use crate::model::LogTime;
 use crate::record::diagnostics::DiagnosticSummary;
-use crate::record::reader::require_regular_file;
+use crate::record::reader::{require_regular_file, RecordingBytes};
 use crate::record::rosbag2;
 use crate::record::topic_map::TopicMap;
-use crate::record::{Diagnostics, Recording, Severity};
+use crate::record::{Diagnostics, Recording, SessionSource, Severity};
 use crate::session::Batch;
 use crate::status::Outcome;
+use crate::storage::local::LocalFile;
 use crate::storage::output::{Destination, DATASET};
 use crate::storage::s3::{self, Object};
 use crate::storage::{Location, ObjectUrl};
@@ -681,22 +682,31 @@ fn replay_session(
     log: &mut SessionLog,
 ) -> Result<TableRows> {
     match &input.location {
+        // Either way the hash is taken from the bytes the replay reads, and only what it did
+        // not read is read for it after: an input is read about once, not twice.
         Location::Local(path) => {
-            let (size, blake3) = hash_file(path)?;
-            entry.size = size;
-            entry.blake3 = blake3;
+            let file =
+                LocalFile::open(path).with_context(|| format!("opening {}", path.display()))?;
+            let file = Arc::new(file);
+            let bytes: Arc<dyn RecordingBytes> = file.clone();
             let opened = match &options.map {
-                Some(map) => Recording::open_mapped(path, Arc::clone(map)),
-                None => Recording::open(path),
+                Some(map) => Recording::open_bytes_mapped(path, bytes, Arc::clone(map)),
+                None => {
+                    let name = path.display().to_string();
+                    Recording::open_bytes(&name, bytes, SessionSource::MetadataRecord)
+                }
             };
-            let recording = opened.with_context(|| format!("opening {}", path.display()))?;
-            replay_opened(recording, input, part_dir, options, progress, entry, log)
+            let replayed = opened
+                .with_context(|| format!("opening {}", path.display()))
+                .and_then(|recording| {
+                    replay_opened(recording, input, part_dir, options, progress, entry, log)
+                });
+            (entry.size, entry.blake3) = file.hash()?;
+            replayed
         }
         Location::S3(url) => {
-            // The hash is taken from the bytes the replay reads, and only what it did not read
-            // is fetched for it after: an object is transferred about once, not twice.
             let object = Object::new(url, input.size)?;
-            let source = crate::record::SessionSource::MetadataRecord;
+            let source = SessionSource::MetadataRecord;
             let replayed =
                 Recording::open_bytes(&url.to_string(), Arc::new(object.clone()), source)
                     .with_context(|| format!("opening {url}"))
@@ -815,15 +825,11 @@ fn map_advice(path: &Path) -> Option<String> {
     if contract || !draft.has_readable_topics() {
         return None;
     }
-    let presets: String = (draft.presets.iter())
-        .map(|preset| {
-            format!("; its topics are the ones the built-in map {preset} reads (--map {preset})")
-        })
-        .collect();
     Some(format!(
         "it is a recording in {} without the contract's schemas: convert it through a topic \
-         map (--map), which `tgm inspect --suggest-map` drafts from it{presets}",
-        draft.encodings.join(", ")
+         map (--map), which `tgm inspect --suggest-map` drafts from it{}",
+        draft.encodings.join(", "),
+        crate::record::suggest::preset_hint(&draft.presets)
     ))
 }
 

@@ -330,6 +330,27 @@ fn convert_one(input: &Path, out: &Path) -> (i32, serde_json::Value) {
     (exit_code(&output), manifest)
 }
 
+/// The manifest's size and BLAKE3 of its one input are the whole file's, however the replay
+/// read it (in order, chunk by chunk in start-time order, or resuming after damage): the hash is
+/// taken from the replay's reads ([`tgm::storage::prefix_hash`]), so what they skip must still
+/// be in it.
+fn assert_input_hash(manifest: &serde_json::Value, input: &Path) {
+    let bytes = std::fs::read(input).expect("input");
+    let entry = &manifest["inputs"][0];
+    assert_eq!(
+        entry["size"].as_u64(),
+        Some(bytes.len() as u64),
+        "{}",
+        input.display()
+    );
+    assert_eq!(
+        entry["blake3"].as_str(),
+        Some(blake3::hash(&bytes).to_hex().as_str()),
+        "{}",
+        input.display()
+    );
+}
+
 fn table_bytes(dataset: &Path) -> Vec<Vec<u8>> {
     ["graphs.parquet", "nodes.parquet", "edges.parquet"]
         .iter()
@@ -500,6 +521,7 @@ fn a_bad_first_chunk_costs_only_its_own_messages() {
         let (code, manifest) = convert_one(&damaged, &dir.path().join(format!("out-{claimed}")));
         assert_eq!(code, 3, "{manifest}");
         assert_eq!(manifest["inputs"][0]["status"], "converted", "{manifest}");
+        assert_input_hash(&manifest, &damaged);
     }
 }
 
@@ -536,6 +558,7 @@ fn chunks_written_out_of_log_time_order_read_like_the_same_file_in_order() {
         assert_eq!(report, expected, "{mode}");
         let (code, manifest) = convert_one(&rewritten, &dir.path().join(mode));
         assert_eq!(code, 0, "{mode}: {manifest}");
+        assert_input_hash(&manifest, &rewritten);
         assert_eq!(
             table_bytes(&dir.path().join(mode)),
             table_bytes(&dir.path().join("in-order")),

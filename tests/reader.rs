@@ -716,6 +716,99 @@ fn the_session_is_found_with_or_without_summary_and_metadata_index() {
     }
 }
 
+/// The bytes of a recording, counting what its readers read.
+#[derive(Debug)]
+struct Counted {
+    bytes: Vec<u8>,
+    read: std::sync::Arc<std::sync::atomic::AtomicU64>,
+}
+
+struct CountingReader {
+    cursor: Cursor<Vec<u8>>,
+    read: std::sync::Arc<std::sync::atomic::AtomicU64>,
+}
+
+impl std::io::Read for CountingReader {
+    fn read(&mut self, out: &mut [u8]) -> std::io::Result<usize> {
+        let read = self.cursor.read(out)?;
+        (self.read).fetch_add(read as u64, std::sync::atomic::Ordering::Relaxed);
+        Ok(read)
+    }
+}
+
+impl std::io::Seek for CountingReader {
+    fn seek(&mut self, to: std::io::SeekFrom) -> std::io::Result<u64> {
+        self.cursor.seek(to)
+    }
+}
+
+impl tgm::record::reader::RecordingBytes for Counted {
+    fn size(&self) -> u64 {
+        self.bytes.len() as u64
+    }
+
+    fn open(&self) -> std::io::Result<Box<dyn tgm::record::reader::ReadSeek>> {
+        Ok(Box::new(CountingReader {
+            cursor: Cursor::new(self.bytes.clone()),
+            read: std::sync::Arc::clone(&self.read),
+        }))
+    }
+}
+
+/// A `tgm.session` record that no metadata index names, written after the chunks (a recording
+/// whose facts were added at its end), is found by looking through the top-level records, and
+/// the chunks it passes are skipped, not read: a ROS bag, which has no such record, would be
+/// read whole each time its facts are looked for.
+#[test]
+fn an_unindexed_session_record_after_the_chunks_is_found_without_reading_them() {
+    let options = WriteOptions::new()
+        .compression(None)
+        .emit_metadata_indexes(false);
+    let mut session = Session::new(options, None);
+    let noise = "x".repeat(1000);
+    for second in 0..40 {
+        for hundredth in 0..100 {
+            let payload = format!("{{\"target\":null,\"padding\":\"{noise}\"}}");
+            session.message(GAZE, T0 + second * SECOND + hundredth, &payload);
+        }
+        session.flush();
+    }
+    let metadata = BTreeMap::from([
+        ("session_id".to_owned(), "late-facts".to_owned()),
+        ("participants".to_owned(), "a,b".to_owned()),
+    ]);
+    session
+        .writer
+        .write_metadata(&Metadata {
+            name: "tgm.session".into(),
+            metadata,
+        })
+        .expect("metadata");
+    let bytes = session.finish().0;
+    let read = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
+    let counted = std::sync::Arc::new(Counted {
+        bytes: bytes.clone(),
+        read: std::sync::Arc::clone(&read),
+    });
+    let recording = Recording::open_bytes(
+        "late-facts.mcap",
+        counted,
+        tgm::record::SessionSource::MetadataRecord,
+    )
+    .expect("open");
+    let session = recording.session().expect("the session facts");
+    assert_eq!(session.session_id, "late-facts");
+    assert_eq!(session.participants, ["a", "b"]);
+    // 4,000 messages of over 1 kB in 40 chunks: some 4 MB that opening has no need to read.
+    let read = read.load(std::sync::atomic::Ordering::Relaxed);
+    assert!(bytes.len() > 4_000_000, "{}", bytes.len());
+    assert!(
+        read < 400_000,
+        "opening read {read} of {} bytes",
+        bytes.len()
+    );
+}
+
 #[test]
 fn a_second_replay_gives_the_same_events_and_diagnostics() {
     let mut session = Session::new(WriteOptions::new(), Some("p0,p1"));

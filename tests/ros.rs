@@ -242,7 +242,7 @@ fn the_ros4hri_map_is_built_in_and_its_roster_is_the_linked_persons() {
     let unmapped = convert(&[&ros], &dir.path().join("unmapped"), &[]);
     assert_eq!(exit_code(&unmapped), 1);
     assert!(
-        stderr(&unmapped).contains("the built-in map ros4hri reads (--map ros4hri)"),
+        stderr(&unmapped).contains("the built-in map ros4hri reads: try --map ros4hri"),
         "{}",
         stderr(&unmapped)
     );
@@ -1210,6 +1210,38 @@ fn a_bags_custom_data_gives_the_session_facts_the_map_leaves_out() {
         serde_json::from_str(common::stdout(&output).trim()).expect("one JSON line");
     assert_eq!(report["session"]["session_id"], "from-the-map");
     assert_eq!(report["session"]["participants"][0], "zed");
+}
+
+/// A bag under a folder whose name is not UTF-8 still gives the facts of its custom data: they
+/// are looked for at its path itself, not at the path as diagnostics spell it.
+#[cfg(unix)]
+#[test]
+fn a_bag_under_a_folder_named_in_no_utf8_still_gives_its_custom_data() {
+    use std::os::unix::ffi::OsStrExt;
+    let dir = tempfile::tempdir().unwrap();
+    let custom = ["session_id=exp-8", "participants=zed,b,a"];
+    let Some(bag) = rosbag2_tf_bag_with(dir.path(), &custom) else {
+        return;
+    };
+    let odd = dir
+        .path()
+        .join(std::ffi::OsStr::from_bytes(b"lab-\xff"))
+        .join("lab-session-3");
+    std::fs::create_dir_all(odd.parent().unwrap()).unwrap();
+    std::fs::rename(&bag, &odd).unwrap();
+    let map_file = dir.path().join("tf.toml");
+    std::fs::write(&map_file, &TF_MAP[TF_MAP.find("[head_pose]").unwrap()..]).unwrap();
+    let out = dir.path().join("dataset");
+    let output = convert(&[&odd], &out, &["--map", map_file.to_str().unwrap()]);
+    // The bag's first head moves before its camera is placed (a counted bad_payload): data loss.
+    assert_eq!(exit_code(&output), 3, "{}", stderr(&output));
+    let manifest = read_json(&out.join("manifest.json"));
+    assert_eq!(manifest["inputs"][0]["status"], "converted", "{manifest}");
+    assert_eq!(manifest["inputs"][0]["session_id"], "exp-8", "{manifest}");
+    assert_eq!(
+        manifest["inputs"][0]["group_size"], 3,
+        "the roster of the custom data: {manifest}"
+    );
 }
 
 #[test]

@@ -231,13 +231,7 @@ impl MapAdvice {
                 names.join(", ")
             }
         };
-        let presets: String = (self.presets.iter())
-            .map(|preset| {
-                format!(
-                    "; its topics are the ones the built-in map {preset} reads: try --map {preset}"
-                )
-            })
-            .collect();
+        let presets = tgm::record::suggest::preset_hint(&self.presets);
         format!(
             "{file}: a recording in {} without the contract's schemas, inspected without a topic \
              map: nothing in it can be converted as it is. `tgm inspect {file} --suggest-map > \

@@ -55,7 +55,7 @@
 //! opcode that MCAP does not define are ignored and counted (`unknown_record`).
 
 use super::channels::ChannelStats;
-use super::framing::{Framer, MAGIC_LEN};
+use super::framing::{MAGIC_LEN, MAX_RECORD_BYTES};
 use super::live::{self, Follow, LiveFile};
 use super::metadata;
 use super::order::{Sink, Watermark, STREAM_IDLE_NS};
@@ -69,7 +69,6 @@ use crate::model::{Event, LogTime, SessionInfo};
 use serde::Serialize;
 use std::fs::File;
 use std::io::{Read, Seek};
-use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -266,11 +265,21 @@ impl Recording {
     /// the file with [`TopicMap::check`] first); the facts the map leaves out come from the file
     /// ([`TopicMap::session_for`]).
     pub fn open_mapped(path: &Path, map: Arc<TopicMap>) -> std::io::Result<Recording> {
-        let source = match map.session_for(path) {
-            Ok(session) => SessionSource::Given(session),
-            Err(problem) => SessionSource::Unusable(format!("{}: {problem}", map.name)),
-        };
-        let mut recording = Recording::open_with(path, source)?;
+        let mut recording = Recording::open_with(path, mapped_source(&map, path))?;
+        recording.map = Some(map);
+        Ok(recording)
+    }
+
+    /// [`Recording::open_mapped`] of the recording at `path` whose bytes come from `bytes`: the
+    /// map takes its file-name facts (and a rosbag2 bag's) from `path` itself, which names it in
+    /// diagnostics.
+    pub fn open_bytes_mapped(
+        path: &Path,
+        bytes: Arc<dyn RecordingBytes>,
+        map: Arc<TopicMap>,
+    ) -> std::io::Result<Recording> {
+        let source = mapped_source(&map, path);
+        let mut recording = Recording::open_bytes(&path.display().to_string(), bytes, source)?;
         recording.map = Some(map);
         Ok(recording)
     }
@@ -491,6 +500,14 @@ impl Recording {
     }
 }
 
+/// The session facts of the recording at `path` read through `map`.
+fn mapped_source(map: &TopicMap, path: &Path) -> SessionSource {
+    match map.session_for(path) {
+        Ok(session) => SessionSource::Given(session),
+        Err(problem) => SessionSource::Unusable(format!("{}: {problem}", map.name)),
+    }
+}
+
 /// Refuses anything but a regular file (symlinks are followed), before it is opened: opening a
 /// FIFO blocks until a writer comes, and `/dev/zero` or `/dev/urandom` never end.
 pub fn require_regular_file(path: &Path) -> std::io::Result<()> {
@@ -539,23 +556,47 @@ fn is_lfs_pointer(file: &mut impl Read) -> std::io::Result<bool> {
     Ok(rest == REST)
 }
 
-/// Scans top-level records up to the first `tgm.session` metadata record. Damage stops the scan
-/// quietly: the replay reports it.
+/// Scans the top-level records up to the first `tgm.session` metadata record, reading only each
+/// record's opcode and length and the bodies of metadata records: chunks, message indexes and
+/// the rest are skipped by seeking. A recording without such a record (a ROS bag) is looked
+/// through in a few reads per chunk, not read whole: the session facts of a rig's bag are
+/// looked for twice (checking the map, then opening it), which read a 22.7 MB bag three times
+/// over with its replay. Damage stops the scan quietly: the replay reports it.
 fn scan_for_session(
     file: impl Read + Seek,
     found: &mut Vec<Result<SessionInfo, metadata::RosterProblem>>,
 ) -> std::io::Result<()> {
-    let mut framer = Framer::from_start(file, false)?;
-    let _ = framer.for_each_record(|opcode, body, _| match opcode {
-        op::METADATA => match wire::metadata(body) {
-            Ok(record) if record.name == SESSION_METADATA => {
+    // Small reads: every record costs about one read and one seek, which a file of few, large
+    // records wants (the ROS 2 triad of BENCHMARKS.md: 40 chunks of 9.3 MB in all, and after
+    // each a message index per channel, 440 of 13.4 MB), while a file of many small records
+    // outside chunks still gets dozens of them a read.
+    let mut reader = std::io::BufReader::with_capacity(4096, file);
+    reader.seek(std::io::SeekFrom::Start(MAGIC_LEN))?;
+    let mut header = [0u8; 9];
+    let mut body = Vec::new();
+    loop {
+        if reader.read_exact(&mut header).is_err() {
+            return Ok(());
+        }
+        let opcode = header[0];
+        let length = u64::from_le_bytes(header[1..].try_into().expect("eight bytes"));
+        if length > MAX_RECORD_BYTES as u64 || matches!(opcode, op::DATA_END | op::FOOTER) {
+            return Ok(());
+        }
+        if opcode != op::METADATA {
+            reader.seek_relative(length as i64)?;
+            continue;
+        }
+        body.clear();
+        let read = (&mut reader).take(length).read_to_end(&mut body)?;
+        if read as u64 != length {
+            return Ok(());
+        }
+        if let Ok(record) = wire::metadata(&body) {
+            if record.name == SESSION_METADATA {
                 found.push(metadata::session_info(&record.entries));
-                ControlFlow::Break(())
+                return Ok(());
             }
-            _ => ControlFlow::Continue(()),
-        },
-        op::DATA_END => ControlFlow::Break(()),
-        _ => ControlFlow::Continue(()),
-    });
-    Ok(())
+        }
+    }
 }

@@ -159,6 +159,16 @@ pub struct Draft {
 /// listing is for reading.
 const MAX_FIELD_DEPTH: usize = 6;
 
+/// What a recording whose topics a built-in map reads is told, after the advice to map it: the
+/// one wording of the hint, for `inspect`'s error and `convert`'s skip reason alike.
+pub fn preset_hint(presets: &[&str]) -> String {
+    (presets.iter())
+        .map(|preset| {
+            format!("; its topics are the ones the built-in map {preset} reads: try --map {preset}")
+        })
+        .collect()
+}
+
 impl Draft {
     /// The draft for the channels of one or more recordings (a topic defined twice is taken
     /// once, with its first definition).

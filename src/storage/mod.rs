@@ -10,7 +10,9 @@
 //! half-written.
 
 pub mod credentials;
+pub mod local;
 pub mod output;
+pub mod prefix_hash;
 pub mod s3;
 
 use std::fmt;

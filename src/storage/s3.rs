@@ -14,6 +14,7 @@
 //! at most 5 s (AWS's "decorrelated jitter"): about 7 s in all on average, 18 s at most.
 
 use super::credentials;
+use super::prefix_hash::PrefixHash;
 use super::{mask, ObjectUrl};
 use crate::record::reader::{ReadSeek, RecordingBytes};
 use anyhow::{anyhow, bail, Context, Result};
@@ -353,20 +354,7 @@ pub struct Object {
     url: ObjectUrl,
     path: ObjectPath,
     size: u64,
-    hashed: Arc<Mutex<Hashed>>,
-}
-
-/// The BLAKE3 of an object's first `up_to` bytes, fed by every range read that goes on from
-/// there, whichever reader made it.
-struct Hashed {
-    hasher: blake3::Hasher,
-    up_to: u64,
-}
-
-impl std::fmt::Debug for Hashed {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "Hashed(up to {})", self.up_to)
-    }
+    hash: Arc<PrefixHash>,
 }
 
 impl Object {
@@ -377,10 +365,7 @@ impl Object {
             url: url.clone(),
             path: object_path(url)?,
             size,
-            hashed: Arc::new(Mutex::new(Hashed {
-                hasher: blake3::Hasher::new(),
-                up_to: 0,
-            })),
+            hash: Arc::default(),
         })
     }
 
@@ -418,12 +403,7 @@ impl Ranges for Object {
             )));
         }
         tracing::trace!("{}: read bytes {start}..{end}", self.url);
-        let mut hashed = self.hashed.lock().unwrap_or_else(PoisonError::into_inner);
-        if (start..end).contains(&hashed.up_to) {
-            let from = (hashed.up_to - start) as usize;
-            hashed.hasher.update(&bytes[from..]);
-            hashed.up_to = end;
-        }
+        self.hash.feed(start, &bytes);
         Ok(Vec::from(bytes))
     }
 }
@@ -446,18 +426,13 @@ impl Object {
     /// or of a clone) from its start on, and what those did not cover, read now.
     pub fn hash(&self) -> Result<(u64, String)> {
         loop {
-            let from = self
-                .hashed
-                .lock()
-                .unwrap_or_else(PoisonError::into_inner)
-                .up_to;
+            let from = self.hash.up_to();
             if from >= self.size {
                 break;
             }
             self.read_range(from, self.size.min(from + READ_AHEAD as u64))?;
         }
-        let hashed = self.hashed.lock().unwrap_or_else(PoisonError::into_inner);
-        Ok((hashed.up_to, hashed.hasher.finalize().to_hex().to_string()))
+        Ok(self.hash.finish())
     }
 
     /// Copy the whole object into the local file `file`.
