@@ -349,6 +349,84 @@ fn a_mixed_batch_reports_and_leaves_out_broken_sessions() {
     assert_eq!(statuses.iter().filter(|s| *s == "skipped").count(), 1);
 }
 
+/// `source` with every message of `topic` left out, written by mcap's own writer: records in
+/// file order, metadata and attachments kept.
+fn without_topic(source: &Path, topic: &str, target: &Path) {
+    use mcap::records::Record;
+    let bytes = fs::read(source).unwrap();
+    let mut writer =
+        mcap::Writer::new(std::io::BufWriter::new(fs::File::create(target).unwrap())).unwrap();
+    let mut channels = std::collections::BTreeMap::new();
+    let mut schemas = std::collections::BTreeMap::new();
+    for record in mcap::read::ChunkFlattener::new(&bytes).unwrap() {
+        match record.unwrap() {
+            Record::Metadata(metadata) => writer.write_metadata(&metadata).unwrap(),
+            Record::Schema { header, data } => {
+                schemas.insert(header.id, (header.name, header.encoding, data.into_owned()));
+            }
+            Record::Channel(channel) => {
+                channels.insert(channel.id, channel);
+            }
+            Record::Message { header, data } => {
+                let channel = &channels[&header.channel_id];
+                if channel.topic == topic {
+                    continue;
+                }
+                let (name, encoding, schema) = &schemas[&channel.schema_id];
+                let schema_id = writer.add_schema(name, encoding, schema).unwrap();
+                let id = writer
+                    .add_channel(
+                        schema_id,
+                        &channel.topic,
+                        &channel.message_encoding,
+                        &channel.metadata,
+                    )
+                    .unwrap();
+                let header = mcap::records::MessageHeader {
+                    channel_id: id,
+                    ..header
+                };
+                writer.write_to_known_channel(&header, &data).unwrap();
+            }
+            _ => {}
+        }
+    }
+    writer.finish().unwrap();
+}
+
+/// A session without decision points converts (it loses nothing it had) but adds no graph, and
+/// among sessions that have some, it is named on stderr rather than left to the summary's
+/// figures.
+#[test]
+fn a_session_without_decision_points_is_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let silent = dir.path().join("no-decisions.mcap");
+    without_topic(&fixture("group4.mcap"), "/robot/decision_point", &silent);
+    let dyad = fixture("dyad.mcap");
+    let output = convert(&[&dyad, &silent], &dir.path().join("out"), &["--json"]);
+    assert_eq!(exit_code(&output), 0, "{}", stderr(&output));
+    let manifest: serde_json::Value = serde_json::from_str(&stdout(&output)).unwrap();
+    let decisions: std::collections::BTreeMap<&str, u64> =
+        (manifest["inputs"].as_array().unwrap().iter())
+            .map(|input| {
+                let name = input["path"].as_str().unwrap().rsplit('/').next().unwrap();
+                (name, input["decisions"].as_u64().unwrap())
+            })
+            .collect();
+    assert!(
+        decisions["dyad.mcap"] > 0 && decisions["no-decisions.mcap"] == 0,
+        "{decisions:?}"
+    );
+    let said = stderr(&output);
+    assert!(
+        said.contains(
+            "no-decisions.mcap: no decision point in the session, so it adds no graph to the dataset"
+        ),
+        "{said}"
+    );
+    assert!(!said.contains("dyad.mcap: no decision point"), "{said}");
+}
+
 #[test]
 fn a_batch_with_no_convertible_session_writes_nothing_and_fails() {
     let dir = tempfile::tempdir().unwrap();

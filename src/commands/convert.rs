@@ -90,6 +90,11 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> Result<Outcome> {
+    let jobs = args.jobs.map_or_else(
+        || std::thread::available_parallelism().map_or(1, |n| n.get()),
+        usize::from,
+    );
+    bound_polars_threads(jobs);
     let demo = args.inputs.is_empty();
     let input_paths = if demo {
         let dir = PathBuf::from(DEMO_RECORDINGS);
@@ -118,10 +123,7 @@ pub fn run(args: Args) -> Result<Outcome> {
         config: args.pipeline.config(),
         rule: args.labels.rule,
         threshold: args.labels.threshold(),
-        jobs: args.jobs.map_or_else(
-            || std::thread::available_parallelism().map_or(1, |n| n.get()),
-            usize::from,
-        ),
+        jobs,
         strict: args.strict,
         replace: args.force || (demo && args.out.is_none()),
         map,
@@ -167,6 +169,15 @@ pub fn run(args: Args) -> Result<Outcome> {
             None => "the recordings have no tgm.DecisionPoint messages",
         };
         tracing::warn!("no session has a decision point, so the dataset has no graphs: {hint}");
+    } else {
+        // One such session among others loses nothing it had, so it is no data loss (exit 0),
+        // but a batch of many would hide it in the summary's figures.
+        for entry in report.converted().filter(|entry| entry.decisions == 0) {
+            tracing::warn!(
+                "{}: no decision point in the session, so it adds no graph to the dataset",
+                escape(&entry.path)
+            );
+        }
     }
 
     if args.json {
@@ -175,6 +186,19 @@ pub fn run(args: Args) -> Result<Outcome> {
         print_summary(&report, &out, Some(messages.load(Ordering::Relaxed)));
     }
     Ok(report.outcome)
+}
+
+/// `--jobs` bounds the threads of the dataset card's polars queries too. polars sizes its pool
+/// once, when it first runs, from `POLARS_MAX_THREADS` or else to every core; with fewer jobs
+/// than cores its idle workers spin and switch (some 2,000 context switches, 6 ms of CPU for one
+/// session's card here) for no gain in wall time on the card's small queries, and a batch job
+/// given one core by its scheduler should not use more. A value the user set is kept.
+fn bound_polars_threads(jobs: usize) {
+    if std::env::var_os("POLARS_MAX_THREADS").is_none() {
+        // Sound because no other thread exists yet: this is the command's first step, and
+        // nothing before it (argument parsing, the log subscriber) starts one.
+        std::env::set_var("POLARS_MAX_THREADS", jobs.to_string());
+    }
 }
 
 /// What a shard wrote: its share of the batch, and where the part went.
