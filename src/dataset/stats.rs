@@ -6,8 +6,9 @@
 //! converting (the manifest's diagnostics, totalled). A `y_what` class that all but vanishes in
 //! some group size is named in `warnings`.
 //!
-//! Memory: label counts read four columns of `graphs.parquet` (about 40 bytes a decision); a
-//! feature summary reads one column at a time (8 bytes a row), so memory follows the largest
+//! Memory: label counts read four columns of `graphs.parquet` (about 40 bytes a decision);
+//! feature summaries read a table's feature columns together while they fit in
+//! [`ONE_SCAN_BYTES`], and one at a time beyond (8 bytes a row), so memory follows the largest
 //! table's row count, not its width.
 //!
 //! Determinism: every figure is a function of the tables' contents. Counts are exact; a float
@@ -301,59 +302,109 @@ impl LabelCounts {
     }
 }
 
-/// Summary of one float column of a collected frame (one column, any number of chunks).
+/// Summary of one float column of a collected frame (any number of chunks).
 pub fn summarise(frame: DataFrame, name: &str) -> Result<FeatureSummary> {
-    // One chunk, so sums do not depend on how the reader cut the column.
-    let mut frame = frame;
-    frame.rechunk_mut();
-    let column = col(name);
-    let figures = frame
-        .lazy()
-        .select([
-            len().alias("rows"),
-            column.clone().null_count().alias("nulls"),
-            column.clone().mean().alias("mean"),
-            column.clone().std(0).alias("std"),
-            column.clone().min().alias("min"),
-            column.clone().median().alias("median"),
-            column.max().alias("max"),
-        ])
-        .collect()
-        .with_context(|| format!("summarising {name}"))?;
-    let rows = u64_values(&figures, "rows")?[0];
-    let nulls = u64_values(&figures, "nulls")?[0];
-    let float = |figure: &str| -> Result<Option<f64>> {
-        let values = figures.column(figure)?.cast(&DataType::Float64)?;
-        Ok(values.f64()?.get(0))
-    };
-    Ok(FeatureSummary {
-        feature: name.to_string(),
-        rows,
-        nulls,
-        null_share: if rows == 0 {
-            0.0
-        } else {
-            nulls as f64 / rows as f64
-        },
-        mean: float("mean")?,
-        std: float("std")?,
-        min: float("min")?,
-        median: float("median")?,
-        max: float("max")?,
-    })
+    let mut summaries = summarise_columns(frame, &[name])?;
+    Ok(summaries.remove(0))
 }
 
-/// Each column of a table, read alone (memory holds a column, not a table). The columns are
-/// read on the current rayon pool: each is two small queries, mostly polars' fixed cost of
-/// planning and opening the file, and at the end of a conversion nothing else is left to run.
+/// Summaries of float columns `names` of a collected frame, in one query.
+fn summarise_columns(mut frame: DataFrame, names: &[&str]) -> Result<Vec<FeatureSummary>> {
+    // One chunk per column, so sums do not depend on how the reader cut the columns.
+    frame.rechunk_mut();
+    // Feature names have no spaces, so no alias is another's.
+    let figure = |name: &str, figure: &str| format!("{name} {figure}");
+    let mut expressions = vec![len().alias("rows")];
+    for &name in names {
+        let column = col(name);
+        expressions.extend([
+            column.clone().null_count().alias(figure(name, "nulls")),
+            column.clone().mean().alias(figure(name, "mean")),
+            column.clone().std(0).alias(figure(name, "std")),
+            column.clone().min().alias(figure(name, "min")),
+            column.clone().median().alias(figure(name, "median")),
+            column.max().alias(figure(name, "max")),
+        ]);
+    }
+    let figures = frame
+        .lazy()
+        .select(expressions)
+        .collect()
+        .with_context(|| format!("summarising {}", names.join(", ")))?;
+    let rows = u64_values(&figures, "rows")?[0];
+    let float = |name: &str, which: &str| -> Result<Option<f64>> {
+        let values = figures
+            .column(&figure(name, which))?
+            .cast(&DataType::Float64)?;
+        Ok(values.f64()?.get(0))
+    };
+    names
+        .iter()
+        .map(|&name| {
+            let nulls = u64_values(&figures, &figure(name, "nulls"))?[0];
+            Ok(FeatureSummary {
+                feature: name.to_string(),
+                rows,
+                nulls,
+                null_share: if rows == 0 {
+                    0.0
+                } else {
+                    nulls as f64 / rows as f64
+                },
+                mean: float(name, "mean")?,
+                std: float(name, "std")?,
+                min: float(name, "min")?,
+                median: float(name, "median")?,
+                max: float(name, "max")?,
+            })
+        })
+        .collect()
+}
+
+/// A table whose feature columns take at most this much memory (reckoned at 9 bytes a value:
+/// 8, and a byte for its validity where polars keeps a bit) is read in one scan and summarised in one query; a larger one a column at a time, so
+/// memory holds one column of a large dataset, not its table. Each scan is mostly polars' fixed
+/// cost of planning and opening the file, some 0.1 ms: read by column, the card of a
+/// one-session dataset took 80 queries and about 11 ms of CPU, a sixth of a short convert's.
+const ONE_SCAN_BYTES: u64 = 16 << 20;
+
+/// Each feature column of a table: all at once when they fit in [`ONE_SCAN_BYTES`], else each
+/// read alone, on the current rayon pool (at the end of a conversion nothing else is left to run).
 fn table_summaries(dir: &Path, file: &str, columns: &[&str]) -> Result<Vec<FeatureSummary>> {
+    table_summaries_within(dir, file, columns, ONE_SCAN_BYTES)
+}
+
+/// [`table_summaries`] with `one_scan_bytes` for [`ONE_SCAN_BYTES`].
+fn table_summaries_within(
+    dir: &Path,
+    file: &str,
+    columns: &[&str],
+    one_scan_bytes: u64,
+) -> Result<Vec<FeatureSummary>> {
+    let path = dir.join(file);
+    let context = || format!("{}", path.display());
+    let rows = table_rows(&path).with_context(context)?;
+    if rows.saturating_mul(columns.len() as u64).saturating_mul(9) <= one_scan_bytes {
+        let all = columns.iter().map(|&name| col(name)).collect::<Vec<_>>();
+        let frame = collect(scan(dir, file)?.select(all), dir, file)?;
+        return summarise_columns(frame, columns).with_context(context);
+    }
     columns
         .par_iter()
         .map(|&name| {
             let frame = collect(scan(dir, file)?.select([col(name)]), dir, file)?;
-            summarise(frame, name).with_context(|| format!("{}", dir.join(file).display()))
+            summarise(frame, name).with_context(context)
         })
         .collect()
+}
+
+/// The row count a Parquet file's footer gives.
+fn table_rows(path: &Path) -> Result<u64> {
+    use parquet::file::reader::{FileReader, SerializedFileReader};
+    let file = std::fs::File::open(path).context("opening")?;
+    let reader = SerializedFileReader::new(file).context("reading the Parquet footer")?;
+    let rows = reader.metadata().file_metadata().num_rows();
+    u64::try_from(rows).with_context(|| format!("the footer gives {rows} rows"))
 }
 
 fn diagnostic_totals(manifest: &Manifest) -> DiagnosticTotals {
@@ -490,6 +541,7 @@ impl DatasetStats {
 mod tests {
     use super::*;
     use polars::prelude::{Column, NamedFrom, Series};
+    use std::sync::Arc;
 
     fn frame(values: &[Option<f64>]) -> DataFrame {
         let series = Series::new("x".into(), values);
@@ -528,6 +580,62 @@ mod tests {
             (summary.mean, summary.std, summary.median),
             (None, None, None)
         );
+    }
+
+    /// A table of two float columns in three row groups: `a` = 1, 2, null, 4, 8 and `b` = null,
+    /// null, 3, 3, 6.
+    fn two_column_table(dir: &Path) {
+        use arrow::array::{ArrayRef, Float64Array};
+        use arrow::record_batch::RecordBatch;
+        use parquet::arrow::ArrowWriter;
+        use parquet::file::properties::WriterProperties;
+        let a: ArrayRef = Arc::new(Float64Array::from(vec![
+            Some(1.0),
+            Some(2.0),
+            None,
+            Some(4.0),
+            Some(8.0),
+        ]));
+        let b: ArrayRef = Arc::new(Float64Array::from(vec![
+            None,
+            None,
+            Some(3.0),
+            Some(3.0),
+            Some(6.0),
+        ]));
+        let batch = RecordBatch::try_from_iter([("a", a), ("b", b)]).unwrap();
+        let file = std::fs::File::create(dir.join("table.parquet")).unwrap();
+        let properties = WriterProperties::builder()
+            .set_max_row_group_row_count(Some(2))
+            .build();
+        let mut writer = ArrowWriter::try_new(file, batch.schema(), Some(properties)).unwrap();
+        writer.write(&batch).unwrap();
+        writer.close().unwrap();
+    }
+
+    #[test]
+    fn a_table_read_in_one_scan_or_by_column_gives_the_same_figures() {
+        let dir = tempfile::tempdir().unwrap();
+        two_column_table(dir.path());
+        let columns = ["a", "b"];
+        let one_scan =
+            table_summaries_within(dir.path(), "table.parquet", &columns, u64::MAX).unwrap();
+        let by_column = table_summaries_within(dir.path(), "table.parquet", &columns, 0).unwrap();
+        assert_eq!(one_scan, by_column);
+        // a: 1, 2, 4, 8: mean 15/4, median (2 + 4) / 2 = 3; b: 3, 3, 6: mean 4, median 3,
+        // population variance (1 + 1 + 4) / 3 = 2.
+        let [a, b] = [&one_scan[0], &one_scan[1]];
+        assert_eq!((a.rows, a.nulls, b.rows, b.nulls), (5, 1, 5, 2));
+        assert_eq!(
+            (a.mean, a.median, a.min, a.max),
+            (Some(3.75), Some(3.0), Some(1.0), Some(8.0))
+        );
+        assert_eq!(
+            (b.mean, b.median, b.min, b.max),
+            (Some(4.0), Some(3.0), Some(3.0), Some(6.0))
+        );
+        assert!((b.std.unwrap() - 2f64.sqrt()).abs() < 1e-15);
+        assert_eq!(b.null_share, 0.4);
     }
 
     #[test]
