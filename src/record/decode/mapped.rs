@@ -10,7 +10,7 @@
 
 use super::angles;
 use super::ros_definitions::{Definitions, FieldType, Multiplicity, Primitive};
-use super::ros_wire::{self, Needed, Plan, Value, Wire};
+use super::ros_wire::{self, ListLeaves, Needed, Plan, Slots, Value, Wire};
 use super::transforms::{FrameId, TfTree, Transform};
 use super::DecodeError;
 use crate::model::{
@@ -74,10 +74,15 @@ pub struct BoundPath {
 /// A decoded message, as the rules read it.
 #[derive(Debug, Clone, Copy)]
 pub enum Message<'v> {
-    /// The decoded tree (a rig's JSON, paths through lists, transforms, samples).
+    /// The decoded tree (a rig's JSON, paths through lists, samples).
     Tree(&'v Value),
-    /// The leaves a channel's [`Plan`] read, each path's at its slot.
-    Slots(&'v [Value]),
+    /// What a channel's [`Plan`] read: `leaves`, each path's at its slot, are the message's, or
+    /// those of one element of its list (each path's from the element); `read` is all of it, for
+    /// the elements of the list (of transforms).
+    Slots {
+        leaves: &'v [Value],
+        read: &'v Slots,
+    },
 }
 
 /// The element index of a `[:]` step: every element of the list, one at a time (a rule whose
@@ -105,6 +110,42 @@ pub struct TransformPaths {
     /// Translation x, y, z, rotation x, y, z, w.
     numbers: [BoundPath; 7],
     stamp: Option<[BoundPath; 2]>,
+}
+
+impl TransformPaths {
+    /// The paths of each transform's parts, from its element.
+    fn element_paths(&self) -> impl Iterator<Item = &BoundPath> {
+        [&self.parent, &self.child]
+            .into_iter()
+            .chain(&self.numbers)
+            .chain(self.stamp.iter().flatten())
+    }
+
+    fn element_paths_mut(&mut self) -> impl Iterator<Item = &mut BoundPath> {
+        [&mut self.parent, &mut self.child]
+            .into_iter()
+            .chain(&mut self.numbers)
+            .chain(self.stamp.iter_mut().flatten())
+    }
+
+    /// Each transform of `message`, as a message of its own.
+    fn elements<'v>(
+        &self,
+        message: Message<'v>,
+    ) -> Result<impl Iterator<Item = Message<'v>>, DecodeError> {
+        let (tree, planned): (&[Value], _) = match message {
+            Message::Slots { read, .. } => (&[], Some(read)),
+            Message::Tree(_) => match self.list.get(message)? {
+                Value::List(elements) => (elements, None),
+                _ => return Err(bad("the transforms are not a list")),
+            },
+        };
+        let planned = (planned.into_iter()).flat_map(|read| {
+            read.elements()
+                .map(move |leaves| Message::Slots { leaves, read })
+        });
+        Ok(tree.iter().map(Message::Tree).chain(planned))
+    }
 }
 
 /// Binds `path` (`.header.stamp`, `.poses[0].position`) to the root type of `definitions`,
@@ -354,6 +395,11 @@ impl BoundPath {
         current
     }
 
+    /// The field index of each step.
+    fn fields(&self) -> Vec<usize> {
+        self.steps.iter().map(|&(field, _)| field).collect()
+    }
+
     /// The steps up to the list a `[:]` names, as a path to that list; `None` without `[:]`.
     fn each_list(&self) -> Option<BoundPath> {
         let position = self
@@ -376,15 +422,20 @@ impl BoundPath {
         BoundPath::new(steps)
     }
 
-    #[inline]
+    /// Inlined where a message is read: a slot's leaf costs an index, where the call cost a
+    /// dozen instructions more; a tree is walked out of line.
+    #[inline(always)]
     fn get<'v>(&self, message: Message<'v>) -> Result<&'v Value, DecodeError> {
         match (message, self.slot) {
             (Message::Tree(value), _) => self.walk(value),
-            (Message::Slots(slots), Some(slot)) => Ok(&slots[slot]),
-            (Message::Slots(_), None) => unreachable!("a channel's plan gives each path a slot"),
+            (Message::Slots { leaves, .. }, Some(slot)) => Ok(&leaves[slot]),
+            (Message::Slots { .. }, None) => {
+                unreachable!("a channel's plan gives each path a slot")
+            }
         }
     }
 
+    #[inline(never)]
     fn walk<'v>(&self, mut value: &'v Value) -> Result<&'v Value, DecodeError> {
         for &(field, element) in &self.steps {
             let Value::Message(fields) = value else {
@@ -432,11 +483,7 @@ impl Bound {
         let Some(element) = paths.list.mark(definitions, 0, needed) else {
             return;
         };
-        let relative = [&paths.parent, &paths.child]
-            .into_iter()
-            .chain(&paths.numbers)
-            .chain(paths.stamp.iter().flatten());
-        for path in relative {
+        for path in paths.element_paths() {
             path.mark(definitions, element, needed);
         }
     }
@@ -454,7 +501,7 @@ impl Bound {
     }
 
     /// Every path of the bound leaf, to give each its slot; `None` for a list of transforms or
-    /// samples, which a [`Plan`] does not read.
+    /// samples, which are not single fields.
     fn leaf_paths_mut(&mut self) -> Option<Vec<&mut BoundPath>> {
         match self {
             Bound::Plain(path) => Some(vec![path]),
@@ -584,9 +631,9 @@ pub struct MappedChannel {
     /// The fields the rules read: the rest of each message is stepped over.
     needed: Needed,
     /// The leaves read straight into [`MappedChannel::slots`], when every rule's paths are
-    /// single fields; else each message is decoded into a tree.
+    /// single fields or a list of transforms; else each message is decoded into a tree.
     plan: Option<Plan>,
-    slots: Vec<Value>,
+    slots: Slots,
     /// The tree of the previous message, when there is no plan: the next one reuses it.
     tree: Value,
     wire: Wire,
@@ -636,13 +683,15 @@ impl OwnedRule {
         }
     }
 
-    /// Every path the rule reads, to give each its slot; `None` when the rule reads a list (a
-    /// `[:]`, an element, transforms or samples), which a [`Plan`] does not.
-    fn leaf_paths_mut(&mut self) -> Option<Vec<&mut BoundPath>> {
+    /// Every path the rule reads, to give each its slot: those of single fields, and the lists
+    /// of transforms, whose paths are each element's; `None` when the rule reads another list (a
+    /// `[:]`, an element, samples), which a [`Plan`] does not.
+    fn leaf_paths_mut(&mut self) -> Option<(Vec<&mut BoundPath>, Vec<&mut TransformPaths>)> {
         if self.each.is_some() {
             return None;
         }
         let mut paths = Vec::new();
+        let mut lists = Vec::new();
         if let Participant::Field(path) = &mut self.participant {
             paths.push(path);
         }
@@ -650,15 +699,23 @@ impl OwnedRule {
             .chain(self.time.iter_mut())
             .chain(self.fields.iter_mut());
         for bound in bounds {
-            paths.extend(bound.leaf_paths_mut()?);
+            match bound {
+                Bound::Transforms(list) => lists.push(&mut **list),
+                bound => paths.extend(bound.leaf_paths_mut()?),
+            }
         }
+        let names_an_element = |path: &BoundPath| path.steps.iter().any(|step| step.1.is_some());
+        let in_lists =
+            (lists.iter()).flat_map(|list| std::iter::once(&list.list).chain(list.element_paths()));
         if paths
             .iter()
-            .any(|path| path.steps.iter().any(|step| step.1.is_some()))
+            .map(|path| &**path)
+            .chain(in_lists)
+            .any(names_an_element)
         {
             return None;
         }
-        Some(paths)
+        Some((paths, lists))
     }
 
     /// Whether the message (or element) meets every condition.
@@ -817,7 +874,7 @@ impl MappedChannel {
         Ok(MappedChannel {
             needed,
             plan,
-            slots: Vec::new(),
+            slots: Slots::default(),
             tree: Value::Null,
             definitions,
             wire,
@@ -862,7 +919,10 @@ impl MappedChannel {
             Some(plan) => {
                 plan.decode(definitions, *wire, payload, slots)
                     .map_err(bad_payload)?;
-                Message::Slots(slots)
+                Message::Slots {
+                    leaves: slots.leaves(),
+                    read: slots,
+                }
             }
             None => {
                 ros_wire::decode_needed_into(definitions, *wire, payload, needed, tree)
@@ -1232,7 +1292,9 @@ pub fn child_frames<'v>(bound: &Bound, value: &'v Value) -> Vec<&'v str> {
 
 /// The transforms of one message, into the tf tree; then the heads they moved: each head's
 /// node, frame and time (its transform's stamp, when the map reads stamps), once per message
-/// (its last transform counts, as it does in the tree).
+/// (its last transform counts, as it does in the tree). Kept out of [`events`], where inlined
+/// it cost the messages of every other rule some instructions each.
+#[inline(never)]
 fn tf_heads(
     message: Message,
     paths: &TransformPaths,
@@ -1242,13 +1304,9 @@ fn tf_heads(
     state: &mut MapState,
     dropped: &mut Vec<(DiagnosticKind, String)>,
 ) -> Result<Vec<(usize, FrameId, Option<LogTime>)>, DecodeError> {
-    let Value::List(elements) = paths.list.get(message)? else {
-        return Err(bad("the transforms are not a list"));
-    };
     // Every transform is read before the tree changes, so a bad one costs the message whole.
-    let mut read = Vec::with_capacity(elements.len());
-    for element in elements {
-        let element = Message::Tree(element);
+    let mut read = Vec::new();
+    for element in paths.elements(message)? {
         let parent = paths.parent.text(element)?;
         let child = paths.child.text(element)?;
         let mut numbers = [0.0; 7];
@@ -1383,15 +1441,40 @@ fn each_list(
 }
 
 /// The plan that reads every path of `rules` into a slot (paths that name one field share its
-/// slot), giving each path its slot; `None` when a rule reads a list.
+/// slot), giving each path its slot; `None` when a rule reads a list other than transforms, or
+/// the rules read transforms from two lists.
 fn plan(definitions: &Definitions, rules: &mut [OwnedRule]) -> Option<Plan> {
     let mut paths = Vec::new();
+    let mut lists = Vec::new();
     for rule in rules.iter_mut() {
-        paths.extend(rule.leaf_paths_mut()?);
+        let (single, transforms) = rule.leaf_paths_mut()?;
+        paths.extend(single);
+        lists.extend(transforms);
     }
+    let leaves = give_slots(paths);
+    let Some(list) = lists.first().map(|first| first.list.fields()) else {
+        return Plan::compile(definitions, &leaves, None);
+    };
+    if lists.iter().any(|other| other.list.fields() != list) {
+        return None;
+    }
+    let element_paths = (lists.iter_mut())
+        .flat_map(|list| list.element_paths_mut())
+        .collect();
+    let element_leaves = give_slots(element_paths);
+    let list = ListLeaves {
+        list: &list,
+        leaves: &element_leaves,
+    };
+    Plan::compile(definitions, &leaves, Some(list))
+}
+
+/// Gives each of `paths` the slot of the field it names (paths that name one field share its
+/// slot); the field indices of each slot's field.
+fn give_slots(paths: Vec<&mut BoundPath>) -> Vec<Vec<usize>> {
     let mut leaves: Vec<Vec<usize>> = Vec::new();
     for path in paths {
-        let fields: Vec<usize> = path.steps.iter().map(|&(field, _)| field).collect();
+        let fields = path.fields();
         let slot = match leaves.iter().position(|leaf| *leaf == fields) {
             Some(slot) => slot,
             None => {
@@ -1401,7 +1484,7 @@ fn plan(definitions: &Definitions, rules: &mut [OwnedRule]) -> Option<Plan> {
         };
         path.slot = Some(slot);
     }
-    Plan::compile(definitions, &leaves)
+    leaves
 }
 
 impl WhenTest {
@@ -1688,6 +1771,96 @@ field = ".db"
             mapped.events,
             [(Some(12_000_000_500), EventKind::HeadPoses(vec![head]))]
         );
+    }
+
+    #[test]
+    fn transforms_are_read_by_the_channels_plan_as_the_tree_reads_them() {
+        let map = TopicMap::parse(
+            "m.toml",
+            "[session]\nid = \"s\"\nparticipants = [\"a\", \"b\"]\n[head_pose]\ntopic = \"/tf\"\n\
+             frame = \"face_{participant}\"\nrelative_to = \"base\"\ntime = \".header.stamp\"\n",
+        )
+        .unwrap();
+        let definition = "geometry_msgs/TransformStamped[] transforms\n===\n\
+            MSG: geometry_msgs/TransformStamped\nstd_msgs/Header header\nstring child_frame_id\n\
+            geometry_msgs/Transform transform\n===\n\
+            MSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id\n===\n\
+            MSG: geometry_msgs/Transform\nVector3 translation\nQuaternion rotation\n===\n\
+            MSG: geometry_msgs/Vector3\nfloat64 x\nfloat64 y\nfloat64 z\n===\n\
+            MSG: geometry_msgs/Quaternion\nfloat64 x\nfloat64 y\nfloat64 z\nfloat64 w\n";
+        let session = map.session.clone();
+        let channel = || {
+            let schema = ChannelSchema {
+                name: "tf2_msgs/msg/TFMessage",
+                encoding: "ros2msg",
+                data: definition.as_bytes(),
+                message_encoding: "cdr",
+            };
+            MappedChannel::build(&map, "/tf", schema, Some(&session))
+                .unwrap()
+                .unwrap()
+        };
+        let mut planned = channel();
+        assert!(planned.plan.is_some(), "the transforms are read by a plan");
+        let mut tree = channel();
+        tree.plan = None;
+        // One transform, offsets from the end of the encapsulation header: the count (0..4),
+        // stamp 5 s 250 ns (4..12), frame_id "base" (length 5 with its NUL, 12..21), 3 bytes of
+        // padding, child_frame_id "face_a" (length 7, 24..35), 5 bytes of padding to 40, a
+        // multiple of 8, then translation (1, 2, 3) and the identity rotation (40..96).
+        for (round, little) in [(0, true), (1, false)] {
+            let int = |v: u32| match little {
+                true => v.to_le_bytes(),
+                false => v.to_be_bytes(),
+            };
+            let mut payload = vec![0, u8::from(little), 0, 0];
+            for v in [1, 5, 250, 5] {
+                payload.extend(int(v));
+            }
+            payload.extend(b"base\0\0\0\0");
+            payload.extend(int(7));
+            payload.extend(b"face_a\0\0\0\0\0\0");
+            for v in [1.0f64, 2.0, 3.0, 0.0, 0.0, 0.0, 1.0] {
+                payload.extend(match little {
+                    true => v.to_le_bytes(),
+                    false => v.to_be_bytes(),
+                });
+            }
+            assert_eq!(payload.len(), 4 + 96);
+            let head = HeadPose {
+                participant: 0,
+                position: [1.0, 2.0, 3.0],
+                orientation: [0.0, 0.0, 0.0, 1.0],
+            };
+            let expected = [(Some(5_000_000_250), EventKind::HeadPoses(vec![head]))];
+            for channel in [&mut planned, &mut tree] {
+                let time = 100 * round + 1;
+                let mut state = MapState::default();
+                let mut decode = |payload: &[u8], time| {
+                    (channel.decode(
+                        payload,
+                        time,
+                        Reading::FileOrder,
+                        &session,
+                        &map,
+                        &mut state,
+                    ))
+                    .map(|mapped| mapped.events.clone())
+                };
+                assert_eq!(decode(&payload, time).unwrap(), expected);
+                // Cut in rotation.w (payload bytes 92..100), the same error either way.
+                assert_eq!(
+                    decode(&payload[..96], time + 10).unwrap_err(),
+                    (
+                        DiagnosticKind::BadPayload,
+                        "tf2_msgs/TFMessage: transforms: transform: rotation: w: the payload \
+                         ends at byte 96 where 8 more bytes are needed at byte 92; message \
+                         skipped"
+                            .to_string()
+                    )
+                );
+            }
+        }
     }
 
     #[test]

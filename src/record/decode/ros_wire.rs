@@ -130,13 +130,16 @@ pub fn decode_needed_into(
 }
 
 /// A decode compiled for the leaves one channel's rules read, when each is a single primitive
-/// reached through single fields (`.data`, `.header.stamp.sec`, `.pose.position.x`): each leaf
-/// is read straight into its slot and every other field stepped over, so a message costs no
-/// tree and no allocation. Paths through lists are read by [`decode_needed`].
+/// reached through single fields (`.data`, `.header.stamp.sec`, `.pose.position.x`), or one such
+/// leaf of each element of one list of messages (each transform's `.child_frame_id` in
+/// `tf2_msgs/TFMessage`'s `.transforms`): each leaf is read straight into its slot and every
+/// other field stepped over, so a message costs no tree and no allocation. Other paths through
+/// lists are read by [`decode_needed`].
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Plan {
     steps: Vec<PlanStep>,
     slots: usize,
+    list: Option<ListPlan>,
     /// The fewest bytes a value of each type takes ([`least_sizes`]).
     least: Vec<usize>,
 }
@@ -151,50 +154,176 @@ struct PlanStep {
     path: String,
 }
 
+/// How a [`Plan`] reads the elements of its list. It is kept apart from the plan's steps so
+/// that a plan without one steps through its fields as it would if lists were never planned.
+#[derive(Debug, Clone, PartialEq, Eq)]
+struct ListPlan {
+    /// The list is read after the plan's first `at` steps.
+    at: usize,
+    /// The list's field, as `(type index, field index)`, and its path, for errors.
+    field: (usize, usize),
+    path: String,
+    /// The steps of one element, and the slots each element's leaves take.
+    steps: Vec<PlanStep>,
+    slots: usize,
+}
+
+/// The leaves of each element of one list, for [`Plan::compile`]: the list's field indices from
+/// the root type, and each leaf's from the list's element type.
+#[derive(Debug, Clone, Copy)]
+pub struct ListLeaves<'a> {
+    pub list: &'a [usize],
+    pub leaves: &'a [Vec<usize>],
+}
+
+/// What a [`Plan`] read from one payload: each leaf at its slot, and each element's leaves at
+/// theirs. A channel keeps it from message to message, so its strings keep their allocations.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Slots {
+    leaves: Vec<Value>,
+    /// The elements' leaves, `per_element` slots each; those past `count` elements are an
+    /// earlier message's, kept for their allocations.
+    elements: Vec<Value>,
+    per_element: usize,
+    count: usize,
+}
+
+impl Slots {
+    /// The leaves of single fields, each at its slot.
+    pub fn leaves(&self) -> &[Value] {
+        &self.leaves
+    }
+
+    /// The elements of the list, each as its leaves at their slots.
+    pub fn elements(&self) -> impl ExactSizeIterator<Item = &[Value]> {
+        let per_element = self.per_element;
+        (0..self.count).map(move |element| &self.elements[element * per_element..][..per_element])
+    }
+}
+
 impl Plan {
     /// The plan that reads each of `leaves` (field indices from the root type, each leaf once)
-    /// into the slot of its position; `None` when a leaf is not a single primitive reached
-    /// through single fields.
-    pub fn compile(definitions: &Definitions, leaves: &[Vec<usize>]) -> Option<Plan> {
-        let mut steps = Vec::new();
-        let chosen: Vec<(&[usize], usize)> = (leaves.iter().enumerate())
-            .map(|(slot, leaf)| (leaf.as_slice(), slot))
+    /// into the slot of its position, and each of `list`'s leaves likewise in each element;
+    /// `None` when a leaf is not a single primitive reached through single fields, or the list
+    /// not a list of messages reached through single fields.
+    pub fn compile(
+        definitions: &Definitions,
+        leaves: &[Vec<usize>],
+        list: Option<ListLeaves>,
+    ) -> Option<Plan> {
+        let mut chosen: Vec<(&[usize], Target)> = (leaves.iter().enumerate())
+            .map(|(slot, leaf)| (leaf.as_slice(), Target::Slot(slot)))
             .collect();
-        compile_type(definitions, 0, &chosen, "", &mut steps, 0)?;
+        let mut elements = None;
+        if let Some(list) = list {
+            chosen.push((list.list, Target::Elements));
+            let (type_index, prefix) = list_element(definitions, list.list)?;
+            let element_leaves: Vec<(&[usize], Target)> = (list.leaves.iter().enumerate())
+                .map(|(slot, leaf)| (leaf.as_slice(), Target::Slot(slot)))
+                .collect();
+            let mut steps = Vec::new();
+            compile_type(
+                definitions,
+                type_index,
+                &element_leaves,
+                &prefix,
+                &mut steps,
+                &mut None,
+                0,
+            )?;
+            elements = Some((steps, list.leaves.len()));
+        }
+        let mut steps = Vec::new();
+        let mut list = None;
+        compile_type(definitions, 0, &chosen, "", &mut steps, &mut list, 0)?;
+        if let Some(list) = &mut list {
+            (list.steps, list.slots) = elements?;
+        }
         Some(Plan {
             steps,
             slots: leaves.len(),
+            list,
             least: least_sizes(definitions),
         })
     }
 
-    /// Reads one payload's leaves into `slots` (one per leaf, in the order they were compiled),
-    /// a string slot's text into the allocation it already has.
+    /// Reads one payload's leaves into `slots`, a string slot's text into the allocation it
+    /// already has.
     pub fn decode(
         &self,
         definitions: &Definitions,
         wire: Wire,
         payload: &[u8],
-        slots: &mut Vec<Value>,
+        slots: &mut Slots,
     ) -> Result<(), String> {
-        if slots.len() != self.slots {
-            slots.resize(self.slots, Value::Null);
+        if slots.leaves.len() != self.slots {
+            slots.leaves.resize(self.slots, Value::Null);
         }
         let mut reader = Reader::new(wire, payload, &self.least)?;
-        for step in &self.steps {
-            let field = || &definitions.types[step.field.0].fields[step.field.1];
-            let read = match step.leaf {
-                None => reader.skip_field(definitions, field()),
-                Some((slot, Primitive::String)) => {
-                    reader.string_into(field().string_bound, &mut slots[slot])
-                }
-                Some((slot, primitive)) => {
-                    (reader.primitive(primitive)).map(|value| put(&mut slots[slot], value))
-                }
-            };
-            read.map_err(|problem| format!("{}: {problem}", step.path))?;
+        let Some(list) = &self.list else {
+            return reader.steps(definitions, &self.steps, &mut slots.leaves);
+        };
+        let (before, after) = self.steps.split_at(list.at);
+        reader.steps(definitions, before, &mut slots.leaves)?;
+        list.read(definitions, &mut reader, slots)?;
+        reader.steps(definitions, after, &mut slots.leaves)
+    }
+}
+
+impl ListPlan {
+    fn read(
+        &self,
+        definitions: &Definitions,
+        reader: &mut Reader,
+        slots: &mut Slots,
+    ) -> Result<(), String> {
+        slots.per_element = self.slots;
+        slots.count = 0;
+        let field = &definitions.types[self.field.0].fields[self.field.1];
+        let count = (reader.count(field)).map_err(|problem| format!("{}: {problem}", self.path))?;
+        // Each leaf of an element takes at least a byte of it, and `count` elements fit in what
+        // remains of the payload: the slots are no more than its bytes.
+        let used = count * self.slots;
+        if slots.elements.len() < used {
+            slots.elements.resize(used, Value::Null);
         }
+        for element in 0..count {
+            let element_slots = &mut slots.elements[element * self.slots..][..self.slots];
+            reader.steps(definitions, &self.steps, element_slots)?;
+        }
+        slots.count = count;
         Ok(())
+    }
+}
+
+/// What a leaf given to [`compile_type`] is read into.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Target {
+    Slot(usize),
+    /// The leaf is the plan's list, whose elements [`ListPlan`] reads.
+    Elements,
+}
+
+/// The element type of the list of messages `list` (field indices from the root type) reaches
+/// through single fields, and the list's path as its elements' errors begin (`transforms: `).
+fn list_element(definitions: &Definitions, list: &[usize]) -> Option<(usize, String)> {
+    let (&last, through) = list.split_last()?;
+    let mut type_index = 0;
+    let mut prefix = String::new();
+    for &field in through {
+        let field = definitions.types[type_index].fields.get(field)?;
+        match (field.field_type, field.multiplicity) {
+            (FieldType::Message(next), Multiplicity::One) => type_index = next,
+            _ => return None,
+        }
+        prefix.push_str(&format!("{}: ", field.name));
+    }
+    let field = definitions.types[type_index].fields.get(last)?;
+    match (field.field_type, field.multiplicity) {
+        (FieldType::Message(element), Multiplicity::Fixed(_) | Multiplicity::Sequence { .. }) => {
+            Some((element, format!("{prefix}{}: ", field.name)))
+        }
+        _ => None,
     }
 }
 
@@ -229,13 +358,15 @@ fn put(slot: &mut Value, scalar: Scalar) {
 }
 
 /// The steps of type `type_index`, whose fields `leaves` go through (each leaf's remaining
-/// field indices, and its slot).
+/// field indices, and what it is read into); the plan's list, where a leaf is, into `list`,
+/// without its elements' steps.
 fn compile_type(
     definitions: &Definitions,
     type_index: usize,
-    leaves: &[(&[usize], usize)],
+    leaves: &[(&[usize], Target)],
     prefix: &str,
     steps: &mut Vec<PlanStep>,
+    list: &mut Option<ListPlan>,
     depth: usize,
 ) -> Option<()> {
     // Resolution refuses cycles; the guard keeps the recursion bounded regardless.
@@ -244,9 +375,9 @@ fn compile_type(
     }
     for (field_index, field) in definitions.types[type_index].fields.iter().enumerate() {
         let path = format!("{prefix}{}", field.name);
-        let through: Vec<(&[usize], usize)> = (leaves.iter())
+        let through: Vec<(&[usize], Target)> = (leaves.iter())
             .filter(|(leaf, _)| leaf.first() == Some(&field_index))
-            .map(|&(leaf, slot)| (&leaf[1..], slot))
+            .map(|&(leaf, target)| (&leaf[1..], target))
             .collect();
         let single = field.multiplicity == Multiplicity::One;
         match (through.as_slice(), field.field_type) {
@@ -255,11 +386,20 @@ fn compile_type(
                 leaf: None,
                 path,
             }),
-            (&[([], slot)], FieldType::Primitive(primitive)) if single => {
+            (&[([], Target::Slot(slot))], FieldType::Primitive(primitive)) if single => {
                 steps.push(PlanStep {
                     field: (type_index, field_index),
                     leaf: Some((slot, primitive)),
                     path,
+                });
+            }
+            (&[([], Target::Elements)], FieldType::Message(_)) if !single => {
+                *list = Some(ListPlan {
+                    at: steps.len(),
+                    field: (type_index, field_index),
+                    path,
+                    steps: Vec::new(),
+                    slots: 0,
                 });
             }
             (_, FieldType::Message(inner)) if single => {
@@ -272,6 +412,7 @@ fn compile_type(
                     &through,
                     &format!("{path}: "),
                     steps,
+                    list,
                     depth + 1,
                 )?;
             }
@@ -280,6 +421,35 @@ fn compile_type(
     }
     Some(())
 }
+
+/// A number as the wire lays it out: `SIZE` bytes (1, 2, 4 or 8), in the payload's byte order.
+trait Number {
+    const SIZE: usize;
+
+    /// The number `bytes` (`SIZE` of them) hold. Read as an integer of the width and swapped
+    /// or not: reversing the bytes as an array compiled to a byte-by-byte shuffle (some 40
+    /// instructions per float64).
+    fn from_wire(bytes: &[u8], little_endian: bool) -> Self;
+}
+
+macro_rules! numbers {
+    ($($number:ty),*) => {$(
+        impl Number for $number {
+            const SIZE: usize = std::mem::size_of::<$number>();
+
+            #[inline(always)]
+            fn from_wire(bytes: &[u8], little_endian: bool) -> $number {
+                let bytes = bytes.try_into().expect("SIZE bytes");
+                match little_endian {
+                    true => <$number>::from_le_bytes(bytes),
+                    false => <$number>::from_be_bytes(bytes),
+                }
+            }
+        }
+    )*};
+}
+
+numbers!(u8, i8, u16, i16, u32, i32, u64, i64, f32, f64);
 
 struct Reader<'a> {
     data: &'a [u8],
@@ -369,24 +539,20 @@ impl<'a> Reader<'a> {
         )
     }
 
-    /// The next `N`-byte value (1, 2, 4 or 8), aligned, in the machine's byte order. The
-    /// decoder's innermost step: one bounds check, and the error built out of line.
+    /// The next number, aligned to its size. The decoder's innermost step: one bounds check,
+    /// and the error built out of line.
     #[inline(always)]
-    fn fixed<const N: usize>(&mut self) -> Result<[u8; N], String> {
+    fn number<N: Number>(&mut self) -> Result<N, String> {
         let padding = match self.aligned {
-            true => (self.position - self.origin).wrapping_neg() & (N - 1),
+            true => (self.position - self.origin).wrapping_neg() & (N::SIZE - 1),
             false => 0,
         };
         let start = self.position + padding;
-        let Some(bytes) = self.data.get(start..start + N) else {
-            return Err(self.short_of(padding, N));
+        let Some(bytes) = self.data.get(start..start + N::SIZE) else {
+            return Err(self.short_of(padding, N::SIZE));
         };
-        let mut bytes: [u8; N] = bytes.try_into().expect("N bytes");
-        self.position = start + N;
-        if self.little_endian != cfg!(target_endian = "little") {
-            bytes.reverse();
-        }
-        Ok(bytes)
+        self.position = start + N::SIZE;
+        Ok(N::from_wire(bytes, self.little_endian))
     }
 
     /// The error of a value of `count` bytes after `padding` that the payload cannot hold:
@@ -403,7 +569,43 @@ impl<'a> Reader<'a> {
 
     #[inline]
     fn u32(&mut self) -> Result<u32, String> {
-        Ok(u32::from_ne_bytes(self.fixed()?))
+        self.number()
+    }
+
+    /// Steps of a [`Plan`]: each leaf into its place in `slots`, the other fields stepped
+    /// over.
+    #[inline(always)]
+    fn steps(
+        &mut self,
+        definitions: &Definitions,
+        steps: &[PlanStep],
+        slots: &mut [Value],
+    ) -> Result<(), String> {
+        for step in steps {
+            let field = || &definitions.types[step.field.0].fields[step.field.1];
+            let read = match step.leaf {
+                // One number or bool, stepped over in line: through `skip_field` it was a call
+                // and a count of one (some 90 instructions, a million times on the ROS4HRI
+                // triad, whose audio features carry fields no rule reads).
+                None => match field() {
+                    Field {
+                        multiplicity: Multiplicity::One,
+                        field_type: FieldType::Primitive(primitive),
+                        ..
+                    } if *primitive != Primitive::String => (self.align(primitive.size()))
+                        .and_then(|()| self.take(primitive.size()).map(drop)),
+                    field => self.skip_field(definitions, field),
+                },
+                Some((slot, Primitive::String)) => {
+                    self.string_into(field().string_bound, &mut slots[slot])
+                }
+                Some((slot, primitive)) => {
+                    (self.primitive(primitive)).map(|value| put(&mut slots[slot], value))
+                }
+            };
+            read.map_err(|problem| format!("{}: {problem}", step.path))?;
+        }
+        Ok(())
     }
 
     /// Message `index` into `into`, in the allocations `into` already has (the tree of the
@@ -555,17 +757,17 @@ impl<'a> Reader<'a> {
     #[inline(always)]
     fn primitive(&mut self, primitive: Primitive) -> Result<Scalar, String> {
         Ok(match primitive {
-            Primitive::Bool => Scalar::Bool(self.fixed::<1>()?[0] != 0),
-            Primitive::Int8 => Scalar::Int(i8::from_ne_bytes(self.fixed()?).into()),
-            Primitive::UInt8 => Scalar::UInt(u8::from_ne_bytes(self.fixed()?).into()),
-            Primitive::Int16 => Scalar::Int(i16::from_ne_bytes(self.fixed()?).into()),
-            Primitive::UInt16 => Scalar::UInt(u16::from_ne_bytes(self.fixed()?).into()),
-            Primitive::Int32 => Scalar::Int(i32::from_ne_bytes(self.fixed()?).into()),
+            Primitive::Bool => Scalar::Bool(self.number::<u8>()? != 0),
+            Primitive::Int8 => Scalar::Int(self.number::<i8>()?.into()),
+            Primitive::UInt8 => Scalar::UInt(self.number::<u8>()?.into()),
+            Primitive::Int16 => Scalar::Int(self.number::<i16>()?.into()),
+            Primitive::UInt16 => Scalar::UInt(self.number::<u16>()?.into()),
+            Primitive::Int32 => Scalar::Int(self.number::<i32>()?.into()),
             Primitive::UInt32 => Scalar::UInt(self.u32()?.into()),
-            Primitive::Int64 => Scalar::Int(i64::from_ne_bytes(self.fixed()?)),
-            Primitive::UInt64 => Scalar::UInt(u64::from_ne_bytes(self.fixed()?)),
-            Primitive::Float32 => Scalar::Float(f32::from_ne_bytes(self.fixed()?).into()),
-            Primitive::Float64 => Scalar::Float(f64::from_ne_bytes(self.fixed()?)),
+            Primitive::Int64 => Scalar::Int(self.number()?),
+            Primitive::UInt64 => Scalar::UInt(self.number()?),
+            Primitive::Float32 => Scalar::Float(self.number::<f32>()?.into()),
+            Primitive::Float64 => Scalar::Float(self.number()?),
             Primitive::String => unreachable!("strings are read by string_into"),
         })
     }
@@ -707,6 +909,65 @@ mod tests {
     }
 
     #[test]
+    fn every_width_of_number_in_both_byte_orders() {
+        let text = "bool b\nint8 i8\nuint8 u8\nint16 i16\nuint16 u16\nint32 i32\nuint32 u32\n\
+            int64 i64\nuint64 u64\nfloat32 f32\nfloat64 f64\n";
+        let definitions = Definitions::parse("rig/A", text.as_bytes(), Dialect::Ros2).unwrap();
+        // Each field big-endian, worked by hand, at its offset from the end of the header:
+        // true (0), -2 (1), 200 (2), a byte of padding, -300 = 0xfed4 (4..6), 0xabcd (6..8),
+        // -70000 = 0xfffeee90 (8..12), 0x01020304 (12..16), -2 (16..24),
+        // 0x0102030405060708 (24..32), 1.5f32 = 0x3fc00000 (32..36), 4 bytes of padding, and
+        // -2.5 = 0xc004000000000000 (40..48). Little-endian, each field's bytes reversed.
+        let fields: [&[u8]; 13] = [
+            &[1],
+            &[0xfe],
+            &[200],
+            &[0],
+            &[0xfe, 0xd4],
+            &[0xab, 0xcd],
+            &[0xff, 0xfe, 0xee, 0x90],
+            &[1, 2, 3, 4],
+            &[0xff, 0xff, 0xff, 0xff, 0xff, 0xff, 0xff, 0xfe],
+            &[1, 2, 3, 4, 5, 6, 7, 8],
+            &[0x3f, 0xc0, 0, 0],
+            &[0, 0, 0, 0],
+            &[0xc0, 0x04, 0, 0, 0, 0, 0, 0],
+        ];
+        let expected = Value::Message(vec![
+            Value::Bool(true),
+            Value::Int(-2),
+            Value::UInt(200),
+            Value::Int(-300),
+            Value::UInt(0xabcd),
+            Value::Int(-70000),
+            Value::UInt(0x0102_0304),
+            Value::Int(-2),
+            Value::UInt(0x0102_0304_0506_0708),
+            Value::Float(1.5),
+            Value::Float(-2.5),
+        ]);
+        for little in [false, true] {
+            let mut bytes = vec![0, u8::from(little), 0, 0];
+            for field in fields {
+                match little {
+                    true => bytes.extend(field.iter().rev()),
+                    false => bytes.extend(field),
+                }
+            }
+            assert_eq!(
+                decode(&definitions, Wire::Cdr, &bytes),
+                Ok(expected.clone())
+            );
+            // Without the float64's last byte: 4 bytes of padding fit, its 8 bytes do not.
+            let problem = decode(&definitions, Wire::Cdr, &bytes[..51]).unwrap_err();
+            assert_eq!(
+                problem,
+                "f64: the payload ends at byte 51 where 8 more bytes are needed at byte 44"
+            );
+        }
+    }
+
+    #[test]
     fn ros1_is_packed_little_endian_with_unterminated_strings() {
         let text = "time stamp\nstring who\nfloat32[] xs\n";
         let definitions = Definitions::parse("rig/A", text.as_bytes(), Dialect::Ros1).unwrap();
@@ -794,14 +1055,14 @@ mod tests {
         let definitions = pose_stamped();
         // header.stamp.nanosec, pose.orientation.w, header.frame_id, pose.position.x
         let leaves = [vec![0, 0, 1], vec![1, 1, 3], vec![0, 1], vec![1, 0, 0]];
-        let plan = Plan::compile(&definitions, &leaves).unwrap();
+        let plan = Plan::compile(&definitions, &leaves, None).unwrap();
         for little in [true, false] {
-            let mut slots = Vec::new();
+            let mut slots = Slots::default();
             let bytes = pose_stamped_bytes(little);
             plan.decode(&definitions, Wire::Cdr, &bytes, &mut slots)
                 .unwrap();
             assert_eq!(
-                slots,
+                slots.leaves(),
                 [
                     Value::UInt(500),
                     Value::Float(0.5f64.sqrt()),
@@ -812,7 +1073,7 @@ mod tests {
             // The next message's string goes into the slot's allocation.
             plan.decode(&definitions, Wire::Cdr, &bytes, &mut slots)
                 .unwrap();
-            assert_eq!(slots[2], Value::String("w".into()));
+            assert_eq!(slots.leaves()[2], Value::String("w".into()));
         }
         // x sits at bytes 20..28 and y at 28..36; the two bytes before x are padding (18..20).
         let bytes = pose_stamped_bytes(true);
@@ -822,7 +1083,7 @@ mod tests {
             (24, "pose: position: x: the payload ends at byte 24 where 8 more bytes are needed at byte 20"),
         ] {
             let problem = plan
-                .decode(&definitions, Wire::Cdr, &bytes[..cut], &mut Vec::new())
+                .decode(&definitions, Wire::Cdr, &bytes[..cut], &mut Slots::default())
                 .unwrap_err();
             assert_eq!(problem, expected);
         }
@@ -833,18 +1094,280 @@ mod tests {
         let (definitions, _) = words_xs_bs();
         // `words` is a list, `bs[…].n` goes through one, and `bs` is not a primitive.
         for leaf in [vec![0], vec![2, 0], vec![2]] {
-            assert_eq!(Plan::compile(&definitions, &[leaf]), None);
+            assert_eq!(Plan::compile(&definitions, &[leaf], None), None);
         }
         let pose = pose_stamped();
         assert_eq!(
-            Plan::compile(&pose, &[vec![1, 0]]),
+            Plan::compile(&pose, &[vec![1, 0]], None),
             None,
             "a Point is a message"
         );
         assert!(
-            Plan::compile(&pose, &[]).is_some(),
+            Plan::compile(&pose, &[], None).is_some(),
             "every field stepped over"
         );
+    }
+
+    /// tf2_msgs/msg/TFMessage as rosbag2 stores it.
+    const TF_MESSAGE: &str = "geometry_msgs/TransformStamped[] transforms\n\
+        ================================================================================\n\
+        MSG: geometry_msgs/TransformStamped\nstd_msgs/Header header\nstring child_frame_id\n\
+        geometry_msgs/Transform transform\n\
+        ================================================================================\n\
+        MSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id\n\
+        ================================================================================\n\
+        MSG: geometry_msgs/Transform\nVector3 translation\nQuaternion rotation\n\
+        ================================================================================\n\
+        MSG: geometry_msgs/Vector3\nfloat64 x\nfloat64 y\nfloat64 z\n\
+        ================================================================================\n\
+        MSG: geometry_msgs/Quaternion\nfloat64 x 0\nfloat64 y 0\nfloat64 z 0\nfloat64 w 1\n";
+
+    fn tf_message() -> Definitions {
+        Definitions::parse(
+            "tf2_msgs/msg/TFMessage",
+            TF_MESSAGE.as_bytes(),
+            Dialect::Ros2,
+        )
+        .unwrap()
+    }
+
+    /// Two transforms laid out by hand from the CDR rules, offsets counted from the end of the
+    /// encapsulation header: the count (0..4); the first transform's stamp 5 s 250 ns (4..12),
+    /// frame_id "base" (length 5 with the NUL, 12..21), 3 bytes of padding, child_frame_id
+    /// "face_a" (length 7, 24..35), 5 bytes of padding to offset 40, a multiple of 8, then
+    /// translation (1, 2, 3) and rotation (0, 0, 0.6, 0.8) (40..96); the second's stamp 6 s 0 ns
+    /// (96..104), frame_id "" (length 1: its NUL, 104..109), 3 bytes of padding, child_frame_id
+    /// "b" (length 2, 112..118), 2 bytes of padding to 120, then translation (-1.5, 0, 0.25) and
+    /// the identity rotation (120..176).
+    fn tf_message_bytes(little: bool) -> Vec<u8> {
+        let mut bytes = vec![0, u8::from(little), 0, 0];
+        let int = |v: u32| match little {
+            true => v.to_le_bytes(),
+            false => v.to_be_bytes(),
+        };
+        let float = |v: f64| match little {
+            true => v.to_le_bytes(),
+            false => v.to_be_bytes(),
+        };
+        bytes.extend(int(2));
+        bytes.extend(int(5));
+        bytes.extend(int(250));
+        bytes.extend(int(5));
+        bytes.extend(b"base\0");
+        bytes.extend([0; 3]);
+        bytes.extend(int(7));
+        bytes.extend(b"face_a\0");
+        bytes.extend([0; 5]);
+        for v in [1.0, 2.0, 3.0, 0.0, 0.0, 0.6, 0.8] {
+            bytes.extend(float(v));
+        }
+        bytes.extend(int(6));
+        bytes.extend(int(0));
+        bytes.extend(int(1));
+        bytes.push(0);
+        bytes.extend([0; 3]);
+        bytes.extend(int(2));
+        bytes.extend(b"b\0");
+        bytes.extend([0; 2]);
+        for v in [-1.5, 0.0, 0.25, 0.0, 0.0, 0.0, 1.0] {
+            bytes.extend(float(v));
+        }
+        assert_eq!(bytes.len(), 4 + 176);
+        bytes
+    }
+
+    /// Each transform's child_frame_id, translation.x, header.stamp.sec, rotation.w and
+    /// header.frame_id, as field indices from TransformStamped.
+    fn tf_leaves() -> Vec<Vec<usize>> {
+        vec![
+            vec![1],
+            vec![2, 0, 0],
+            vec![0, 0, 0],
+            vec![2, 1, 3],
+            vec![0, 1],
+        ]
+    }
+
+    fn tf_plan(definitions: &Definitions) -> Plan {
+        let leaves = tf_leaves();
+        let list = ListLeaves {
+            list: &[0],
+            leaves: &leaves,
+        };
+        Plan::compile(definitions, &[], Some(list)).unwrap()
+    }
+
+    #[test]
+    fn a_plan_reads_each_element_of_a_list_into_its_slots() {
+        let definitions = tf_message();
+        let plan = tf_plan(&definitions);
+        let string = |text: &str| Value::String(text.into());
+        let first = [
+            string("face_a"),
+            Value::Float(1.0),
+            Value::Int(5),
+            Value::Float(0.8),
+            string("base"),
+        ];
+        let second = [
+            string("b"),
+            Value::Float(-1.5),
+            Value::Int(6),
+            Value::Float(1.0),
+            string(""),
+        ];
+        for little in [true, false] {
+            let bytes = tf_message_bytes(little);
+            let mut slots = Slots::default();
+            plan.decode(&definitions, Wire::Cdr, &bytes, &mut slots)
+                .unwrap();
+            assert_eq!(slots.leaves(), []);
+            let elements: Vec<&[Value]> = slots.elements().collect();
+            assert_eq!(elements, [&first[..], &second[..]]);
+            // A message with no transforms (count 0) leaves none of the previous one's.
+            let mut empty = vec![0, u8::from(little), 0, 0];
+            empty.extend(match little {
+                true => 0u32.to_le_bytes(),
+                false => 0u32.to_be_bytes(),
+            });
+            plan.decode(&definitions, Wire::Cdr, &empty, &mut slots)
+                .unwrap();
+            assert_eq!(slots.elements().len(), 0);
+            plan.decode(&definitions, Wire::Cdr, &bytes, &mut slots)
+                .unwrap();
+            assert_eq!(slots.elements().nth(1), Some(&second[..]));
+        }
+    }
+
+    #[test]
+    fn a_short_list_is_refused_with_the_field_it_ends_in() {
+        let definitions = tf_message();
+        let plan = tf_plan(&definitions);
+        // The second transform's rotation.x, stepped over, sits at payload bytes 148..156 (body
+        // offset 144): cut at 152, the 144 bytes after the count still hold two transforms of
+        // at least 72 bytes.
+        let mut slots = Slots::default();
+        for little in [true, false] {
+            let bytes = tf_message_bytes(little);
+            let problem = plan
+                .decode(&definitions, Wire::Cdr, &bytes[..152], &mut slots)
+                .unwrap_err();
+            assert_eq!(
+                problem,
+                "transforms: transform: rotation: x: the payload ends at byte 152 where 8 more \
+                 bytes are needed at byte 148"
+            );
+            // Cut at 128, 120 bytes cannot hold them.
+            let problem = plan
+                .decode(&definitions, Wire::Cdr, &bytes[..128], &mut slots)
+                .unwrap_err();
+            assert_eq!(
+                problem,
+                "transforms: 2 elements of at least 72 bytes, but 120 bytes remain"
+            );
+        }
+        let bytes = tf_message_bytes(true);
+        // Three transforms claimed: each takes at least 72 bytes (sec, nanosec, two string
+        // lengths and seven float64), and 172 remain after the count.
+        let mut three = bytes.clone();
+        three[4..8].copy_from_slice(&3u32.to_le_bytes());
+        let problem = plan
+            .decode(&definitions, Wire::Cdr, &three, &mut slots)
+            .unwrap_err();
+        assert_eq!(
+            problem,
+            "transforms: 3 elements of at least 72 bytes, but 172 bytes remain"
+        );
+        // The first frame_id's length past the end of the payload.
+        let mut long = bytes;
+        long[16..20].copy_from_slice(&500u32.to_le_bytes());
+        let problem = plan
+            .decode(&definitions, Wire::Cdr, &long, &mut slots)
+            .unwrap_err();
+        assert_eq!(
+            problem,
+            "transforms: header: frame_id: the payload ends at byte 180 where 500 more bytes \
+             are needed at byte 20"
+        );
+    }
+
+    #[test]
+    fn a_plan_reads_one_list_of_messages_through_single_fields() {
+        let definitions = tf_message();
+        let leaves = tf_leaves();
+        let through_the_list = ListLeaves {
+            list: &[0],
+            leaves: &leaves,
+        };
+        // The transforms' stamp read as a single field of the root as well as through the list.
+        assert_eq!(
+            Plan::compile(&definitions, &[vec![0, 0, 0, 0]], Some(through_the_list)),
+            None
+        );
+        let (words, _) = words_xs_bs();
+        let n = [vec![0]];
+        for list in [[0], [1]] {
+            // `words` and `xs` are lists of primitives, not of messages.
+            let list = ListLeaves {
+                list: &list,
+                leaves: &n,
+            };
+            assert_eq!(Plan::compile(&words, &[], Some(list)), None);
+        }
+        let bs = ListLeaves {
+            list: &[2],
+            leaves: &n,
+        };
+        assert!(
+            Plan::compile(&words, &[vec![1]], Some(bs)).is_none(),
+            "xs is a list"
+        );
+        assert!(Plan::compile(&words, &[], Some(bs)).is_some());
+        let pose = pose_stamped();
+        let header = ListLeaves {
+            list: &[0],
+            leaves: &n,
+        };
+        assert_eq!(
+            Plan::compile(&pose, &[], Some(header)),
+            None,
+            "a single header"
+        );
+    }
+
+    /// Marks every field on the way to each of `leaves` (field indices from type `type_index`)
+    /// as needed, as a rule reading those leaves would.
+    fn mark_leaves(
+        definitions: &Definitions,
+        needed: &mut Needed,
+        type_index: usize,
+        leaves: &[Vec<usize>],
+    ) {
+        for leaf in leaves {
+            let mut type_index = type_index;
+            for &field in leaf {
+                needed.mark(type_index, field);
+                if let FieldType::Message(next) =
+                    definitions.types[type_index].fields[field].field_type
+                {
+                    type_index = next;
+                }
+            }
+        }
+    }
+
+    /// `bytes` with each of `edits` made (a byte set at a place), then cut at `cut`.
+    fn mutated(
+        mut bytes: Vec<u8>,
+        edits: &[(prop::sample::Index, u8)],
+        cut: prop::sample::Index,
+    ) -> Vec<u8> {
+        for (place, byte) in edits {
+            let at = place.index(bytes.len());
+            bytes[at] = *byte;
+        }
+        bytes.truncate(cut.index(bytes.len() + 1));
+        bytes
     }
 
     proptest! {
@@ -879,11 +1402,7 @@ mod tests {
             bytes.extend(int(1));
             bytes.push(0);
             prop_assert!(decode(&definitions, Wire::Cdr, &bytes).is_ok());
-            for (place, byte) in edits {
-                let at = place.index(bytes.len());
-                bytes[at] = byte;
-            }
-            bytes.truncate(cut.index(bytes.len() + 1));
+            let bytes = mutated(bytes, &edits, cut);
             let _ = decode(&definitions, Wire::Cdr, &bytes);
             for mask in 0..8u8 {
                 let mut needed = Needed::none(&definitions);
@@ -914,33 +1433,65 @@ mod tests {
                 .filter(|(bit, _)| mask & (1 << bit) != 0)
                 .map(|(_, leaf)| leaf.clone())
                 .collect();
-            let plan = Plan::compile(&definitions, &leaves).unwrap();
+            let plan = Plan::compile(&definitions, &leaves, None).unwrap();
             let mut needed = Needed::none(&definitions);
-            for leaf in &leaves {
-                let mut type_index = 0;
-                for &field in leaf {
-                    needed.mark(type_index, field);
-                    if let FieldType::Message(next) =
-                        definitions.types[type_index].fields[field].field_type
-                    {
-                        type_index = next;
-                    }
-                }
-            }
-            let mut bytes = pose_stamped_bytes(little);
-            for (place, byte) in edits {
-                let at = place.index(bytes.len());
-                bytes[at] = byte;
-            }
-            bytes.truncate(cut.index(bytes.len() + 1));
-            let mut slots = Vec::new();
+            mark_leaves(&definitions, &mut needed, 0, &leaves);
+            let bytes = mutated(pose_stamped_bytes(little), &edits, cut);
+            let mut slots = Slots::default();
             let planned = plan.decode(&definitions, Wire::Cdr, &bytes, &mut slots);
             match decode_needed(&definitions, Wire::Cdr, &bytes, &needed) {
                 Ok(tree) => {
                     prop_assert_eq!(planned, Ok(()));
                     // By their Debug text, where a mutated float's NaN equals itself.
-                    for (leaf, slot) in leaves.iter().zip(&slots) {
+                    for (leaf, slot) in leaves.iter().zip(slots.leaves()) {
                         prop_assert_eq!(format!("{:?}", at_path(&tree, leaf)), format!("{slot:?}"));
+                    }
+                }
+                Err(problem) => prop_assert_eq!(planned, Err(problem)),
+            }
+        }
+    }
+
+    proptest! {
+        /// A plan through a list and the tree decode of the same fields agree on every mutation
+        /// of a message, in either byte order: the same elements and leaves, or the same error.
+        #[test]
+        fn a_plan_through_a_list_agrees_with_the_tree(
+            edits in proptest::collection::vec((any::<prop::sample::Index>(), any::<u8>()), 0..6),
+            cut in any::<prop::sample::Index>(),
+            little in any::<bool>(),
+            mask in 1..32u8,
+        ) {
+            let definitions = tf_message();
+            let leaves: Vec<Vec<usize>> = (tf_leaves().into_iter().enumerate())
+                .filter(|(bit, _)| mask & (1 << bit) != 0)
+                .map(|(_, leaf)| leaf)
+                .collect();
+            let list = ListLeaves { list: &[0], leaves: &leaves };
+            let plan = Plan::compile(&definitions, &[], Some(list)).unwrap();
+            let mut needed = Needed::none(&definitions);
+            needed.mark(0, 0);
+            let FieldType::Message(element) = definitions.types[0].fields[0].field_type else {
+                panic!("transforms is a list of messages")
+            };
+            mark_leaves(&definitions, &mut needed, element, &leaves);
+            let bytes = mutated(tf_message_bytes(little), &edits, cut);
+            let mut slots = Slots::default();
+            let planned = plan.decode(&definitions, Wire::Cdr, &bytes, &mut slots);
+            match decode_needed(&definitions, Wire::Cdr, &bytes, &needed) {
+                Ok(tree) => {
+                    prop_assert_eq!(planned, Ok(()));
+                    let Value::List(elements) = at_path(&tree, &[0]) else {
+                        panic!("transforms decode as a list")
+                    };
+                    prop_assert_eq!(elements.len(), slots.elements().len());
+                    for (element, read) in elements.iter().zip(slots.elements()) {
+                        for (leaf, slot) in leaves.iter().zip(read) {
+                            prop_assert_eq!(
+                                format!("{:?}", at_path(element, leaf)),
+                                format!("{slot:?}")
+                            );
+                        }
                     }
                 }
                 Err(problem) => prop_assert_eq!(planned, Err(problem)),

@@ -1114,6 +1114,30 @@ mod tests {
     }
 
     #[test]
+    fn roster_entries_are_matched_whole_and_only_as_json_can_hold_them() {
+        // "p1" is a prefix of "p10": each payload names the one it spells out.
+        let roster = session(&["p1", "p10"]);
+        for (id, node) in [("p1", 0), ("p10", 1)] {
+            let payload =
+                format!(r#"{{"participant":"{id}","energy":-30,"pitch":null,"speaking":false}}"#);
+            let read = audio(payload.as_bytes(), &roster).expect("read");
+            assert_eq!((read.participant.as_ref(), read.node), (id, Some(node)));
+        }
+        let stranger = r#"{"participant":"p","energy":-30,"pitch":null,"speaking":false}"#;
+        let read = audio(stranger.as_bytes(), &roster).expect("read");
+        assert_eq!((read.participant.as_ref(), read.node), ("p", None));
+        // Entries with a control character, a backslash or a quote (which a roster may hold and
+        // JSON only escaped): written raw, the payload is not JSON, and serde says so.
+        let roster = session(&["p\u{1}", "p\\0", "p\"0"]);
+        for id in &roster.participants {
+            let payload =
+                format!(r#"{{"participant":"{id}","energy":-30,"pitch":null,"speaking":false}}"#);
+            assert!(audio(payload.as_bytes(), &roster).is_none(), "{payload:?}");
+            assert_agrees(SchemaKind::AudioFeatures, payload.as_bytes(), &roster);
+        }
+    }
+
+    #[test]
     fn numbers_outside_the_json_grammar_or_f64_are_declined() {
         let roster = session(&["p0"]);
         for number in [
