@@ -314,13 +314,20 @@ def python_writer_missing():
     return None
 
 
+def package_versions(*packages):
+    """The installed versions of Python packages, for a cache key: a corpus written by another
+    writer (or compressed by another zstandard) is another corpus."""
+    return {package: importlib.metadata.version(package) for package in packages}
+
+
 def python_corpus(layout, sources):
     """`sources` (simulated corpora) rewritten by `bench/python_writer.py --layout LAYOUT`,
-    generated once per key: the sources' folders, the script and the `mcap` package's version."""
+    generated once per key: the sources' folders, the script and the versions of the packages
+    that write the files (`mcap`, `zstandard`)."""
     source_files = [path for source in sources for path in source["files"]]
     digest = hashlib.sha256()
     digest.update(json.dumps([layout, [str(path.relative_to(CORPUS_ROOT)) for path in source_files],
-                              importlib.metadata.version("mcap")]).encode())
+                              package_versions("mcap", "zstandard")]).encode())
     digest.update(PYTHON_WRITER.read_bytes())
     name = f"python-{layout}"
     folder = CORPUS_ROOT / f"{name}-{digest.hexdigest()[:16]}"
@@ -1516,12 +1523,13 @@ ROS_FLAVOURS = {
 
 def ros_corpus(flavour, source):
     """`source`'s one session rewritten by tests/python/ros_rewrite.py FLAVOUR, cached per key:
-    the source file, the script, and the writer package's version."""
+    the source file, the script, and the versions of the packages that read and write it (the
+    flavour's writer package, `mcap` and `zstandard` under it)."""
     module = ROS_FLAVOURS[flavour][1]
     package = {"mcap_ros2": "mcap-ros2-support", "mcap_ros1": "mcap-ros1-support"}[module]
     digest = hashlib.sha256()
     digest.update(json.dumps([flavour, str(source.relative_to(CORPUS_ROOT)),
-                              importlib.metadata.version(package)]).encode())
+                              package_versions(package, "mcap", "zstandard")]).encode())
     digest.update(ROS_REWRITE.read_bytes())
     folder = CORPUS_ROOT / f"ros-{flavour}-{digest.hexdigest()[:16]}"
     target = folder / source.name
