@@ -691,10 +691,7 @@ fn replay_session(
             let bytes: Arc<dyn RecordingBytes> = file.clone();
             let opened = match &options.map {
                 Some(map) => Recording::open_bytes_mapped(path, bytes, Arc::clone(map)),
-                None => {
-                    let name = path.display().to_string();
-                    Recording::open_bytes(&name, bytes, SessionSource::MetadataRecord)
-                }
+                None => Recording::open_bytes(path, bytes, SessionSource::MetadataRecord),
             };
             let replayed = opened
                 .with_context(|| format!("opening {}", path.display()))
@@ -707,12 +704,15 @@ fn replay_session(
         Location::S3(url) => {
             let object = Object::new(url, input.size)?;
             let source = SessionSource::MetadataRecord;
-            let replayed =
-                Recording::open_bytes(&url.to_string(), Arc::new(object.clone()), source)
-                    .with_context(|| format!("opening {url}"))
-                    .and_then(|recording| {
-                        replay_opened(recording, input, part_dir, options, progress, entry, log)
-                    });
+            let replayed = Recording::open_bytes(
+                Path::new(&url.to_string()),
+                Arc::new(object.clone()),
+                source,
+            )
+            .with_context(|| format!("opening {url}"))
+            .and_then(|recording| {
+                replay_opened(recording, input, part_dir, options, progress, entry, log)
+            });
             let (size, blake3) = object.hash()?;
             entry.size = size;
             entry.blake3 = blake3;

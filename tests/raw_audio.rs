@@ -194,6 +194,29 @@ fn a_session_from_its_raw_audio_gives_the_speech_shares_of_its_features() {
         narrower["configuration_hash"],
         manifest("from-wav")["configuration_hash"]
     );
+    // A folder whose name is not UTF-8 (Latin-1 "café", as an old lab share may hold it): the
+    // WAV files are found by the folder's own bytes, not by its lossy display text.
+    #[cfg(unix)]
+    {
+        use std::os::unix::ffi::OsStrExt;
+        let map = dir.path().join("wav-map.toml");
+        std::fs::copy(&wav_map, &map).unwrap();
+        let latin1 = dir.path().join(std::ffi::OsStr::from_bytes(b"caf\xe9"));
+        std::fs::rename(dir.path().join("wav"), &latin1).unwrap();
+        let output = convert(
+            &[&latin1.join("sim-s5-g3.mcap")],
+            &dir.path().join("from-latin1"),
+            &["--map", map.to_str().unwrap()],
+        );
+        assert_eq!(exit_code(&output), 0, "{}", stderr(&output));
+        for table in ["graphs.parquet", "nodes.parquet", "edges.parquet"] {
+            assert_eq!(
+                std::fs::read(dir.path().join("from-wav").join(table)).unwrap(),
+                std::fs::read(dir.path().join("from-latin1").join(table)).unwrap(),
+                "{table}"
+            );
+        }
+    }
 }
 
 /// tests/python/raw_audio_ros.py's recording in `layout` with `faults`, or `None` (after a

@@ -791,7 +791,7 @@ fn an_unindexed_session_record_after_the_chunks_is_found_without_reading_them() 
         read: std::sync::Arc::clone(&read),
     });
     let recording = Recording::open_bytes(
-        "late-facts.mcap",
+        std::path::Path::new("late-facts.mcap"),
         counted,
         tgm::record::SessionSource::MetadataRecord,
     )

@@ -13,6 +13,7 @@ use super::topic_map::TopicMap;
 use super::wire::MessageRecord;
 use super::DiagnosticKind;
 use crate::model::{Event, EventKind, LogTime, SessionInfo};
+use std::path::Path;
 use std::sync::Arc;
 
 /// Where the messages of one replay go.
@@ -41,6 +42,7 @@ pub(super) struct Delivery<'a> {
 impl<'a> Delivery<'a> {
     pub(super) fn new(
         file: &str,
+        path: &Path,
         session: Option<&'a SessionInfo>,
         map: Option<Arc<TopicMap>>,
         watermark: Watermark,
@@ -51,7 +53,7 @@ impl<'a> Delivery<'a> {
                     .find(|rule| rule.signal == super::topic_map::Signal::Audio)
                     .map(|rule| rule.topic.text.clone())
                     .unwrap_or_default();
-                RawAudioStage::new(file, audio, session, |id| {
+                RawAudioStage::new(file, path, audio, session, |id| {
                     pattern.replace("{participant}", id)
                 })
             }),

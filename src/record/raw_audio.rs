@@ -27,7 +27,7 @@ use crate::audio::stream::{Alignment, Frame, Streams, TOLERANCE_NS};
 use crate::audio::{MAX_SAMPLE_RATE, MIN_SAMPLE_RATE};
 use crate::model::{Event, EventKind, LogTime, SessionInfo};
 use std::collections::VecDeque;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// How far a microphone may lag behind the events passed on before it is in a gap.
 pub const MAX_LAG_NS: u64 = 1_000_000_000;
@@ -45,9 +45,13 @@ struct Format {
 
 /// One microphone of the session.
 struct Microphone {
-    /// The participant's roster id, and where the samples come from (the topic or the file).
+    /// The participant's roster id, and where the samples come from (the topic, or the file's
+    /// path as diagnostics show it).
     name: String,
     source: String,
+    /// The WAV or FLAC file, when the samples come from one: its own path, which need not be
+    /// UTF-8 (`source` shows it lossily).
+    path: Option<PathBuf>,
     /// What an info message said of this stream (`None`: the map's format).
     info: Option<Format>,
     /// A gap declared while the stream was missing: its start, until samples come again.
@@ -87,26 +91,32 @@ pub(super) struct RawAudioStage {
 }
 
 impl RawAudioStage {
+    /// The stage of the recording at `recording`, named `file` in diagnostics; WAV files are
+    /// found beside `recording`.
     pub(super) fn new(
         file: &str,
+        recording: &Path,
         map: &AudioMap,
         session: &SessionInfo,
         topic_of: impl Fn(&str) -> String,
     ) -> RawAudioStage {
-        let recording = Path::new(file);
         let microphones = session
             .participants
             .iter()
-            .map(|id| Microphone {
-                name: id.clone(),
-                source: match map.file_for(recording, &session.session_id, id) {
-                    Some(path) => path.display().to_string(),
-                    None => topic_of(id),
-                },
-                info: None,
-                open_gap: None,
-                file: None,
-                ended: None,
+            .map(|id| {
+                let path = map.file_for(recording, &session.session_id, id);
+                Microphone {
+                    name: id.clone(),
+                    source: match &path {
+                        Some(path) => path.display().to_string(),
+                        None => topic_of(id),
+                    },
+                    path,
+                    info: None,
+                    open_gap: None,
+                    file: None,
+                    ended: None,
+                }
             })
             .collect();
         let input = match map.input {
@@ -393,7 +403,9 @@ impl RawAudioStage {
         let channel = usize::from(self.map.channel);
         let mut problem = None;
         for microphone in &mut self.microphones {
-            let path = Path::new(&microphone.source);
+            let Some(path) = &microphone.path else {
+                continue;
+            };
             let stream = match AudioFile::open(path, channel) {
                 Ok(stream) => stream,
                 Err(error) => {
@@ -712,9 +724,13 @@ mod tests {
             session_id: "s".into(),
             ..map.session.clone()
         };
-        RawAudioStage::new("rec.mcap", map.audio.as_ref().unwrap(), &session, |id| {
-            format!("/m/{id}")
-        })
+        RawAudioStage::new(
+            "rec.mcap",
+            Path::new("rec.mcap"),
+            map.audio.as_ref().unwrap(),
+            &session,
+            |id| format!("/m/{id}"),
+        )
     }
 
     /// 100 ms of a microphone, ending at `end`.

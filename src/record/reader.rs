@@ -200,16 +200,17 @@ impl Recording {
         Recording::unread(path, None).read_facts(file, file_len, source)
     }
 
-    /// A recording whose bytes come from `bytes`, named `name` (its URL) in diagnostics, with the
-    /// session facts from `source`; read as [`Recording::open_with`] reads a file.
+    /// A recording whose bytes come from `bytes`, at `path` (a local path, or an object's URL),
+    /// which names it in diagnostics, with the session facts from `source`; read as
+    /// [`Recording::open_with`] reads a file.
     pub fn open_bytes(
-        name: &str,
+        path: &Path,
         bytes: Arc<dyn RecordingBytes>,
         source: SessionSource,
     ) -> std::io::Result<Recording> {
         let file = bytes.open()?;
         let file_len = bytes.size();
-        let mut recording = Recording::unread(Path::new(name), None);
+        let mut recording = Recording::unread(path, None);
         recording.bytes = Some(bytes);
         recording.read_facts(file, file_len, source)
     }
@@ -279,7 +280,7 @@ impl Recording {
         map: Arc<TopicMap>,
     ) -> std::io::Result<Recording> {
         let source = mapped_source(&map, path);
-        let mut recording = Recording::open_bytes(&path.display().to_string(), bytes, source)?;
+        let mut recording = Recording::open_bytes(path, bytes, source)?;
         recording.map = Some(map);
         Ok(recording)
     }
@@ -361,6 +362,7 @@ impl Recording {
         };
         let mut pass = Pass::new(
             &self.name,
+            &self.path,
             self.session.as_ref(),
             self.map.clone(),
             watermark,

@@ -16,6 +16,7 @@ use super::{DiagnosticKind, Diagnostics};
 use crate::model::SessionInfo;
 use std::io::{Read, Seek, SeekFrom};
 use std::ops::ControlFlow;
+use std::path::Path;
 use std::sync::Arc;
 
 /// Where a chunk lies in the reading sequence, as the reorder buffer's watermark counts it: file
@@ -87,15 +88,17 @@ impl ChunkMessages {
 }
 
 impl<'a> Pass<'a> {
+    /// A pass over the recording at `path`, named `file` in diagnostics.
     pub(super) fn new(
         file: &str,
+        path: &Path,
         session: Option<&'a SessionInfo>,
         map: Option<Arc<TopicMap>>,
         watermark: Watermark,
     ) -> Pass<'a> {
         Pass {
             report: Reporter::new(file),
-            delivery: Delivery::new(file, session, map, watermark),
+            delivery: Delivery::new(file, path, session, map, watermark),
             chunks: ChunkDecoder::default(),
             chunk_messages: None,
             statistics: None,
