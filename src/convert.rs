@@ -582,11 +582,12 @@ pub(crate) fn write_dataset(
         let reasons: Vec<String> = sessions
             .iter()
             .map(|(entry, _)| {
-                format!(
-                    "{}: {}",
-                    entry.path,
-                    entry.skip_reason.as_deref().unwrap_or("skipped")
-                )
+                let reason = entry.skip_reason.as_deref().unwrap_or("skipped");
+                // A reason taken from a diagnostic names the file already.
+                match reason.strip_prefix(entry.path.as_str()) {
+                    Some(rest) if rest.starts_with(": ") => reason.to_string(),
+                    _ => format!("{}: {reason}", entry.path),
+                }
             })
             .collect();
         bail!(

@@ -488,6 +488,15 @@ fn wav_files_missing_shorter_than_the_session_or_at_another_rate_are_reported() 
             && message.contains("16000 Hz"),
         "{message}"
     );
+    // The closing error names the recording once before its reason.
+    let closing = message
+        .lines()
+        .find(|line| line.starts_with("error:"))
+        .unwrap_or_else(|| panic!("{message}"));
+    assert!(
+        closing.contains("written: sim-s5-g3.mcap: audio_unreadable at log time"),
+        "{closing}"
+    );
     assert!(!out.exists());
 
     // Missing: likewise, naming the file; `tgm inspect` counts it as fatal.
