@@ -81,6 +81,13 @@ fn a_session_from_its_raw_audio_gives_the_speech_shares_of_its_features() {
     ];
     for (name, output) in &outputs {
         assert_eq!(exit_code(output), 0, "{name}: {}", stderr(output));
+        // The maps have no [decision_point] table, rightly: the recordings' own decision points
+        // give the graphs, so nothing is said of it.
+        assert!(
+            !stderr(output).contains("[decision_point]"),
+            "{name}: {}",
+            stderr(output)
+        );
     }
     let expected = speech_shares(&dir.path().join("from-features"));
     assert!(expected.len() >= 3 * 10, "{} node rows", expected.len());

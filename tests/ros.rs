@@ -256,8 +256,8 @@ fn the_ros4hri_map_is_built_in_and_its_roster_is_the_linked_persons() {
     assert_eq!(graphs["rows"], 0, "{manifest}");
     assert!(
         stderr(&output).contains(
-            "no session has a decision point, so the dataset has no graphs: does the map name \
-             the rig's decision messages?"
+            "no session has a decision point, so the dataset has no graphs: the built-in map \
+             ros4hri has no [decision_point] table"
         ),
         "{}",
         stderr(&output)

@@ -116,9 +116,6 @@ pub fn run(args: Args) -> Result<Outcome> {
         Some(path) => Some(Arc::new(TopicMap::read(path)?)),
         None => None,
     };
-    if let Some(note) = map.as_deref().and_then(TopicMap::without_decision_points) {
-        tracing::warn!("{note}");
-    }
     let options = ConvertOptions {
         config: args.pipeline.config(),
         rule: args.labels.rule,
@@ -164,9 +161,13 @@ pub fn run(args: Args) -> Result<Outcome> {
         .with_context(|| format!("converting into {out}"))?;
     bar.finish_and_clear();
     if report.decisions() == 0 && report.converted().next().is_some() {
-        let hint = match &options.map {
-            Some(_) => "does the map name the rig's decision messages?",
-            None => "the recordings have no tgm.DecisionPoint messages",
+        // Said only now: a map without a [decision_point] table is right for recordings that
+        // carry tgm.DecisionPoint messages (as `tgm simulate --raw-audio` writes them).
+        let hint = match options.map.as_deref() {
+            Some(map) => map
+                .without_decision_points()
+                .unwrap_or_else(|| "does the map name the rig's decision messages?".to_string()),
+            None => "the recordings have no tgm.DecisionPoint messages".to_string(),
         };
         tracing::warn!("no session has a decision point, so the dataset has no graphs: {hint}");
     } else {
