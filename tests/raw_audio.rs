@@ -35,6 +35,19 @@ fn simulate(dir: &Path, raw: Option<&str>) -> PathBuf {
     dir.join("sim-s5-g3.mcap")
 }
 
+/// The two datasets' graphs, nodes and edges tables are byte-identical.
+fn assert_same_tables(a: &Path, b: &Path) {
+    for table in ["graphs.parquet", "nodes.parquet", "edges.parquet"] {
+        assert_eq!(
+            std::fs::read(a.join(table)).unwrap(),
+            std::fs::read(b.join(table)).unwrap(),
+            "{table} of {} and {}",
+            a.display(),
+            b.display()
+        );
+    }
+}
+
 fn speech_shares(dataset: &Path) -> Vec<f64> {
     let nodes = read_table(&dataset.join("nodes.parquet"));
     f64_column(&nodes, "speech_share")
@@ -119,13 +132,10 @@ fn a_session_from_its_raw_audio_gives_the_speech_shares_of_its_features() {
         }
     }
     // The same samples, as files or as messages, are the same frames.
-    for table in ["graphs.parquet", "nodes.parquet", "edges.parquet"] {
-        assert_eq!(
-            std::fs::read(dir.path().join("from-wav").join(table)).unwrap(),
-            std::fs::read(dir.path().join("from-topics").join(table)).unwrap(),
-            "{table}"
-        );
-    }
+    assert_same_tables(
+        &dir.path().join("from-wav"),
+        &dir.path().join("from-topics"),
+    );
     // FLAC files (written by libsndfile, through Python's soundfile) are read as the WAV files
     // they were made from: the same samples, the same tables.
     if python_with(&["soundfile"]) {
@@ -159,13 +169,7 @@ fn a_session_from_its_raw_audio_gives_the_speech_shares_of_its_features() {
             &["--map", flac_map.to_str().unwrap()],
         );
         assert_eq!(exit_code(&output), 0, "{}", stderr(&output));
-        for table in ["graphs.parquet", "nodes.parquet", "edges.parquet"] {
-            assert_eq!(
-                std::fs::read(dir.path().join("from-wav").join(table)).unwrap(),
-                std::fs::read(dir.path().join("from-flac").join(table)).unwrap(),
-                "{table}"
-            );
-        }
+        assert_same_tables(&dir.path().join("from-wav"), &dir.path().join("from-flac"));
     }
     // The extraction's configuration is in the manifest only when raw audio was used, and it
     // changes the configuration's hash.
@@ -216,13 +220,10 @@ fn a_session_from_its_raw_audio_gives_the_speech_shares_of_its_features() {
             &["--map", map.to_str().unwrap()],
         );
         assert_eq!(exit_code(&output), 0, "{}", stderr(&output));
-        for table in ["graphs.parquet", "nodes.parquet", "edges.parquet"] {
-            assert_eq!(
-                std::fs::read(dir.path().join("from-wav").join(table)).unwrap(),
-                std::fs::read(dir.path().join("from-latin1").join(table)).unwrap(),
-                "{table}"
-            );
-        }
+        assert_same_tables(
+            &dir.path().join("from-wav"),
+            &dir.path().join("from-latin1"),
+        );
     }
 }
 
