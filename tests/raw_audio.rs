@@ -102,6 +102,18 @@ fn a_session_from_its_raw_audio_gives_the_speech_shares_of_its_features() {
             stderr(output)
         );
     }
+    let inspected = run([
+        "inspect".as_ref(),
+        wav.as_os_str(),
+        "--map".as_ref(),
+        wav_map.as_os_str(),
+    ]);
+    assert_eq!(exit_code(&inspected), 0, "{}", stderr(&inspected));
+    assert!(
+        !stderr(&inspected).contains("[decision_point]"),
+        "{}",
+        stderr(&inspected)
+    );
     let expected = speech_shares(&dir.path().join("from-features"));
     assert!(expected.len() >= 3 * 10, "{} node rows", expected.len());
     for name in ["from-wav", "from-topics"] {

@@ -92,12 +92,10 @@ pub fn run(args: Args) -> Result<Outcome> {
     let mut outcome = Outcome::Clean;
     let mut unopened = Vec::new();
     let mut unmapped = Vec::new();
+    let mut decision_points = 0;
     let map = match &args.map {
         Some(path) => {
             let map = TopicMap::read(path)?;
-            if let Some(note) = map.without_decision_points() {
-                tracing::warn!("{note}");
-            }
             // A file that cannot be read is reported as such below, not as a map problem.
             for file in files.iter().flatten().filter(|file| file.is_file()) {
                 map.check(file)?;
@@ -116,6 +114,7 @@ pub fn run(args: Args) -> Result<Outcome> {
         match opened {
             Ok(mut recording) => {
                 let mut report = FileReport::of(&mut recording);
+                decision_points += report.decision_points;
                 if map.is_none() && !report.tgm && !has(&report, DiagnosticKind::NotMcap) {
                     report.map_advice = MapAdvice::of(path);
                 }
@@ -147,6 +146,13 @@ pub fn run(args: Args) -> Result<Outcome> {
             }
         }
         out.flush()?;
+    }
+    // Said only when it explains something: a map without a [decision_point] table is right for
+    // recordings that carry tgm.DecisionPoint messages (as `tgm simulate --raw-audio` writes them).
+    if decision_points == 0 {
+        if let Some(note) = map.as_deref().and_then(TopicMap::without_decision_points) {
+            tracing::warn!("{note}");
+        }
     }
     let mut failures = Vec::new();
     if !unopened.is_empty() {
