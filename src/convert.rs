@@ -714,9 +714,7 @@ fn replay_session(
             .and_then(|recording| {
                 replay_opened(recording, input, part_dir, options, progress, entry, log)
             });
-            let (size, blake3) = object.hash()?;
-            entry.size = size;
-            entry.blake3 = blake3;
+            (entry.size, entry.blake3) = object.hash()?;
             replayed
         }
     }

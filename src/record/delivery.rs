@@ -41,7 +41,6 @@ pub(super) struct Delivery<'a> {
 
 impl<'a> Delivery<'a> {
     pub(super) fn new(
-        file: &str,
         path: &Path,
         session: Option<&'a SessionInfo>,
         map: Option<Arc<TopicMap>>,
@@ -53,7 +52,7 @@ impl<'a> Delivery<'a> {
                     .find(|rule| rule.signal == super::topic_map::Signal::Audio)
                     .map(|rule| rule.topic.text.clone())
                     .unwrap_or_default();
-                RawAudioStage::new(file, path, audio, session, |id| {
+                RawAudioStage::new(path, audio, session, |id| {
                     pattern.replace("{participant}", id)
                 })
             }),

@@ -91,10 +91,9 @@ pub(super) struct RawAudioStage {
 }
 
 impl RawAudioStage {
-    /// The stage of the recording at `recording`, named `file` in diagnostics; WAV files are
-    /// found beside `recording`.
+    /// The stage of the recording at `recording`, which names it in diagnostics; WAV files are
+    /// found beside it.
     pub(super) fn new(
-        file: &str,
         recording: &Path,
         map: &AudioMap,
         session: &SessionInfo,
@@ -136,7 +135,7 @@ impl RawAudioStage {
             released: None,
             first_event: None,
             last_event: None,
-            report: Reporter::new(file),
+            report: Reporter::new(&recording.display().to_string()),
         }
     }
 
@@ -725,7 +724,6 @@ mod tests {
             ..map.session.clone()
         };
         RawAudioStage::new(
-            "rec.mcap",
             Path::new("rec.mcap"),
             map.audio.as_ref().unwrap(),
             &session,

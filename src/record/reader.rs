@@ -361,7 +361,6 @@ impl Recording {
             ),
         };
         let mut pass = Pass::new(
-            &self.name,
             &self.path,
             self.session.as_ref(),
             self.map.clone(),

@@ -88,17 +88,16 @@ impl ChunkMessages {
 }
 
 impl<'a> Pass<'a> {
-    /// A pass over the recording at `path`, named `file` in diagnostics.
+    /// A pass over the recording at `path`, which names it in diagnostics.
     pub(super) fn new(
-        file: &str,
         path: &Path,
         session: Option<&'a SessionInfo>,
         map: Option<Arc<TopicMap>>,
         watermark: Watermark,
     ) -> Pass<'a> {
         Pass {
-            report: Reporter::new(file),
-            delivery: Delivery::new(file, path, session, map, watermark),
+            report: Reporter::new(&path.display().to_string()),
+            delivery: Delivery::new(path, session, map, watermark),
             chunks: ChunkDecoder::default(),
             chunk_messages: None,
             statistics: None,
