@@ -83,16 +83,18 @@ fn diagnostics(summary: &Value) -> Vec<(String, u64, String)> {
 fn a_tone_reads_its_level_and_pitch_hop_by_hop() {
     let dir = tempfile::tempdir().unwrap();
     let wav = dir.path().join("tone.wav");
-    // Half a second of silence, then a second of a 0.25-amplitude 200 Hz sine. A 25 ms window
-    // holds exactly five of its periods, so its mean square is exactly 0.25²/2:
-    // 20·log10(0.25/√2) = −15.05 dBFS.
+    // Half a second of silence, then a second of a 0.25-amplitude 200 Hz sine, then 0.3 s of a
+    // quiet hum (−69 dBFS). A 25 ms window holds exactly five of the sine's periods, so its mean
+    // square is exactly 0.25²/2: 20·log10(0.25/√2) = −15.05 dBFS. The sine is speech because the
+    // hum, within the first two seconds, sets the noise floor; the digital silence does not.
     let mut samples = vec![0.0; 8000];
     samples.extend(sine(16_000, 200.0, 0.25, 1.0));
+    samples.extend(sine(16_000, 100.0, 0.0005, 0.3));
     write_wav(&wav, 16_000, &samples);
     let output = run(["audio", "--json", wav.to_str().unwrap()]);
     assert_eq!(exit_code(&output), 0, "{}", stderr(&output));
     let (header, hops, summary) = parts(&output);
-    assert_eq!(hops.len(), 150, "one hop per 10 ms of 1.5 s");
+    assert_eq!(hops.len(), 180, "one hop per 10 ms of 1.8 s");
     assert!(
         (hops[7]["time"].as_f64().unwrap() - 0.075).abs() < 1e-9,
         "hop centres"
@@ -119,7 +121,7 @@ fn a_tone_reads_its_level_and_pitch_hop_by_hop() {
     assert!(configuration["vad"]["hangover"].is_number());
     assert_eq!(header["sample_rate"], 16_000);
     assert_eq!(header["files"][0]["sample_format"], "32-bit float");
-    assert_eq!(header["files"][0]["frames"], 24_000);
+    assert_eq!(header["files"][0]["frames"], 28_800);
 
     // The leading silence is a notice: hop k's 25 ms window is centred on sample 160k + 80, so
     // it lies wholly in the first 8000 samples for 160k + 280 ≤ 8000, i.e. k = 0..=48.
@@ -150,6 +152,55 @@ fn a_tone_reads_its_level_and_pitch_hop_by_hop() {
     assert_eq!(row[0], "1.0050");
     assert_eq!(row[1], "-15.05");
     assert_eq!(row[3], "1");
+}
+
+/// Uniform noise at `dbfs` (RMS), from a fixed seed, as a microphone hears an empty room.
+fn room(seed: u64, dbfs: f64, seconds: f64) -> Vec<f64> {
+    // Uniform on ±a has RMS a/√3.
+    let amplitude = 10f64.powf(dbfs / 20.0) * 3f64.sqrt();
+    let mut state = seed;
+    (0..(16_000.0 * seconds) as usize)
+        .map(|_| {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            amplitude * ((state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0)
+        })
+        .collect()
+}
+
+#[test]
+fn a_wearer_speaking_from_the_start_is_heard_and_digital_silence_is_no_floor() {
+    // Microphone 0: its wearer speaks from the first sample to 1.5 s (a 200 Hz sine at
+    // −23 dBFS), the room (−60 dBFS) to 2.5 s, a second of digital silence (a dropped stretch
+    // filled with zeros), the room again to 8 s. Microphone 1: the room throughout.
+    let dir = tempfile::tempdir().unwrap();
+    let (speaker, quiet) = (dir.path().join("speaker.wav"), dir.path().join("quiet.wav"));
+    let mut samples = sine(16_000, 200.0, 0.1, 1.5);
+    samples.extend(room(1, -60.0, 1.0));
+    samples.extend(vec![0.0; 16_000]);
+    samples.extend(room(2, -60.0, 4.5));
+    write_wav(&speaker, 16_000, &samples);
+    write_wav(&quiet, 16_000, &room(3, -60.0, 8.0));
+    let output = run([
+        "audio",
+        "--json",
+        speaker.to_str().unwrap(),
+        quiet.to_str().unwrap(),
+    ]);
+    assert_eq!(exit_code(&output), 0, "{}", stderr(&output));
+    let (_, hops, _) = parts(&output);
+    assert_eq!(hops.len(), 800);
+    for hop in &hops {
+        let time = hop["time"].as_f64().unwrap();
+        let speaking = [&hop["speaking"][0], &hop["speaking"][1]];
+        // Speech to 1.5 s; after it, the 12.5 ms half window and the 100 ms hangover.
+        if time < 1.48 {
+            assert_eq!(speaking, [true, false], "at {time} s");
+        } else if time > 1.62 {
+            assert_eq!(speaking, [false, false], "at {time} s");
+        }
+    }
 }
 
 #[test]

@@ -194,7 +194,7 @@ fn a_session_from_its_raw_audio_gives_the_speech_shares_of_its_features() {
     assert!(extraction["algorithm"]
         .as_str()
         .unwrap()
-        .starts_with("tgm-audio-1"));
+        .starts_with("tgm-audio-2"));
     let narrower = dir.path().join("narrower.toml");
     std::fs::write(
         &narrower,

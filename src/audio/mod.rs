@@ -10,7 +10,8 @@
 //! - [`pitch`]: YIN over a 32 ms integration window plus the longest period allowed (60–500 Hz
 //!   by default);
 //! - [`vad`]: an energy detector per microphone, relative to the other microphones so that a
-//!   neighbour's voice bleeding into a microphone is not its wearer speaking, with a hangover.
+//!   neighbour's voice bleeding into a microphone is not its wearer speaking, with a hangover;
+//!   its noise floors start from the first two seconds heard and ignore digital silence.
 //!
 //! [`Extractor`] streams: it keeps, per microphone, only the samples the next hop's windows still
 //! need, so memory is flat in the length of the recording. The samples of all microphones must be
@@ -58,7 +59,8 @@ pub struct ExtractionConfig {
 
 /// The algorithm identifier of this version of the extraction.
 pub const ALGORITHM: &str =
-    "tgm-audio-1 (rms dBFS; yin by fft, deepest-dip fallback; relative-energy vad with hangover)";
+    "tgm-audio-2 (rms dBFS; yin by fft, deepest-dip fallback; relative-energy vad with hangover, \
+     look-ahead floor, digital silence ignored)";
 
 impl Default for ExtractionConfig {
     fn default() -> Self {
@@ -114,12 +116,12 @@ pub struct Extractor {
     energy_window: u64,
     yin: Yin,
     vad: VoiceActivity,
+    /// The shortest run of exact zeros that makes a window digital silence, in samples.
+    silence_run: usize,
     /// Per microphone: the samples from `buffer_start` on that are still needed.
     buffers: Vec<VecDeque<f32>>,
     buffer_start: u64,
     next_hop: u64,
-    energies: Vec<f64>,
-    speaking: Vec<bool>,
     window: Vec<f32>,
     counts: Vec<HopCounts>,
 }
@@ -141,6 +143,7 @@ impl Extractor {
         );
         let vad = VoiceActivity::new(microphones, hop_samples as f64 / rate, config.vad.clone());
         Extractor {
+            silence_run: ((vad::SILENCE_RUN_SECONDS * rate).round() as usize).max(1),
             hop_samples,
             energy_window,
             yin,
@@ -148,8 +151,6 @@ impl Extractor {
             buffers: vec![VecDeque::new(); microphones],
             buffer_start: 0,
             next_hop: 0,
-            energies: vec![0.0; microphones],
-            speaking: vec![false; microphones],
             window: Vec::new(),
             counts: vec![HopCounts::default(); microphones],
             config,
@@ -183,7 +184,8 @@ impl Extractor {
     fn emit_ready(&mut self, out: &mut Vec<Hop>) {
         let half = self.longest_window().div_ceil(2);
         while self.centre_of(self.next_hop) + half <= self.available() {
-            out.push(self.hop());
+            let (hop, silent) = self.hop();
+            self.vad.decide(hop, silent, out);
             self.next_hop += 1;
             self.trim();
         }
@@ -194,9 +196,11 @@ impl Extractor {
     pub fn finish(&mut self, out: &mut Vec<Hop>) {
         let end = self.available();
         while self.centre_of(self.next_hop) < end {
-            out.push(self.hop());
+            let (hop, silent) = self.hop();
+            self.vad.decide(hop, silent, out);
             self.next_hop += 1;
         }
+        self.vad.finish(out);
     }
 
     /// Copies `length` samples of `microphone` centred on `centre` into the scratch window,
@@ -218,19 +222,22 @@ impl Extractor {
         }
     }
 
-    fn hop(&mut self) -> Hop {
+    /// The features of the next hop, its voice activity still to be decided, and each
+    /// microphone's digital silence in it.
+    fn hop(&mut self) -> (Hop, Vec<bool>) {
         let centre = self.centre_of(self.next_hop);
         let microphones = self.buffers.len();
         let mut features = Vec::with_capacity(microphones);
+        let mut silent = Vec::with_capacity(microphones);
         for microphone in 0..microphones {
             self.fill_window(microphone, centre, self.energy_window);
             let energy = energy::rms_dbfs(&self.window);
-            self.energies[microphone] = energy;
             let counts = &mut self.counts[microphone];
             counts.hops += 1;
             if self.window.iter().all(|&x| x == 0.0) {
                 counts.silent += 1;
             }
+            silent.push(has_zero_run(&self.window, self.silence_run));
             let pitch = if energy >= self.config.pitch_min_energy {
                 self.fill_window(microphone, centre, self.yin.window_length() as u64);
                 self.yin.estimate(&self.window).f0
@@ -243,15 +250,12 @@ impl Extractor {
                 speaking: false,
             });
         }
-        self.vad.decide(&self.energies, &mut self.speaking);
-        for (feature, &speaking) in features.iter_mut().zip(&self.speaking) {
-            feature.speaking = speaking;
-        }
-        Hop {
+        let hop = Hop {
             index: self.next_hop,
             centre_sample: centre,
             microphones: features,
-        }
+        };
+        (hop, silent)
     }
 
     /// Drops the samples no later hop's window reaches.
@@ -273,15 +277,28 @@ impl Extractor {
         &self.config
     }
 
-    /// The index of the next hop to be emitted.
+    /// The index of the next hop to be emitted: the hops of the voice activity's look-ahead
+    /// are not out yet.
     pub(crate) fn next_hop(&self) -> u64 {
-        self.next_hop
+        self.next_hop - self.vad.waiting() as u64
     }
 
     /// Per microphone, the hops emitted so far and how many of them were digital silence.
     pub fn hop_counts(&self) -> &[HopCounts] {
         &self.counts
     }
+}
+
+/// Whether `window` holds at least `run` exact zeros in a row.
+fn has_zero_run(window: &[f32], run: usize) -> bool {
+    let mut zeros = 0;
+    for &sample in window {
+        zeros = if sample == 0.0 { zeros + 1 } else { 0 };
+        if zeros >= run {
+            return true;
+        }
+    }
+    false
 }
 
 impl ExtractionConfig {
@@ -294,7 +311,7 @@ impl ExtractionConfig {
                 self.algorithm
             ));
         }
-        let checks: [(&str, f64, f64, f64); 12] = [
+        let checks: [(&str, f64, f64, f64); 13] = [
             ("window", self.window, 0.005, 0.5),
             ("hop", self.hop, 0.001, 0.1),
             ("f0_min", self.f0_min, 20.0, 1000.0),
@@ -307,6 +324,7 @@ impl ExtractionConfig {
             ("vad.crosstalk_db", self.vad.crosstalk_db, 0.0, 60.0),
             ("vad.floor_rise_db", self.vad.floor_rise_db, 0.0, 60.0),
             ("vad.hangover", self.vad.hangover, 0.0, 2.0),
+            ("vad.floor_lookahead", self.vad.floor_lookahead, 0.0, 30.0),
         ];
         for (name, value, low, high) in checks {
             if !(low..=high).contains(&value) {
@@ -380,6 +398,7 @@ mod tests {
         let mut extractor = Extractor::new(1, 16_000, ExtractionConfig::default());
         let mut hops = Vec::new();
         extractor.push(0, &signal, &mut hops);
+        extractor.finish(&mut hops);
         // A hop in the middle: a 0.5-amplitude sine is 20·log10(0.5/√2) = −9.03 dBFS.
         let middle = hops[25].microphones[0];
         assert!((middle.energy + 9.03).abs() < 0.05, "{}", middle.energy);
@@ -418,6 +437,7 @@ mod tests {
         let mut hops = Vec::new();
         extractor.push(0, &quiet_then_loud, &mut hops);
         extractor.push(1, &bleed, &mut hops);
+        extractor.finish(&mut hops);
         let late = &hops[80].microphones;
         assert!(late[0].speaking && !late[1].speaking, "{late:?}");
     }
@@ -469,7 +489,13 @@ mod tests {
         ] {
             assert!(json.get(key).is_some(), "{key} in {json}");
         }
-        for key in ["onset_db", "crosstalk_db", "floor_rise_db", "hangover"] {
+        for key in [
+            "onset_db",
+            "crosstalk_db",
+            "floor_rise_db",
+            "hangover",
+            "floor_lookahead",
+        ] {
             assert!(json["vad"].get(key).is_some(), "vad.{key} in {json}");
         }
         assert_eq!(json["window"], 0.025);

@@ -280,9 +280,17 @@ mod tests {
         assert!((40..=50).contains(&silent), "{silent}");
     }
 
+    /// The defaults without the voice activity's look-ahead, so that hops come out as soon as
+    /// the microphones cover them.
+    fn without_look_ahead() -> ExtractionConfig {
+        let mut config = ExtractionConfig::default();
+        config.vad.floor_lookahead = 0.0;
+        config
+    }
+
     #[test]
     fn hops_wait_for_the_slowest_microphone() {
-        let mut streams = Streams::new(2, RATE, ExtractionConfig::default());
+        let mut streams = Streams::new(2, RATE, without_look_ahead());
         streams.push(0, 0, &tone(16_000, 0.3));
         assert!(frames(&mut streams).is_empty());
         assert_eq!(streams.next_hop_time(), 5_000_000);
@@ -297,6 +305,24 @@ mod tests {
         streams.finish();
         assert_eq!(out.len() + frames(&mut streams).len(), 200);
         assert_eq!(streams.slowest_end(), 1_000_000_000);
+    }
+
+    #[test]
+    fn the_first_two_seconds_come_out_together_once_heard() {
+        // The default look-ahead is 2 s: 200 hops wait, and the next hop to come stays the
+        // first, until both microphones cover hop 199's windows: centre sample 199·160 + 80 =
+        // 31,920, the longest window (49 ms, 784 samples) 392 either side, so 32,312 samples.
+        // 32,400 samples do not reach hop 200's (32,472).
+        let mut streams = Streams::new(2, RATE, ExtractionConfig::default());
+        streams.push(0, 0, &tone(32_000, 0.3));
+        streams.push(1, 0, &tone(32_000, 0.3));
+        assert!(frames(&mut streams).is_empty());
+        assert_eq!(streams.next_hop_time(), 5_000_000);
+        streams.push(0, 2_000_000_000, &tone(400, 0.3));
+        streams.push(1, 2_000_000_000, &tone(400, 0.3));
+        let out = frames(&mut streams);
+        assert_eq!(out.len(), 2 * 200);
+        assert_eq!(streams.next_hop_time(), 2_005_000_000);
     }
 
     #[test]

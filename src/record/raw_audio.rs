@@ -15,6 +15,10 @@
 //! - the frames the events have not yet reached (an event before them may still be waiting in
 //!   the reorder buffer): until an event at or after them goes, or the end.
 //!
+//! The extractor hands out the first `floor_lookahead` seconds of hops (2 s by default) together,
+//! once they are all heard ([`crate::audio::vad`]), so the events of a recording's start wait that
+//! much longer.
+//!
 //! WAV files are read on demand, as the events need them, so nothing of them waits.
 
 use super::decode::mapped::{Pcm, RawAudio, StreamInfo};
@@ -790,7 +794,7 @@ mod tests {
     fn a_microphone_that_stops_holds_the_events_back_no_longer_than_the_lag() {
         let mut stage = stage();
         let mut out: Vec<Event> = Vec::new();
-        for k in 1..=30u64 {
+        for k in 1..=50u64 {
             let mut sink = |event: Event| out.push(event);
             stage.samples(block(0, k * 100 * MS), "/m/a", k * 100 * MS, &mut sink);
             if k <= 2 {
@@ -798,14 +802,15 @@ mod tests {
             }
             stage.event(decision(k * 100 * MS), &mut sink);
         }
-        // By the event at 3 s, every event up to about 2 s has gone on.
+        // By the event at 5 s, every event up to about 4 s has gone on: the lag, once the
+        // first 2 s (the voice activity's look-ahead) are out.
         let latest = out
             .iter()
             .filter(|e| !is_frame(e))
             .map(|e| e.log_time)
             .max()
             .unwrap();
-        assert!(latest >= 1_900 * MS, "{latest}");
+        assert!(latest >= 3_900 * MS, "{latest}");
         stage.finish(&mut |event: Event| out.push(event));
         let times: Vec<LogTime> = out.iter().map(|e| e.log_time).collect();
         assert!(times.windows(2).all(|w| w[0] <= w[1]));
