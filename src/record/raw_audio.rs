@@ -711,7 +711,7 @@ impl<S: Sink> Sink for WithAudio<'_, S> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::DecisionReason;
+    use crate::model::{AudioFrame, DecisionReason};
     use crate::record::topic_map::TopicMap;
 
     const MS: u64 = 1_000_000;
@@ -788,6 +788,46 @@ mod tests {
         assert_eq!(out.iter().filter(|e| is_frame(e)).count(), 200);
         assert_eq!(out.iter().filter(|e| !is_frame(e)).count(), 11);
         assert_eq!(stage.into_diagnostics().summaries().count(), 0);
+    }
+
+    #[test]
+    fn a_microphone_that_starts_late_does_not_read_the_room_as_speech() {
+        // Both microphones hear only the room (−60 dBFS); b's messages start a second after
+        // a's, so its stream begins with a second of silence filled in. That silence is no
+        // noise floor: taken as one, the room would read 60 dB over it, speech for seconds.
+        let mut stage = stage();
+        let mut state = 1u64;
+        let mut room = |node: usize, end: LogTime| {
+            let samples = (0..1600)
+                .map(|_| {
+                    state = state.wrapping_mul(6364136223846793005).wrapping_add(1);
+                    0.0017 * ((state >> 40) as f32 / (1u64 << 24) as f32 * 2.0 - 1.0)
+                })
+                .collect();
+            RawAudio {
+                node,
+                time: Some(end),
+                pcm: Pcm::Floats(samples),
+            }
+        };
+        let mut out = Vec::new();
+        for k in 1..=60u64 {
+            let mut sink = |event: Event| out.push(event);
+            stage.samples(room(0, k * 100 * MS), "/m/a", k * 100 * MS, &mut sink);
+            if k > 10 {
+                stage.samples(room(1, k * 100 * MS), "/m/b", k * 100 * MS, &mut sink);
+            }
+        }
+        stage.finish(&mut |event: Event| out.push(event));
+        let frames: Vec<AudioFrame> = (out.iter())
+            .filter_map(|event| match event.kind {
+                EventKind::Audio(frame) => Some(frame),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(frames.len(), 2 * 600);
+        let speaking: Vec<&AudioFrame> = frames.iter().filter(|f| f.speaking).collect();
+        assert!(speaking.is_empty(), "{} frames speak", speaking.len());
     }
 
     #[test]
