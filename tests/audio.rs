@@ -169,36 +169,111 @@ fn room(seed: u64, dbfs: f64, seconds: f64) -> Vec<f64> {
         .collect()
 }
 
+/// The hops of a `tgm audio --json` run on `files`, as (time, speaking per file).
+fn speaking(files: &[&Path]) -> Vec<(f64, Vec<bool>)> {
+    let mut arguments = vec!["audio".to_owned(), "--json".to_owned()];
+    arguments.extend(files.iter().map(|file| file.to_str().unwrap().to_owned()));
+    let output = run(arguments);
+    assert_eq!(exit_code(&output), 0, "{}", stderr(&output));
+    let (_, hops, _) = parts(&output);
+    (hops.iter())
+        .map(|hop| {
+            let flags = hop["speaking"].as_array().unwrap();
+            let flags = flags.iter().map(|flag| flag.as_bool().unwrap()).collect();
+            (hop["time"].as_f64().unwrap(), flags)
+        })
+        .collect()
+}
+
 #[test]
-fn a_wearer_speaking_from_the_start_is_heard_and_digital_silence_is_no_floor() {
+fn a_wearer_speaking_from_the_first_sample_is_heard() {
     // Microphone 0: its wearer speaks from the first sample to 1.5 s (a 200 Hz sine at
-    // −23 dBFS), the room (−60 dBFS) to 2.5 s, a second of digital silence (a dropped stretch
-    // filled with zeros), the room again to 8 s. Microphone 1: the room throughout.
+    // −23 dBFS), then the room (−60 dBFS) to 4 s. Microphone 1: the room throughout. Started
+    // from the first hop, the floor would be the speech, missed until its end.
     let dir = tempfile::tempdir().unwrap();
     let (speaker, quiet) = (dir.path().join("speaker.wav"), dir.path().join("quiet.wav"));
     let mut samples = sine(16_000, 200.0, 0.1, 1.5);
-    samples.extend(room(1, -60.0, 1.0));
-    samples.extend(vec![0.0; 16_000]);
-    samples.extend(room(2, -60.0, 4.5));
+    samples.extend(room(1, -60.0, 2.5));
     write_wav(&speaker, 16_000, &samples);
-    write_wav(&quiet, 16_000, &room(3, -60.0, 8.0));
-    let output = run([
-        "audio",
-        "--json",
-        speaker.to_str().unwrap(),
-        quiet.to_str().unwrap(),
-    ]);
-    assert_eq!(exit_code(&output), 0, "{}", stderr(&output));
-    let (_, hops, _) = parts(&output);
-    assert_eq!(hops.len(), 800);
-    for hop in &hops {
-        let time = hop["time"].as_f64().unwrap();
-        let speaking = [&hop["speaking"][0], &hop["speaking"][1]];
+    write_wav(&quiet, 16_000, &room(2, -60.0, 4.0));
+    let hops = speaking(&[&speaker, &quiet]);
+    assert_eq!(hops.len(), 400);
+    for (time, speaking) in hops {
         // Speech to 1.5 s; after it, the 12.5 ms half window and the 100 ms hangover.
         if time < 1.48 {
             assert_eq!(speaking, [true, false], "at {time} s");
         } else if time > 1.62 {
             assert_eq!(speaking, [false, false], "at {time} s");
+        }
+    }
+}
+
+#[test]
+fn an_edited_track_has_its_zeros_for_a_floor_and_a_padded_one_the_room() {
+    // Microphone 0, an edited track: three utterances of 1.5 s (a 150 Hz sine whose amplitude
+    // swings between 0.02 and 0.1 five times a second, a range of 14 dB) between stretches of
+    // exact zeros, the first from 0.2 s (so that the first 2 s, over which the first floor is
+    // taken, hold zeros after the signal: zeros only before it would be padding). Its floor is
+    // the digital silence, so every utterance is speech; were the zeros taken for gaps, the floor
+    // would be the utterances' quietest part, 10 dB under their loudest, below the 12 dB onset:
+    // none of it speech.
+    // Microphone 1, padded: 0.5 s of zeros (a late track's start in a multitrack export),
+    // then the room at −60 dBFS and a word at −23 dBFS from 4 s to 4.5 s. Its floor is the room,
+    // so only the word is speech; taken from the padding, the room would have been speech.
+    let dir = tempfile::tempdir().unwrap();
+    let utterance: Vec<f64> = (0..24_000)
+        .map(|i| {
+            let t = f64::from(i) / 16_000.0;
+            (0.02 + 0.08 * (PI * t / 0.2).sin().abs()) * (2.0 * PI * 150.0 * t).sin()
+        })
+        .collect();
+    let zeros = |seconds: f64| vec![0.0; (16_000.0 * seconds) as usize];
+    let edited = [
+        zeros(0.2),
+        utterance.clone(),
+        zeros(1.0),
+        utterance.clone(),
+        zeros(1.0),
+        utterance,
+        zeros(1.8),
+    ]
+    .concat();
+    let padded = [
+        zeros(0.5),
+        room(3, -60.0, 3.5),
+        sine(16_000, 200.0, 0.1, 0.5),
+        room(4, -60.0, 4.0),
+    ]
+    .concat();
+    let (edited_file, padded_file) = (dir.path().join("edited.wav"), dir.path().join("padded.wav"));
+    write_wav(&edited_file, 16_000, &edited);
+    write_wav(&padded_file, 16_000, &padded);
+    // One run each: the edited track's level over its digital-silence floor (some 95 dB) would
+    // win the cross-talk test against any unedited track's.
+    let hops: Vec<(f64, Vec<bool>)> = (speaking(&[&edited_file]).into_iter())
+        .zip(speaking(&[&padded_file]))
+        .map(|((time, edited), (_, padded))| (time, vec![edited[0], padded[0]]))
+        .collect();
+    assert_eq!(hops.len(), 850);
+    let within = |time: f64, starts: &[f64], length: f64| {
+        let inside = starts
+            .iter()
+            .any(|&s| time > s + 0.02 && time < s + length - 0.02);
+        let outside = starts
+            .iter()
+            .all(|&s| time < s - 0.02 || time > s + length + 0.12);
+        (inside, outside)
+    };
+    for (time, speaking) in hops {
+        match within(time, &[0.2, 2.7, 5.2], 1.5) {
+            (true, _) => assert!(speaking[0], "edited, at {time} s"),
+            (_, true) => assert!(!speaking[0], "edited, at {time} s"),
+            _ => {}
+        }
+        match within(time, &[4.0], 0.5) {
+            (true, _) => assert!(speaking[1], "padded, at {time} s"),
+            (_, true) => assert!(!speaking[1], "padded, at {time} s"),
+            _ => {}
         }
     }
 }

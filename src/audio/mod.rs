@@ -11,7 +11,8 @@
 //!   by default);
 //! - [`vad`]: an energy detector per microphone, relative to the other microphones so that a
 //!   neighbour's voice bleeding into a microphone is not its wearer speaking, with a hangover;
-//!   its noise floors start from the first two seconds heard and ignore digital silence.
+//!   its noise floors start from the first two seconds heard and ignore the silence filled into
+//!   gaps.
 //!
 //! [`Extractor`] streams: it keeps, per microphone, only the samples the next hop's windows still
 //! need, so memory is flat in the length of the recording. The samples of all microphones must be
@@ -27,7 +28,7 @@ pub mod vad;
 use pitch::Yin;
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
-use vad::{VadConfig, VoiceActivity};
+use vad::{Heard, VadConfig, VoiceActivity};
 
 /// Everything that decides what raw audio turns into (it goes into a dataset's manifest). Read
 /// back, every field must be given and none may be unknown, so a misspelt one is an error.
@@ -120,6 +121,9 @@ pub struct Extractor {
     silence_run: usize,
     /// Per microphone: the samples from `buffer_start` on that are still needed.
     buffers: Vec<VecDeque<f32>>,
+    /// Per microphone: the stretches of those samples (first, end) that were filled in
+    /// ([`Extractor::push_filler`]), oldest first.
+    filled: Vec<VecDeque<(u64, u64)>>,
     buffer_start: u64,
     next_hop: u64,
     window: Vec<f32>,
@@ -149,6 +153,7 @@ impl Extractor {
             yin,
             vad,
             buffers: vec![VecDeque::new(); microphones],
+            filled: vec![VecDeque::new(); microphones],
             buffer_start: 0,
             next_hop: 0,
             window: Vec::new(),
@@ -175,6 +180,27 @@ impl Extractor {
         self.emit_ready(out);
     }
 
+    /// Appends `count` samples of silence that stand in for samples one microphone does not
+    /// have (a gap in its stream), and emits every hop that all microphones now cover. Unlike
+    /// zeros given to [`Extractor::push`], they are no measure of the microphone's noise floor
+    /// ([`vad`]).
+    pub fn push_filler(&mut self, microphone: usize, count: usize, out: &mut Vec<Hop>) {
+        let (Some(buffer), Some(filled)) = (
+            self.buffers.get_mut(microphone),
+            self.filled.get_mut(microphone),
+        ) else {
+            return;
+        };
+        let first = self.buffer_start + buffer.len() as u64;
+        let end = first + count as u64;
+        match filled.back_mut() {
+            Some(last) if last.1 == first => last.1 = end,
+            _ => filled.push_back((first, end)),
+        }
+        buffer.extend(std::iter::repeat_n(0.0, count));
+        self.emit_ready(out);
+    }
+
     /// Samples every microphone has, from the first.
     fn available(&self) -> u64 {
         let shortest = self.buffers.iter().map(VecDeque::len).min().unwrap_or(0);
@@ -184,8 +210,8 @@ impl Extractor {
     fn emit_ready(&mut self, out: &mut Vec<Hop>) {
         let half = self.longest_window().div_ceil(2);
         while self.centre_of(self.next_hop) + half <= self.available() {
-            let (hop, silent) = self.hop();
-            self.vad.decide(hop, silent, out);
+            let (hop, heard) = self.hop();
+            self.vad.decide(hop, heard, out);
             self.next_hop += 1;
             self.trim();
         }
@@ -196,8 +222,8 @@ impl Extractor {
     pub fn finish(&mut self, out: &mut Vec<Hop>) {
         let end = self.available();
         while self.centre_of(self.next_hop) < end {
-            let (hop, silent) = self.hop();
-            self.vad.decide(hop, silent, out);
+            let (hop, heard) = self.hop();
+            self.vad.decide(hop, heard, out);
             self.next_hop += 1;
         }
         self.vad.finish(out);
@@ -222,13 +248,31 @@ impl Extractor {
         }
     }
 
-    /// The features of the next hop, its voice activity still to be decided, and each
-    /// microphone's digital silence in it.
-    fn hop(&mut self) -> (Hop, Vec<bool>) {
+    /// What microphone `microphone`'s window of `length` samples centred on `centre` holds
+    /// besides its samples (in the scratch window, [`Extractor::fill_window`]): samples filled
+    /// in, or padding before the first sample or past the last, or else a run of zeros.
+    fn heard(&self, microphone: usize, centre: u64, length: u64) -> Heard {
+        let start = centre as i64 - (length / 2) as i64;
+        let end = start + length as i64;
+        let buffered = (self.buffer_start + self.buffers[microphone].len() as u64) as i64;
+        let filled_in = (self.filled[microphone].iter())
+            .any(|&(first, last)| (first as i64) < end && start < last as i64);
+        if start < 0 || end > buffered || filled_in {
+            Heard::FilledIn
+        } else if has_zero_run(&self.window, self.silence_run) {
+            Heard::DigitalSilence
+        } else {
+            Heard::Signal
+        }
+    }
+
+    /// The features of the next hop, its voice activity still to be decided, and what each
+    /// microphone heard in it.
+    fn hop(&mut self) -> (Hop, Vec<Heard>) {
         let centre = self.centre_of(self.next_hop);
         let microphones = self.buffers.len();
         let mut features = Vec::with_capacity(microphones);
-        let mut silent = Vec::with_capacity(microphones);
+        let mut heard = Vec::with_capacity(microphones);
         for microphone in 0..microphones {
             self.fill_window(microphone, centre, self.energy_window);
             let energy = energy::rms_dbfs(&self.window);
@@ -237,7 +281,7 @@ impl Extractor {
             if self.window.iter().all(|&x| x == 0.0) {
                 counts.silent += 1;
             }
-            silent.push(has_zero_run(&self.window, self.silence_run));
+            heard.push(self.heard(microphone, centre, self.energy_window));
             let pitch = if energy >= self.config.pitch_min_energy {
                 self.fill_window(microphone, centre, self.yin.window_length() as u64);
                 self.yin.estimate(&self.window).f0
@@ -255,7 +299,7 @@ impl Extractor {
             centre_sample: centre,
             microphones: features,
         };
-        (hop, silent)
+        (hop, heard)
     }
 
     /// Drops the samples no later hop's window reaches.
@@ -269,6 +313,11 @@ impl Extractor {
         for buffer in &mut self.buffers {
             let count = (drop as usize).min(buffer.len());
             buffer.drain(..count);
+        }
+        for filled in &mut self.filled {
+            while filled.front().is_some_and(|&(_, end)| end <= keep_from) {
+                filled.pop_front();
+            }
         }
         self.buffer_start = keep_from;
     }

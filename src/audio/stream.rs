@@ -5,8 +5,8 @@
 //! Within a stream the sample count is the clock (log times jitter by a message's transport
 //! delay; samples do not), so a block that starts within [`TOLERANCE`] of where the stream is
 //! goes on as it is. A block that starts later leaves a gap, filled with digital silence (the
-//! extractor needs the microphone at every hop; the silence reads as not speaking, and the
-//! caller reports it); one that starts earlier overlaps samples already given (the silence of a
+//! extractor needs the microphone at every hop; the silence reads as not speaking, leaves the
+//! microphone's noise floor alone, and the caller reports it); one that starts earlier overlaps samples already given (the silence of a
 //! gap declared while the stream was missing), and its overlapping samples are dropped.
 //!
 //! Hops are handed out as [`Frame`]s, the contract's audio frames at the log time of each hop's
@@ -19,7 +19,7 @@ use crate::model::{AudioFrame, LogTime};
 /// How far a block may start from where its stream is before it counts as a gap or an overlap.
 pub const TOLERANCE_NS: u64 = 100_000_000;
 
-/// Samples of silence given to the extractor at a time.
+/// Samples of silence filled in at a time, so that hops go out as the gap is filled.
 const SILENCE_BLOCK: usize = 4096;
 
 /// How a block lined up with its stream.
@@ -52,7 +52,6 @@ pub struct Streams {
     /// Per microphone: samples at full scale.
     clipped: Vec<u64>,
     hops: Vec<Hop>,
-    silence: Vec<f32>,
 }
 
 impl Streams {
@@ -66,7 +65,6 @@ impl Streams {
             positions: vec![0; microphones],
             clipped: vec![0; microphones],
             hops: Vec::new(),
-            silence: vec![0.0; SILENCE_BLOCK],
         }
     }
 
@@ -157,8 +155,7 @@ impl Streams {
         self.positions[microphone] += count;
         while count > 0 {
             let take = (count as usize).min(SILENCE_BLOCK);
-            self.extractor
-                .push(microphone, &self.silence[..take], &mut self.hops);
+            self.extractor.push_filler(microphone, take, &mut self.hops);
             count -= take as u64;
         }
     }

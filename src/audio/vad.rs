@@ -16,21 +16,29 @@
 //! A decision then holds for `hangover` seconds after the last speech hop, which bridges the
 //! short dips between syllables (as WebRTC's VAD and most others do).
 //!
-//! Two things a running minimum gets wrong, and what is done about them:
+//! What a running minimum gets wrong, and what is done about it:
 //!
 //! - **A wearer already speaking when the recording starts.** Started from the first hop, the
 //!   floor would be that speech, and the wearer would be missed until their first pause. So the
 //!   first `floor_lookahead` seconds are decided together, once they have all been heard: each
-//!   microphone's floor starts at its quietest hop among them. Decisions of that stretch come
-//!   that much later; every later hop is decided as it comes.
-//! - **Digital silence** (exact zeros: a gap in the stream filled with silence, a dropped
-//!   packet, a muted input, padding) is no measure of the room. Followed down to −120 dBFS, the
-//!   floor would make the room's noise read 60 dB of speech when the signal came back, for the
-//!   twenty seconds the floor takes to climb back up, and that false speech would silence every
-//!   other microphone through the cross-talk test. So a hop whose energy window holds a run of
-//!   exact zeros of at least [`SILENCE_RUN_SECONDS`] leaves the floor where it was and is never
-//!   speech. A microphone silent from its start has no floor until its first real hop, which
-//!   sets it as the first hop of any microphone does.
+//!   microphone's floor starts at its quietest hop among them. Digital silence before the
+//!   microphone's first signal there, and nowhere after it, is padding (multitrack exports pad
+//!   a late track's start with zeros): it is left out of the floor and leaves it alone, so the
+//!   floor is the room's. Decisions of that stretch come that much later; every later hop is
+//!   decided as it comes.
+//! - **Silence tgm fills in itself**: a gap between a stream's messages, a microphone whose
+//!   messages start late, the padding before the first sample and past the last. It is no
+//!   measure of the room. Followed down to −120 dBFS, the floor would make the room's noise read
+//!   60 dB of speech when the signal came back, for the sixteen seconds the floor takes to climb
+//!   back up, and that false speech would silence every other microphone through the cross-talk
+//!   test. So a hop whose energy window holds filled-in samples leaves the floor where it was.
+//!
+//! Otherwise exact zeros in the audio itself are the microphone's data, and the floor follows
+//! them: an edited track whose bleed was silenced, or a gated microphone, has digital silence for
+//! its floor, so whatever sound comes through is its wearer's. The price is that zeros a
+//! recorder wrote into a file for samples it lost read as such a floor too: the room reads as
+//! speech after them until the floor has climbed back (tgm cannot tell those zeros from an
+//! edit's).
 
 use super::Hop;
 use serde::{Deserialize, Serialize};
@@ -39,6 +47,17 @@ use serde::{Deserialize, Serialize};
 /// noise, quantised to 16 bits, gives isolated zeros but practically never a millisecond of them
 /// in a row.
 pub const SILENCE_RUN_SECONDS: f64 = 0.001;
+
+/// What a microphone's energy window held in one hop.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Heard {
+    /// The microphone's samples, with no run of exact zeros as long as [`SILENCE_RUN_SECONDS`].
+    Signal,
+    /// The microphone's samples, with such a run: digital silence in the audio itself.
+    DigitalSilence,
+    /// Samples tgm filled in (a gap, a late start, before the first sample or past the last).
+    FilledIn,
+}
 
 /// Parameters of the detector (recorded in a dataset's manifest with the rest of the extraction).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -80,14 +99,14 @@ pub struct VoiceActivity {
     microphones: Vec<MicrophoneState>,
     /// Each microphone's level over its floor in the hop being decided.
     levels: Vec<f64>,
-    /// The hops of the start's look-ahead, waiting for their floors, with each microphone's
-    /// digital silence; `None` once the floors have been set.
-    starting: Option<Vec<(Hop, Vec<bool>)>>,
+    /// The hops of the start's look-ahead, waiting for their floors, with what each microphone
+    /// heard in them; `None` once the floors have been set.
+    starting: Option<Vec<(Hop, Vec<Heard>)>>,
 }
 
 #[derive(Debug, Clone, Copy)]
 struct MicrophoneState {
-    /// `None` until the microphone's first hop that is not digital silence.
+    /// `None` until the microphone's first hop of its own samples.
     floor: Option<f64>,
     /// Hops left in the current hangover.
     held: u32,
@@ -114,15 +133,15 @@ impl VoiceActivity {
         }
     }
 
-    /// Decides one hop: each microphone's `speaking` from its `energy` (dBFS), `silent[i]`
-    /// telling whether microphone i's window was digital silence. Hops go to `out` decided, in
-    /// order: those of the start's look-ahead all at once when it is full.
-    pub fn decide(&mut self, hop: Hop, silent: Vec<bool>, out: &mut Vec<Hop>) {
+    /// Decides one hop: each microphone's `speaking` from its `energy` (dBFS), `heard[i]`
+    /// telling what microphone i's window held. Hops go to `out` decided, in order: those of the
+    /// start's look-ahead all at once when it is full.
+    pub fn decide(&mut self, hop: Hop, heard: Vec<Heard>, out: &mut Vec<Hop>) {
         let Some(starting) = &mut self.starting else {
-            out.push(self.decided(hop, &silent));
+            out.push(self.decided(hop, &heard));
             return;
         };
-        starting.push((hop, silent));
+        starting.push((hop, heard));
         if starting.len() >= self.lookahead_hops {
             self.finish(out);
         }
@@ -130,17 +149,40 @@ impl VoiceActivity {
 
     /// Decides the hops still waiting for the start's look-ahead (a recording shorter than it).
     pub fn finish(&mut self, out: &mut Vec<Hop>) {
-        let Some(starting) = self.starting.take() else {
+        let Some(mut starting) = self.starting.take() else {
             return;
         };
         for (microphone, state) in self.microphones.iter_mut().enumerate() {
-            state.floor = (starting.iter())
-                .filter(|(_, silent)| !silent[microphone])
-                .map(|(hop, _)| hop.microphones[microphone].energy)
-                .min_by(f64::total_cmp);
+            let quietest = |kind: Heard| {
+                (starting.iter())
+                    .filter(|(_, heard)| heard[microphone] == kind)
+                    .map(|(hop, _)| hop.microphones[microphone].energy)
+                    .min_by(f64::total_cmp)
+            };
+            let first_signal =
+                (starting.iter()).position(|(_, heard)| heard[microphone] == Heard::Signal);
+            // Zeros after the microphone's own signal are its data (an edited or gated track);
+            // zeros only before it are padding, which says nothing of the room.
+            let zeros_after_signal = first_signal.is_some_and(|first| {
+                (starting[first..].iter())
+                    .any(|(_, heard)| heard[microphone] == Heard::DigitalSilence)
+            });
+            state.floor = match quietest(Heard::Signal) {
+                Some(signal) if zeros_after_signal => {
+                    quietest(Heard::DigitalSilence).map(|zeros| zeros.min(signal))
+                }
+                signal => signal.or_else(|| quietest(Heard::DigitalSilence)),
+            };
+            if let (Some(first), false) = (first_signal, zeros_after_signal) {
+                for (_, heard) in &mut starting[..first] {
+                    if heard[microphone] == Heard::DigitalSilence {
+                        heard[microphone] = Heard::FilledIn;
+                    }
+                }
+            }
         }
-        for (hop, silent) in starting {
-            out.push(self.decided(hop, &silent));
+        for (hop, heard) in starting {
+            out.push(self.decided(hop, &heard));
         }
     }
 
@@ -149,23 +191,23 @@ impl VoiceActivity {
         self.starting.as_ref().map_or(0, Vec::len)
     }
 
-    fn decided(&mut self, mut hop: Hop, silent: &[bool]) -> Hop {
+    fn decided(&mut self, mut hop: Hop, heard: &[Heard]) -> Hop {
         let mut loudest = f64::NEG_INFINITY;
-        for (((state, features), &silent), level) in (self.microphones.iter_mut())
+        for (((state, features), &heard), level) in (self.microphones.iter_mut())
             .zip(&hop.microphones)
-            .zip(silent)
+            .zip(heard)
             .zip(&mut self.levels)
         {
             let energy = features.energy;
-            let floor = match state.floor {
-                Some(floor) if silent => floor,
-                None if silent => {
+            let floor = match (state.floor, heard) {
+                (Some(floor), Heard::FilledIn) => floor,
+                (None, Heard::FilledIn) => {
                     *level = f64::NEG_INFINITY;
                     continue;
                 }
-                None => energy,
-                Some(floor) if energy < floor => energy,
-                Some(floor) => floor + self.floor_rise_per_hop.min(energy - floor),
+                (None, _) => energy,
+                (Some(floor), _) if energy < floor => energy,
+                (Some(floor), _) => floor + self.floor_rise_per_hop.min(energy - floor),
             };
             state.floor = Some(floor);
             *level = energy - floor;
@@ -195,18 +237,40 @@ impl VoiceActivity {
 mod tests {
     use super::super::MicrophoneFeatures;
     use super::*;
+    use crate::audio::energy::SILENCE_DBFS;
 
-    /// Decides `hops` of energies, `None` standing for a hop of digital silence (at −120 dBFS),
-    /// and gives the decisions in hop order, checking that every hop came out once.
-    fn run(vad: &mut VoiceActivity, hops: &[Vec<Option<f64>>]) -> Vec<Vec<bool>> {
+    /// One microphone's window in a hop, as the tests give it.
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    enum In {
+        /// The microphone's signal at this energy (dBFS).
+        Level(f64),
+        /// Exact zeros in the audio.
+        Zeros,
+        /// Silence filled in for samples the microphone does not have.
+        Filled,
+    }
+    use In::{Filled, Level, Zeros};
+
+    /// Decides `hops` and gives the decisions in hop order, checking that every hop came out
+    /// once.
+    fn run(vad: &mut VoiceActivity, hops: &[Vec<In>]) -> Vec<Vec<bool>> {
         let mut out = Vec::new();
-        for (index, energies) in hops.iter().enumerate() {
-            let microphones = energies
-                .iter()
-                .map(|energy| MicrophoneFeatures {
-                    energy: energy.unwrap_or(crate::audio::energy::SILENCE_DBFS),
+        for (index, windows) in hops.iter().enumerate() {
+            let microphones = (windows.iter())
+                .map(|window| MicrophoneFeatures {
+                    energy: match window {
+                        Level(energy) => *energy,
+                        Zeros | Filled => SILENCE_DBFS,
+                    },
                     pitch: None,
                     speaking: false,
+                })
+                .collect();
+            let heard = (windows.iter())
+                .map(|window| match window {
+                    Level(_) => Heard::Signal,
+                    Zeros => Heard::DigitalSilence,
+                    Filled => Heard::FilledIn,
                 })
                 .collect();
             let hop = Hop {
@@ -214,11 +278,7 @@ mod tests {
                 centre_sample: 0,
                 microphones,
             };
-            vad.decide(
-                hop,
-                energies.iter().map(Option::is_none).collect(),
-                &mut out,
-            );
+            vad.decide(hop, heard, &mut out);
         }
         vad.finish(&mut out);
         let indices: Vec<u64> = out.iter().map(|hop| hop.index).collect();
@@ -228,9 +288,9 @@ mod tests {
             .collect()
     }
 
-    /// Every hop of one microphone given as an energy.
-    fn levels(energies: &[f64]) -> Vec<Vec<Option<f64>>> {
-        energies.iter().map(|&energy| vec![Some(energy)]).collect()
+    /// `count` hops of one microphone.
+    fn hops(window: In, count: usize) -> Vec<Vec<In>> {
+        vec![vec![window]; count]
     }
 
     fn config(hangover: f64, floor_lookahead: f64) -> VadConfig {
@@ -245,11 +305,17 @@ mod tests {
         decisions.into_iter().map(|hop| hop[0]).collect()
     }
 
+    /// Whether each hop of one microphone is its wearer's speech, as the test built it.
+    fn speech_at(hops: &[Vec<In>], speech: f64) -> Vec<bool> {
+        hops.iter().map(|hop| hop[0] == Level(speech)).collect()
+    }
+
     #[test]
     fn speech_over_the_floor_is_detected_and_silence_is_not() {
         let mut vad = VoiceActivity::new(1, 0.01, config(0.0, 0.0));
         // Floor −70 dBFS; −50 is 20 dB over (speech), −65 only 5 dB over (not).
-        let got = first(run(&mut vad, &levels(&[-70.0, -50.0, -65.0, -70.0])));
+        let input = [-70.0, -50.0, -65.0, -70.0].map(|energy| vec![Level(energy)]);
+        let got = first(run(&mut vad, &input));
         assert_eq!(got, vec![false, true, false, false]);
     }
 
@@ -258,31 +324,35 @@ mod tests {
         let mut vad = VoiceActivity::new(2, 0.01, config(0.0, 0.0));
         // Both floors at −70. Microphone 0 speaks at −40 (30 dB over); microphone 1 hears it at
         // −55 (15 dB over: above the onset, but 15 dB below the loudest, beyond 8 dB).
-        let hops = vec![
-            vec![Some(-70.0), Some(-70.0)],
-            vec![Some(-40.0), Some(-55.0)],
+        let input = vec![
+            vec![Level(-70.0), Level(-70.0)],
+            vec![Level(-40.0), Level(-55.0)],
         ];
-        assert_eq!(run(&mut vad, &hops)[1], vec![true, false]);
+        assert_eq!(run(&mut vad, &input)[1], vec![true, false]);
     }
 
     #[test]
     fn two_people_talking_at_once_are_both_kept() {
         let mut vad = VoiceActivity::new(2, 0.01, config(0.0, 0.0));
-        let hops = vec![
-            vec![Some(-70.0), Some(-72.0)],
-            vec![Some(-40.0), Some(-45.0)],
+        let input = vec![
+            vec![Level(-70.0), Level(-72.0)],
+            vec![Level(-40.0), Level(-45.0)],
         ];
         // 30 and 27 dB over their floors: within 8 dB of each other.
-        assert_eq!(run(&mut vad, &hops)[1], vec![true, true]);
+        assert_eq!(run(&mut vad, &input)[1], vec![true, true]);
     }
 
     #[test]
     fn the_hangover_holds_a_decision_for_its_length() {
         // 0.03 s at 10 ms hops = 3 hops held after the last speech hop.
         let mut vad = VoiceActivity::new(1, 0.01, config(0.03, 0.0));
-        let mut hops = levels(&[-70.0, -40.0]);
-        hops.extend(levels(&[-70.0; 5]));
-        let got = first(run(&mut vad, &hops));
+        let input = [
+            hops(Level(-70.0), 1),
+            hops(Level(-40.0), 1),
+            hops(Level(-70.0), 5),
+        ]
+        .concat();
+        let got = first(run(&mut vad, &input));
         assert_eq!(got, vec![false, true, true, true, true, false, false]);
     }
 
@@ -290,9 +360,8 @@ mod tests {
     fn the_floor_rises_slowly_so_long_speech_stays_speech() {
         // 3 dB/s at 10 ms hops: after 2 s of speech at −40 the floor has risen 6 dB from −70.
         let mut vad = VoiceActivity::new(1, 0.01, config(0.0, 0.0));
-        let mut hops = levels(&[-70.0]);
-        hops.extend(levels(&[-40.0; 200]));
-        let got = run(&mut vad, &hops);
+        let input = [hops(Level(-70.0), 1), hops(Level(-40.0), 200)].concat();
+        let got = run(&mut vad, &input);
         assert!(got[1..].iter().all(|hop| hop[0]));
         let floor = vad.microphones[0].floor.unwrap();
         assert!((floor - (-64.0)).abs() < 1e-9, "{floor}");
@@ -303,16 +372,19 @@ mod tests {
         // Speech at −40 for the first 0.5 s, a pause at the room's −70, speech again. Without
         // the look-ahead the floor starts at −40 and the first 0.5 s are missed; with 1 s of
         // look-ahead the floor starts at −70 (the pause), so every speech hop is speech.
-        let mut hops = levels(&[-40.0; 50]);
-        hops.extend(levels(&[-70.0; 20]));
-        hops.extend(levels(&[-40.0; 50]));
-        let truth: Vec<bool> = hops.iter().map(|hop| hop[0] == Some(-40.0)).collect();
+        let input = [
+            hops(Level(-40.0), 50),
+            hops(Level(-70.0), 20),
+            hops(Level(-40.0), 50),
+        ]
+        .concat();
+        let truth = speech_at(&input, -40.0);
         let mut without = VoiceActivity::new(1, 0.01, config(0.0, 0.0));
-        let missed = first(run(&mut without, &hops));
+        let missed = first(run(&mut without, &input));
         assert!(missed[..50].iter().all(|&speaking| !speaking));
         assert_eq!(missed[70..], truth[70..]);
         let mut with = VoiceActivity::new(1, 0.01, config(0.0, 1.0));
-        assert_eq!(first(run(&mut with, &hops)), truth);
+        assert_eq!(first(run(&mut with, &input)), truth);
     }
 
     #[test]
@@ -330,7 +402,7 @@ mod tests {
                     speaking: false,
                 }],
             };
-            vad.decide(hop, vec![false], &mut out);
+            vad.decide(hop, vec![Heard::Signal], &mut out);
             let expected = if index < 4 { 0 } else { index as usize + 1 };
             assert_eq!(out.len(), expected, "after hop {index}");
             assert_eq!(
@@ -343,44 +415,80 @@ mod tests {
     #[test]
     fn a_recording_shorter_than_the_look_ahead_is_decided_at_its_end() {
         let mut vad = VoiceActivity::new(1, 0.01, config(0.0, 2.0));
-        let mut hops = levels(&[-40.0; 10]);
-        hops.extend(levels(&[-70.0; 3]));
+        let input = [hops(Level(-40.0), 10), hops(Level(-70.0), 3)].concat();
         // Floor −70 from the look-ahead: the first ten hops are 30 dB over it.
-        let got = first(run(&mut vad, &hops));
+        let got = first(run(&mut vad, &input));
         assert_eq!(got, [vec![true; 10], vec![false; 3]].concat());
     }
 
     #[test]
-    fn digital_silence_leaves_the_floor_where_it_was() {
-        // Room at −60, then 1 s of digital silence (a gap filled with zeros), then the room
-        // again. Followed down to −120, the floor would make the room read 60 dB over it: speech
-        // until the floor had climbed back 48 dB at 3 dB/s, 16 s. Left at −60, none.
+    fn silence_filled_in_leaves_the_floor_where_it_was() {
+        // Room at −60, then 1 s filled in (a gap in the stream), then the room again. Followed
+        // down to −120, the floor would make the room read 60 dB over it: speech until the
+        // floor had climbed back 48 dB at 3 dB/s, 16 s. Left at −60, none.
         let mut vad = VoiceActivity::new(2, 0.01, config(0.0, 0.0));
-        let room = || vec![Some(-60.0), Some(-61.0)];
-        let mut hops = vec![room(); 100];
-        hops.extend(vec![vec![None, Some(-61.0)]; 100]);
-        hops.extend(vec![room(); 300]);
+        let room = vec![Level(-60.0), Level(-61.0)];
+        let mut input = vec![room.clone(); 100];
+        input.extend(vec![vec![Filled, Level(-61.0)]; 100]);
+        input.extend(vec![room; 300]);
         // The other microphone's wearer speaks after the gap, and is not silenced by a false
         // loudest level on microphone 0.
-        hops.push(vec![Some(-60.0), Some(-35.0)]);
-        let got = run(&mut vad, &hops);
+        input.push(vec![Level(-60.0), Level(-35.0)]);
+        let got = run(&mut vad, &input);
         assert!(got[..500].iter().all(|hop| hop == &vec![false, false]));
         assert_eq!(got[500], vec![false, true]);
         assert!((vad.microphones[0].floor.unwrap() - (-60.0)).abs() < 1e-9);
     }
 
     #[test]
-    fn a_microphone_silent_from_its_start_takes_its_floor_from_its_first_real_hop() {
-        // Padding of zeros before the room's −60, with no look-ahead: no floor during the
-        // padding, then the room's level, so the room is not speech and speech is.
+    fn a_microphone_filled_in_from_its_start_takes_its_floor_from_its_first_hop() {
+        // Messages that start half a second late, then the room's −60: no floor during the
+        // filled-in stretch, then the room's level, so the room is not speech and speech is.
+        let input = [
+            hops(Filled, 50),
+            hops(Level(-60.0), 50),
+            hops(Level(-30.0), 1),
+        ]
+        .concat();
+        let truth = speech_at(&input, -30.0);
         let mut vad = VoiceActivity::new(1, 0.01, config(0.0, 0.0));
-        let mut hops = vec![vec![None]; 50];
-        hops.extend(levels(&[-60.0; 50]));
-        hops.extend(levels(&[-30.0]));
-        let got = first(run(&mut vad, &hops));
-        assert_eq!(got, [vec![false; 100], vec![true]].concat());
-        // With the look-ahead, the padding is left out of the first floor too.
+        assert_eq!(first(run(&mut vad, &input)), truth);
         let mut ahead = VoiceActivity::new(1, 0.01, config(0.0, 2.0));
-        assert_eq!(first(run(&mut ahead, &hops)), got);
+        assert_eq!(first(run(&mut ahead, &input)), truth);
+    }
+
+    #[test]
+    fn zeros_before_the_first_signal_are_padding_and_not_the_floor() {
+        // A track padded with zeros at its start (half a second), then the room at −60, a
+        // word at −30, the room. The floor is the room's, so only the word is speech; taken
+        // from the padding, it would have made the room 60 dB of speech.
+        let input = [
+            hops(Zeros, 50),
+            hops(Level(-60.0), 100),
+            hops(Level(-30.0), 20),
+            hops(Level(-60.0), 50),
+        ]
+        .concat();
+        let mut vad = VoiceActivity::new(1, 0.01, config(0.0, 2.0));
+        assert_eq!(first(run(&mut vad, &input)), speech_at(&input, -30.0));
+    }
+
+    #[test]
+    fn zeros_in_an_edited_track_are_its_floor() {
+        // A track whose pauses were silenced (or a gated microphone): utterances at −40 between
+        // stretches of exact zeros, from the first hop on. Its floor is the digital silence, so
+        // every utterance is speech: in the look-ahead (zeros after the signal there) and after.
+        let input = [
+            hops(Level(-40.0), 50),
+            hops(Zeros, 50),
+            hops(Level(-40.0), 50),
+            hops(Zeros, 100),
+            hops(Level(-40.0), 50),
+            hops(Zeros, 10),
+        ]
+        .concat();
+        let mut vad = VoiceActivity::new(1, 0.01, config(0.0, 2.0));
+        assert_eq!(first(run(&mut vad, &input)), speech_at(&input, -40.0));
+        assert_eq!(vad.microphones[0].floor, Some(SILENCE_DBFS));
     }
 }
