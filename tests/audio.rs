@@ -279,6 +279,39 @@ fn an_edited_track_has_its_zeros_for_a_floor_and_a_padded_one_the_room() {
 }
 
 #[test]
+fn samples_that_are_not_finite_are_a_counted_loss_read_as_zero() {
+    // A float WAV: the room (−60 dBFS) for 0.4 s, then a 200 Hz tone at −23 dBFS with three
+    // NaNs and an infinity from 0.5 s on. Read as they are, a window holding one has no energy:
+    // it read −120 dBFS, as digital silence, and dragged the noise floor down with it. Read as
+    // 0, the tone keeps its level in every hop, and the damage is a counted loss.
+    let dir = tempfile::tempdir().unwrap();
+    let wav = dir.path().join("damaged.wav");
+    let mut samples = room(5, -60.0, 0.4);
+    samples.extend(sine(16_000, 200.0, 0.1, 1.6));
+    for (index, value) in [(8000, f64::NAN), (8001, f64::NAN), (12_345, f64::NAN)] {
+        samples[index] = value;
+    }
+    samples[20_000] = f64::INFINITY;
+    write_wav(&wav, 16_000, &samples);
+    let output = run(["audio", "--json", wav.to_str().unwrap()]);
+    assert_eq!(exit_code(&output), 3, "{}", stderr(&output));
+    let (_, hops, summary) = parts(&output);
+    let found = diagnostics(&summary);
+    assert_eq!(
+        found,
+        vec![("non_finite".to_owned(), 4, wav.display().to_string())]
+    );
+    assert!(summary["diagnostics"][0]["detail"]
+        .as_str()
+        .unwrap()
+        .contains("first at 0.5000 s"));
+    for hop in &hops[42..198] {
+        let energy = hop["energy"][0].as_f64().unwrap();
+        assert!((energy + 23.0).abs() < 0.1, "{hop}");
+    }
+}
+
+#[test]
 fn microphones_must_share_a_clock_and_a_short_one_is_reported() {
     let dir = tempfile::tempdir().unwrap();
     let a = dir.path().join("a.wav");

@@ -101,13 +101,19 @@ pub struct Hop {
     pub microphones: Vec<MicrophoneFeatures>,
 }
 
-/// What the extractor counted of one microphone's hops, for the diagnostics of a silent channel.
+/// What the extractor counted of one microphone, for the diagnostics of its channel.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct HopCounts {
     pub hops: u64,
     /// Hops whose energy window held digital silence only (exact zeros: a muted or disconnected
     /// microphone, or padding, since a live one always hears some noise).
     pub silent: u64,
+    /// Samples that were not finite numbers (NaN or infinite, which only float formats can
+    /// carry), read as 0: one would make its windows' energy meaningless and, taken as the
+    /// quietest hop, drag the noise floor to digital silence.
+    pub non_finite: u64,
+    /// The first of them, counted from the first sample.
+    pub first_non_finite: Option<u64>,
 }
 
 /// A streaming extractor over a fixed set of microphones sharing one sample clock.
@@ -174,8 +180,18 @@ impl Extractor {
 
     /// Appends samples of one microphone and emits every hop that all microphones now cover.
     pub fn push(&mut self, microphone: usize, samples: &[f32], out: &mut Vec<Hop>) {
-        if let Some(buffer) = self.buffers.get_mut(microphone) {
-            buffer.extend(samples);
+        if let (Some(buffer), Some(counts)) = (
+            self.buffers.get_mut(microphone),
+            self.counts.get_mut(microphone),
+        ) {
+            let first = self.buffer_start + buffer.len() as u64;
+            if let Some(offset) = samples.iter().position(|sample| !sample.is_finite()) {
+                counts.first_non_finite.get_or_insert(first + offset as u64);
+                counts.non_finite += samples.iter().filter(|s| !s.is_finite()).count() as u64;
+                buffer.extend(samples.iter().map(|&s| if s.is_finite() { s } else { 0.0 }));
+            } else {
+                buffer.extend(samples);
+            }
         }
         self.emit_ready(out);
     }
@@ -554,6 +570,31 @@ mod tests {
     }
 
     #[test]
+    fn samples_that_are_not_finite_are_counted_and_read_as_zero() {
+        // A 0.1-amplitude tone with a NaN at sample 8000 and an infinity at 12000: without the
+        // two, every hop reads the tone's −20·log10(√2/0.1) = −23.0 dBFS, and so it does with
+        // them read as 0 (one sample of 400 changes a window's energy by 0.022 dB at most, and
+        // these two sit on the tone's zero crossings).
+        let mut samples = tone(200.0, 16_000.0, 1.0, 0.1);
+        samples[8000] = f32::NAN;
+        samples[12_000] = f32::INFINITY;
+        let mut extractor = Extractor::new(1, 16_000, ExtractionConfig::default());
+        let mut hops = Vec::new();
+        extractor.push(0, &samples[..10_000], &mut hops);
+        extractor.push(0, &samples[10_000..], &mut hops);
+        extractor.finish(&mut hops);
+        let counts = extractor.hop_counts()[0];
+        assert_eq!(
+            (counts.non_finite, counts.first_non_finite),
+            (2, Some(8000))
+        );
+        for hop in &hops[2..98] {
+            let energy = hop.microphones[0].energy;
+            assert!((energy + 23.01).abs() < 0.03, "hop {}: {energy}", hop.index);
+        }
+    }
+
+    #[test]
     fn digital_silence_is_counted_per_microphone() {
         // Microphone 1 is silent for the first half second, then hears a tone.
         let mut late = vec![0.0f32; 8000];
@@ -569,7 +610,8 @@ mod tests {
             counts[0],
             HopCounts {
                 hops: 100,
-                silent: 0
+                silent: 0,
+                ..HopCounts::default()
             }
         );
         // Hops whose 25 ms window ends before sample 8000: centres up to 8000 − 200, i.e.
@@ -578,7 +620,8 @@ mod tests {
             counts[1],
             HopCounts {
                 hops: 100,
-                silent: 49
+                silent: 49,
+                ..HopCounts::default()
             }
         );
     }

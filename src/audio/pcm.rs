@@ -179,7 +179,7 @@ impl WavStream {
                 for sample in self.reader.samples::<f32>().take(wanted) {
                     let sample = sample.map_err(|error| format!("{error}"))?;
                     if position % channels == channel {
-                        if sample.abs() >= 1.0 {
+                        if sample.is_finite() && sample.abs() >= 1.0 {
                             self.clipped += 1;
                         }
                         out.push(sample);

@@ -133,7 +133,9 @@ impl Streams {
             Alignment::Overlap(early) => &samples[(early as usize).min(samples.len())..],
             Alignment::InStep => samples,
         };
-        self.clipped[microphone] += samples.iter().filter(|x| x.abs() >= 1.0).count() as u64;
+        self.clipped[microphone] += (samples.iter())
+            .filter(|x| x.is_finite() && x.abs() >= 1.0)
+            .count() as u64;
         self.positions[microphone] += samples.len() as u64;
         self.extractor.push(microphone, samples, &mut self.hops);
         alignment

@@ -4,7 +4,7 @@
 //!
 //! What a file gets wrong is a counted diagnostic naming it (README.md, "tgm audio"): a file
 //! that ends before the others or before its own header says is a loss (exit 3), since hops stop
-//! where the first file ends; clipped samples, digital silence and channels left unread are
+//! where the first file ends, and so are samples that are not finite numbers (read as 0); clipped samples, digital silence and channels left unread are
 //! notices. What makes the files unusable together (a sample rate that differs, or that cannot
 //! carry the F0 range, a file that is not a WAV or FLAC file) is an error naming the file.
 
@@ -284,6 +284,19 @@ pub fn run(args: Args) -> Result<Outcome> {
     written += write_hops(&mut out, &hops, sample_rate, args.json)?;
 
     for ((name, stream), counts) in names.iter().zip(&streams).zip(extractor.hop_counts()) {
+        if let (count @ 1.., Some(first)) = (counts.non_finite, counts.first_non_finite) {
+            diagnostics.push(Diagnostic {
+                kind: "non_finite",
+                severity: "loss",
+                file: name.clone(),
+                count,
+                detail: format!(
+                    "{count} samples are not finite numbers (NaN or infinite), the first at \
+                     {:.4} s: read as 0",
+                    seconds(first)
+                ),
+            });
+        }
         if stream.clipped() > 0 {
             diagnostics.push(Diagnostic {
                 kind: "clipped",

@@ -91,6 +91,9 @@ pub enum DiagnosticKind {
     AudioUnreadable,
     /// Raw audio samples at full scale: the converter clipped.
     AudioClipped,
+    /// Raw audio samples that are not finite numbers (NaN or infinite, in a float format): read
+    /// as 0.
+    AudioNonFinite,
     /// Raw audio hops of digital silence only (a muted or dead microphone, or a gap's filling).
     AudioSilent,
 }
@@ -107,9 +110,8 @@ impl DiagnosticKind {
             }
             Truncated | CorruptRecord | BadChunkCrc | UnknownParticipant | BadPayload
             | NonFiniteNumber | DuplicateTimestamp | BackwardsTimestamp | OutOfOrder
-            | SuspiciousSchema | WrongEncoding | CountMismatch | AudioFormat | AudioGap => {
-                Severity::Loss
-            }
+            | SuspiciousSchema | WrongEncoding | CountMismatch | AudioFormat | AudioGap
+            | AudioNonFinite => Severity::Loss,
         }
     }
 
@@ -139,6 +141,7 @@ impl DiagnosticKind {
             AudioGap => "audio_gap",
             AudioUnreadable => "audio_unreadable",
             AudioClipped => "audio_clipped",
+            AudioNonFinite => "audio_non_finite",
             AudioSilent => "audio_silent",
         }
     }

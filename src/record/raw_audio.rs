@@ -653,6 +653,18 @@ impl RawAudioStage {
                     self.report
                         .emit(DiagnosticKind::AudioSilent, topic, None, detail);
                 }
+                if counts.non_finite > 0 {
+                    let first = counts
+                        .first_non_finite
+                        .map(|sample| streams.time_of(sample));
+                    let detail = format!(
+                        "{} samples of {} ({}) are not finite numbers (NaN or infinite), the \
+                         first at the log time given: read as 0",
+                        counts.non_finite, microphone.name, microphone.source
+                    );
+                    self.report
+                        .emit(DiagnosticKind::AudioNonFinite, topic, first, detail);
+                }
                 let clipped = streams.clipped()[node];
                 if clipped > 0 {
                     let detail = format!(
@@ -828,6 +840,31 @@ mod tests {
         assert_eq!(frames.len(), 2 * 600);
         let speaking: Vec<&AudioFrame> = frames.iter().filter(|f| f.speaking).collect();
         assert!(speaking.is_empty(), "{} frames speak", speaking.len());
+    }
+
+    #[test]
+    fn samples_that_are_not_finite_are_a_loss_named_by_topic_and_time() {
+        // Blocks of 100 ms (1600 samples) from log time 0; microphone b's fourth block has a NaN
+        // at its 800th sample: 300 ms + 800 / 16 kHz = 350 ms into the session.
+        let mut stage = stage();
+        let mut out = Vec::new();
+        for k in 1..=10u64 {
+            let mut sink = |event: Event| out.push(event);
+            stage.samples(block(0, k * 100 * MS), "/m/a", k * 100 * MS, &mut sink);
+            let mut samples = block(1, k * 100 * MS);
+            if let (4, Pcm::Floats(values)) = (k, &mut samples.pcm) {
+                values[800] = f32::NAN;
+            }
+            stage.samples(samples, "/m/b", k * 100 * MS, &mut sink);
+        }
+        stage.finish(&mut |event: Event| out.push(event));
+        let diagnostics = stage.into_diagnostics();
+        let summary = (diagnostics.summaries())
+            .find(|summary| summary.kind == DiagnosticKind::AudioNonFinite)
+            .expect("an audio_non_finite diagnostic");
+        assert_eq!(summary.count, 1);
+        assert_eq!(summary.first.topic.as_deref(), Some("/m/b"));
+        assert_eq!(summary.first.log_time, Some(350 * MS));
     }
 
     #[test]

@@ -26,6 +26,7 @@
 //! | `audio_format` | a topic map's raw audio message is skipped (samples not as its format says) |
 //! | `audio_gap` | silence stands in for a raw audio stream's missing stretch (overlapping samples are dropped) |
 //! | `audio_unreadable` | a map's WAV or FLAC file cannot be used: the session has no audio frames |
+//! | `audio_non_finite` | raw audio samples that are NaN or infinite are read as 0 |
 //! | `audio_clipped`, `audio_silent` | nothing: raw audio at full scale, or hops of digital silence |
 //!
 //! Chunks are read in *reading order*: file order, unless the summary's chunk index shows chunks
