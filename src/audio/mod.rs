@@ -61,7 +61,7 @@ pub struct ExtractionConfig {
 /// The algorithm identifier of this version of the extraction.
 pub const ALGORITHM: &str =
     "tgm-audio-2 (rms dBFS; yin by fft, deepest-dip fallback; relative-energy vad with hangover, \
-     look-ahead floor, digital silence ignored)";
+     floor from a look-ahead, blind to filled-in silence; non-finite samples as 0)";
 
 impl Default for ExtractionConfig {
     fn default() -> Self {
