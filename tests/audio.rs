@@ -248,12 +248,10 @@ fn an_edited_track_has_its_zeros_for_a_floor_and_a_padded_one_the_room() {
     let (edited_file, padded_file) = (dir.path().join("edited.wav"), dir.path().join("padded.wav"));
     write_wav(&edited_file, 16_000, &edited);
     write_wav(&padded_file, 16_000, &padded);
-    // One run each: the edited track's level over its digital-silence floor (some 95 dB) would
-    // win the cross-talk test against any unedited track's.
-    let hops: Vec<(f64, Vec<bool>)> = (speaking(&[&edited_file]).into_iter())
-        .zip(speaking(&[&padded_file]))
-        .map(|((time, edited), (_, padded))| (time, vec![edited[0], padded[0]]))
-        .collect();
+    // Together: the edited track's level over its digital-silence floor (some 95 dB) is compared
+    // with the padded one's over the room's floor, else it would win the cross-talk test against
+    // the padded track's word (4 s to 4.5 s, while the edited track's second utterance sounds).
+    let hops = speaking(&[&edited_file, &padded_file]);
     assert_eq!(hops.len(), 850);
     let within = |time: f64, starts: &[f64], length: f64| {
         let inside = starts

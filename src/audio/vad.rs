@@ -35,11 +35,14 @@
 //!
 //! Otherwise exact zeros in the audio itself are the microphone's data, and the floor follows
 //! them: an edited track whose bleed was silenced, or a gated microphone, has digital silence for
-//! its floor, so whatever sound comes through is its wearer's. The price is that zeros a
+//! its floor, so whatever sound comes through is its wearer's. In the cross-talk test such a
+//! microphone's level is taken over the quietest room floor of the others, so that it does not
+//! win over everyone else's speech by its floor alone. The price is that zeros a
 //! recorder wrote into a file for samples it lost read as such a floor too: the room reads as
 //! speech after them until the floor has climbed back (tgm cannot tell those zeros from an
 //! edit's).
 
+use super::energy::SILENCE_DBFS;
 use super::Hop;
 use serde::{Deserialize, Serialize};
 
@@ -108,6 +111,9 @@ pub struct VoiceActivity {
 struct MicrophoneState {
     /// `None` until the microphone's first hop of its own samples.
     floor: Option<f64>,
+    /// Whether the floor was last set by a hop of digital silence (and has only risen since):
+    /// an edited or gated track's.
+    floor_is_silence: bool,
     /// Hops left in the current hangover.
     held: u32,
 }
@@ -124,6 +130,7 @@ impl VoiceActivity {
             microphones: vec![
                 MicrophoneState {
                     floor: None,
+                    floor_is_silence: false,
                     held: 0
                 };
                 microphones
@@ -173,6 +180,7 @@ impl VoiceActivity {
                 }
                 signal => signal.or_else(|| quietest(Heard::DigitalSilence)),
             };
+            state.floor_is_silence = state.floor.is_some_and(|floor| floor <= SILENCE_DBFS);
             if let (Some(first), false) = (first_signal, zeros_after_signal) {
                 for (_, heard) in &mut starting[..first] {
                     if heard[microphone] == Heard::DigitalSilence {
@@ -192,7 +200,6 @@ impl VoiceActivity {
     }
 
     fn decided(&mut self, mut hop: Hop, heard: &[Heard]) -> Hop {
-        let mut loudest = f64::NEG_INFINITY;
         for (((state, features), &heard), level) in (self.microphones.iter_mut())
             .zip(&hop.microphones)
             .zip(heard)
@@ -209,16 +216,34 @@ impl VoiceActivity {
                 (Some(floor), _) if energy < floor => energy,
                 (Some(floor), _) => floor + self.floor_rise_per_hop.min(energy - floor),
             };
+            if floor == energy {
+                state.floor_is_silence = energy <= SILENCE_DBFS;
+            }
             state.floor = Some(floor);
             *level = energy - floor;
-            loudest = loudest.max(*level);
         }
+        // Levels are compared across microphones over the quietest room among them: a floor of
+        // digital silence (an edited or gated track) would put its microphone's level some 95 dB
+        // over it, and its wearer would silence everyone else's speech.
+        let room = (self.microphones.iter())
+            .filter(|state| !state.floor_is_silence)
+            .filter_map(|state| state.floor)
+            .min_by(f64::total_cmp);
+        let compared = |state: &MicrophoneState, energy: f64, level: f64| match room {
+            Some(room) if state.floor_is_silence && level.is_finite() => energy - room,
+            _ => level,
+        };
+        let loudest = (self.microphones.iter())
+            .zip(&hop.microphones)
+            .zip(&self.levels)
+            .map(|((state, features), &level)| compared(state, features.energy, level))
+            .fold(f64::NEG_INFINITY, f64::max);
         for ((state, features), &level) in (self.microphones.iter_mut())
             .zip(&mut hop.microphones)
             .zip(&self.levels)
         {
-            let speech =
-                level >= self.config.onset_db && level >= loudest - self.config.crosstalk_db;
+            let speech = level >= self.config.onset_db
+                && compared(state, features.energy, level) >= loudest - self.config.crosstalk_db;
             if speech {
                 state.held = self.hangover_hops;
                 features.speaking = true;
@@ -237,7 +262,6 @@ impl VoiceActivity {
 mod tests {
     use super::super::MicrophoneFeatures;
     use super::*;
-    use crate::audio::energy::SILENCE_DBFS;
 
     /// One microphone's window in a hop, as the tests give it.
     #[derive(Debug, Clone, Copy, PartialEq)]
@@ -471,6 +495,34 @@ mod tests {
         .concat();
         let mut vad = VoiceActivity::new(1, 0.01, config(0.0, 2.0));
         assert_eq!(first(run(&mut vad, &input)), speech_at(&input, -30.0));
+    }
+
+    #[test]
+    fn an_edited_track_is_compared_with_the_others_over_their_room() {
+        // Microphone 0 edited (its pauses exact zeros: floor −120), microphone 1 unedited (the
+        // room at −60). Over its own floor, 0's speech at −25 is 95 dB, which would silence 1's
+        // speech at −30 (30 dB over its floor) through the 8 dB cross-talk test. Compared over
+        // the room's −60, it is 35 dB: both speak at once, and 1's bleed of 0 at −45 (15 dB) is
+        // still bleed.
+        let mut vad = VoiceActivity::new(2, 0.01, config(0.0, 0.0));
+        let input = vec![
+            vec![Zeros, Level(-60.0)],
+            vec![Level(-25.0), Level(-30.0)],
+            vec![Level(-25.0), Level(-45.0)],
+            vec![Zeros, Level(-30.0)],
+            vec![Zeros, Level(-60.0)],
+        ];
+        let got = run(&mut vad, &input);
+        assert_eq!(
+            got,
+            vec![
+                vec![false, false],
+                vec![true, true],
+                vec![true, false],
+                vec![false, true],
+                vec![false, false],
+            ]
+        );
     }
 
     #[test]
