@@ -315,6 +315,41 @@ fn audio_data_in_both_layouts_gives_the_speech_shares_of_its_signal() {
     );
 }
 
+#[test]
+fn a_stream_that_starts_late_or_has_a_gap_does_not_read_the_room_as_speech() {
+    // The silence that stands in for missing samples is no noise floor. Taken as one (as it was),
+    // the room's −60 dBFS read 60 dB over it once the samples came back: speech for the rest of
+    // the session, and, through the cross-talk test, the other wearer silenced meanwhile.
+    let dir = tempfile::tempdir().unwrap();
+    let Some(late) = ros_recording(dir.path(), "bytes", &["late"]) else {
+        return;
+    };
+    let gap = ros_recording(dir.path(), "bytes", &["gap"]).unwrap();
+    let map = dir.path().join("bytes.toml");
+    std::fs::write(&map, bytes_map()).unwrap();
+    // Decisions at 1.6 s and 3.1 s; ann speaks from 0.5 to 1.7 s, bo from 1.7 to 2.9 s, each
+    // held 0.1 s after (the hangover).
+    // late (bo's samples from 1.2 s on): at 1.6 s only ann has spoken; at 3.1 s both 1.3 s.
+    // gap (ann's samples missing from 1.0 to 2.0 s): ann is heard from 0.5 to 1.0 s, 0.6 s with
+    // the hangover. While her microphone is missing, her voice on bo's (25 dB down, 15 dB over
+    // its floor) has nothing to be told apart from, and counts as bo's from 1.0 to 1.7 s, then
+    // bo's own to 2.9 s: at 1.6 s 0.6 s each; at 3.1 s ann 0.6 s, bo 2.0 s.
+    let cases = [
+        ("late", &late, [1.0, 0.0, 0.5, 0.5]),
+        ("gap", &gap, [0.5, 0.5, 0.6 / 2.6, 2.0 / 2.6]),
+    ];
+    for (name, recording, expected) in cases {
+        let out = dir.path().join(format!("out-{name}"));
+        let output = convert(&[recording], &out, &["--map", map.to_str().unwrap()]);
+        assert_eq!(exit_code(&output), 3, "{name}: {}", stderr(&output));
+        let shares = speech_shares(&out);
+        assert_eq!(shares.len(), 4, "{name}");
+        for (share, expected) in shares.iter().zip(expected) {
+            assert!((share - expected).abs() <= 0.05, "{name}: {shares:?}");
+        }
+    }
+}
+
 /// `tgm inspect --json` of a recording with the bytes map: exit code and report.
 fn inspected(dir: &Path, recording: &Path) -> (i32, serde_json::Value) {
     let map = dir.join("bytes.toml");
