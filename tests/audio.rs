@@ -310,6 +310,30 @@ fn samples_that_are_not_finite_are_a_counted_loss_read_as_zero() {
 }
 
 #[test]
+fn files_too_short_for_one_hop_say_so() {
+    // Hop 0 is centred on sample 80 (5 ms at 16 kHz): an empty file, or one of 79 samples, has
+    // no hop, which is a notice (the run is clean), not a bare empty table.
+    let dir = tempfile::tempdir().unwrap();
+    for length in [0, 79] {
+        let wav = dir.path().join(format!("short-{length}.wav"));
+        write_wav(&wav, 16_000, &vec![0.1; length]);
+        let output = run(["audio", "--json", wav.to_str().unwrap()]);
+        assert_eq!(exit_code(&output), 0, "{}", stderr(&output));
+        let (_, hops, summary) = parts(&output);
+        assert!(hops.is_empty());
+        assert_eq!(
+            diagnostics(&summary),
+            vec![(
+                "no_hops".to_owned(),
+                length as u64,
+                wav.display().to_string()
+            )]
+        );
+        assert_eq!(summary["outcome"], "clean");
+    }
+}
+
+#[test]
 fn microphones_must_share_a_clock_and_a_short_one_is_reported() {
     let dir = tempfile::tempdir().unwrap();
     let a = dir.path().join("a.wav");

@@ -282,6 +282,22 @@ pub fn run(args: Args) -> Result<Outcome> {
     }
     extractor.finish(&mut hops);
     written += write_hops(&mut out, &hops, sample_rate, args.json)?;
+    if written == 0 {
+        // Nothing is lost, but an empty table is easy to take for a failure.
+        if let Some((name, &length)) = names.iter().zip(&frames).min_by_key(|(_, &f)| f) {
+            diagnostics.push(Diagnostic {
+                kind: "no_hops",
+                severity: "notice",
+                file: name.clone(),
+                count: length,
+                detail: format!(
+                    "{length} samples ({:.4} s): too few to reach the first hop's centre, so no \
+                     hop is analysed",
+                    seconds(length)
+                ),
+            });
+        }
+    }
 
     for ((name, stream), counts) in names.iter().zip(&streams).zip(extractor.hop_counts()) {
         if let (count @ 1.., Some(first)) = (counts.non_finite, counts.first_non_finite) {
