@@ -15,7 +15,8 @@
 //!   gaps.
 //!
 //! [`Extractor`] streams: it keeps, per microphone, only the samples the next hop's windows still
-//! need, so memory is flat in the length of the recording. The samples of all microphones must be
+//! need (and, at the start, the features of the voice activity's look-ahead), so memory is flat
+//! in the length of the recording. The samples of all microphones must be
 //! on one clock (one sample index = one instant on every microphone); [`pcm`] turns the wire and
 //! file formats into such samples.
 
