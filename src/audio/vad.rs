@@ -25,7 +25,9 @@
 //!   microphone's first signal there, and nowhere after it, is padding (multitrack exports pad
 //!   a late track's start with zeros): it is left out of the floor and leaves it alone, so the
 //!   floor is the room's. Decisions of that stretch come that much later; every later hop is
-//!   decided as it comes.
+//!   decided as it comes. A microphone with nothing but zeros in the look-ahead (padding
+//!   longer than it, a dead microphone) has no floor, and is not speech, until its first signal
+//!   sets one.
 //! - **Silence tgm fills in itself**: a gap between a stream's messages, a microphone whose
 //!   messages start late, the padding before the first sample and past the last. It is no
 //!   measure of the room. Followed down to −120 dBFS, the floor would make the room's noise read
@@ -178,7 +180,8 @@ impl VoiceActivity {
                 Some(signal) if zeros_after_signal => {
                     quietest(Heard::DigitalSilence).map(|zeros| zeros.min(signal))
                 }
-                signal => signal.or_else(|| quietest(Heard::DigitalSilence)),
+                // Zeros and nothing else: no floor yet (padding longer than the look-ahead).
+                signal => signal,
             };
             state.floor_is_silence = state.floor.is_some_and(|floor| floor <= SILENCE_DBFS);
             if let (Some(first), false) = (first_signal, zeros_after_signal) {
@@ -208,7 +211,9 @@ impl VoiceActivity {
             let energy = features.energy;
             let floor = match (state.floor, heard) {
                 (Some(floor), Heard::FilledIn) => floor,
-                (None, Heard::FilledIn) => {
+                // Before a microphone's first signal, its zeros are padding as filled-in silence
+                // is: a floor taken from them would make the room, when it comes, speech.
+                (None, Heard::FilledIn | Heard::DigitalSilence) => {
                     *level = f64::NEG_INFINITY;
                     continue;
                 }
@@ -504,8 +509,10 @@ mod tests {
         // speech at −30 (30 dB over its floor) through the 8 dB cross-talk test. Compared over
         // the room's −60, it is 35 dB: both speak at once, and 1's bleed of 0 at −45 (15 dB) is
         // still bleed.
+        // (Microphone 0's first hop is a sound, so that its zeros after it are its floor.)
         let mut vad = VoiceActivity::new(2, 0.01, config(0.0, 0.0));
         let input = vec![
+            vec![Level(-40.0), Level(-60.0)],
             vec![Zeros, Level(-60.0)],
             vec![Level(-25.0), Level(-30.0)],
             vec![Level(-25.0), Level(-45.0)],
@@ -517,12 +524,31 @@ mod tests {
             got,
             vec![
                 vec![false, false],
+                vec![false, false],
                 vec![true, true],
                 vec![true, false],
                 vec![false, true],
                 vec![false, false],
             ]
         );
+    }
+
+    #[test]
+    fn padding_longer_than_the_look_ahead_is_no_floor_either() {
+        // 3 s of zeros (a participant who joined late, in a multitrack export), then the room at
+        // −60 and a word at −30. With a 2 s look-ahead the zeros are all it holds: no floor, and
+        // no speech, until the room's first hop sets one. Taken from the zeros, the floor would
+        // have made the room 60 dB of speech.
+        let input = [
+            hops(Zeros, 300),
+            hops(Level(-60.0), 100),
+            hops(Level(-30.0), 20),
+            hops(Level(-60.0), 50),
+        ]
+        .concat();
+        let mut vad = VoiceActivity::new(1, 0.01, config(0.0, 2.0));
+        assert_eq!(first(run(&mut vad, &input)), speech_at(&input, -30.0));
+        assert!(!vad.microphones[0].floor_is_silence);
     }
 
     #[test]
