@@ -488,18 +488,24 @@ mod tests {
 
     #[test]
     fn zeros_before_the_first_signal_are_padding_and_not_the_floor() {
-        // A track padded with zeros at its start (half a second), then the room at −60, a
-        // word at −30, the room. The floor is the room's, so only the word is speech; taken
-        // from the padding, it would have made the room 60 dB of speech.
-        let input = [
-            hops(Zeros, 50),
-            hops(Level(-60.0), 100),
-            hops(Level(-30.0), 20),
-            hops(Level(-60.0), 50),
-        ]
-        .concat();
-        let mut vad = VoiceActivity::new(1, 0.01, config(0.0, 2.0));
-        assert_eq!(first(run(&mut vad, &input)), speech_at(&input, -30.0));
+        // A track padded with zeros at its start (a participant who joined late, in a
+        // multitrack export), then the room at −60, a word at −30, the room. The floor is the
+        // room's, so only the word is speech; taken from the padding, it would have made the
+        // room 60 dB of speech. Half a second of padding is inside the 2 s look-ahead; after 3 s
+        // the look-ahead holds nothing but zeros, and the room's first hop sets the floor.
+        for padding in [50, 300] {
+            let input = [
+                hops(Zeros, padding),
+                hops(Level(-60.0), 100),
+                hops(Level(-30.0), 20),
+                hops(Level(-60.0), 50),
+            ]
+            .concat();
+            let mut vad = VoiceActivity::new(1, 0.01, config(0.0, 2.0));
+            let got = first(run(&mut vad, &input));
+            assert_eq!(got, speech_at(&input, -30.0), "{padding} hops of padding");
+            assert!(!vad.microphones[0].floor_is_silence);
+        }
     }
 
     #[test]
@@ -531,24 +537,6 @@ mod tests {
                 vec![false, false],
             ]
         );
-    }
-
-    #[test]
-    fn padding_longer_than_the_look_ahead_is_no_floor_either() {
-        // 3 s of zeros (a participant who joined late, in a multitrack export), then the room at
-        // −60 and a word at −30. With a 2 s look-ahead the zeros are all it holds: no floor, and
-        // no speech, until the room's first hop sets one. Taken from the zeros, the floor would
-        // have made the room 60 dB of speech.
-        let input = [
-            hops(Zeros, 300),
-            hops(Level(-60.0), 100),
-            hops(Level(-30.0), 20),
-            hops(Level(-60.0), 50),
-        ]
-        .concat();
-        let mut vad = VoiceActivity::new(1, 0.01, config(0.0, 2.0));
-        assert_eq!(first(run(&mut vad, &input)), speech_at(&input, -30.0));
-        assert!(!vad.microphones[0].floor_is_silence);
     }
 
     #[test]
