@@ -158,14 +158,9 @@ fn a_tone_reads_its_level_and_pitch_hop_by_hop() {
 fn room(seed: u64, dbfs: f64, seconds: f64) -> Vec<f64> {
     // Uniform on ±a has RMS a/√3.
     let amplitude = 10f64.powf(dbfs / 20.0) * 3f64.sqrt();
-    let mut state = seed;
+    let mut rng = tgm::rng::Rng::new(seed);
     (0..(16_000.0 * seconds) as usize)
-        .map(|_| {
-            state = state
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            amplitude * ((state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0)
-        })
+        .map(|_| rng.range(-amplitude, amplitude))
         .collect()
 }
 

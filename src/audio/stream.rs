@@ -6,8 +6,9 @@
 //! delay; samples do not), so a block that starts within [`TOLERANCE`] of where the stream is
 //! goes on as it is. A block that starts later leaves a gap, filled with digital silence (the
 //! extractor needs the microphone at every hop; the silence reads as not speaking, leaves the
-//! microphone's noise floor alone, and the caller reports it); one that starts earlier overlaps samples already given (the silence of a
-//! gap declared while the stream was missing), and its overlapping samples are dropped.
+//! microphone's noise floor alone, and the caller reports it); one that starts earlier overlaps
+//! samples already given (the silence of a gap declared while the stream was missing), and its
+//! overlapping samples are dropped.
 //!
 //! Hops are handed out as [`Frame`]s, the contract's audio frames at the log time of each hop's
 //! centre, as soon as every microphone covers the hop's windows: memory is the extractor's

@@ -4,7 +4,8 @@
 //!
 //! What a file gets wrong is a counted diagnostic naming it (README.md, "tgm audio"): a file
 //! that ends before the others or before its own header says is a loss (exit 3), since hops stop
-//! where the first file ends, and so are samples that are not finite numbers (read as 0); clipped samples, digital silence and channels left unread are
+//! where the first file ends, and so are samples that are not finite numbers (read as 0);
+//! clipped samples, digital silence, channels left unread and files too short for one hop are
 //! notices. What makes the files unusable together (a sample rate that differs, or that cannot
 //! carry the F0 range, a file that is not a WAV or FLAC file) is an error naming the file.
 

@@ -808,13 +808,10 @@ mod tests {
         // a's, so its stream begins with a second of silence filled in. That silence is no
         // noise floor: taken as one, the room would read 60 dB over it, speech for seconds.
         let mut stage = stage();
-        let mut state = 1u64;
+        let mut rng = crate::rng::Rng::new(1);
         let mut room = |node: usize, end: LogTime| {
             let samples = (0..1600)
-                .map(|_| {
-                    state = state.wrapping_mul(6364136223846793005).wrapping_add(1);
-                    0.0017 * ((state >> 40) as f32 / (1u64 << 24) as f32 * 2.0 - 1.0)
-                })
+                .map(|_| rng.range(-0.0017, 0.0017) as f32)
                 .collect();
             RawAudio {
                 node,
