@@ -504,3 +504,119 @@ fn export_force_replaces_only_an_exported_tree() {
     assert_eq!(exit_code(&replaced), 0, "{}", stderr(&replaced));
     assert!(exported.join("session_order.txt").exists());
 }
+
+/// Writes a folder at `out` the way a run replaces its output: aside, then two renames, then
+/// the old one removed; its files `a` and `b` both hold `text`.
+fn replace_with(out: &Path, text: &str) {
+    let staging = out.with_file_name(".dataset.tgm-staging-1");
+    fs::create_dir(&staging).unwrap();
+    fs::write(staging.join("a"), text).unwrap();
+    fs::write(staging.join("b"), text).unwrap();
+    let aside = out.with_file_name(".dataset.tgm-replaced-1");
+    let replacing = out.exists();
+    if replacing {
+        fs::rename(out, &aside).unwrap();
+    }
+    fs::rename(&staging, out).unwrap();
+    if replacing {
+        fs::remove_dir_all(&aside).unwrap();
+    }
+}
+
+#[test]
+fn a_read_that_a_replacement_overlaps_is_done_again_on_the_new_version() {
+    use tgm::dataset::staging::{read_one_version, DATASET};
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("dataset");
+    replace_with(&out, "old");
+    let mut reads = Vec::new();
+    let read = read_one_version(&out, &DATASET, || {
+        let a = fs::read_to_string(out.join("a"))?;
+        if reads.is_empty() {
+            // Another run replaces the output between the reader's two files.
+            replace_with(&out, "new");
+        }
+        let b = fs::read_to_string(out.join("b"))?;
+        reads.push((a.clone(), b.clone()));
+        Ok((a, b))
+    })
+    .unwrap();
+    assert_eq!(read, ("new".to_string(), "new".to_string()));
+    assert_eq!(
+        reads,
+        [("old", "new"), ("new", "new")].map(|(a, b)| (a.to_string(), b.to_string()))
+    );
+    assert_eq!(names_in(dir.path()), ["dataset"]);
+}
+
+#[test]
+fn a_read_that_a_replacement_overlaps_every_time_fails_naming_the_output() {
+    use tgm::dataset::staging::{read_one_version, DATASET, READ_ATTEMPTS};
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("dataset");
+    replace_with(&out, "0");
+    let mut reads = 0;
+    let error = read_one_version(&out, &DATASET, || {
+        reads += 1;
+        replace_with(&out, &reads.to_string());
+        // A read cut short by the swap fails; that failure is not the one reported.
+        fs::read_to_string(out.join("missing")).map_err(anyhow::Error::from)
+    })
+    .unwrap_err();
+    assert_eq!(reads, READ_ATTEMPTS);
+    let message = format!("{error:#}");
+    assert!(
+        message.contains(&out.display().to_string()) && message.contains("was replaced"),
+        "{message}"
+    );
+}
+
+/// `tgm stats` while `tgm annotate` relabels the dataset again and again, with one rule and
+/// then the other: every report is the one of a single version, the statistics of one rule's
+/// labels beside that rule's name (run one after the other, they differ in both).
+#[test]
+fn stats_read_while_annotate_replaces_the_dataset_are_those_of_one_version() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("dataset");
+    let (dyad, triad) = (fixture("dyad.mcap"), fixture("triad.mcap"));
+    assert_eq!(exit_code(&convert(&[&dyad, &triad], &out, &[])), 0);
+    let stats = || run(["stats".as_ref(), out.as_os_str(), "--json".as_ref()]);
+    let annotate = |rule: &str| {
+        let output = run([
+            "annotate".as_ref(),
+            out.as_os_str(),
+            "--rule".as_ref(),
+            rule.as_ref(),
+        ]);
+        assert_eq!(exit_code(&output), 0, "{}", stderr(&output));
+    };
+    let rules = ["paper-literal", "tgm-brainstorm-v1"];
+    let mut expected = Vec::new();
+    for rule in rules {
+        annotate(rule);
+        expected.push(stdout(&stats()));
+    }
+    assert_ne!(expected[0], expected[1]);
+    let stop = std::sync::atomic::AtomicBool::new(false);
+    let reports = std::thread::scope(|scope| {
+        scope.spawn(|| {
+            for rule in rules.iter().cycle() {
+                if stop.load(std::sync::atomic::Ordering::Relaxed) {
+                    break;
+                }
+                annotate(rule);
+            }
+        });
+        let reports: Vec<_> = (0..40).map(|_| stats()).collect();
+        stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        reports
+    });
+    for report in reports {
+        assert_eq!(exit_code(&report), 0, "{}", stderr(&report));
+        assert!(
+            expected.contains(&stdout(&report)),
+            "a report mixing two versions:\n{}",
+            stdout(&report)
+        );
+    }
+}

@@ -12,7 +12,7 @@ use crate::annotate::Rule;
 use crate::dataset::manifest::{InputEntry, Tool};
 use crate::dataset::part::{Part, Shard, PART, PART_FILE};
 use crate::dataset::relabel::Threshold;
-use crate::dataset::staging::restore_interrupted;
+use crate::dataset::staging::{restore_interrupted, Versions};
 use crate::dataset::{Manifest, FORMAT_VERSION};
 use crate::storage::output::{fetch_parts, Destination, DATASET};
 use crate::storage::Location;
@@ -115,7 +115,12 @@ pub fn merge(
             }
         }
     }
-    let report = merge_parts(dirs, &output, options).map_err(|error| {
+    // A shard run again with --force replaces its part: what is merged is one version of each.
+    let versions = Versions::of(&dirs, &PART)?;
+    let merged = merge_parts(dirs, &output, options);
+    // A read that failed because a part was swapped from under it says so.
+    versions.check()?;
+    let report = merged.map_err(|error| {
         let mut text = format!("{error:#}");
         for (copy, url) in &copied {
             text = text.replace(copy, url);

@@ -14,7 +14,9 @@
 //! destination, so any staging or replaced folder it finds beside it was left by a run that died:
 //! a staging folder is removed, and a replaced one is renamed back if the destination is missing
 //! (a kill between the two renames), or removed if a finished destination took its place. Every
-//! command that reads a dataset first puts back one left moved aside ([`restore_interrupted`]).
+//! command that reads a dataset first puts back one left moved aside ([`restore_interrupted`]),
+//! and takes what it reads from one version of it, even while another run replaces it
+//! ([`read_one_version`]).
 //! (Linux has an atomic exchange of two paths, but not every filesystem supports it; two renames
 //! work everywhere.)
 //!
@@ -349,20 +351,152 @@ pub fn restore_interrupted(path: &Path, kind: &OutputKind) -> Result<()> {
     if exists(&destination) {
         return Ok(());
     }
-    let Some(name) = destination.file_name() else {
-        return Ok(());
-    };
-    let prefix = format!(".{}.{REPLACED_MARK}", name.to_string_lossy());
-    let moved_aside = fs::read_dir(parent_of(&destination)).is_ok_and(|entries| {
-        entries
-            .flatten()
-            .any(|entry| entry.file_name().to_string_lossy().starts_with(&prefix))
-    });
-    if !moved_aside {
+    if !moved_aside(&destination) {
         return Ok(());
     }
     let _lock = DestinationLock::take(&destination)?;
     recover(&destination, kind)
+}
+
+/// Runs `read` on the output at `path` and returns what it read from one version of it.
+///
+/// Another run may replace the output while `read` runs (two renames, above): `read` would then
+/// take some files from the old version and some from the new, and report figures of neither
+/// (the manifest's rule beside the other rule's labels), or fail on a file swapped from under
+/// it. Readers take no lock, so that a dataset on read-only storage can be read and a reader
+/// never holds up a run. Instead the folder is held open while `read` runs, so its inode cannot
+/// be reused, and compared afterwards with the folder the path names then: if another took its
+/// place, `read` runs again on the new one. A run replaces its output only after writing it
+/// whole, so this ends unless runs replace it back to back; after [`READ_ATTEMPTS`] it fails,
+/// saying so. An output left moved aside by a killed run is put back first
+/// ([`restore_interrupted`]); while a live run is between its two renames, the reader waits for
+/// the second.
+pub fn read_one_version<T>(
+    path: &Path,
+    kind: &OutputKind,
+    mut read: impl FnMut() -> Result<T>,
+) -> Result<T> {
+    let destination = follow_links(path)?;
+    let mut attempts = 0;
+    loop {
+        let Some(before) = Version::now(&destination, kind)? else {
+            // Nothing there and nothing moved aside: `read` says what is missing.
+            return read();
+        };
+        let result = read();
+        if before.is_current(&destination) {
+            return result;
+        }
+        attempts += 1;
+        if attempts == READ_ATTEMPTS {
+            bail!(
+                "{} was replaced by another tgm run each of the {READ_ATTEMPTS} times it was \
+                 read; read it once those runs are done",
+                path.display()
+            );
+        }
+        tracing::info!(
+            "{} was replaced while it was being read; reading the new version",
+            path.display()
+        );
+    }
+}
+
+/// How many times [`read_one_version`] reads an output that keeps being replaced.
+pub const READ_ATTEMPTS: usize = 5;
+
+/// The folders a set of outputs' paths named when a read began, held open: for a read that
+/// cannot simply be done again (a merge writing into its own staging folder), which fails instead
+/// when one was replaced ([`Versions::check`]).
+pub struct Versions {
+    held: Vec<(PathBuf, Version)>,
+}
+
+impl Versions {
+    /// The folders at `paths` now (links followed; a missing one is left out, for the read to
+    /// report).
+    pub fn of(paths: &[PathBuf], kind: &OutputKind) -> Result<Versions> {
+        let mut held = Vec::new();
+        for path in paths {
+            if let Some(version) = Version::now(&follow_links(path)?, kind)? {
+                held.push((path.clone(), version));
+            }
+        }
+        Ok(Versions { held })
+    }
+
+    /// Fails, naming it, if another run replaced one of the folders since [`Versions::of`].
+    pub fn check(&self) -> Result<()> {
+        for (path, version) in &self.held {
+            if !version.is_current(&follow_links(path)?) {
+                bail!(
+                    "{} was replaced by another tgm run while it was being read; run this again",
+                    path.display()
+                );
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The folder an output's path named when a read began, held open.
+struct Version {
+    _folder: File,
+    device: u64,
+    inode: u64,
+}
+
+impl Version {
+    /// The folder at `destination` now; `None` when there is none and no run has one moved
+    /// aside. A destination missing while a live run holds its lock is that run between its
+    /// two renames, which take microseconds: it is looked for again for up to a second.
+    fn now(destination: &Path, kind: &OutputKind) -> Result<Option<Version>> {
+        let mut waited = std::time::Duration::ZERO;
+        loop {
+            if let Ok(folder) = File::open(destination) {
+                let metadata = folder
+                    .metadata()
+                    .with_context(|| format!("reading {}", destination.display()))?;
+                return Ok(Some(Version {
+                    device: metadata.dev(),
+                    inode: metadata.ino(),
+                    _folder: folder,
+                }));
+            }
+            if !moved_aside(destination) {
+                return Ok(None);
+            }
+            match restore_interrupted(destination, kind) {
+                Ok(()) => continue,
+                Err(error) if waited >= SWAP_WAIT => return Err(error),
+                Err(_) => {
+                    std::thread::sleep(SWAP_POLL);
+                    waited += SWAP_POLL;
+                }
+            }
+        }
+    }
+
+    fn is_current(&self, destination: &Path) -> bool {
+        fs::metadata(destination)
+            .is_ok_and(|now| now.dev() == self.device && now.ino() == self.inode)
+    }
+}
+
+const SWAP_WAIT: std::time::Duration = std::time::Duration::from_secs(1);
+const SWAP_POLL: std::time::Duration = std::time::Duration::from_millis(10);
+
+/// Whether a folder moved aside from `destination` (by a live run or a killed one) is beside it.
+fn moved_aside(destination: &Path) -> bool {
+    let Some(name) = destination.file_name() else {
+        return false;
+    };
+    let prefix = format!(".{}.{REPLACED_MARK}", name.to_string_lossy());
+    fs::read_dir(parent_of(destination)).is_ok_and(|entries| {
+        entries
+            .flatten()
+            .any(|entry| entry.file_name().to_string_lossy().starts_with(&prefix))
+    })
 }
 
 impl Staging {

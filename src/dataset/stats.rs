@@ -16,7 +16,7 @@
 //! it does not depend on thread count or how the scan split the file; maps are ordered by key.
 
 use super::manifest::{LabelsEntry, Manifest};
-use super::staging::{restore_interrupted, DATASET};
+use super::staging::{read_one_version, DATASET};
 use super::{EDGES_FILE, GRAPHS_FILE, NODES_FILE};
 use crate::features::{EDGE_FEATURES, GLOBAL_FEATURES, NODE_FEATURES};
 use crate::record::diagnostics::{DiagnosticKind, Severity};
@@ -473,13 +473,14 @@ fn rare_class_warnings(groups: &[GroupStats]) -> Vec<String> {
 }
 
 impl DatasetStats {
-    /// The statistics of the finished dataset at `dataset`, from its tables and manifest. A
-    /// dataset left moved aside by a killed run is put back first, as every command that reads
-    /// one does.
+    /// The statistics of the finished dataset at `dataset`, from its tables and manifest, of
+    /// one version of it (a dataset left moved aside by a killed run is put back first), as
+    /// every command that reads one does ([`read_one_version`]).
     pub fn of_dataset(dataset: &Path) -> Result<DatasetStats> {
-        restore_interrupted(dataset, &DATASET)?;
-        let manifest = Manifest::read(dataset)?;
-        DatasetStats::compute(dataset, &manifest)
+        read_one_version(dataset, &DATASET, || {
+            let manifest = Manifest::read(dataset)?;
+            DatasetStats::compute(dataset, &manifest)
+        })
     }
 
     /// The statistics of the dataset whose tables are in `dir` and whose manifest is `manifest`

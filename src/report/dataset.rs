@@ -8,6 +8,7 @@ use super::svg::{Bars, Histogram};
 use super::{escape, figure, paragraph, table, Page};
 use crate::dataset::card::{figure as card_figure, tables};
 use crate::dataset::manifest::{InputStatus, Manifest};
+use crate::dataset::staging::{read_one_version, DATASET};
 use crate::dataset::stats::{
     collect, edge_columns, global_columns, node_columns, scan, DatasetStats, FeatureSummary,
     LabelCounts, WHAT_CLASSES,
@@ -21,8 +22,12 @@ use std::path::Path;
 /// Bins of each feature's histogram: enough to see a shape, few enough to read on a page.
 const HISTOGRAM_BINS: usize = 24;
 
-/// The page for the dataset folder `dataset`.
+/// The page for the dataset folder `dataset`, drawn from one version of it.
 pub fn page(dataset: &Path) -> Result<String> {
+    read_one_version(dataset, &DATASET, || page_of_version(dataset))
+}
+
+fn page_of_version(dataset: &Path) -> Result<String> {
     let stats = DatasetStats::of_dataset(dataset)?;
     let manifest = Manifest::read(dataset)?;
     let name = dataset

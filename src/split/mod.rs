@@ -21,7 +21,7 @@
 pub mod stats;
 
 use crate::dataset::manifest::hash_file;
-use crate::dataset::staging::{restore_interrupted, DATASET};
+use crate::dataset::staging::{read_one_version, DATASET};
 use crate::dataset::MANIFEST_FILE;
 use crate::rng::Rng;
 use anyhow::{bail, ensure, Result};
@@ -359,14 +359,25 @@ pub fn split_sizes(assignments: &[Assignment]) -> Vec<SplitSize> {
         .collect()
 }
 
-/// Split a dataset and compute its normalisation statistics.
+/// Split a dataset and compute its normalisation statistics, from one version of it (the
+/// manifest hash the report gives is that of the tables it read).
 pub fn split_dataset(
     dataset: &Path,
     scheme: Scheme,
     seed: u64,
     folds: Option<usize>,
 ) -> Result<SplitReport> {
-    restore_interrupted(dataset, &DATASET)?;
+    read_one_version(dataset, &DATASET, || {
+        split_version(dataset, scheme, seed, folds)
+    })
+}
+
+fn split_version(
+    dataset: &Path,
+    scheme: Scheme,
+    seed: u64,
+    folds: Option<usize>,
+) -> Result<SplitReport> {
     let (_, manifest_hash) = hash_file(&dataset.join(MANIFEST_FILE))?;
     let tables = Tables::load(dataset)?;
     let sessions = tables.sessions()?;

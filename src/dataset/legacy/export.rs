@@ -5,9 +5,7 @@ use super::{
     edge_marker, folder_name, format_value, legacy_numbering, node_marker, Variant, CSV_FILE,
     GLOBAL_MARKER, NULLS_FILE, NULLS_HEADER, SESSION_ORDER_FILE,
 };
-use crate::dataset::staging::{
-    restore_interrupted, unexpected_entry, OutputKind, Staging, DATASET,
-};
+use crate::dataset::staging::{read_one_version, unexpected_entry, OutputKind, Staging, DATASET};
 use crate::dataset::{DatasetReader, SessionGraphs};
 use crate::model::ActionKind;
 use anyhow::{bail, Context, Result};
@@ -69,8 +67,17 @@ pub fn export_legacy(
     variant: Variant,
     replace: bool,
 ) -> Result<ExportReport> {
-    restore_interrupted(dataset, &DATASET)?;
-    let staging = Staging::begin(out, &EXPORTED_TREE, replace)?;
+    let (staging, report) = read_one_version(dataset, &DATASET, || {
+        let staging = Staging::begin(out, &EXPORTED_TREE, replace)?;
+        let report = write_tree(dataset, staging.dir(), variant)?;
+        Ok((staging, report))
+    })?;
+    staging.commit()?;
+    Ok(report)
+}
+
+/// The CSV tree of `dataset` written into the folder `tree`.
+fn write_tree(dataset: &Path, tree: &Path, variant: Variant) -> Result<ExportReport> {
     let mut reader = DatasetReader::open(dataset)?;
     let mut report = ExportReport {
         variant,
@@ -100,7 +107,7 @@ pub fn export_legacy(
                 session.session_id
             );
         }
-        let session_dir = staging.dir().join(&folder);
+        let session_dir = tree.join(&folder);
         fs::create_dir(&session_dir)
             .with_context(|| format!("creating {}", session_dir.display()))?;
         let written = write_session(&session, variant, &session_dir)?;
@@ -112,9 +119,8 @@ pub fn export_legacy(
         order.push_str(&folder);
         order.push('\n');
     }
-    let order_path = staging.dir().join(SESSION_ORDER_FILE);
+    let order_path = tree.join(SESSION_ORDER_FILE);
     fs::write(&order_path, order).with_context(|| format!("writing {}", order_path.display()))?;
-    staging.commit()?;
     Ok(report)
 }
 
