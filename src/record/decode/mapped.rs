@@ -22,6 +22,7 @@ use crate::record::topic_map::{
     EnergyUnit, Rule, RuleFields, TopicMap, TopicMatch, TopicPattern, WhenTest, ENERGY_FLOOR_DBFS,
 };
 use crate::record::DiagnosticKind;
+use std::borrow::Cow;
 use std::cell::Cell;
 use std::collections::HashMap;
 
@@ -69,6 +70,9 @@ pub struct BoundPath {
     steps: Vec<(usize, Option<usize>)>,
     /// Where a channel's [`Plan`] reads this path's leaf, when the channel has one.
     slot: Option<usize>,
+    /// The element type when the path ends in an element of a `uint8`/`int8` array, which the
+    /// decoder keeps as bytes ([`Value::Bytes`]).
+    byte_element: Option<Primitive>,
 }
 
 /// A decoded message, as the rules read it.
@@ -136,7 +140,7 @@ impl TransformPaths {
         let (tree, planned): (&[Value], _) = match message {
             Message::Slots { read, .. } => (&[], Some(read)),
             Message::Tree(_) => match self.list.get(message)? {
-                Value::List(elements) => (elements, None),
+                Cow::Borrowed(Value::List(elements)) => (elements, None),
                 _ => return Err(bad("the transforms are not a list")),
             },
         };
@@ -175,6 +179,7 @@ fn bind_at(
     let mut steps = Vec::new();
     let mut current = root;
     let mut reached: Option<(FieldType, Multiplicity)> = None;
+    let mut byte_element = None;
     for segment in rest.split('.') {
         let (name, element) = match segment.split_once('[') {
             None => (segment, None),
@@ -217,6 +222,14 @@ fn bind_at(
             }
             (Some(_), _) => Multiplicity::One,
         };
+        byte_element = match (element, field.field_type, field.multiplicity) {
+            (
+                Some(_),
+                FieldType::Primitive(primitive @ (Primitive::UInt8 | Primitive::Int8)),
+                Multiplicity::Fixed(_) | Multiplicity::Sequence { .. },
+            ) => Some(primitive),
+            _ => None,
+        };
         steps.push((position, element));
         reached = Some((field.field_type, multiplicity));
     }
@@ -242,7 +255,10 @@ fn bind_at(
     if multiplicity != Multiplicity::One {
         return Err(format!("{path} is an array; name one element ({path}[0])"));
     }
-    let base = BoundPath::new(steps);
+    let base = BoundPath {
+        byte_element,
+        ..BoundPath::new(steps)
+    };
     let kind_problem = |what: &str| Err(format!("{path} is not {what}"));
     match (leaf, field_type) {
         (Leaf::Any, FieldType::Primitive(_)) => Ok(Bound::Plain(base)),
@@ -377,7 +393,11 @@ fn bind_transforms(
 
 impl BoundPath {
     fn new(steps: Vec<(usize, Option<usize>)>) -> BoundPath {
-        BoundPath { steps, slot: None }
+        BoundPath {
+            steps,
+            slot: None,
+            byte_element: None,
+        }
     }
 
     /// Marks the fields the path goes through, from type `root`, as needed; the type it ends
@@ -419,16 +439,19 @@ impl BoundPath {
                 step => (field, step),
             })
             .collect();
-        BoundPath::new(steps)
+        BoundPath {
+            byte_element: self.byte_element,
+            ..BoundPath::new(steps)
+        }
     }
 
     /// Inlined where a message is read: a slot's leaf costs an index, where the call cost a
     /// dozen instructions more; a tree is walked out of line.
     #[inline(always)]
-    fn get<'v>(&self, message: Message<'v>) -> Result<&'v Value, DecodeError> {
+    fn get<'v>(&self, message: Message<'v>) -> Result<Cow<'v, Value>, DecodeError> {
         match (message, self.slot) {
             (Message::Tree(value), _) => self.walk(value),
-            (Message::Slots { leaves, .. }, Some(slot)) => Ok(&leaves[slot]),
+            (Message::Slots { leaves, .. }, Some(slot)) => Ok(Cow::Borrowed(&leaves[slot])),
             (Message::Slots { .. }, None) => {
                 unreachable!("a channel's plan gives each path a slot")
             }
@@ -436,7 +459,8 @@ impl BoundPath {
     }
 
     #[inline(never)]
-    fn walk<'v>(&self, mut value: &'v Value) -> Result<&'v Value, DecodeError> {
+    fn walk<'v>(&self, mut value: &'v Value) -> Result<Cow<'v, Value>, DecodeError> {
+        let missing = |element| bad(&format!("no element [{element}] in this message"));
         for &(field, element) in &self.steps {
             let Value::Message(fields) = value else {
                 return Err(bad("the message does not have the schema's shape"));
@@ -444,13 +468,22 @@ impl BoundPath {
             value = &fields[field];
             if let Some(element) = element {
                 value = match value {
-                    Value::List(elements) => elements.get(element),
-                    _ => None,
-                }
-                .ok_or_else(|| bad(&format!("no element [{element}] in this message")))?;
+                    Value::List(elements) => {
+                        elements.get(element).ok_or_else(|| missing(element))?
+                    }
+                    // A byte array's element is the path's last step (a number has no fields).
+                    Value::Bytes(bytes) => {
+                        let byte = *bytes.get(element).ok_or_else(|| missing(element))?;
+                        return Ok(Cow::Owned(match self.byte_element {
+                            Some(Primitive::Int8) => Value::Int(i64::from(byte as i8)),
+                            _ => Value::UInt(u64::from(byte)),
+                        }));
+                    }
+                    _ => return Err(missing(element)),
+                };
             }
         }
-        Ok(value)
+        Ok(Cow::Borrowed(value))
     }
 
     fn number(&self, message: Message) -> Result<f64, DecodeError> {
@@ -461,7 +494,7 @@ impl BoundPath {
 
     fn text<'v>(&self, message: Message<'v>) -> Result<&'v str, DecodeError> {
         match self.get(message)? {
-            Value::String(text) => Ok(text),
+            Cow::Borrowed(Value::String(text)) => Ok(text),
             _ => Err(bad("a string field holds no string")),
         }
     }
@@ -721,7 +754,7 @@ impl OwnedRule {
     /// Whether the message (or element) meets every condition.
     fn meets(&self, message: Message) -> Result<bool, DecodeError> {
         for (field, test) in &self.when {
-            if !test.holds(field.plain().get(message)?) {
+            if !test.holds(&*field.plain().get(message)?) {
                 return Ok(false);
             }
         }
@@ -936,8 +969,9 @@ impl MappedChannel {
         for (index, rule) in rules.iter().enumerate() {
             let count = match &rule.each {
                 None => 1,
-                Some(list) => match list.get(message).map_err(diagnostic)? {
+                Some(list) => match &*list.get(message).map_err(diagnostic)? {
                     Value::List(elements) => elements.len(),
+                    Value::Bytes(bytes) => bytes.len(),
                     _ => return Err(diagnostic(bad("a [:] field holds no list"))),
                 },
             };
@@ -1039,7 +1073,7 @@ fn events(
                 continue;
             }
             (RuleFields::Audio(_), [Bound::Samples(path, primitive)]) => {
-                let pcm = match (path.get(message)?, primitive) {
+                let pcm = match (&*path.get(message)?, primitive) {
                     (Value::Bytes(bytes), Primitive::UInt8) => Pcm::Bytes(bytes.clone()),
                     (Value::Bytes(bytes), _) => Pcm::Integers {
                         values: bytes.iter().map(|&b| i64::from(b as i8)).collect(),
@@ -1089,8 +1123,8 @@ fn events(
                 continue;
             }
             (RuleFields::Speaking(_), [field]) => {
-                let speaking = match field.plain().get(message)? {
-                    Value::Bool(speaking) => *speaking,
+                let speaking = match *field.plain().get(message)? {
+                    Value::Bool(speaking) => speaking,
                     _ => return Err(bad("a bool field holds no bool")),
                 };
                 state.speaking[node()] = speaking;
@@ -1262,7 +1296,7 @@ pub fn frame_links<'v>(bound: &Bound, value: &'v Value) -> Vec<(&'v str, &'v str
         return Vec::new();
     };
     match paths.list.get(Message::Tree(value)) {
-        Ok(Value::List(elements)) => elements
+        Ok(Cow::Borrowed(Value::List(elements))) => elements
             .iter()
             .filter_map(|element| {
                 Some((
@@ -1282,7 +1316,7 @@ pub fn child_frames<'v>(bound: &Bound, value: &'v Value) -> Vec<&'v str> {
         return Vec::new();
     };
     match paths.list.get(Message::Tree(value)) {
-        Ok(Value::List(elements)) => elements
+        Ok(Cow::Borrowed(Value::List(elements))) => elements
             .iter()
             .filter_map(|element| paths.child.text(Message::Tree(element)).ok())
             .collect(),
@@ -1614,6 +1648,64 @@ field = ".db"
         );
         let (kind, _) = decode(payload("ann", "frame", f64::NAN), 4).unwrap_err();
         assert_eq!(kind, DiagnosticKind::NonFiniteNumber);
+    }
+
+    /// ROS wire formats keep `uint8` and `int8` arrays as bytes; an element of one is still a
+    /// number, signed as its type says (0xff: 255 in `uint8`, -1 in `int8`).
+    #[test]
+    fn an_element_of_a_byte_array_is_a_number_of_its_type() {
+        let map = TopicMap::parse(
+            "m.toml",
+            "[session]\nid = \"s\"\nparticipants = [\"ann\", \"bo\"]\n[decision_point]\n\
+             topic = \"/events\"\nwhen = [{ field = \".u[3]\", equals = 255 }, \
+             { field = \".i[3]\", equals = -1 }, { field = \".tail[1]\", equals = 7 }]\n\
+             field = \".reason\"\n",
+        )
+        .unwrap();
+        let schema = ChannelSchema {
+            name: "rig/Event",
+            encoding: "ros2msg",
+            data: b"uint8[4] u\nint8[4] i\nuint8[] tail\nstring reason\n",
+            message_encoding: "cdr",
+        };
+        let session = map.session.clone();
+        let mut channel = MappedChannel::build(&map, "/events", schema, Some(&session))
+            .expect("the map names /events")
+            .unwrap();
+        let mut state = MapState::default();
+        // Little-endian CDR by hand: the two arrays, the sequence's u32 count and bytes, the
+        // string's u32 length (with its NUL) at the next multiple of 4.
+        let payload = |last: u8, tail: [u8; 2]| {
+            let mut bytes = vec![0, 1, 0, 0, 0, 1, 2, last, 0, 1, 2, last];
+            bytes.extend(2u32.to_le_bytes());
+            bytes.extend(tail);
+            bytes.extend([0, 0]);
+            bytes.extend(11u32.to_le_bytes());
+            bytes.extend(b"robot_turn\0");
+            bytes
+        };
+        let mut events = |payload: Vec<u8>, time: u64| {
+            let decoded = channel.decode(
+                &payload,
+                time,
+                Reading::FileOrder,
+                &session,
+                &map,
+                &mut state,
+            );
+            decoded.map(|mapped| mapped.events.clone())
+        };
+        assert_eq!(
+            events(payload(0xff, [0, 7]), 1).unwrap(),
+            [(
+                None,
+                EventKind::DecisionPoint {
+                    reason: crate::model::DecisionReason::RobotTurn
+                }
+            )]
+        );
+        assert_eq!(events(payload(0xfe, [0, 7]), 2).unwrap(), []);
+        assert_eq!(events(payload(0xff, [7, 0]), 3).unwrap(), []);
     }
 
     #[test]
