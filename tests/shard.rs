@@ -204,6 +204,39 @@ fn a_part_is_replaced_only_with_force() {
     assert_eq!(names, ["part-0-of-1"]);
 }
 
+#[test]
+fn a_part_holding_a_file_of_yours_in_a_table_folder_is_not_replaced_even_with_force() {
+    let dir = tempfile::tempdir().unwrap();
+    let dyad = fixture("dyad.mcap");
+    let parts = dir.path().join("parts");
+    assert_eq!(exit_code(&shard(&dyad, "0/1", &parts, &[])), 0);
+    let tables = parts.join("part-0-of-1/0");
+    let refused_naming = |name: &str| {
+        let output = shard(&dyad, "0/1", &parts, &["--force"]);
+        assert_eq!(exit_code(&output), 1, "{}", stderr(&output));
+        assert!(
+            stderr(&output).contains(&format!("it holds {name}, which tgm did not write")),
+            "{}",
+            stderr(&output)
+        );
+    };
+    let notes = tables.join("notes");
+    fs::create_dir(&notes).unwrap();
+    fs::write(notes.join("analysis.txt"), "mine").unwrap();
+    refused_naming("notes");
+    assert_eq!(
+        fs::read_to_string(notes.join("analysis.txt")).unwrap(),
+        "mine"
+    );
+    fs::remove_dir_all(&notes).unwrap();
+    fs::write(tables.join("plot.png"), "mine").unwrap();
+    refused_naming("plot.png");
+    assert_eq!(fs::read_to_string(tables.join("plot.png")).unwrap(), "mine");
+    fs::remove_file(tables.join("plot.png")).unwrap();
+    let output = shard(&dyad, "0/1", &parts, &["--force"]);
+    assert_eq!(exit_code(&output), 0, "{}", stderr(&output));
+}
+
 /// Two shards of a batch of two inputs, made with `extra0` and `extra1`.
 fn two_parts(dir: &Path, inputs: &Path, extra0: &[&str], extra1: &[&str]) -> [PathBuf; 2] {
     let parts = dir.join("parts");

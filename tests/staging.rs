@@ -620,3 +620,23 @@ fn stats_read_while_annotate_replaces_the_dataset_are_those_of_one_version() {
         );
     }
 }
+
+/// A run killed while it removes the dataset it replaced (file by file) leaves that folder half
+/// removed, under a name no run puts back: even once the new dataset is gone too, a reader finds
+/// no dataset rather than the half one, and the next run removes it.
+#[test]
+fn a_replaced_dataset_cut_short_while_being_removed_is_never_put_back() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("dataset");
+    assert_eq!(exit_code(&convert(&[&fixture("dyad.mcap")], &out, &[])), 0);
+    let removing = out.with_file_name(".dataset.tgm-removing-999999");
+    fs::rename(&out, &removing).unwrap();
+    fs::remove_file(removing.join("graphs.parquet")).unwrap();
+    let stats = run(["stats".as_ref(), out.as_os_str()]);
+    assert_eq!(exit_code(&stats), 1);
+    assert!(!stderr(&stats).contains("restoring"), "{}", stderr(&stats));
+    assert!(!out.exists());
+    assert_eq!(exit_code(&convert(&[&fixture("dyad.mcap")], &out, &[])), 0);
+    assert_complete(&out);
+    assert_eq!(names_in(dir.path()), ["dataset"]);
+}

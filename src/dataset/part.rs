@@ -148,17 +148,27 @@ fn not_a_part(dir: &Path) -> Option<String> {
         },
         Err(error) => return Some(format!("no {PART_FILE} ({error})")),
     };
-    if let Err(reason) = written_by_tgm(&part) {
-        return Some(reason);
-    }
+    let files = match part_files(&part) {
+        Ok(files) => files,
+        Err(reason) => return Some(reason),
+    };
     let folders: Vec<&str> = part["inputs"]
         .as_array()
         .into_iter()
         .flatten()
         .filter_map(|input| input["tables"]["folder"].as_str())
         .collect();
-    unexpected_entry(dir, |name, is_dir| {
+    if let Some(reason) = unexpected_entry(dir, |name, is_dir| {
         name == PART_FILE || (is_dir && folders.contains(&name))
+    }) {
+        return Some(reason);
+    }
+    // A table folder is the part's too, so what is in it is looked at as well.
+    folders.iter().find_map(|folder| {
+        unexpected_entry(&dir.join(folder), |name, is_dir| {
+            !is_dir && files.contains(&format!("{folder}/{name}"))
+        })
+        .map(|reason| format!("its folder {folder}: {reason}"))
     })
 }
 

@@ -10,10 +10,12 @@
 //!
 //! Under the lock, the run writes into `.NAME.tgm-staging-PID`. To finish, an existing
 //! destination is first renamed to `.NAME.tgm-replaced-PID`, the staging folder is renamed to
-//! `NAME`, and the replaced one is removed. Whoever holds the lock is the only run on that
-//! destination, so any staging or replaced folder it finds beside it was left by a run that died:
-//! a staging folder is removed, and a replaced one is renamed back if the destination is missing
-//! (a kill between the two renames), or removed if a finished destination took its place. Every
+//! `NAME`, and the replaced one is renamed to `.NAME.tgm-removing-PID` and removed (removal goes
+//! file by file, so a folder cut short by a kill must not keep a name that is ever put back).
+//! Whoever holds the lock is the only run on that destination, so any staging, replaced or
+//! removing folder it finds beside it was left by a run that died: a staging or removing folder
+//! is removed, and a replaced one is renamed back if the destination is missing (a kill between
+//! the two renames), or removed if a finished destination took its place. Every
 //! command that reads a dataset first puts back one left moved aside ([`restore_interrupted`]),
 //! and takes what it reads from one version of it, even while another run replaces it
 //! ([`read_one_version`]).
@@ -32,6 +34,7 @@ use std::path::{Path, PathBuf};
 
 const STAGING_MARK: &str = "tgm-staging-";
 const REPLACED_MARK: &str = "tgm-replaced-";
+const REMOVING_MARK: &str = "tgm-removing-";
 const LOCK_MARK: &str = "tgm-lock";
 /// Links followed at most, as the kernel does (Linux `MAXSYMLINKS`).
 const MAX_LINKS: usize = 40;
@@ -302,7 +305,7 @@ fn recover(destination: &Path, kind: &OutputKind) -> Result<()> {
         .filter_map(|entry| {
             let file_name = entry.file_name().to_string_lossy().into_owned();
             let rest = file_name.strip_prefix(&prefix)?;
-            let replaced = if rest.starts_with(STAGING_MARK) {
+            let replaced = if rest.starts_with(STAGING_MARK) || rest.starts_with(REMOVING_MARK) {
                 false
             } else if rest.starts_with(REPLACED_MARK) {
                 true
@@ -586,8 +589,17 @@ impl Staging {
         self.committed = true;
         sync_dir(parent_of(&self.destination))?;
         if let Some(aside) = replaced {
-            fs::remove_dir_all(&aside)
+            // Renamed before it is removed: removal goes file by file, and a folder cut short
+            // under its moved-aside name would be put back as the output by the next run if the
+            // new one were gone by then.
+            let removing = hidden_sibling(
+                &self.destination,
+                &format!("{REMOVING_MARK}{}", std::process::id()),
+            )?;
+            fs::rename(&aside, &removing)
                 .with_context(|| format!("removing the replaced {}", aside.display()))?;
+            fs::remove_dir_all(&removing)
+                .with_context(|| format!("removing the replaced {}", removing.display()))?;
         }
         Ok(())
     }
