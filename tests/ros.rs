@@ -540,6 +540,41 @@ field = ".pitch"
 scale = 500.0
 "#;
 
+/// Two rig ids that the aliases make one person would mix two streams into one: refused before
+/// any work, naming the map's line, whether the aliases say so themselves or only the
+/// recording's topics do (an alias from a roster id to another).
+#[test]
+fn two_rig_ids_for_one_person_are_refused_naming_the_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let recording = dir.path().join("small.mcap");
+    small_recording(&recording, true);
+    let cases = [
+        (
+            SMALL_MAP.replace("b = \"bo\"", "b = \"ann\""),
+            "line 4: [session.aliases] gives both \"a\" and \"b\" as \"ann\"",
+        ),
+        (
+            SMALL_MAP
+                .replace("[\"ann\", \"bo\"]", "[\"a\", \"b\"]")
+                .replace("{ a = \"ann\", b = \"bo\" }", "{ a = \"b\" }"),
+            "line 11: [energy] topics /v/a/features and /v/b/features capture \"a\" and \"b\", \
+             which [session.aliases] makes one person, \"b\"",
+        ),
+    ];
+    for (text, expected) in cases {
+        let map = dir.path().join("small.toml");
+        std::fs::write(&map, text).unwrap();
+        let output = run([
+            "inspect".as_ref(),
+            recording.as_os_str(),
+            "--map".as_ref(),
+            map.as_os_str(),
+        ]);
+        assert_eq!(exit_code(&output), 1);
+        assert!(stderr(&output).contains(expected), "{}", stderr(&output));
+    }
+}
+
 #[test]
 fn a_payload_that_does_not_decode_is_a_counted_bad_payload_with_topic_and_time() {
     let dir = tempfile::tempdir().unwrap();

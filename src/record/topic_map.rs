@@ -376,7 +376,16 @@ impl TopicMap {
             toml::from_str(text).map_err(|error| MapError(format!("{name}: {error}")))?;
         let line_of = |span: std::ops::Range<usize>| line_at(text, span.start);
         let at = |line: usize, problem: String| MapError(format!("{name} line {line}: {problem}"));
-        let session_table = file.session;
+        let mut session_table = file.session;
+        let aliases = match session_table.aliases.take() {
+            None => BTreeMap::new(),
+            Some(aliases) => {
+                let line = line_of(aliases.span());
+                let aliases = aliases.into_inner();
+                one_person_per_alias(&aliases).map_err(|problem| at(line, problem))?;
+                aliases
+            }
+        };
         let session = SessionInfo {
             session_id: session_table.id.unwrap_or_default(),
             participants: session_table.participants.unwrap_or_default(),
@@ -392,7 +401,7 @@ impl TopicMap {
             };
             metadata::check(&checked)
                 .map_err(|problem| MapError(format!("{name} [session]: {problem}")))?;
-            check_aliases(&session_table.aliases, &session)
+            check_aliases(&aliases, &session)
                 .map_err(|problem| MapError(format!("{name} [session.aliases]: {problem}")))?;
         }
         let path = |spanned: Spanned<String>| MapPath {
@@ -687,7 +696,7 @@ impl TopicMap {
         Ok(TopicMap {
             name: name.to_string(),
             session,
-            aliases: session_table.aliases,
+            aliases,
             rules,
             audio,
             text: text.to_string(),
@@ -829,6 +838,40 @@ impl TopicMap {
         Ok(ids.into_iter().collect())
     }
 
+    /// Two topics of one rule may not capture two rig ids that the aliases make one person (an
+    /// alias from a roster id to another, `p0 = "p1"` beside a topic of p1's own): their
+    /// messages would be mixed into one stream. With links, a rig id's person changes as the
+    /// links say, which the replay follows.
+    fn one_person_per_rig_id(
+        &self,
+        rule: &Rule,
+        matching: &[&ChannelDefinition],
+    ) -> Result<(), String> {
+        if self.rules.iter().any(|rule| rule.signal == Signal::Link) {
+            return Ok(());
+        }
+        let mut seen: BTreeMap<&str, (&str, &str)> = BTreeMap::new();
+        for channel in matching {
+            let TopicMatch::Participant(rig_id) = rule.topic.matches(&channel.topic) else {
+                continue;
+            };
+            let person = self.roster_id(rig_id);
+            match seen.insert(person, (rig_id, &channel.topic)) {
+                Some((other, other_topic)) if other != rig_id => {
+                    return Err(format!(
+                        "[{}] topics {other_topic} and {} capture {other:?} and {rig_id:?}, \
+                         which [session.aliases] makes one person, {person:?}: their messages \
+                         would be mixed into one stream",
+                        rule.signal.table(),
+                        channel.topic
+                    ))
+                }
+                _ => {}
+            }
+        }
+        Ok(())
+    }
+
     /// The roster id of a rig's participant id (through the aliases).
     pub fn roster_id<'a>(&'a self, rig_id: &'a str) -> &'a str {
         self.aliases.get(rig_id).map_or(rig_id, String::as_str)
@@ -872,6 +915,10 @@ impl TopicMap {
         }
         self.session_for(recording)
             .map_err(|problem| MapError(format!("{} [session]: {problem} ({file})", self.name)))?;
+        for (rule, matching) in &present {
+            self.one_person_per_rig_id(rule, matching)
+                .map_err(|problem| at(rule.line, problem))?;
+        }
         for (rule, matching) in present {
             if matching.is_empty() {
                 tracing::info!(
@@ -1128,6 +1175,21 @@ fn conditions(
         });
     }
     Ok(conditions)
+}
+
+/// Two rig ids may not stand for one person: their streams would be mixed into one, whose log
+/// times no channel's check sees (each rig id has a channel of its own).
+fn one_person_per_alias(aliases: &BTreeMap<String, String>) -> Result<(), String> {
+    let mut seen: BTreeMap<&str, &str> = BTreeMap::new();
+    for (alias, id) in aliases {
+        if let Some(other) = seen.insert(id, alias) {
+            return Err(format!(
+                "[session.aliases] gives both {other:?} and {alias:?} as {id:?}: two rig ids for \
+                 one person would mix their messages into one stream"
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// Every alias must name someone on the roster.
@@ -1619,8 +1681,7 @@ struct SessionTable {
     participants: Option<Vec<String>>,
     task: Option<String>,
     site: Option<String>,
-    #[serde(default)]
-    aliases: BTreeMap<String, String>,
+    aliases: Option<Spanned<BTreeMap<String, String>>>,
 }
 
 #[derive(Deserialize)]
