@@ -367,6 +367,12 @@ fn a_map_that_does_not_fit_the_recording_names_its_line_before_any_work() {
             line_of("field = \".pose\""),
             ".header is not a pose",
         ),
+        // A `when` on a string field with a number could never hold.
+        (
+            text.replace("equals = \"decision\"", "equals = 5"),
+            line_of("equals = \"decision\""),
+            "field .kind on topic /rig/robot/events: .kind is not a number",
+        ),
     ];
     for (number, (map_text, line, expected)) in cases.into_iter().enumerate() {
         let map = dir.path().join(format!("map{number}.toml"));

@@ -125,6 +125,33 @@ pub enum WhenTest {
     In(Vec<toml::Value>),
 }
 
+impl WhenTest {
+    fn values(&self) -> &[toml::Value] {
+        match self {
+            WhenTest::Equals(value) => std::slice::from_ref(value),
+            WhenTest::In(values) => values,
+        }
+    }
+
+    /// What the field must hold for the test to ever pass: a string, a bool or a number, as the
+    /// map's values are (an integer and a float compare as numbers); anything single when they
+    /// are of several kinds.
+    fn leaf(&self) -> Leaf {
+        let kind = |value: &toml::Value| match value {
+            toml::Value::String(_) => Leaf::Text,
+            toml::Value::Boolean(_) => Leaf::Bool,
+            _ => Leaf::Number,
+        };
+        let mut kinds = self.values().iter().map(kind);
+        let first = kinds.next().unwrap_or(Leaf::Any);
+        if kinds.all(|other| other == first) {
+            first
+        } else {
+            Leaf::Any
+        }
+    }
+}
+
 /// One signal's rule, as the map gives it.
 #[derive(Debug, Clone)]
 pub struct Rule {
@@ -1004,7 +1031,7 @@ impl Rule {
             paths.push((participant, Leaf::Text));
         }
         for when in &self.when {
-            paths.push((&when.field, Leaf::Any));
+            paths.push((&when.field, when.test.leaf()));
         }
         if let Some(time) = self.time_at_root() {
             paths.push((time, Leaf::Time));
@@ -1167,6 +1194,24 @@ fn conditions(
             return Err((
                 line,
                 format!("`when` has no key {key:?} (field, equals, in)"),
+            ));
+        }
+        if let Some(value) = test.values().iter().find(|value| {
+            !matches!(
+                value,
+                toml::Value::String(_)
+                    | toml::Value::Integer(_)
+                    | toml::Value::Float(_)
+                    | toml::Value::Boolean(_)
+            )
+        }) {
+            return Err((
+                line,
+                format!(
+                    "the `when` condition on {field} compares with a {}; a field is compared \
+                     with a string, integer, float or bool",
+                    value.type_str()
+                ),
             ));
         }
         conditions.push(When {
@@ -1927,6 +1972,10 @@ values = { ask_opinion = "opinion" }
             (
                 "{ field = \".k\", equals = 1, is = 2 }",
                 "w.toml line 6: `when` has no key \"is\"",
+            ),
+            (
+                "{ field = \".k\", in = [[1]] }",
+                "w.toml line 6: the `when` condition on .k compares with a array",
             ),
         ];
         for (when, expected) in cases {

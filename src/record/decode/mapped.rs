@@ -1541,8 +1541,21 @@ fn equal(value: &Value, wanted: &toml::Value) -> bool {
             i64::try_from(*number).is_ok_and(|number| number == *wanted)
         }
         (Value::Float(number), toml::Value::Float(wanted)) => number == wanted,
+        // A number is a number: `equals = 42.0` holds for an int32 42, `equals = 1` for a
+        // float32 1.0.
+        (Value::Int(number), toml::Value::Float(wanted)) => same_number((*number).into(), *wanted),
+        (Value::UInt(number), toml::Value::Float(wanted)) => same_number((*number).into(), *wanted),
+        (Value::Float(number), toml::Value::Integer(wanted)) => {
+            same_number((*wanted).into(), *number)
+        }
         _ => false,
     }
+}
+
+/// Whether an integer and a float are the same number, exactly (an integer beyond 2^53 is not
+/// taken for the float it would round to).
+fn same_number(integer: i128, float: f64) -> bool {
+    float.fract() == 0.0 && float.abs() < 2f64.powi(100) && float as i128 == integer
 }
 
 #[cfg(test)]
@@ -1648,6 +1661,30 @@ field = ".db"
         );
         let (kind, _) = decode(payload("ann", "frame", f64::NAN), 4).unwrap_err();
         assert_eq!(kind, DiagnosticKind::NonFiniteNumber);
+    }
+
+    #[test]
+    fn a_when_value_is_a_number_whether_written_as_an_integer_or_a_float() {
+        use toml::Value as Map;
+        let cases = [
+            (Value::Int(42), Map::Float(42.0), true),
+            (Value::Int(42), Map::Float(42.5), false),
+            (Value::UInt(7), Map::Float(7.0), true),
+            (Value::Float(1.0), Map::Integer(1), true),
+            (Value::Float(1.5), Map::Integer(1), false),
+            // 2^63 - 1 is no f64; the nearest, 2^63, is another number.
+            (
+                Value::Int(i64::MAX),
+                Map::Float(9_223_372_036_854_775_808.0),
+                false,
+            ),
+            (Value::Int(-3), Map::Integer(-3), true),
+            (Value::String("5".into()), Map::Integer(5), false),
+            (Value::Bool(true), Map::Boolean(true), true),
+        ];
+        for (value, wanted, expected) in cases {
+            assert_eq!(equal(&value, &wanted), expected, "{value:?} = {wanted:?}");
+        }
     }
 
     /// ROS wire formats keep `uint8` and `int8` arrays as bytes; an element of one is still a
