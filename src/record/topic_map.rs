@@ -516,6 +516,26 @@ impl TopicMap {
                 None,
             )?;
         }
+        // Audio frames are the energy topic's messages; a speaking flag joins the next of them
+        // and a pitch is read from them, so either without [energy] would make nothing at all.
+        if file.energy.is_none() {
+            let alone = [
+                (
+                    "speaking",
+                    file.speaking.as_ref().map(|table| table.topic.span()),
+                ),
+                ("pitch", file.pitch.as_ref().map(|table| table.topic.span())),
+            ];
+            if let Some((table, Some(span))) = alone.into_iter().find(|(_, span)| span.is_some()) {
+                return Err(at(
+                    line_of(span),
+                    format!(
+                        "[{table}] needs [energy]: an audio frame is a message of the energy \
+                         topic, which takes the latest speaking flag and its own pitch"
+                    ),
+                ));
+            }
+        }
         if let Some(table) = file.speaking {
             push_with(
                 Signal::Speaking,
@@ -1916,6 +1936,25 @@ values = { ask_opinion = "opinion" }
             error.contains("units") && error.contains("line 12"),
             "{error}"
         );
+        // A speaking flag or a pitch without the energy topic's frames would make nothing.
+        let energy = "[energy]\ntopic = \"/voice/{participant}/features\"\nfield = \".rms\"\n\
+                      unit = \"linear_rms\"\n";
+        let speaking = "[speaking]\ntopic = \"/voice/{participant}/speaking\"\nfield = \".data\"\n";
+        for (without, table) in [
+            (MAP.replace(energy, ""), "speaking"),
+            (MAP.replace(energy, "").replace(speaking, ""), "pitch"),
+        ] {
+            // The table's topic, the line after its header.
+            let header = format!("[{table}]");
+            let line = 2 + without.lines().position(|l| l == header).unwrap();
+            let error = TopicMap::parse("rig.toml", &without)
+                .unwrap_err()
+                .to_string();
+            assert!(
+                error.starts_with(&format!("rig.toml line {line}: [{table}] needs [energy]")),
+                "{error}"
+            );
+        }
         let no_capture = MAP.replace("/voice/{participant}/speaking", "/voice/speaking");
         let error = TopicMap::parse("rig.toml", &no_capture)
             .unwrap_err()
