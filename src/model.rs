@@ -73,6 +73,56 @@ pub enum EventKind {
     },
 }
 
+/// The ranges no recording of people talking leaves, checked on every audio frame and head
+/// pose as it is read (a value outside is the message's `bad_payload`). Beyond them a value is a
+/// unit or scale gone wrong (a pitch in mHz, a rig's RMS scaled twice), and far beyond them the
+/// features' sums of squares would overflow: a pitch of 1e200 Hz gave an infinite `pitch_std`.
+/// Each is wide enough for any rig: 20 kHz is the top of hearing, above any voice's F0; ±1000 dB
+/// spans float audio's whole range; 10^9 m holds any map frame on Earth (UTM, ECEF).
+pub mod plausible {
+    pub const PITCH_MAX_HZ: f64 = 20_000.0;
+    pub const ENERGY_MAX_DBFS: f64 = 1000.0;
+    pub const POSITION_MAX_M: f64 = 1e9;
+
+    /// Why a frame's finite energy and positive pitch are no voice's, if they are not.
+    pub fn audio(energy: f64, pitch: Option<f64>) -> Result<(), String> {
+        if energy.abs() > ENERGY_MAX_DBFS {
+            return Err(format!(
+                "energy {} dBFS is beyond ±{ENERGY_MAX_DBFS} dBFS (a unit or scale wrong?)",
+                shown(energy)
+            ));
+        }
+        match pitch {
+            Some(pitch) if pitch > PITCH_MAX_HZ => Err(format!(
+                "pitch {} Hz is above {PITCH_MAX_HZ} Hz, no voice's (a unit or scale wrong?)",
+                shown(pitch)
+            )),
+            _ => Ok(()),
+        }
+    }
+
+    /// Why a head's finite position is nowhere a head can be, if it is not.
+    pub fn position(position: [f64; 3]) -> Result<(), String> {
+        match position.iter().find(|c| c.abs() > POSITION_MAX_M) {
+            Some(&c) => Err(format!(
+                "position coordinate {} m is beyond ±{} m (a unit wrong?)",
+                shown(c),
+                shown(POSITION_MAX_M)
+            )),
+            None => Ok(()),
+        }
+    }
+
+    /// A number as a person reads it: 1e200 rather than its two hundred digits.
+    fn shown(number: f64) -> String {
+        if number.abs() < 1e15 {
+            number.to_string()
+        } else {
+            format!("{number:e}")
+        }
+    }
+}
+
 /// One participant's audio features for one audio frame (`tgm.AudioFeatures`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AudioFrame {

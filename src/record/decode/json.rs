@@ -14,7 +14,7 @@ mod fast;
 
 use super::{DecodeError, Decoded, Decoder, Registration, SchemaKind};
 use crate::model::{
-    ActionKind, Addressee, AudioFrame, DecisionReason, EventKind, HeadPose, RobotAction,
+    plausible, ActionKind, Addressee, AudioFrame, DecisionReason, EventKind, HeadPose, RobotAction,
     SessionInfo,
 };
 use serde::{Deserialize, Deserializer};
@@ -280,6 +280,7 @@ fn audio(payload: AudioPayload, session: &SessionInfo) -> Result<EventKind, Deco
             Some(pitch)
         }
     };
+    plausible::audio(energy, pitch).map_err(DecodeError::BadPayload)?;
     Ok(EventKind::Audio(AudioFrame {
         participant: match payload.node {
             Some(node) => node,
@@ -306,6 +307,9 @@ fn head_poses(payload: HeadPosesPayload, session: &SessionInfo) -> Result<Decode
             finite("orientation.z", head.orientation.z)?,
             finite("orientation.w", head.orientation.w)?,
         ];
+        plausible::position(position).map_err(|problem| {
+            DecodeError::BadPayload(format!("{}: {problem}", head.participant))
+        })?;
         if let Some(component) = orientation.iter().find(|c| !(-1.0..=1.0).contains(*c)) {
             return Err(DecodeError::BadPayload(format!(
                 "orientation component {component} of {} is outside [-1, 1]",
@@ -567,6 +571,50 @@ mod tests {
                 orientation: [0.0, 0.0, 0.5, 0.8660254]
             }])
         );
+    }
+
+    /// Finite values no voice or head can have are bad payloads, at the bounds of
+    /// [`crate::model::plausible`]: 1e200 Hz alternating with 2e200 Hz gave `pitch_std` = inf.
+    #[test]
+    fn numbers_no_voice_or_head_can_have_are_bad_payloads() {
+        let audio = |energy: &str, pitch: &str| {
+            kind_of(
+                SchemaKind::AudioFeatures,
+                &format!(
+                    r#"{{"participant":"p0","energy":{energy},"pitch":{pitch},"speaking":true}}"#
+                ),
+            )
+        };
+        let head = |x: &str| {
+            kind_of(
+                SchemaKind::HeadPoses,
+                &format!(
+                    r#"{{"heads":[{{"participant":"p0","position":{{"x":{x},"y":0,"z":1}},
+                        "orientation":{{"x":0,"y":0,"z":0,"w":1}}}}]}}"#
+                ),
+            )
+        };
+        for (event, problem) in [
+            (
+                audio("-60", "20000.5"),
+                "pitch 20000.5 Hz is above 20000 Hz",
+            ),
+            (audio("-60", "1e200"), "pitch 1e200 Hz"),
+            (audio("1000.5", "null"), "energy 1000.5 dBFS"),
+            (audio("-1e200", "null"), "energy -1e200 dBFS"),
+            (
+                head("-1000000000.5"),
+                "position coordinate -1000000000.5 m is beyond ±1000000000 m",
+            ),
+        ] {
+            assert!(
+                matches!(&event, Err(DecodeError::BadPayload(m)) if m.contains(problem)),
+                "{problem}: {event:?}"
+            );
+        }
+        for event in [audio("-1000", "20000"), audio("1000", "null"), head("1e9")] {
+            assert!(event.is_ok(), "{event:?}");
+        }
     }
 
     #[test]

@@ -14,8 +14,8 @@ use super::ros_wire::{self, ListLeaves, Needed, Plan, Slots, Value, Wire};
 use super::transforms::{FrameId, TfTree, Transform};
 use super::DecodeError;
 use crate::model::{
-    ActionKind, Addressee, AudioFrame, DecisionReason, EventKind, HeadPose, LogTime, RobotAction,
-    SessionInfo,
+    plausible, ActionKind, Addressee, AudioFrame, DecisionReason, EventKind, HeadPose, LogTime,
+    RobotAction, SessionInfo,
 };
 use crate::record::channels::{Monotonic, Reading, Step};
 use crate::record::topic_map::{
@@ -1141,12 +1141,17 @@ fn events(
                 };
                 let pitch = match (pitch, rest) {
                     (Some((_, scale)), [field]) => {
-                        let pitch = field.plain().number(message)? * scale;
+                        let raw = field.plain().number(message)?;
                         // A rig's float field cannot be null: 0 (or NaN, or below) is unvoiced.
-                        (pitch.is_finite() && pitch > 0.0).then_some(pitch)
+                        if raw.is_nan() || raw <= 0.0 {
+                            None
+                        } else {
+                            Some(finite("pitch", raw * scale)?)
+                        }
                     }
                     _ => None,
                 };
+                plausible::audio(energy, pitch).map_err(DecodeError::BadPayload)?;
                 EventKind::Audio(AudioFrame {
                     participant: node(),
                     energy,
@@ -1166,9 +1171,11 @@ fn events(
                 if orientation.iter().map(|c| c * c).sum::<f64>() < 1e-12 {
                     return Err(bad("the orientation is the zero quaternion"));
                 }
+                let position = [numbers[0], numbers[1], numbers[2]];
+                plausible::position(position).map_err(DecodeError::BadPayload)?;
                 EventKind::HeadPoses(vec![HeadPose {
                     participant: node(),
-                    position: [numbers[0], numbers[1], numbers[2]],
+                    position,
                     orientation,
                 }])
             }
@@ -1185,6 +1192,7 @@ fn events(
                 let angle = |field: &Bound| -> Result<f64, DecodeError> {
                     Ok(unit.to_radians(finite("angle", field.plain().number(message)?)?))
                 };
+                plausible::position(position).map_err(DecodeError::BadPayload)?;
                 let (yaw, pitch) = (angle(yaw)?, angle(pitch)?);
                 let roll = match (roll, rest) {
                     (Some(_), [field]) => angle(field)?,
@@ -1215,14 +1223,24 @@ fn events(
                 state.tf_reference = Some(reference);
                 for (node, child, time) in heads {
                     match state.tf.pose(child, reference) {
-                        Some(pose) => mapped.events.push((
-                            time,
-                            EventKind::HeadPoses(vec![HeadPose {
-                                participant: node,
-                                position: pose.translation,
-                                orientation: pose.rotation,
-                            }]),
-                        )),
+                        Some(pose) => match plausible::position(pose.translation) {
+                            Ok(()) => mapped.events.push((
+                                time,
+                                EventKind::HeadPoses(vec![HeadPose {
+                                    participant: node,
+                                    position: pose.translation,
+                                    orientation: pose.rotation,
+                                }]),
+                            )),
+                            Err(problem) => mapped.dropped.push((
+                                DiagnosticKind::BadPayload,
+                                format!(
+                                    "frame {:?} in {relative_to:?}: {problem}; that head is \
+                                     skipped",
+                                    state.tf.name(child)
+                                ),
+                            )),
+                        },
                         None => mapped.dropped.push((
                             DiagnosticKind::BadPayload,
                             format!(
@@ -1661,6 +1679,10 @@ field = ".db"
         );
         let (kind, _) = decode(payload("ann", "frame", f64::NAN), 4).unwrap_err();
         assert_eq!(kind, DiagnosticKind::NonFiniteNumber);
+        // Finite, but no voice's: the features' sums of squares would overflow.
+        let (kind, detail) = decode(payload("ann", "frame", 1e200), 5).unwrap_err();
+        assert_eq!(kind, DiagnosticKind::BadPayload);
+        assert!(detail.contains("energy 1e200 dBFS is beyond"), "{detail}");
     }
 
     #[test]
@@ -1751,7 +1773,8 @@ field = ".db"
             "m.toml",
             "[session]\nparticipants = [\"ann\", \"bo\"]\n[[links]]\n\
              topic = \"/persons/{participant}/voice_id\"\nfield = \".data\"\n[speaking]\n\
-             topic = \"/voices/{participant}/speaking\"\nfield = \".data\"\n",
+             topic = \"/voices/{participant}/speaking\"\nfield = \".data\"\n[energy]\n\
+             topic = \"/voices/{participant}/features\"\nfield = \".rms\"\n",
         )
         .unwrap();
         let session = map.session.clone();
