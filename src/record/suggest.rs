@@ -371,7 +371,7 @@ impl Draft {
         line("# The topics a map can read, with the fields it can name:");
         for topic in &self.topics {
             let ids = if topic.per_participant() {
-                format!("  (captures {})", topic.captured.join(", "))
+                format!("  (captures {})", comment_safe(&topic.captured.join(", ")))
             } else {
                 String::new()
             };
@@ -1101,5 +1101,19 @@ mod tests {
             .map(|s| s.to_string())
             .collect();
         assert_eq!(wrap(&items, 10), ["aaaa, bbbb", "cc"]);
+    }
+
+    /// A topic segment may hold any byte but a slash, a line break too: the draft stays a map
+    /// that parses, whatever ids its topics capture.
+    #[test]
+    fn a_draft_over_hostile_topic_names_still_parses() {
+        let channels = [
+            channel("/v/a\nb = 1/speaking", "std_msgs/msg/Bool", "bool data\n"),
+            channel("/v/\"c\"/speaking", "std_msgs/msg/Bool", "bool data\n"),
+        ];
+        let text = Draft::of(&channels).to_toml("hostile.mcap", "0");
+        let parsed: Result<toml::Value, _> = toml::from_str(&text);
+        assert!(parsed.is_ok(), "{text}\n{parsed:?}");
+        assert!(text.contains("(captures \"c\", a?b = 1)"), "{text}");
     }
 }

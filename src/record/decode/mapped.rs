@@ -1223,7 +1223,7 @@ fn events(
                 state.tf_reference = Some(reference);
                 for (node, child, time) in heads {
                     match state.tf.pose(child, reference) {
-                        Some(pose) => match plausible::position(pose.translation) {
+                        Ok(pose) => match plausible::position(pose.translation) {
                             Ok(()) => mapped.events.push((
                                 time,
                                 EventKind::HeadPoses(vec![HeadPose {
@@ -1241,11 +1241,11 @@ fn events(
                                 ),
                             )),
                         },
-                        None => mapped.dropped.push((
+                        Err(unposed) => mapped.dropped.push((
                             DiagnosticKind::BadPayload,
                             format!(
-                                "frame {:?} is not connected to {relative_to:?} by the \
-                                 transforms received so far; that head is skipped",
+                                "frame {:?} {unposed} {relative_to:?} by the transforms \
+                                 received so far; that head is skipped",
                                 state.tf.name(child)
                             ),
                         )),

@@ -181,26 +181,51 @@ impl TfTree {
     }
 
     /// The pose of `frame` in `reference`: the transform from `frame` to `reference` through
-    /// their common ancestor; `None` when the transforms so far do not connect them.
-    pub fn pose(&self, frame: FrameId, reference: FrameId) -> Option<Transform> {
+    /// their common ancestor.
+    pub fn pose(&self, frame: FrameId, reference: FrameId) -> Result<Transform, Unposed> {
         let (root, in_root) = self.to_root(frame)?;
         let (reference_root, reference_in_root) = self.to_root(reference)?;
-        (root == reference_root).then(|| reference_in_root.inverse().then_inner(&in_root))
+        if root != reference_root {
+            return Err(Unposed::NotConnected);
+        }
+        Ok(reference_in_root.inverse().then_inner(&in_root))
     }
 
     /// The root of `frame`'s tree and `frame`'s pose in it.
-    fn to_root(&self, mut frame: FrameId) -> Option<(FrameId, Transform)> {
+    fn to_root(&self, mut frame: FrameId) -> Result<(FrameId, Transform), Unposed> {
         let mut pose = Transform::IDENTITY;
-        for _ in 0..MAX_CHAIN {
+        // One look more than there are links: the last finds the root.
+        for _ in 0..=MAX_CHAIN {
             match self.frames[frame.0].parent {
-                None => return Some((frame, pose)),
+                None => return Ok((frame, pose)),
                 Some((parent, transform)) => {
                     pose = transform.then_inner(&pose);
                     frame = parent;
                 }
             }
         }
-        None
+        Err(Unposed::TooLong)
+    }
+}
+
+/// Why a frame has no pose in another.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Unposed {
+    /// The transforms so far do not connect the two.
+    NotConnected,
+    /// A chain of parents longer than [`MAX_CHAIN`] links, or a cycle.
+    TooLong,
+}
+
+impl std::fmt::Display for Unposed {
+    fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        match self {
+            Unposed::NotConnected => f.write_str("is not connected to"),
+            Unposed::TooLong => write!(
+                f,
+                "has a chain of more than {MAX_CHAIN} parent frames (or a cycle) on the way to"
+            ),
+        }
     }
 }
 
@@ -281,9 +306,9 @@ mod tests {
             "{world_in_face:?}"
         );
         let elsewhere = tree.frame("elsewhere");
-        assert!(tree.pose(face, elsewhere).is_none(), "not connected");
+        assert_eq!(tree.pose(face, elsewhere), Err(Unposed::NotConnected));
         assert!(
-            tree.pose(elsewhere, elsewhere).is_some(),
+            tree.pose(elsewhere, elsewhere).is_ok(),
             "a frame is where it is"
         );
     }
@@ -343,12 +368,36 @@ mod tests {
         ));
     }
 
+    /// A chain is followed for 64 links, and one longer is told from a tree in two parts.
+    #[test]
+    fn a_chain_longer_than_the_limit_is_said_to_be_so() {
+        let chain = |links: usize| {
+            let mut tree = TfTree::default();
+            let world = tree.frame("world");
+            let mut last = world;
+            for link in 0..links {
+                let parent = if link == 0 {
+                    "world".to_string()
+                } else {
+                    format!("l{link}")
+                };
+                last = tree.insert(&parent, &format!("l{}", link + 1), Transform::IDENTITY);
+            }
+            tree.pose(last, world)
+        };
+        assert!(chain(MAX_CHAIN).is_ok());
+        assert_eq!(chain(MAX_CHAIN + 1), Err(Unposed::TooLong));
+        assert!(Unposed::TooLong
+            .to_string()
+            .contains("more than 64 parent frames"));
+    }
+
     #[test]
     fn a_cyclic_tree_and_a_zero_rotation_are_refused() {
         let mut tree = TfTree::default();
         let b = tree.insert("a", "b", Transform::IDENTITY);
         let a = tree.insert("b", "a", Transform::IDENTITY);
-        assert!(tree.pose(a, b).is_none());
+        assert_eq!(tree.pose(a, b), Err(Unposed::TooLong));
         assert!(Transform::new([0.0; 3], [0.0; 4]).is_none());
         let scaled = Transform::new([0.0; 3], [0.0, 0.0, 0.0, 2.0]).unwrap();
         assert_eq!(scaled.rotation, [0.0, 0.0, 0.0, 1.0]);
