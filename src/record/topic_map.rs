@@ -414,7 +414,19 @@ impl TopicMap {
             }
         };
         let session = SessionInfo {
-            session_id: session_table.id.unwrap_or_default(),
+            session_id: match session_table.id.take() {
+                None => String::new(),
+                // Empty is how the map says "the recording's own"; written out it is a slip.
+                Some(id) if id.get_ref().is_empty() => {
+                    return Err(at(
+                        line_of(id.span()),
+                        "[session] id is empty: leave it out for the recording's own id (its \
+                         tgm.session record, else its file name)"
+                            .into(),
+                    ))
+                }
+                Some(id) => id.into_inner(),
+            },
             participants: session_table.participants.unwrap_or_default(),
             task: session_table.task,
             site: session_table.site,
@@ -1203,6 +1215,12 @@ fn conditions(
         let test = match (table.remove("equals"), table.remove("in")) {
             (Some(value), None) => WhenTest::Equals(value),
             (None, Some(toml::Value::Array(values))) if !values.is_empty() => WhenTest::In(values),
+            (None, Some(toml::Value::Array(_))) => {
+                return Err((
+                    line,
+                    format!("the `when` condition on {field} has an empty `in`, which no value is in"),
+                ))
+            }
             _ => {
                 return Err((
                     line,
@@ -1740,7 +1758,7 @@ fn audio_map(
 #[serde(deny_unknown_fields)]
 struct SessionTable {
     /// Absent: the recording's `tgm.session` record, else its file name.
-    id: Option<String>,
+    id: Option<Spanned<String>>,
     /// In seat order. Absent: the recording's `tgm.session` record, else the ids the topics
     /// capture.
     participants: Option<Vec<String>>,
@@ -1955,6 +1973,13 @@ values = { ask_opinion = "opinion" }
                 "{error}"
             );
         }
+        let error = TopicMap::parse("rig.toml", &MAP.replace("id = \"s1\"", "id = \"\""))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            error.starts_with("rig.toml line 2: [session] id is empty"),
+            "{error}"
+        );
         let no_capture = MAP.replace("/voice/{participant}/speaking", "/voice/speaking");
         let error = TopicMap::parse("rig.toml", &no_capture)
             .unwrap_err()
@@ -2006,7 +2031,7 @@ values = { ask_opinion = "opinion" }
             ),
             (
                 "{ field = \".k\", in = [] }",
-                "w.toml line 6: the `when` condition on .k needs",
+                "w.toml line 6: the `when` condition on .k has an empty `in`",
             ),
             (
                 "{ field = \".k\", equals = 1, is = 2 }",

@@ -147,6 +147,7 @@ struct Section<'a> {
 }
 
 /// One field as written: its type name still relative to its package.
+#[derive(PartialEq)]
 struct RawField {
     name: String,
     base: String,
@@ -205,7 +206,20 @@ impl Definitions {
         for section in &sections {
             let fields = parse_fields(section.text, dialect)
                 .map_err(|problem| format!("in {}: {problem}", section.name))?;
-            raw.entry(section.name.clone()).or_insert(fields);
+            // A writer may bundle a type twice; two different definitions under one name
+            // leave no way to tell which the messages were written with.
+            match raw.get(&section.name) {
+                Some(known) if *known != fields => {
+                    return Err(format!(
+                        "{} is defined twice, differently; the messages cannot be read by both",
+                        section.name
+                    ))
+                }
+                Some(_) => {}
+                None => {
+                    raw.insert(section.name.clone(), fields);
+                }
+            }
         }
         add_builtins(&mut raw, dialect);
         let mut resolver = Resolver {
@@ -466,6 +480,21 @@ pub(crate) mod tests {
             Definitions::parse("rig/Stamped", text.as_bytes(), Dialect::Ros1).unwrap();
         let names: Vec<&str> = definitions.types.iter().map(|t| t.name.as_str()).collect();
         assert_eq!(names, ["rig/Stamped", "std_msgs/Header", "time"]);
+    }
+
+    #[test]
+    fn a_type_bundled_twice_is_read_only_if_both_say_the_same() {
+        let twice = |second: &str| {
+            let text =
+                format!("rig/B b\n=====\nMSG: rig/B\nint32 x\n=====\nMSG: rig/B\n{second}\n");
+            Definitions::parse("rig/A", text.as_bytes(), Dialect::Ros2)
+        };
+        assert!(twice("int32 x # the same, commented").is_ok());
+        let error = twice("float64 x").unwrap_err();
+        assert!(
+            error.contains("rig/B is defined twice, differently"),
+            "{error}"
+        );
     }
 
     #[test]
