@@ -640,3 +640,20 @@ fn a_replaced_dataset_cut_short_while_being_removed_is_never_put_back() {
     assert_complete(&out);
     assert_eq!(names_in(dir.path()), ["dataset"]);
 }
+
+/// A folder under a moved-aside name that is no dataset (not one tgm moved there) is left as it
+/// is, never put in the dataset's place: a reader finds no dataset, a run writes a new one.
+#[test]
+fn a_folder_of_yours_under_a_moved_aside_name_is_never_put_back() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("dataset");
+    let yours = out.with_file_name(".dataset.tgm-replaced-999999");
+    fs::create_dir(&yours).unwrap();
+    fs::write(yours.join("notes.txt"), "mine").unwrap();
+    let stats = run(["stats".as_ref(), out.as_os_str()]);
+    assert_eq!(exit_code(&stats), 1, "{}", stderr(&stats));
+    assert!(!out.exists());
+    assert_eq!(exit_code(&convert(&[&fixture("dyad.mcap")], &out, &[])), 0);
+    assert_complete(&out);
+    assert_eq!(fs::read_to_string(yours.join("notes.txt")).unwrap(), "mine");
+}

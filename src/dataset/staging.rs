@@ -324,7 +324,7 @@ fn recover(destination: &Path, kind: &OutputKind) -> Result<()> {
             );
             continue;
         }
-        if replaced && !exists(destination) {
+        if replaced && !exists(destination) && (kind.not_one)(&path).is_none() {
             tracing::warn!(
                 "restoring {} from an interrupted run ({})",
                 destination.display(),
@@ -470,7 +470,9 @@ impl Version {
                 return Ok(None);
             }
             match restore_interrupted(destination, kind) {
-                Ok(()) => continue,
+                Ok(()) if exists(destination) => continue,
+                // What is beside it is not one to put back.
+                Ok(()) => return Ok(None),
                 Err(error) if waited >= SWAP_WAIT => return Err(error),
                 Err(_) => {
                     std::thread::sleep(SWAP_POLL);
