@@ -135,7 +135,8 @@ pub fn run(args: Args) -> Result<Outcome> {
             start: None,
             decisions: 0,
         },
-        pacing: (args.speed == Speed::RealTime).then_some(Pacing { anchor: None }),
+        pacing: (args.speed == Speed::RealTime)
+            .then(|| Pacing::new(Duration::from_secs_f64(args.stream_timeout))),
     };
     replayer.printer.session_line(&shown);
     let stats = recording.replay_to(&mut replayer);
@@ -185,29 +186,46 @@ pub fn run(args: Args) -> Result<Outcome> {
 }
 
 /// Holds each event back until its log time has come, counted from the first event's log time
-/// at the earliest start its events' arrivals allow: a recording read faster than real time
-/// (a finished file, a backlog) plays in real time, while the events of a recording followed as
-/// it is written, which come in real time already, are never held back. (The first event may
-/// itself come late: the reorder buffer holds it back until every stream has started.)
+/// at its arrival: a recording read faster than real time (a finished file, a backlog) plays in
+/// real time. The first event may itself come late, held back by the reorder buffer until every
+/// stream has started (at most `--stream-timeout`), and the events of a recording followed as it
+/// is written then come early by as much: the start is moved earlier by what they show, but
+/// never by more than that timeout, or a file read at full speed would never be held back.
 struct Pacing {
-    /// The first event's log time, and the instant its log time came at the latest.
-    anchor: Option<(LogTime, Instant)>,
+    /// The first event's log time, the instant its log time came at the latest, and the earliest
+    /// that instant may be.
+    anchor: Option<(LogTime, Instant, Instant)>,
+    /// How much earlier than the first event's arrival the start may be.
+    slack: Duration,
 }
 
 impl Pacing {
+    fn new(slack: Duration) -> Pacing {
+        Pacing {
+            anchor: None,
+            slack,
+        }
+    }
+
     fn wait_for(&mut self, log_time: LogTime) {
         let now = Instant::now();
-        let (first, start) = *self.anchor.get_or_insert((log_time, now));
-        let offset = Duration::from_nanos(log_time.saturating_sub(first));
-        let start = match now.checked_sub(offset) {
-            Some(implied) if implied < start => implied,
-            _ => start,
-        };
-        self.anchor = Some((first, start));
-        let due = start + offset;
+        let due = self.due(log_time, now);
         if due > now {
             std::thread::sleep(due - now);
         }
+    }
+
+    /// When the event of `log_time`, arriving `now`, is due.
+    fn due(&mut self, log_time: LogTime, now: Instant) -> Instant {
+        let earliest = now.checked_sub(self.slack).unwrap_or(now);
+        let (first, start, earliest) = *self.anchor.get_or_insert((log_time, now, earliest));
+        let offset = Duration::from_nanos(log_time.saturating_sub(first));
+        let start = match now.checked_sub(offset) {
+            Some(implied) if implied < start => implied.max(earliest),
+            _ => start,
+        };
+        self.anchor = Some((first, start, earliest));
+        start + offset
     }
 }
 
@@ -576,6 +594,34 @@ mod tests {
         assert_eq!(idle_seconds("86400"), Ok(86_400.0));
         for bad in ["0", "0.009", "86401", "NaN", "-1", "ten"] {
             assert!(idle_seconds(bad).is_err(), "{bad:?}");
+        }
+    }
+
+    const MS: Duration = Duration::from_millis(1);
+
+    /// A finished file: every event arrives at once, and each is due its log time after the
+    /// first's arrival, less at most the slack.
+    #[test]
+    fn a_file_read_at_full_speed_plays_in_real_time() {
+        let mut pacing = Pacing::new(100 * MS);
+        let arrival = Instant::now() + 1000 * MS;
+        assert_eq!(pacing.due(5_000_000_000, arrival), arrival);
+        for seconds in [1, 2, 60] {
+            let due = pacing.due(5_000_000_000 + seconds * 1_000_000_000, arrival + MS);
+            assert_eq!(due, arrival + Duration::from_secs(seconds) - 100 * MS);
+        }
+    }
+
+    /// A followed file: the first event came 80 ms late (held back by the reorder buffer), the
+    /// later ones come on time, and none of them is held back.
+    #[test]
+    fn a_followed_file_whose_first_event_came_late_is_not_held_back() {
+        let mut pacing = Pacing::new(100 * MS);
+        let live_start = Instant::now() + 1000 * MS;
+        assert_eq!(pacing.due(0, live_start + 80 * MS), live_start + 80 * MS);
+        for millis in [100, 500, 3000] {
+            let arrival = live_start + millis * MS;
+            assert_eq!(pacing.due(millis as u64 * 1_000_000, arrival), arrival);
         }
     }
 }
