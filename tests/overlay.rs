@@ -219,3 +219,41 @@ fn a_recording_that_cannot_be_overlaid_is_reported_and_the_others_written() {
     assert_eq!(exit_code(&forced), 0, "{}", stderr(&forced));
     assert_eq!(std::fs::read(out.join("dyad.overlay.mcap")).unwrap(), first);
 }
+
+/// Two recordings of one file name in one run: the second would replace the first's overlay,
+/// even with `--force` (which replaces overlays of earlier runs), so it is not overlaid (exit 3)
+/// and the first's overlay stays whole.
+#[test]
+fn two_recordings_of_one_name_do_not_overwrite_each_others_overlay() {
+    let dir = tempfile::tempdir().unwrap();
+    for (folder, fixture_name) in [("a", "dyad.mcap"), ("b", "triad.mcap")] {
+        std::fs::create_dir(dir.path().join(folder)).unwrap();
+        std::fs::copy(
+            fixture(fixture_name),
+            dir.path().join(folder).join("s.mcap"),
+        )
+        .unwrap();
+    }
+    let out = dir.path().join("overlays");
+    let (a, b) = (dir.path().join("a/s.mcap"), dir.path().join("b/s.mcap"));
+    let alone = dir.path().join("alone");
+    let output = overlay(&[a.as_os_str(), "--out".as_ref(), alone.as_os_str()]);
+    assert_eq!(exit_code(&output), 0, "{}", stderr(&output));
+    let output = overlay(&[
+        a.as_os_str(),
+        b.as_os_str(),
+        "--out".as_ref(),
+        out.as_os_str(),
+        "--force".as_ref(),
+    ]);
+    assert_eq!(exit_code(&output), 3, "{}", stderr(&output));
+    assert!(
+        stderr(&output).contains("which this run wrote for"),
+        "{}",
+        stderr(&output)
+    );
+    assert_eq!(
+        std::fs::read(out.join("s.overlay.mcap")).unwrap(),
+        std::fs::read(alone.join("s.overlay.mcap")).unwrap()
+    );
+}

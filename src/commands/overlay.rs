@@ -44,11 +44,11 @@ pub fn run(args: Args) -> Result<Outcome> {
         .with_context(|| format!("creating {}", super::shown(&args.out)))?;
     let map = args.replay.read_map()?;
     let mut outcome = Outcome::Clean;
-    let mut written = 0;
+    let mut written = std::collections::BTreeMap::new();
     for given in &args.recordings {
-        match overlay_one(given, &args, map.as_ref()) {
+        match overlay_one(given, &args, map.as_ref(), &written) {
             Ok((out, counts, lost)) => {
-                written += 1;
+                written.insert(out.clone(), given.clone());
                 if lost {
                     outcome = outcome.and(Outcome::DataLoss);
                 }
@@ -67,17 +67,19 @@ pub fn run(args: Args) -> Result<Outcome> {
             }
         }
     }
-    if written == 0 {
+    if written.is_empty() {
         bail!("no recording could be overlaid");
     }
     Ok(outcome)
 }
 
 /// Returns the overlay's path, its counts, and whether reading the recording lost data.
+/// `written`: the overlays this run has written, and of what; `--force` replaces none of them.
 fn overlay_one(
     given: &Path,
     args: &Args,
     map: Option<&Arc<TopicMap>>,
+    written: &std::collections::BTreeMap<PathBuf, PathBuf>,
 ) -> Result<(PathBuf, tgm::overlay::OverlayCounts, bool)> {
     let (path, mut recording) = open_recording(given, map)?;
     let stem = path
@@ -86,6 +88,14 @@ fn overlay_one(
     let out = args
         .out
         .join(format!("{}.overlay.mcap", stem.to_string_lossy()));
+    if let Some(earlier) = written.get(&out) {
+        bail!(
+            "its overlay would be {}, which this run wrote for {} (recordings of one file name \
+             go to different --out folders)",
+            super::shown(&out),
+            super::shown(earlier)
+        );
+    }
     if out.exists() && !args.force {
         bail!("{} exists; pass --force to replace it", super::shown(&out));
     }
