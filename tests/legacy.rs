@@ -6,7 +6,10 @@
 
 mod common;
 
-use common::{exit_code, i32_column, read_table, run, stderr, str_column};
+use common::{
+    dataset_bytes, exit_code, i32_column, read_json, read_table, run, stderr, stdout, str_column,
+    tgm,
+};
 use std::collections::BTreeMap;
 use std::fs;
 use std::path::{Path, PathBuf};
@@ -138,7 +141,8 @@ fn released_who_tree_round_trips_every_value() {
         .sum();
     assert_eq!(decisions, 3424);
     let first = &inputs[0];
-    let path = PathBuf::from(first["path"].as_str().expect("path"));
+    // Named under the tree given.
+    let path = csv_root.join(first["path"].as_str().expect("path"));
     let bytes = fs::read(&path).expect("the input exists");
     assert_eq!(first["size"].as_u64(), Some(bytes.len() as u64));
     assert_eq!(
@@ -891,4 +895,110 @@ fn session_ids_become_safe_folder_names_and_come_back() {
         stderr(&output)
     );
     assert!(!work.path().join("clash-tree").exists());
+}
+
+/// An exported tree of the three bundled fixtures.
+fn exported_fixtures(work: &Path) -> PathBuf {
+    let converted = work.join("converted");
+    let fixtures: Vec<String> = ["dyad.mcap", "triad.mcap", "group4.mcap"]
+        .iter()
+        .map(|name| common::fixture(name).display().to_string())
+        .collect();
+    let mut args = vec!["convert"];
+    args.extend(fixtures.iter().map(String::as_str));
+    args.extend(["--out", path_str(&converted)]);
+    tgm_ok(&args);
+    let tree = work.join("tree");
+    legacy("export", &converted, "who", &tree);
+    tree
+}
+
+/// A session folder that lost its CSV (it still holds its sidecar) is left out, said so, listed
+/// in the manifest as skipped, and the import exits 3, as a skipped recording does in convert.
+#[test]
+fn a_session_folder_without_its_csv_is_left_out_and_reported() {
+    let work = tempfile::tempdir().expect("tempdir");
+    let tree = exported_fixtures(work.path());
+    let mut folders: Vec<_> = std::fs::read_dir(&tree)
+        .unwrap()
+        .map(|entry| entry.unwrap().path())
+        .filter(|path| path.is_dir())
+        .collect();
+    folders.sort();
+    assert_eq!(folders.len(), 3);
+    let csv = std::fs::read_dir(&folders[0])
+        .unwrap()
+        .map(|entry| entry.unwrap().path())
+        .find(|path| path.to_string_lossy().contains("state_action_pairs"))
+        .unwrap();
+    std::fs::rename(&csv, folders[0].join("notes.txt")).unwrap();
+    // An empty folder beside them is no session.
+    std::fs::create_dir(tree.join("empty")).unwrap();
+    let out = work.path().join("imported");
+    let output = run([
+        "import",
+        "legacy",
+        path_str(&tree),
+        "--variant",
+        "who",
+        "--out",
+        path_str(&out),
+    ]);
+    assert_eq!(exit_code(&output), 3, "{}", stderr(&output));
+    assert!(
+        stdout(&output).contains("imported 2 session(s)"),
+        "{}",
+        stdout(&output)
+    );
+    let name = folders[0]
+        .file_name()
+        .unwrap()
+        .to_string_lossy()
+        .into_owned();
+    assert!(
+        stderr(&output).contains(&format!("{name}: holds files but no")),
+        "{}",
+        stderr(&output)
+    );
+    let manifest = read_json(&out.join("manifest.json"));
+    let skipped: Vec<&str> = manifest["inputs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|input| input["status"] == "skipped")
+        .map(|input| input["path"].as_str().unwrap())
+        .collect();
+    assert_eq!(skipped, [name.as_str()]);
+}
+
+/// One tree given as a relative path, an absolute one and through a link: one manifest, byte
+/// for byte, its inputs named under the tree.
+#[test]
+fn a_tree_seen_through_another_path_imports_to_the_same_bytes() {
+    let work = tempfile::tempdir().expect("tempdir");
+    let tree = exported_fixtures(work.path());
+    let link = work.path().join("link");
+    std::os::unix::fs::symlink(&tree, &link).unwrap();
+    let mut datasets = Vec::new();
+    for (index, given) in [tree.clone(), link].into_iter().enumerate() {
+        let out = work.path().join(format!("imported{index}"));
+        legacy("import", &given, "who", &out);
+        datasets.push(dataset_bytes(&out));
+    }
+    let out = work.path().join("imported-relative");
+    let output = tgm()
+        .current_dir(work.path())
+        .args(["import", "legacy", "tree", "--variant", "who", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(exit_code(&output), 0, "{}", stderr(&output));
+    datasets.push(dataset_bytes(&out));
+    assert!(datasets.windows(2).all(|pair| pair[0] == pair[1]));
+    let manifest = read_json(&out.join("manifest.json"));
+    let first = manifest["inputs"][0]["path"].as_str().unwrap();
+    assert!(
+        !first.starts_with('/') && !first.starts_with("tree"),
+        "{first}"
+    );
 }

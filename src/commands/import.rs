@@ -52,7 +52,7 @@ pub fn run(command: Command) -> Result<Outcome> {
                 let decisions: u64 = manifest.inputs.iter().map(|input| input.decisions).sum();
                 println!(
                     "imported {} session(s), {decisions} decision(s) ({} variant{}) into {}",
-                    manifest.inputs.len(),
+                    manifest.inputs.len() as u64 - report.left_out,
                     args.variant.name(),
                     if report.null_values > 0 {
                         format!(
@@ -65,7 +65,11 @@ pub fn run(command: Command) -> Result<Outcome> {
                     super::shown(&args.out)
                 );
             }
-            Ok(Outcome::Clean)
+            Ok(if report.left_out > 0 {
+                Outcome::DataLoss
+            } else {
+                Outcome::Clean
+            })
         }
     }
 }

@@ -71,10 +71,19 @@ pub struct SessionFile {
     pub nulls: Option<PathBuf>,
 }
 
+/// The session folders of a tree, and the folders beside them that hold files but no CSV of a
+/// session (a session whose CSV is missing or misnamed: left out, and said so).
+pub struct Tree {
+    pub sessions: Vec<SessionFile>,
+    pub left_out: Vec<PathBuf>,
+}
+
 /// What an import wrote.
 #[derive(Debug, Clone)]
 pub struct ImportReport {
     pub manifest: Manifest,
+    /// Folders beside the sessions that hold files but no session CSV, left out.
+    pub left_out: u64,
     /// Cells read back as null from the sessions' `tgm_nulls.csv`.
     pub null_values: u64,
     /// Sessions that had a `tgm_nulls.csv`.
@@ -88,7 +97,15 @@ pub fn import_legacy(
     out: &Path,
     replace: bool,
 ) -> Result<ImportReport> {
-    let sessions = find_sessions(input)?;
+    let Tree { sessions, left_out } = find_sessions(input)?;
+    // Paths relative to the tree given, so that one tree seen through another path (a link, a
+    // mount point, absolute or relative) gives the same manifest, as convert's do.
+    let relative = |path: &Path| {
+        path.strip_prefix(input)
+            .unwrap_or(path)
+            .to_string_lossy()
+            .into_owned()
+    };
     let mut null_values = 0u64;
     let mut sessions_with_nulls = 0u64;
     let mut manifest = Manifest::new(SOURCE, serde_json::json!({ "variant": variant.name() }))?;
@@ -111,7 +128,7 @@ pub fn import_legacy(
         writer.append(&session)?;
         let (size, blake3) = hash_file(&session_file.csv)?;
         manifest.inputs.push(InputEntry {
-            path: session_file.csv.display().to_string(),
+            path: relative(&session_file.csv),
             size,
             blake3,
             session_id: Some(session.session_id.clone()),
@@ -122,6 +139,22 @@ pub fn import_legacy(
             diagnostics: Vec::new(),
         });
     }
+    for folder in &left_out {
+        manifest.inputs.push(InputEntry {
+            path: relative(folder),
+            size: 0,
+            blake3: String::new(),
+            session_id: None,
+            group_size: None,
+            decisions: 0,
+            status: InputStatus::Skipped,
+            skip_reason: Some(format!(
+                "a folder beside the sessions that holds no {CSV_NAME_MARK} file"
+            )),
+            diagnostics: Vec::new(),
+        });
+    }
+    manifest.inputs.sort_by(|a, b| a.path.cmp(&b.path));
     let rows = writer.finish()?;
     manifest.labels = Some(LabelsEntry {
         rule: format!("{SOURCE}-{}", variant.name()),
@@ -136,6 +169,7 @@ pub fn import_legacy(
     staging.commit()?;
     Ok(ImportReport {
         manifest,
+        left_out: left_out.len() as u64,
         null_values,
         sessions_with_nulls,
     })
@@ -228,8 +262,9 @@ fn subfolders(folder: &Path) -> Result<Vec<PathBuf>> {
     Ok(folders)
 }
 
-/// The session folders of the tree at `input`, in session-id order.
-pub fn find_sessions(input: &Path) -> Result<Vec<SessionFile>> {
+/// The session folders of the tree at `input`, in session-id order, and the folders beside them
+/// that hold files but no session CSV.
+pub fn find_sessions(input: &Path) -> Result<Tree> {
     let mut root = input.to_path_buf();
     for _ in 0..=MAX_DESCENT {
         let folders = subfolders(&root)?;
@@ -253,11 +288,20 @@ pub fn find_sessions(input: &Path) -> Result<Vec<SessionFile>> {
             }
         }
         if !sessions.is_empty() {
+            let mut left_out = Vec::new();
             for other in others {
-                tracing::warn!(
-                    "{}: no {CSV_NAME_MARK} file, not a session folder; ignored",
-                    other.display()
-                );
+                let holds_files = fs::read_dir(other)
+                    .is_ok_and(|entries| entries.flatten().any(|entry| entry.path().is_file()));
+                if holds_files {
+                    tracing::warn!(
+                        "{}: holds files but no {CSV_NAME_MARK} file; left out (a session whose \
+                         CSV is missing or misnamed?)",
+                        other.display()
+                    );
+                    left_out.push(other.clone());
+                } else {
+                    tracing::info!("{}: holds no file; not a session folder", other.display());
+                }
             }
             sessions.sort_by(|a, b| a.session_id.cmp(&b.session_id));
             for pair in sessions.windows(2) {
@@ -270,7 +314,7 @@ pub fn find_sessions(input: &Path) -> Result<Vec<SessionFile>> {
                     );
                 }
             }
-            return Ok(sessions);
+            return Ok(Tree { sessions, left_out });
         }
         match folders.as_slice() {
             [only] => root = only.clone(),
