@@ -837,7 +837,14 @@ fn hand_made_dataset(dir: &Path, session_ids: &[&str]) {
             })
             .expect("append");
     }
-    writer.finish().expect("finish");
+    let rows = writer.finish().expect("finish");
+    // A manifest listing the tables, as every dataset has one.
+    let mut manifest =
+        tgm::dataset::Manifest::new("test", serde_json::json!({})).expect("manifest");
+    manifest.outputs =
+        tgm::dataset::manifest::table_outputs(dir, [rows.graphs, rows.nodes, rows.edges])
+            .expect("outputs");
+    manifest.write(dir).expect("manifest written");
 }
 
 #[test]

@@ -458,6 +458,17 @@ fn an_impossible_label_or_group_size_is_an_error_naming_it() {
             .status()
             .expect("python3 runs");
         assert!(status.success(), "rewriting {column}");
+        // A forged manifest to match, so that the table's values themselves are read.
+        let manifest_path = edited.join("manifest.json");
+        let mut manifest = read_json(&manifest_path);
+        let bytes = fs::read(&graphs).unwrap();
+        for output in manifest["outputs"].as_array_mut().unwrap() {
+            if output["file"] == "graphs.parquet" {
+                output["size"] = bytes.len().into();
+                output["blake3"] = blake3::hash(&bytes).to_hex().to_string().into();
+            }
+        }
+        fs::write(&manifest_path, manifest.to_string()).unwrap();
         let output = run(["stats".as_ref(), edited.as_os_str()]);
         let message = stderr(&output);
         assert_eq!(exit_code(&output), 1, "{column} = {value}: {message}");
@@ -475,4 +486,74 @@ fn copy_dir(from: &Path, to: &Path) {
         let entry = entry.unwrap();
         fs::copy(entry.path(), to.join(entry.file_name())).unwrap();
     }
+}
+
+/// A table that is not the one the manifest lists (another dataset's copied in, or one edited
+/// after tgm wrote it) is refused by every command that reads the dataset, naming the table;
+/// so is a manifest cut short. They printed the other table's figures under this manifest,
+/// exit 0 (split certified a dataset with a truncated manifest).
+#[test]
+fn a_dataset_whose_files_are_not_those_its_manifest_lists_is_refused() {
+    use std::ffi::OsString;
+    let dir = tempfile::tempdir().unwrap();
+    let (one, other) = (dir.path().join("one"), dir.path().join("other"));
+    assert_eq!(exit_code(&convert(&[&fixture("dyad.mcap")], &one, &[])), 0);
+    assert_eq!(
+        exit_code(&convert(&[&fixture("triad.mcap")], &other, &[])),
+        0
+    );
+    let (splits, tree, page) = (
+        dir.path().join("splits.json"),
+        dir.path().join("tree"),
+        dir.path().join("page.html"),
+    );
+    let commands = |dataset: &Path| -> Vec<Vec<OsString>> {
+        let dataset = OsString::from(dataset);
+        vec![
+            vec!["stats".into(), dataset.clone()],
+            vec!["annotate".into(), dataset.clone()],
+            vec![
+                "split".into(),
+                dataset.clone(),
+                "--scheme".into(),
+                "kfold".into(),
+                "--seed".into(),
+                "1".into(),
+                "--out".into(),
+                splits.clone().into(),
+            ],
+            vec![
+                "export".into(),
+                "legacy".into(),
+                dataset.clone(),
+                "--variant".into(),
+                "who".into(),
+                "--out".into(),
+                tree.clone().into(),
+            ],
+            vec![
+                "report".into(),
+                dataset,
+                "--out".into(),
+                page.clone().into(),
+            ],
+        ]
+    };
+    fs::copy(other.join("nodes.parquet"), one.join("nodes.parquet")).unwrap();
+    for command in commands(&one) {
+        let output = run(&command);
+        assert_eq!(exit_code(&output), 1, "{command:?}: {}", stderr(&output));
+        assert!(
+            stderr(&output).contains("nodes.parquet: not the file the manifest lists"),
+            "{command:?}: {}",
+            stderr(&output)
+        );
+    }
+    let text = fs::read_to_string(other.join("manifest.json")).unwrap();
+    fs::write(other.join("manifest.json"), &text[..text.len() / 2]).unwrap();
+    for command in commands(&other) {
+        let output = run(&command);
+        assert_eq!(exit_code(&output), 1, "{command:?}: {}", stderr(&output));
+    }
+    assert!(!splits.exists() && !tree.exists() && !page.exists());
 }

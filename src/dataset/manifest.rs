@@ -164,6 +164,34 @@ impl Manifest {
         Ok(manifest)
     }
 
+    /// [`Manifest::read`], with every file it lists checked against its size and BLAKE3: what
+    /// a command that reads a dataset takes as the dataset. A table edited, cut or replaced after
+    /// tgm wrote it (rows added with pyarrow, another dataset's table copied in) would otherwise
+    /// be read under this manifest, its figures printed as this dataset's with exit 0.
+    pub fn read_verified(dataset: &Path) -> Result<Manifest> {
+        let manifest = Manifest::read(dataset)?;
+        for output in &manifest.outputs {
+            anyhow::ensure!(
+                !output.file.contains(['/', '\\']) && output.file != "..",
+                "{}: lists {:?}, which is not a file of the dataset's folder",
+                dataset.join(MANIFEST_FILE).display(),
+                output.file
+            );
+            let path = dataset.join(&output.file);
+            let (size, blake3) = hash_file(&path)?;
+            anyhow::ensure!(
+                size == output.size && blake3 == output.blake3,
+                "{}: not the file the manifest lists ({size} bytes, BLAKE3 {}; the manifest says \
+                 {} bytes, {}): it changed after tgm wrote the dataset",
+                path.display(),
+                &blake3[..16.min(blake3.len())],
+                output.size,
+                &output.blake3[..16.min(output.blake3.len())]
+            );
+        }
+        Ok(manifest)
+    }
+
     /// Write into a (staging) folder, synced.
     pub fn write(&self, dir: &Path) -> Result<()> {
         write_pretty_json(&dir.join(MANIFEST_FILE), self)

@@ -478,7 +478,7 @@ impl DatasetStats {
     /// every command that reads one does ([`read_one_version`]).
     pub fn of_dataset(dataset: &Path) -> Result<DatasetStats> {
         read_one_version(dataset, &DATASET, || {
-            let manifest = Manifest::read(dataset)?;
+            let manifest = Manifest::read_verified(dataset)?;
             DatasetStats::compute(dataset, &manifest)
         })
     }

@@ -22,7 +22,7 @@ pub mod stats;
 
 use crate::dataset::manifest::hash_file;
 use crate::dataset::staging::{read_one_version, DATASET};
-use crate::dataset::MANIFEST_FILE;
+use crate::dataset::{Manifest, MANIFEST_FILE};
 use crate::rng::Rng;
 use anyhow::{bail, ensure, Result};
 use serde::Serialize;
@@ -378,6 +378,7 @@ fn split_version(
     seed: u64,
     folds: Option<usize>,
 ) -> Result<SplitReport> {
+    Manifest::read_verified(dataset)?;
     let (_, manifest_hash) = hash_file(&dataset.join(MANIFEST_FILE))?;
     let tables = Tables::load(dataset)?;
     let sessions = tables.sessions()?;

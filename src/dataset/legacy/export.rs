@@ -6,7 +6,7 @@ use super::{
     GLOBAL_MARKER, NULLS_FILE, NULLS_HEADER, SESSION_ORDER_FILE,
 };
 use crate::dataset::staging::{read_one_version, unexpected_entry, OutputKind, Staging, DATASET};
-use crate::dataset::{DatasetReader, SessionGraphs};
+use crate::dataset::{DatasetReader, Manifest, SessionGraphs};
 use crate::model::ActionKind;
 use anyhow::{bail, Context, Result};
 use serde::Serialize;
@@ -78,6 +78,7 @@ pub fn export_legacy(
 
 /// The CSV tree of `dataset` written into the folder `tree`.
 fn write_tree(dataset: &Path, tree: &Path, variant: Variant) -> Result<ExportReport> {
+    Manifest::read_verified(dataset)?;
     let mut reader = DatasetReader::open(dataset)?;
     let mut report = ExportReport {
         variant,
