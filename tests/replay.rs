@@ -428,3 +428,59 @@ fn following_a_recording_while_python_writes_it_prints_the_decisions_of_the_fini
     // are the measurement.
     assert!(worst < 2_000.0, "a decision line came {worst:.0} ms late");
 }
+
+/// The bundled dyad rewritten with a second `tgm.session` record halfway through its messages,
+/// naming another roster.
+fn with_a_second_session_record(path: &Path) {
+    let bytes = std::fs::read(fixture("dyad.mcap")).expect("fixture");
+    let summary = mcap::Summary::read(&bytes)
+        .expect("summary")
+        .expect("the fixture has a summary");
+    let first = mcap::read::metadata(&bytes, &summary.metadata_indexes[0]).expect("metadata");
+    let mut second = first.clone();
+    second
+        .metadata
+        .insert("participants".into(), "someone,else".into());
+    let messages: Vec<_> = mcap::MessageStream::new(&bytes)
+        .expect("readable")
+        .map(|message| message.expect("message"))
+        .collect();
+    let file = std::io::BufWriter::new(std::fs::File::create(path).expect("create"));
+    let mut writer = mcap::Writer::new(file).expect("writer");
+    writer.write_metadata(&first).expect("metadata");
+    for (index, message) in messages.iter().enumerate() {
+        if index == messages.len() / 2 {
+            writer.write_metadata(&second).expect("metadata");
+        }
+        writer.write(message).expect("message");
+    }
+    writer.finish().expect("finish");
+}
+
+/// Two `tgm.session` records that disagree leave the roster in doubt: `bad_roster`, whether the
+/// replay reads the finished file (its index lists both) or follows it as it is written (only the
+/// first is there when it starts). Followed, it ran clean, exit 0.
+#[test]
+fn a_later_session_record_that_disagrees_is_reported_when_followed_too() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("two.mcap");
+    with_a_second_session_record(&path);
+    let finished = run(["replay".as_ref(), path.as_os_str(), "--json".as_ref()]);
+    let followed = run([
+        "replay".as_ref(),
+        path.as_os_str(),
+        "--follow".as_ref(),
+        "--json".as_ref(),
+        "--idle-timeout".as_ref(),
+        "0.5".as_ref(),
+    ]);
+    for output in [finished, followed] {
+        assert_eq!(exit_code(&output), 3, "{}", stderr(&output));
+        let replayed = lines(&stdout(&output));
+        let end = replayed.last().expect("an end line");
+        let kinds: Vec<&Value> = (end["diagnostics"].as_array().unwrap().iter())
+            .map(|diagnostic| &diagnostic["kind"])
+            .collect();
+        assert!(kinds.contains(&&Value::from("bad_roster")), "{end}");
+    }
+}

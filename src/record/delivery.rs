@@ -36,7 +36,7 @@ pub(super) struct Delivery<'a> {
     /// The map's raw audio, when it has an `[audio]` table.
     pub(super) audio: Option<RawAudioStage>,
     /// The topic map, when the recording is read through one.
-    map: Option<Arc<TopicMap>>,
+    pub(super) map: Option<Arc<TopicMap>>,
 }
 
 impl<'a> Delivery<'a> {

@@ -9,6 +9,7 @@ use super::diagnostics::Reporter;
 use super::framing::{FrameError, Framer, MAX_RECORD_BYTES};
 use super::order::{Sink, Unread, Watermark};
 use super::routing::Routing;
+use super::schema::SESSION_METADATA;
 use super::summary::{ChunkToRead, SummaryFacts};
 use super::topic_map::TopicMap;
 use super::wire::{self, op};
@@ -375,6 +376,7 @@ impl<'a> Pass<'a> {
                 self.delivery.release(end, on_event);
             }
             op::MESSAGE_INDEX => self.message_index(body, offset),
+            op::METADATA => self.metadata(body, offset),
             op::DATA_END => self.data_end_seen = true,
             _ if (op::HEADER..=op::DATA_END).contains(&opcode) => {}
             _ => self.report.emit(
@@ -386,6 +388,35 @@ impl<'a> Pass<'a> {
                      {offset}; ignored"
                 ),
             ),
+        }
+    }
+
+    /// A `tgm.session` record met on the way must agree with the session being replayed. The
+    /// session facts come from the summary's index of them, which finds every such record, or,
+    /// without one (a file being written, or cut before its summary), from the first: a later
+    /// one that disagrees leaves the roster in doubt, as two found in the index do.
+    fn metadata(&mut self, body: &[u8], offset: u64) {
+        let (Some(session), None) = (self.delivery.session, &self.delivery.map) else {
+            return;
+        };
+        let Ok(record) = wire::metadata(body) else {
+            return;
+        };
+        if record.name != SESSION_METADATA {
+            return;
+        }
+        if super::metadata::session_info(&record.entries).as_ref() != Ok(session) {
+            self.report.emit(
+                DiagnosticKind::BadRoster,
+                None,
+                self.delivery.last_message_time,
+                format!(
+                    "the {SESSION_METADATA} record at offset {offset} disagrees with the one \
+                     the replay took (session {:?}, {}); the file holds several that disagree",
+                    session.session_id,
+                    session.participants.join(", ")
+                ),
+            );
         }
     }
 
