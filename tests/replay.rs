@@ -484,3 +484,63 @@ fn a_later_session_record_that_disagrees_is_reported_when_followed_too() {
         assert!(kinds.contains(&&Value::from("bad_roster")), "{end}");
     }
 }
+
+/// The spool of `tgm replay -` goes when the replay is stopped by a signal (Ctrl-C, `kill`), not
+/// only at its end; one a replay killed outright left (its process gone) goes at the next
+/// replay of stdin, and another live replay's stays.
+#[test]
+fn the_stdin_spool_is_removed_when_a_signal_stops_the_replay() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let spools = |pid: u32| -> Vec<PathBuf> {
+        std::fs::read_dir(dir.path())
+            .unwrap()
+            .map(|entry| entry.unwrap().path())
+            .filter(|path| {
+                let name = path.file_name().unwrap().to_string_lossy().into_owned();
+                name.starts_with(&format!("tgm-replay-stdin-{pid}-"))
+            })
+            .collect()
+    };
+    let bytes = std::fs::read(fixture("dyad.mcap")).expect("fixture");
+    let mut child = tgm()
+        .env("TMPDIR", dir.path())
+        .args(["replay", "-"])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("tgm runs");
+    let mut stdin = child.stdin.take().expect("stdin");
+    stdin.write_all(&bytes[..bytes.len() / 2]).expect("written");
+    let started = Instant::now();
+    while spools(child.id()).is_empty() && started.elapsed() < Duration::from_secs(20) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert_eq!(spools(child.id()).len(), 1, "the replay spools stdin");
+    // SAFETY: a signal to the child this test started.
+    unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGTERM) };
+    let status = child.wait().expect("tgm ends");
+    drop(stdin);
+    use std::os::unix::process::ExitStatusExt;
+    assert_eq!(status.signal(), Some(libc::SIGTERM));
+    assert!(spools(child.id()).is_empty(), "the spool is removed");
+
+    let mut gone = Command::new("true").spawn().expect("true runs");
+    gone.wait().expect("true ends");
+    let stale = dir
+        .path()
+        .join(format!("tgm-replay-stdin-{}-1.mcap", gone.id()));
+    let live = dir
+        .path()
+        .join(format!("tgm-replay-stdin-{}-1.mcap", std::process::id()));
+    std::fs::write(&stale, b"left").unwrap();
+    std::fs::write(&live, b"another's").unwrap();
+    let output = tgm()
+        .env("TMPDIR", dir.path())
+        .args(["replay", "-"])
+        .stdin(std::fs::File::open(fixture("dyad.mcap")).unwrap())
+        .output()
+        .expect("tgm runs");
+    assert_eq!(exit_code(&output), 0, "{}", stderr(&output));
+    assert!(!stale.exists() && live.exists());
+}

@@ -52,6 +52,7 @@ pub fn wait_for_file(path: &Path, follow: &Follow) -> std::io::Result<()> {
 /// A file that may still grow, read through to the end its writer gives it.
 pub struct LiveFile {
     file: File,
+    path: PathBuf,
     idle: Duration,
     closed: Option<Arc<AtomicBool>>,
 }
@@ -60,9 +61,38 @@ impl LiveFile {
     pub fn open(path: &Path, follow: &Follow) -> std::io::Result<LiveFile> {
         Ok(LiveFile {
             file: File::open(path)?,
+            path: path.to_path_buf(),
             idle: follow.idle,
             closed: follow.closed.clone(),
         })
+    }
+
+    /// At the end of what has been read: an error if the file is no longer one that grows from
+    /// there. A writer that truncates it and writes anew, or another file renamed over it, would
+    /// otherwise be read on from the old offset in other bytes (reported as damage that is not
+    /// in either), or waited for at an end that has moved.
+    fn check_still_growing(&mut self) -> std::io::Result<()> {
+        use std::os::unix::fs::MetadataExt;
+        let read_to = self.file.stream_position()?;
+        let held = self.file.metadata()?;
+        if held.len() < read_to {
+            return Err(std::io::Error::other(format!(
+                "{} shrank from {read_to} to {} bytes while it was followed: truncated or \
+                 rewritten, so what it holds now is not the recording read so far",
+                self.path.display(),
+                held.len()
+            )));
+        }
+        if let Ok(named) = std::fs::metadata(&self.path) {
+            if (named.dev(), named.ino()) != (held.dev(), held.ino()) {
+                return Err(std::io::Error::other(format!(
+                    "{} was replaced by another file while it was followed (renamed over it); \
+                     the replay read the first to its end",
+                    self.path.display()
+                )));
+            }
+        }
+        Ok(())
     }
 
     fn writer_gone(&self) -> bool {
@@ -81,7 +111,11 @@ impl Read for LiveFile {
             // Checked before the read: bytes written just before the writer went are still read.
             let gone = self.writer_gone();
             let read = self.file.read(buffer)?;
-            if read > 0 || buffer.is_empty() || gone || quiet_since.elapsed() >= self.idle {
+            if read > 0 || buffer.is_empty() {
+                return Ok(read);
+            }
+            self.check_still_growing()?;
+            if gone || quiet_since.elapsed() >= self.idle {
                 return Ok(read);
             }
             std::thread::sleep(POLL);
@@ -97,7 +131,11 @@ impl Seek for LiveFile {
 
 /// Standard input copied to a temporary file as it comes, so that it can be followed like a
 /// growing file (and read again from its start, as finding the session facts first needs). The
-/// file is removed when the spool is dropped.
+/// file is removed when the spool is dropped, and also when the process is stopped by a signal
+/// (Ctrl-C, `kill`, a reader of stdout gone), since a live stream is ended that way at least as
+/// often as by its end: the spool of a long stream would otherwise be left in the temporary
+/// folder, as large as the stream. Spools left by a process killed outright (SIGKILL) are
+/// removed by the next one.
 pub struct StdinSpool {
     path: PathBuf,
     closed: Arc<AtomicBool>,
@@ -106,17 +144,17 @@ pub struct StdinSpool {
 impl StdinSpool {
     /// Starts copying stdin in a thread of its own.
     pub fn start() -> std::io::Result<StdinSpool> {
+        remove_spools_of_dead_processes();
         let nanos = std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)
             .map_or(0, |since| since.as_nanos());
-        let path = std::env::temp_dir().join(format!(
-            "tgm-replay-stdin-{}-{nanos}.mcap",
-            std::process::id()
-        ));
+        let path =
+            std::env::temp_dir().join(format!("{SPOOL_PREFIX}{}-{nanos}.mcap", std::process::id()));
         let mut spool = std::fs::OpenOptions::new()
             .write(true)
             .create_new(true)
             .open(&path)?;
+        remove_on_signals(&path);
         let closed = Arc::new(AtomicBool::new(false));
         let done = Arc::clone(&closed);
         std::thread::spawn(move || {
@@ -159,6 +197,70 @@ impl Drop for StdinSpool {
     }
 }
 
+const SPOOL_PREFIX: &str = "tgm-replay-stdin-";
+
+/// The spool to remove if a signal stops the process: a C string leaked for the handler, which
+/// may only make async-signal-safe calls.
+static SPOOL_TO_REMOVE: std::sync::atomic::AtomicPtr<libc::c_char> =
+    std::sync::atomic::AtomicPtr::new(std::ptr::null_mut());
+
+/// On SIGINT, SIGTERM, SIGHUP and SIGPIPE: remove the spool, then die of the signal as before
+/// (its default action, so the exit status still tells which).
+fn remove_on_signals(path: &Path) {
+    use std::os::unix::ffi::OsStrExt;
+    let Ok(text) = std::ffi::CString::new(path.as_os_str().as_bytes()) else {
+        return;
+    };
+    SPOOL_TO_REMOVE.store(text.into_raw(), Ordering::Release);
+    extern "C" fn on_signal(signal: libc::c_int) {
+        let path = SPOOL_TO_REMOVE.load(Ordering::Acquire);
+        // SAFETY: unlink, signal and raise are async-signal-safe; `path` is a leaked C string
+        // that is never freed.
+        unsafe {
+            if !path.is_null() {
+                libc::unlink(path);
+            }
+            libc::signal(signal, libc::SIG_DFL);
+            libc::raise(signal);
+        }
+    }
+    for signal in [libc::SIGINT, libc::SIGTERM, libc::SIGHUP, libc::SIGPIPE] {
+        // SAFETY: installs a handler that makes only async-signal-safe calls.
+        unsafe {
+            libc::signal(signal, on_signal as *const () as libc::sighandler_t);
+        }
+    }
+}
+
+/// Removes the spools whose process is gone (killed outright, so its handler never ran). A
+/// spool's name holds its process id; one whose process lives is another replay's.
+fn remove_spools_of_dead_processes() {
+    let Ok(entries) = std::fs::read_dir(std::env::temp_dir()) else {
+        return;
+    };
+    for entry in entries.flatten() {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        let Some(pid) = name
+            .strip_prefix(SPOOL_PREFIX)
+            .and_then(|rest| rest.split_once('-'))
+            .and_then(|(pid, rest)| rest.ends_with(".mcap").then_some(pid))
+            .and_then(|pid| pid.parse::<libc::pid_t>().ok())
+        else {
+            continue;
+        };
+        // SAFETY: kill with signal 0 only checks whether the process exists.
+        let gone = unsafe { libc::kill(pid, 0) } != 0
+            && std::io::Error::last_os_error().raw_os_error() == Some(libc::ESRCH);
+        if gone && entry.file_type().is_ok_and(|kind| kind.is_file()) {
+            tracing::info!(
+                "removing {}, the stdin spool of a replay that was killed",
+                entry.path().display()
+            );
+            let _ = std::fs::remove_file(entry.path());
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -193,6 +295,37 @@ mod tests {
         let started = Instant::now();
         assert_eq!(live.read(&mut buffer).unwrap(), 0);
         assert!(started.elapsed() >= Duration::from_millis(300));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// A followed file truncated (and written anew) or replaced by a rename is an error at the
+    /// end of what was read, not more bytes of the same recording.
+    #[test]
+    fn a_file_that_shrinks_or_is_replaced_is_an_error_not_more_of_it() {
+        let dir = std::env::temp_dir().join(format!("tgm-live-shrink-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("followed.mcap");
+        let follow = Follow {
+            idle: Duration::from_secs(5),
+            stream_idle_ns: 0,
+            closed: None,
+        };
+        let mut buffer = [0u8; 8];
+        std::fs::write(&path, b"abcd").unwrap();
+        let mut live = LiveFile::open(&path, &follow).unwrap();
+        assert_eq!(live.read(&mut buffer).unwrap(), 4);
+        std::fs::write(&path, b"xy").unwrap();
+        let error = live.read(&mut buffer).unwrap_err().to_string();
+        assert!(error.contains("shrank from 4 to 2 bytes"), "{error}");
+
+        std::fs::write(&path, b"abcd").unwrap();
+        let mut live = LiveFile::open(&path, &follow).unwrap();
+        assert_eq!(live.read(&mut buffer).unwrap(), 4);
+        let other = dir.join("other.mcap");
+        std::fs::write(&other, b"abcdefgh").unwrap();
+        std::fs::rename(&other, &path).unwrap();
+        let error = live.read(&mut buffer).unwrap_err().to_string();
+        assert!(error.contains("was replaced by another file"), "{error}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }
