@@ -37,10 +37,20 @@ impl Table {
         }
     }
 
-    /// A GitHub-flavoured Markdown table; a `|` inside a cell is escaped so it stays one cell.
+    /// A GitHub-flavoured Markdown table; a `|` inside a cell is escaped so it stays one cell,
+    /// and `&`, `<`, `>` are written as entities, since Markdown passes HTML through (a session
+    /// id `<img onerror=…>` would be markup on a page that renders the card).
     pub fn markdown(&self) -> String {
         let line = |cells: &[String]| {
-            let cells: Vec<String> = cells.iter().map(|cell| cell.replace('|', "\\|")).collect();
+            let cells: Vec<String> = cells
+                .iter()
+                .map(|cell| {
+                    cell.replace('&', "&amp;")
+                        .replace('<', "&lt;")
+                        .replace('>', "&gt;")
+                        .replace('|', "\\|")
+                })
+                .collect();
             format!("| {} |\n", cells.join(" | "))
         };
         let mut text = line(&self.header);
@@ -449,5 +459,17 @@ mod tests {
         let mut table = Table::new(&["session"]);
         table.rows.push(vec!["a|b".into()]);
         assert_eq!(table.markdown(), "| session |\n| --- |\n| a\\|b |\n");
+    }
+
+    #[test]
+    fn markup_in_a_cell_is_text_on_a_page_that_renders_the_card() {
+        let mut table = Table::new(&["session"]);
+        table
+            .rows
+            .push(vec!["<img src=x onerror=alert(2)>&amp;".into()]);
+        assert_eq!(
+            table.markdown(),
+            "| session |\n| --- |\n| &lt;img src=x onerror=alert(2)&gt;&amp;amp; |\n"
+        );
     }
 }

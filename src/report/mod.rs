@@ -25,8 +25,13 @@ pub fn escape(text: &str) -> String {
             '>' => escaped.push_str("&gt;"),
             '"' => escaped.push_str("&quot;"),
             '\'' => escaped.push_str("&#39;"),
-            // Control characters would be invisible or break the layout; shown as escapes.
-            c if c.is_control() => escaped.extend(c.escape_default()),
+            // Control characters would be invisible or break the layout, and bidirectional
+            // overrides would show text in another order than it has: shown as escapes.
+            c if c.is_control()
+                || matches!(c, '\u{202a}'..='\u{202e}' | '\u{2066}'..='\u{2069}') =>
+            {
+                escaped.extend(c.escape_default())
+            }
             c => escaped.push(c),
         }
     }
@@ -136,5 +141,8 @@ mod tests {
             "&lt;img src=x onerror=&quot;alert(&#39;1&#39;)&quot;&gt;&amp;"
         );
         assert_eq!(escape("a\u{7}b"), "a\\u{7}b");
+        // A right-to-left override would show "p1.exe" reversed in place; it is shown as what
+        // it is.
+        assert_eq!(escape("p\u{202e}1"), "p\\u{202e}1");
     }
 }
