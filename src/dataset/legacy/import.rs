@@ -53,12 +53,12 @@ use anyhow::{anyhow, bail, Context, Result};
 use std::collections::{BTreeMap, BTreeSet};
 use std::fs;
 use std::path::{Path, PathBuf};
+// Groups larger than a dataset holds are refused before any row is measured (a corrupt size
+// column would make huge rows), naming the CSV's line.
+use crate::record::metadata::MAX_GROUP_SIZE;
 
 /// `source` of the manifest of an imported dataset.
 pub const SOURCE: &str = "legacy-csv";
-/// Groups larger than this are refused before any row is measured (a guard against a corrupt
-/// size column making huge rows).
-const MAX_GROUP_SIZE: usize = 1000;
 /// Folders descended at most to find the session folders.
 const MAX_DESCENT: usize = 4;
 
