@@ -197,6 +197,10 @@ fn out_of_range_options_are_usage_errors_that_state_the_range() {
             ],
             "does not apply",
         ),
+        (
+            vec!["replay", missing, "--follow", "--map", "rig.toml"],
+            "'--follow' cannot be used with '--map",
+        ),
     ];
     for (args, expected) in cases {
         let output = run(&args);

@@ -62,8 +62,10 @@ pub struct Args {
     /// The recording (.mcap); `-` reads a stream on stdin (and implies --follow).
     file: PathBuf,
     /// The file may still be being written: wait at its end for more, until it has not grown
-    /// for --idle-timeout (a file that ends with its footer ends at once).
-    #[arg(long)]
+    /// for --idle-timeout (a file that ends with its footer ends at once). Not with --map: a map
+    /// is checked against a file's channels before any work, which a file still being written
+    /// does not have yet.
+    #[arg(long, conflicts_with = "map")]
     follow: bool,
     /// Replay speed: `max`, or `1` (real time).
     #[arg(long, value_enum, default_value = "max")]
