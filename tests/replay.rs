@@ -544,3 +544,45 @@ fn the_stdin_spool_is_removed_when_a_signal_stops_the_replay() {
     assert_eq!(exit_code(&output), 0, "{}", stderr(&output));
     assert!(!stale.exists() && live.exists());
 }
+
+/// A finished file whose writer wrote one channel half a second behind the others (so its
+/// messages lag in file order) is read by its index when followed, as when not: following it
+/// by the stream watermark took the lagging channel's messages for out of order.
+#[test]
+fn following_a_finished_file_reads_it_by_its_index() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let bytes = std::fs::read(fixture("dyad.mcap")).expect("fixture");
+    let mut messages: Vec<_> = mcap::MessageStream::new(&bytes)
+        .expect("readable")
+        .map(|message| message.expect("message"))
+        .collect();
+    let lag = |message: &mcap::Message| {
+        let behind = message.channel.topic == "/audio/features";
+        message.log_time + if behind { 500_000_000 } else { 0 }
+    };
+    messages.sort_by_key(lag);
+    let lagging = dir.path().join("lagging.mcap");
+    let summary = mcap::Summary::read(&bytes)
+        .expect("summary")
+        .expect("summary");
+    let session = mcap::read::metadata(&bytes, &summary.metadata_indexes[0]).expect("metadata");
+    let file = std::io::BufWriter::new(std::fs::File::create(&lagging).expect("create"));
+    let mut writer = mcap::Writer::new(file).expect("writer");
+    writer.write_metadata(&session).expect("metadata");
+    for message in &messages {
+        writer.write(message).expect("message");
+    }
+    writer.finish().expect("finish");
+    let plain = run(["replay".as_ref(), lagging.as_os_str(), "--json".as_ref()]);
+    let followed = run([
+        "replay".as_ref(),
+        lagging.as_os_str(),
+        "--follow".as_ref(),
+        "--json".as_ref(),
+        "--idle-timeout".as_ref(),
+        "0.5".as_ref(),
+    ]);
+    assert_eq!(exit_code(&plain), 0, "{}", stderr(&plain));
+    assert_eq!(exit_code(&followed), 0, "{}", stderr(&followed));
+    assert_eq!(stdout(&followed), stdout(&plain));
+}

@@ -8,7 +8,7 @@
 use super::arguments::{self, open_recording, ReplayArgs};
 use anyhow::{bail, Context, Result};
 use serde::Serialize;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 use tgm::annotate::{annotate_graph, PitchMean, Rule};
 use tgm::dataset::tables::{reason_name, ROBOT_WHO_GROUP};
@@ -105,7 +105,11 @@ pub fn run(args: Args) -> Result<Outcome> {
         super::shown(&args.file)
     };
     let map = args.replay.read_map()?;
-    let mut recording = if args.follow || stdin {
+    // A file that already ends with its footer is finished: read as one, by its index, as
+    // `tgm convert` reads it, not by the stream watermark a file being written needs (which
+    // takes a writer's lagging channel for one out of order).
+    let finished = args.follow && !stdin && ends_with_footer(&path);
+    let mut recording = if (args.follow || stdin) && !finished {
         if map.is_some() {
             // A map is checked against the file's channels before any work, which a file still
             // being written does not have yet.
@@ -185,6 +189,17 @@ pub fn run(args: Args) -> Result<Outcome> {
         );
     }
     Ok(outcome)
+}
+
+/// Whether the file at `path` ends with the MCAP magic, as only a finished file does.
+fn ends_with_footer(path: &Path) -> bool {
+    use std::io::{Read, Seek, SeekFrom};
+    let Ok(mut file) = std::fs::File::open(path) else {
+        return false;
+    };
+    let mut tail = [0u8; 8];
+    let at_end = file.seek(SeekFrom::End(-(tail.len() as i64)));
+    at_end.is_ok() && file.read_exact(&mut tail).is_ok() && tail == *mcap::MAGIC
 }
 
 /// Holds each event back until its log time has come, counted from the first event's log time
