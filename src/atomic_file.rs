@@ -1,7 +1,8 @@
 //! Files written whole or not at all: through a temporary file beside the destination (hidden,
 //! named for this process, so two runs never write the same one), flushed, synced and renamed
 //! into place, so neither a reader nor a crash ever sees half a file. A failed write removes its
-//! temporary file and leaves the destination as it was.
+//! temporary file and leaves the destination as it was; one a killed run left (its process
+//! gone) is removed by the next write of the same file.
 
 use anyhow::{Context, Result};
 use std::fs::{self, File};
@@ -18,6 +19,7 @@ pub fn write_atomically<T>(
         .file_name()
         .map(|name| name.to_string_lossy().into_owned())
         .unwrap_or_default();
+    remove_temporaries_of_dead_runs(path, &name);
     let temporary = path.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
     let file =
         File::create(&temporary).with_context(|| format!("creating {}", temporary.display()))?;
@@ -36,6 +38,34 @@ pub fn write_atomically<T>(
         let _ = fs::remove_file(&temporary);
     }
     renamed.with_context(|| format!("writing {}", path.display()))
+}
+
+/// Removes `.NAME.tmp-PID` beside `path` for every PID whose process is gone.
+fn remove_temporaries_of_dead_runs(path: &Path, name: &str) {
+    let parent = match path.parent() {
+        Some(parent) if !parent.as_os_str().is_empty() => parent,
+        _ => Path::new("."),
+    };
+    let Ok(entries) = fs::read_dir(parent) else {
+        return;
+    };
+    let prefix = format!(".{name}.tmp-");
+    for entry in entries.flatten() {
+        let file_name = entry.file_name().to_string_lossy().into_owned();
+        let Some(pid) = file_name
+            .strip_prefix(&prefix)
+            .and_then(|pid| pid.parse::<u32>().ok())
+        else {
+            continue;
+        };
+        if crate::process::is_gone(pid) && entry.file_type().is_ok_and(|kind| kind.is_file()) {
+            tracing::info!(
+                "removing {}, left by a run that was killed",
+                entry.path().display()
+            );
+            let _ = fs::remove_file(entry.path());
+        }
+    }
 }
 
 /// [`write_atomically`] for a text.
@@ -69,5 +99,20 @@ mod tests {
         assert_eq!(names, ["out.txt"]);
         assert_eq!(write_atomically(&path, |_| Ok(7)).unwrap(), 7);
         assert_eq!(fs::read_to_string(&path).unwrap(), "");
+    }
+
+    #[test]
+    fn a_temporary_file_a_killed_run_left_goes_at_the_next_write() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("out.txt");
+        let mut gone = std::process::Command::new("true").spawn().unwrap();
+        gone.wait().unwrap();
+        let left = dir.path().join(format!(".out.txt.tmp-{}", gone.id()));
+        // Process 1 runs: its temporary file is its own.
+        let running = dir.path().join(".out.txt.tmp-1");
+        fs::write(&left, "half").unwrap();
+        fs::write(&running, "being written").unwrap();
+        write_text_atomically(&path, "whole").unwrap();
+        assert!(!left.exists() && running.exists());
     }
 }

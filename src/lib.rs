@@ -26,6 +26,7 @@ pub mod features;
 pub mod frames;
 pub mod model;
 pub mod overlay;
+pub mod process;
 pub mod record;
 pub mod report;
 pub mod rng;

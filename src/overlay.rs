@@ -242,6 +242,17 @@ fn copy_original<W: Write + Seek>(path: &Path, writer: &mut mcap::Writer<W>) -> 
                         }
                     }
                     Record::Channel(channel) => {
+                        // The copy would share a topic with tgm's own messages (the writer
+                        // merges channels that are alike), so neither could be told apart.
+                        if TOPICS.iter().any(|(topic, ..)| *topic == channel.topic) {
+                            anyhow::bail!(
+                                "{} already has the topic {} (an overlay, or a topic of the \
+                                 rig's own by that name), which an overlay writes: overlay the \
+                                 original recording",
+                                path.display(),
+                                channel.topic
+                            );
+                        }
                         if let Entry::Vacant(entry) = channels.entry(channel.id) {
                             let schema = match channel.schema_id {
                                 0 => 0,

@@ -257,3 +257,23 @@ fn two_recordings_of_one_name_do_not_overwrite_each_others_overlay() {
         std::fs::read(alone.join("s.overlay.mcap")).unwrap()
     );
 }
+
+/// A recording that already has the topics an overlay writes (an overlay itself) is not
+/// overlaid: its copies would be merged with tgm's new messages into one channel each.
+#[test]
+fn an_overlay_is_not_overlaid_again() {
+    let dir = tempfile::tempdir().unwrap();
+    let (first, second) = (dir.path().join("first"), dir.path().join("second"));
+    let dyad = fixture("dyad.mcap");
+    let output = overlay(&[dyad.as_os_str(), "--out".as_ref(), first.as_os_str()]);
+    assert_eq!(exit_code(&output), 0, "{}", stderr(&output));
+    let again = first.join("dyad.overlay.mcap");
+    let output = overlay(&[again.as_os_str(), "--out".as_ref(), second.as_os_str()]);
+    assert_eq!(exit_code(&output), 1, "{}", stderr(&output));
+    assert!(
+        stderr(&output).contains("already has the topic /tgm/"),
+        "{}",
+        stderr(&output)
+    );
+    assert_eq!(std::fs::read_dir(&second).unwrap().count(), 0);
+}

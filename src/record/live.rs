@@ -244,14 +244,11 @@ fn remove_spools_of_dead_processes() {
             .strip_prefix(SPOOL_PREFIX)
             .and_then(|rest| rest.split_once('-'))
             .and_then(|(pid, rest)| rest.ends_with(".mcap").then_some(pid))
-            .and_then(|pid| pid.parse::<libc::pid_t>().ok())
+            .and_then(|pid| pid.parse::<u32>().ok())
         else {
             continue;
         };
-        // SAFETY: kill with signal 0 only checks whether the process exists.
-        let gone = unsafe { libc::kill(pid, 0) } != 0
-            && std::io::Error::last_os_error().raw_os_error() == Some(libc::ESRCH);
-        if gone && entry.file_type().is_ok_and(|kind| kind.is_file()) {
+        if crate::process::is_gone(pid) && entry.file_type().is_ok_and(|kind| kind.is_file()) {
             tracing::info!(
                 "removing {}, the stdin spool of a replay that was killed",
                 entry.path().display()
