@@ -586,3 +586,30 @@ fn following_a_finished_file_reads_it_by_its_index() {
     assert_eq!(exit_code(&followed), 0, "{}", stderr(&followed));
     assert_eq!(stdout(&followed), stdout(&plain));
 }
+
+/// Diagnostics of a stream on stdin name "stdin", not the spool file, which is gone once the
+/// replay ends.
+#[test]
+fn diagnostics_of_a_stream_on_stdin_name_stdin() {
+    let bytes = std::fs::read(fixture("dyad.mcap")).expect("fixture");
+    let mut child = tgm()
+        .args(["replay", "-", "--json"])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("tgm runs");
+    let mut stdin = child.stdin.take().expect("stdin");
+    stdin.write_all(&bytes[..bytes.len() / 2]).expect("written");
+    drop(stdin);
+    let output = child.wait_with_output().expect("tgm ends");
+    assert_eq!(exit_code(&output), 3, "{}", stderr(&output));
+    let replayed = lines(&stdout(&output));
+    let end = replayed.last().expect("an end line");
+    assert_eq!(end["diagnostics"][0]["first"]["file"], "stdin", "{end}");
+    assert!(
+        !stderr(&output).contains("tgm-replay-stdin-"),
+        "{}",
+        stderr(&output)
+    );
+}

@@ -120,7 +120,12 @@ pub fn run(args: Args) -> Result<Outcome> {
             stream_idle_ns: (args.stream_timeout * 1e9).round() as u64,
             closed: spool.as_ref().map(StdinSpool::closed),
         };
-        Recording::open_live(&path, follow).with_context(|| format!("opening {shown}"))?
+        let mut recording =
+            Recording::open_live(&path, follow).with_context(|| format!("opening {shown}"))?;
+        if stdin {
+            recording.name_as("stdin");
+        }
+        recording
     } else {
         open_recording(&path, map.as_ref())?.1
     };

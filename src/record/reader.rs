@@ -363,6 +363,7 @@ impl Recording {
         };
         let mut pass = Pass::new(
             &self.path,
+            &self.name,
             self.session.as_ref(),
             self.map.clone(),
             watermark,
@@ -403,6 +404,14 @@ impl Recording {
 
     pub fn path(&self) -> &Path {
         &self.path
+    }
+
+    /// Diagnostics call the recording `name` rather than its path (a stream on stdin, read
+    /// from a spool file that is gone once the replay ends).
+    pub fn name_as(&mut self, name: &str) {
+        self.name = name.to_string();
+        self.open_diagnostics.name_file(name);
+        self.diagnostics.name_file(name);
     }
 
     fn report(&mut self, kind: DiagnosticKind, detail: String) {

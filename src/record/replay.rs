@@ -89,15 +89,16 @@ impl ChunkMessages {
 }
 
 impl<'a> Pass<'a> {
-    /// A pass over the recording at `path`, which names it in diagnostics.
+    /// A pass over the recording at `path`, which diagnostics call `name`.
     pub(super) fn new(
         path: &Path,
+        name: &str,
         session: Option<&'a SessionInfo>,
         map: Option<Arc<TopicMap>>,
         watermark: Watermark,
     ) -> Pass<'a> {
         Pass {
-            report: Reporter::new(&path.display().to_string()),
+            report: Reporter::new(name),
             delivery: Delivery::new(path, session, map, watermark),
             chunks: ChunkDecoder::default(),
             chunk_messages: None,
