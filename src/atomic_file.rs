@@ -20,9 +20,10 @@ pub fn write_atomically<T>(
         .map(|name| name.to_string_lossy().into_owned())
         .unwrap_or_default();
     remove_temporaries_of_dead_runs(path, &name);
-    let temporary = path.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
+    let temporary = path.with_file_name(format!(".{name}.tmp-{}", crate::process::writer_tag()));
     let file =
         File::create(&temporary).with_context(|| format!("creating {}", temporary.display()))?;
+    crate::process::hold(&file).with_context(|| format!("locking {}", temporary.display()))?;
     let mut out = BufWriter::new(file);
     let written = fill(&mut out).and_then(|value| {
         let file = out.into_inner().map_err(|error| error.into_error())?;
@@ -40,7 +41,9 @@ pub fn write_atomically<T>(
     renamed.with_context(|| format!("writing {}", path.display()))
 }
 
-/// Removes `.NAME.tmp-PID` beside `path` for every PID whose process is gone.
+/// Removes `.NAME.tmp-HOST-PID` beside `path` for every writer of this host whose process is
+/// gone and whose lock is free (one of another host, on shared storage, may be writing still;
+/// its lock says so even where its name does not).
 fn remove_temporaries_of_dead_runs(path: &Path, name: &str) {
     let parent = match path.parent() {
         Some(parent) if !parent.as_os_str().is_empty() => parent,
@@ -52,18 +55,16 @@ fn remove_temporaries_of_dead_runs(path: &Path, name: &str) {
     let prefix = format!(".{name}.tmp-");
     for entry in entries.flatten() {
         let file_name = entry.file_name().to_string_lossy().into_owned();
-        let Some(pid) = file_name
-            .strip_prefix(&prefix)
-            .and_then(|pid| pid.parse::<u32>().ok())
-        else {
+        let Some(tag) = file_name.strip_prefix(&prefix) else {
             continue;
         };
-        if crate::process::is_gone(pid) && entry.file_type().is_ok_and(|kind| kind.is_file()) {
-            tracing::info!(
-                "removing {}, left by a run that was killed",
-                entry.path().display()
-            );
-            let _ = fs::remove_file(entry.path());
+        let path = entry.path();
+        if crate::process::writer_is_gone(tag)
+            && entry.file_type().is_ok_and(|kind| kind.is_file())
+            && !crate::process::is_held(&path)
+        {
+            tracing::info!("removing {}, left by a run that was killed", path.display());
+            let _ = fs::remove_file(&path);
         }
     }
 }
@@ -107,12 +108,19 @@ mod tests {
         let path = dir.path().join("out.txt");
         let mut gone = std::process::Command::new("true").spawn().unwrap();
         gone.wait().unwrap();
-        let left = dir.path().join(format!(".out.txt.tmp-{}", gone.id()));
-        // Process 1 runs: its temporary file is its own.
-        let running = dir.path().join(".out.txt.tmp-1");
-        fs::write(&left, "half").unwrap();
-        fs::write(&running, "being written").unwrap();
+        let host = crate::process::host_name();
+        let left = dir
+            .path()
+            .join(format!(".out.txt.tmp-{host}-{}", gone.id()));
+        // Process 1 runs; a process of another host may run on shared storage: both are left.
+        let running = dir.path().join(format!(".out.txt.tmp-{host}-1"));
+        let elsewhere = dir
+            .path()
+            .join(format!(".out.txt.tmp-other{host}-{}", gone.id()));
+        for file in [&left, &running, &elsewhere] {
+            fs::write(file, "being written").unwrap();
+        }
         write_text_atomically(&path, "whole").unwrap();
-        assert!(!left.exists() && running.exists());
+        assert!(!left.exists() && running.exists() && elsewhere.exists());
     }
 }

@@ -1,6 +1,53 @@
-//! Whether another process still runs, for files named after their writer's process id: a
-//! temporary file whose process is gone was left by a kill and may be removed; one whose process
-//! runs is that run's.
+//! This machine and its processes, for files named after their writer: a temporary file whose
+//! process is gone was left by a kill and may be removed, one whose process runs is that run's,
+//! and one of another machine (on shared storage, where a process id says nothing) is left alone.
+
+/// This machine's name, as lock files and upload markers give it.
+pub fn host_name() -> String {
+    let mut buffer = [0u8; 256];
+    // SAFETY: the buffer is valid for its whole length, which is what gethostname may write.
+    if unsafe { libc::gethostname(buffer.as_mut_ptr().cast(), buffer.len()) } != 0 {
+        return "unknown".to_string();
+    }
+    let end = buffer.iter().position(|&b| b == 0).unwrap_or(buffer.len());
+    String::from_utf8_lossy(&buffer[..end]).into_owned()
+}
+
+/// `HOST-PID` of this process, for the name of a file it writes.
+pub fn writer_tag() -> String {
+    format!(
+        "{}-{}",
+        host_name().replace(['/', '\\'], "_"),
+        std::process::id()
+    )
+}
+
+/// Whether the writer a [`writer_tag`] names was a process of this machine that is gone.
+pub fn writer_is_gone(tag: &str) -> bool {
+    let Some((host, pid)) = tag.rsplit_once('-') else {
+        return false;
+    };
+    host == host_name().replace(['/', '\\'], "_") && pid.parse().is_ok_and(is_gone)
+}
+
+/// Takes the advisory lock (`flock`) of a file this process writes, held until the file is
+/// closed: a file a live writer holds is never taken for one a killed run left, even by a
+/// machine of the same name, or a container that sees other process ids ([`is_held`]).
+pub fn hold(file: &std::fs::File) -> std::io::Result<()> {
+    use std::os::unix::io::AsRawFd;
+    // SAFETY: flock on a descriptor the caller owns; it reads and writes no memory.
+    if unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } == 0 {
+        Ok(())
+    } else {
+        Err(std::io::Error::last_os_error())
+    }
+}
+
+/// Whether the file at `path` is held by its writer ([`hold`]); when that cannot be told (it
+/// cannot be opened), it counts as held.
+pub fn is_held(path: &std::path::Path) -> bool {
+    std::fs::File::open(path).map_or(true, |file| hold(&file).is_err())
+}
 
 /// Whether no process has the id `pid` (on this machine).
 pub fn is_gone(pid: u32) -> bool {

@@ -939,8 +939,12 @@ fn a_session_folder_without_its_csv_is_left_out_and_reported() {
         .find(|path| path.to_string_lossy().contains("state_action_pairs"))
         .unwrap();
     std::fs::rename(&csv, folders[0].join("notes.txt")).unwrap();
-    // An empty folder beside them is no session.
+    // An empty folder beside them is no session, nor is a hidden one or a zip's __MACOSX.
     std::fs::create_dir(tree.join("empty")).unwrap();
+    for incidental in [".git", "__MACOSX"] {
+        std::fs::create_dir(tree.join(incidental)).unwrap();
+        std::fs::write(tree.join(incidental).join("config"), "x").unwrap();
+    }
     let out = work.path().join("imported");
     let output = run([
         "import",

@@ -490,6 +490,7 @@ fn a_later_session_record_that_disagrees_is_reported_when_followed_too() {
 /// replay of stdin, and another live replay's stays.
 #[test]
 fn the_stdin_spool_is_removed_when_a_signal_stops_the_replay() {
+    use tgm::process::host_name;
     let dir = tempfile::tempdir().expect("tempdir");
     let spools = |pid: u32| -> Vec<PathBuf> {
         std::fs::read_dir(dir.path())
@@ -497,7 +498,7 @@ fn the_stdin_spool_is_removed_when_a_signal_stops_the_replay() {
             .map(|entry| entry.unwrap().path())
             .filter(|path| {
                 let name = path.file_name().unwrap().to_string_lossy().into_owned();
-                name.starts_with(&format!("tgm-replay-stdin-{pid}-"))
+                name.starts_with(&format!("tgm-replay-stdin-{}-{pid}-", host_name()))
             })
             .collect()
     };
@@ -527,12 +528,16 @@ fn the_stdin_spool_is_removed_when_a_signal_stops_the_replay() {
 
     let mut gone = Command::new("true").spawn().expect("true runs");
     gone.wait().expect("true ends");
-    let stale = dir
-        .path()
-        .join(format!("tgm-replay-stdin-{}-1.mcap", gone.id()));
-    let live = dir
-        .path()
-        .join(format!("tgm-replay-stdin-{}-1.mcap", std::process::id()));
+    let stale = dir.path().join(format!(
+        "tgm-replay-stdin-{}-{}-1.mcap",
+        host_name(),
+        gone.id()
+    ));
+    let live = dir.path().join(format!(
+        "tgm-replay-stdin-{}-{}-1.mcap",
+        host_name(),
+        std::process::id()
+    ));
     std::fs::write(&stale, b"left").unwrap();
     std::fs::write(&live, b"another's").unwrap();
     let output = tgm()
@@ -612,4 +617,39 @@ fn diagnostics_of_a_stream_on_stdin_name_stdin() {
         "{}",
         stderr(&output)
     );
+}
+
+/// A replay of stdin started with SIGHUP ignored (`nohup`) goes on ignoring it: the handler that
+/// removes the spool on a signal is not put in place of an ignored one.
+#[test]
+fn a_replay_of_stdin_started_under_nohup_survives_a_hangup() {
+    use std::os::unix::process::CommandExt;
+    let bytes = std::fs::read(fixture("dyad.mcap")).expect("fixture");
+    let mut command = tgm();
+    command
+        .args(["replay", "-", "--json"])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null());
+    // SAFETY: only an async-signal-safe call between fork and exec.
+    unsafe {
+        command.pre_exec(|| {
+            libc::signal(libc::SIGHUP, libc::SIG_IGN);
+            Ok(())
+        });
+    }
+    let mut child = command.spawn().expect("tgm runs");
+    let mut stdin = child.stdin.take().expect("stdin");
+    stdin.write_all(&bytes[..bytes.len() / 2]).expect("written");
+    std::thread::sleep(Duration::from_millis(500));
+    // SAFETY: a signal to the child this test started.
+    unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGHUP) };
+    stdin
+        .write_all(&bytes[bytes.len() / 2..])
+        .expect("the replay still reads");
+    drop(stdin);
+    let output = child.wait_with_output().expect("tgm ends");
+    assert_eq!(exit_code(&output), 0);
+    let replayed = lines(&stdout(&output));
+    assert_eq!(replayed.last().expect("an end line")["outcome"], "clean");
 }

@@ -546,9 +546,10 @@ field = ".pitch"
 scale = 500.0
 "#;
 
-/// Two rig ids that the aliases make one person would mix two streams into one: refused before
-/// any work, naming the map's line, whether the aliases say so themselves or only the
-/// recording's topics do (an alias from a roster id to another).
+/// Two rig ids of one signal that the aliases make one person would mix two streams into one:
+/// refused before any work, naming the map's line, whether two aliases name one person or an
+/// alias goes from a roster id to another. (Two ids of one person for two signals, a microphone's
+/// and a camera's, are fine.)
 #[test]
 fn two_rig_ids_for_one_person_are_refused_naming_the_line() {
     let dir = tempfile::tempdir().unwrap();
@@ -557,7 +558,8 @@ fn two_rig_ids_for_one_person_are_refused_naming_the_line() {
     let cases = [
         (
             SMALL_MAP.replace("b = \"bo\"", "b = \"ann\""),
-            "line 4: [session.aliases] gives both \"a\" and \"b\" as \"ann\"",
+            "line 11: [energy] topics /v/a/features and /v/b/features capture \"a\" and \"b\", \
+             which [session.aliases] makes one person, \"ann\"",
         ),
         (
             SMALL_MAP

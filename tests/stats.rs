@@ -539,6 +539,12 @@ fn a_dataset_whose_files_are_not_those_its_manifest_lists_is_refused() {
             ],
         ]
     };
+    // The card is the user's to edit before publishing; only the tables are checked.
+    let mut card = fs::read_to_string(one.join("README.md")).unwrap();
+    card.push_str("\nEdited by hand.\n");
+    fs::write(one.join("README.md"), card).unwrap();
+    let output = run(["stats".as_ref(), one.as_os_str()]);
+    assert_eq!(exit_code(&output), 0, "{}", stderr(&output));
     fs::copy(other.join("nodes.parquet"), one.join("nodes.parquet")).unwrap();
     for command in commands(&one) {
         let output = run(&command);

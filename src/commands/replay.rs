@@ -196,15 +196,22 @@ pub fn run(args: Args) -> Result<Outcome> {
     Ok(outcome)
 }
 
-/// Whether the file at `path` ends with the MCAP magic, as only a finished file does.
+/// Whether the regular file at `path` ends with a footer record and the closing magic, as only a
+/// finished MCAP file does (a file just created holds its leading magic alone).
 fn ends_with_footer(path: &Path) -> bool {
     use std::io::{Read, Seek, SeekFrom};
+    // The footer: opcode 0x02, its length (20), summary start, summary offset start, CRC.
+    const TAIL: usize = 1 + 8 + 20 + 8;
+    if !std::fs::metadata(path).is_ok_and(|metadata| metadata.is_file()) {
+        return false;
+    }
     let Ok(mut file) = std::fs::File::open(path) else {
         return false;
     };
-    let mut tail = [0u8; 8];
-    let at_end = file.seek(SeekFrom::End(-(tail.len() as i64)));
-    at_end.is_ok() && file.read_exact(&mut tail).is_ok() && tail == *mcap::MAGIC
+    let mut tail = [0u8; TAIL];
+    let read =
+        file.seek(SeekFrom::End(-(TAIL as i64))).is_ok() && file.read_exact(&mut tail).is_ok();
+    read && tail[0] == 0x02 && tail[1..9] == 20u64.to_le_bytes() && tail[TAIL - 8..] == *mcap::MAGIC
 }
 
 /// Holds each event back until its log time has come, counted from the first event's log time
@@ -620,6 +627,23 @@ mod tests {
     }
 
     const MS: Duration = Duration::from_millis(1);
+
+    /// Only a finished file ends with a footer: not one that holds its leading magic alone, and
+    /// a named pipe is not opened (which would wait for a writer).
+    #[test]
+    fn a_file_is_finished_only_with_its_footer() {
+        let dir = tempfile::tempdir().unwrap();
+        let started = dir.path().join("started.mcap");
+        std::fs::write(&started, mcap::MAGIC).unwrap();
+        assert!(!ends_with_footer(&started));
+        let fixtures = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures");
+        assert!(ends_with_footer(&fixtures.join("dyad.mcap")));
+        let pipe = dir.path().join("pipe.mcap");
+        let name = std::ffi::CString::new(pipe.to_str().unwrap()).unwrap();
+        // SAFETY: mkfifo with a valid C string.
+        assert_eq!(unsafe { libc::mkfifo(name.as_ptr(), 0o600) }, 0);
+        assert!(!ends_with_footer(&pipe));
+    }
 
     /// A finished file: every event arrives at once, and each is due its log time after the
     /// first's arrival, less at most the slack.

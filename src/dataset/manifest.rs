@@ -164,13 +164,19 @@ impl Manifest {
         Ok(manifest)
     }
 
-    /// [`Manifest::read`], with every file it lists checked against its size and BLAKE3: what
+    /// [`Manifest::read`], with every table it lists checked against its size and BLAKE3: what
     /// a command that reads a dataset takes as the dataset. A table edited, cut or replaced after
     /// tgm wrote it (rows added with pyarrow, another dataset's table copied in) would otherwise
-    /// be read under this manifest, its figures printed as this dataset's with exit 0.
+    /// be read under this manifest, its figures printed as this dataset's with exit 0. The card's
+    /// files (`README.md`, `stats.json`) are not checked: a card is edited before publishing,
+    /// and nothing reads it back.
     pub fn read_verified(dataset: &Path) -> Result<Manifest> {
         let manifest = Manifest::read(dataset)?;
-        for output in &manifest.outputs {
+        for output in manifest
+            .outputs
+            .iter()
+            .filter(|output| output.rows.is_some())
+        {
             anyhow::ensure!(
                 !output.file.contains(['/', '\\']) && output.file != "..",
                 "{}: lists {:?}, which is not a file of the dataset's folder",
@@ -184,9 +190,9 @@ impl Manifest {
                 "{}: not the file the manifest lists ({size} bytes, BLAKE3 {}; the manifest says \
                  {} bytes, {}): it changed after tgm wrote the dataset",
                 path.display(),
-                &blake3[..16.min(blake3.len())],
+                blake3.chars().take(16).collect::<String>(),
                 output.size,
-                &output.blake3[..16.min(output.blake3.len())]
+                output.blake3.chars().take(16).collect::<String>()
             );
         }
         Ok(manifest)

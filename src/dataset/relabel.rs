@@ -157,9 +157,9 @@ pub fn merge_and_label(
 /// written into a staging folder that replaces the dataset (see [`super::staging`]).
 pub fn relabel_dataset(dataset: &Path, rule: Rule, threshold: Threshold) -> Result<Relabelled> {
     restore_interrupted(dataset, &DATASET)?;
-    let mut manifest = Manifest::read_verified(dataset)?;
-    // Taken before the first pass, so no other run replaces the dataset while it is read.
+    // Taken before anything is read, so no other run replaces the dataset while it is.
     let staging = Staging::begin(dataset, &DATASET, true)?;
+    let mut manifest = Manifest::read_verified(dataset)?;
     let merged = merge_and_label(&[dataset], staging.dir(), rule, threshold)?;
     let rows = merged.rows;
     manifest.labels = Some(merged.labels);

@@ -25,6 +25,7 @@
 //! A destination that is a symbolic link is followed: the output goes where the link points, and
 //! the link stays.
 
+use crate::process;
 use anyhow::{bail, Context, Result};
 use std::fs::{self, File, OpenOptions};
 use std::io::{Read, Seek, Write};
@@ -224,7 +225,14 @@ impl DestinationLock {
             }
             file.set_len(0)
                 .and_then(|()| file.rewind())
-                .and_then(|()| write!(file, "host={}\npid={}\n", host_name(), std::process::id()))
+                .and_then(|()| {
+                    write!(
+                        file,
+                        "host={}\npid={}\n",
+                        process::host_name(),
+                        std::process::id()
+                    )
+                })
                 .with_context(|| format!("writing the lock {}", path.display()))?;
             return Ok(DestinationLock { path, _file: file });
         }
@@ -274,17 +282,6 @@ fn holder(file: &mut File) -> String {
         (None, Some(host)) => format!("on host {host}"),
         (None, None) => String::new(),
     }
-}
-
-/// This machine's name, as lock files and upload markers give it.
-pub fn host_name() -> String {
-    let mut buffer = [0u8; 256];
-    // SAFETY: the buffer is valid for its whole length, which is what gethostname may write.
-    if unsafe { libc::gethostname(buffer.as_mut_ptr().cast(), buffer.len()) } != 0 {
-        return "unknown".to_string();
-    }
-    let end = buffer.iter().position(|&b| b == 0).unwrap_or(buffer.len());
-    String::from_utf8_lossy(&buffer[..end]).into_owned()
 }
 
 /// Under the destination's lock: remove the staging folders of runs that died, and put back a
@@ -456,15 +453,20 @@ impl Version {
     fn now(destination: &Path, kind: &OutputKind) -> Result<Option<Version>> {
         let mut waited = std::time::Duration::ZERO;
         loop {
-            if let Ok(folder) = File::open(destination) {
-                let metadata = folder
-                    .metadata()
-                    .with_context(|| format!("reading {}", destination.display()))?;
-                return Ok(Some(Version {
-                    device: metadata.dev(),
-                    inode: metadata.ino(),
-                    _folder: folder,
-                }));
+            match File::open(destination) {
+                Ok(folder) => {
+                    let metadata = folder
+                        .metadata()
+                        .with_context(|| format!("reading {}", destination.display()))?;
+                    return Ok(Some(Version {
+                        device: metadata.dev(),
+                        inode: metadata.ino(),
+                        _folder: folder,
+                    }));
+                }
+                // There but not to be opened (permissions, descriptors): `read` says why.
+                Err(error) if error.kind() != std::io::ErrorKind::NotFound => return Ok(None),
+                Err(_) => {}
             }
             if !moved_aside(destination) {
                 return Ok(None);

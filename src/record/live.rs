@@ -148,12 +148,15 @@ impl StdinSpool {
         let nanos = std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)
             .map_or(0, |since| since.as_nanos());
-        let path =
-            std::env::temp_dir().join(format!("{SPOOL_PREFIX}{}-{nanos}.mcap", std::process::id()));
+        let path = std::env::temp_dir().join(format!(
+            "{SPOOL_PREFIX}{}-{nanos}.mcap",
+            crate::process::writer_tag()
+        ));
         let mut spool = std::fs::OpenOptions::new()
             .write(true)
             .create_new(true)
             .open(&path)?;
+        crate::process::hold(&spool)?;
         remove_on_signals(&path);
         let closed = Arc::new(AtomicBool::new(false));
         let done = Arc::clone(&closed);
@@ -225,30 +228,39 @@ fn remove_on_signals(path: &Path) {
         }
     }
     for signal in [libc::SIGINT, libc::SIGTERM, libc::SIGHUP, libc::SIGPIPE] {
-        // SAFETY: installs a handler that makes only async-signal-safe calls.
+        // SAFETY: installs a handler that makes only async-signal-safe calls, and puts back a
+        // signal the process was started to ignore (`nohup`, a background job's SIGINT): it
+        // must go on ignoring it.
         unsafe {
-            libc::signal(signal, on_signal as *const () as libc::sighandler_t);
+            let previous = libc::signal(signal, on_signal as *const () as libc::sighandler_t);
+            if previous == libc::SIG_IGN {
+                libc::signal(signal, libc::SIG_IGN);
+            }
         }
     }
 }
 
 /// Removes the spools whose process is gone (killed outright, so its handler never ran). A
-/// spool's name holds its process id; one whose process lives is another replay's.
+/// spool's name holds its host and process id; one whose process lives, or of another host (a
+/// temporary folder on shared storage), is another replay's.
 fn remove_spools_of_dead_processes() {
     let Ok(entries) = std::fs::read_dir(std::env::temp_dir()) else {
         return;
     };
     for entry in entries.flatten() {
         let name = entry.file_name().to_string_lossy().into_owned();
-        let Some(pid) = name
+        let Some(tag) = name
             .strip_prefix(SPOOL_PREFIX)
-            .and_then(|rest| rest.split_once('-'))
-            .and_then(|(pid, rest)| rest.ends_with(".mcap").then_some(pid))
-            .and_then(|pid| pid.parse::<u32>().ok())
+            .and_then(|rest| rest.strip_suffix(".mcap"))
+            .and_then(|rest| rest.rsplit_once('-'))
+            .map(|(tag, _nanos)| tag)
         else {
             continue;
         };
-        if crate::process::is_gone(pid) && entry.file_type().is_ok_and(|kind| kind.is_file()) {
+        if crate::process::writer_is_gone(tag)
+            && entry.file_type().is_ok_and(|kind| kind.is_file())
+            && !crate::process::is_held(&entry.path())
+        {
             tracing::info!(
                 "removing {}, the stdin spool of a replay that was killed",
                 entry.path().display()

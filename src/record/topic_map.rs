@@ -404,15 +404,11 @@ impl TopicMap {
         let line_of = |span: std::ops::Range<usize>| line_at(text, span.start);
         let at = |line: usize, problem: String| MapError(format!("{name} line {line}: {problem}"));
         let mut session_table = file.session;
-        let aliases = match session_table.aliases.take() {
-            None => BTreeMap::new(),
-            Some(aliases) => {
-                let line = line_of(aliases.span());
-                let aliases = aliases.into_inner();
-                one_person_per_alias(&aliases).map_err(|problem| at(line, problem))?;
-                aliases
-            }
-        };
+        let aliases = session_table
+            .aliases
+            .take()
+            .map(Spanned::into_inner)
+            .unwrap_or_default();
         let session = SessionInfo {
             session_id: match session_table.id.take() {
                 None => String::new(),
@@ -530,7 +526,7 @@ impl TopicMap {
         }
         // Audio frames are the energy topic's messages; a speaking flag joins the next of them
         // and a pitch is read from them, so either without [energy] would make nothing at all.
-        if file.energy.is_none() {
+        if file.energy.is_none() && file.audio.is_none() {
             let alone = [
                 (
                     "speaking",
@@ -1260,21 +1256,6 @@ fn conditions(
     Ok(conditions)
 }
 
-/// Two rig ids may not stand for one person: their streams would be mixed into one, whose log
-/// times no channel's check sees (each rig id has a channel of its own).
-fn one_person_per_alias(aliases: &BTreeMap<String, String>) -> Result<(), String> {
-    let mut seen: BTreeMap<&str, &str> = BTreeMap::new();
-    for (alias, id) in aliases {
-        if let Some(other) = seen.insert(id, alias) {
-            return Err(format!(
-                "[session.aliases] gives both {other:?} and {alias:?} as {id:?}: two rig ids for \
-                 one person would mix their messages into one stream"
-            ));
-        }
-    }
-    Ok(())
-}
-
 /// Every alias must name someone on the roster.
 fn check_aliases(aliases: &BTreeMap<String, String>, session: &SessionInfo) -> Result<(), String> {
     for (alias, id) in aliases {
@@ -1980,6 +1961,12 @@ values = { ask_opinion = "opinion" }
             error.starts_with("rig.toml line 2: [session] id is empty"),
             "{error}"
         );
+        // One person's ids for two signals (a microphone's, a camera's) are what aliases are for.
+        let two_ids = MAP.replace(
+            "participants = [\"ann\", \"bo\"]",
+            "participants = [\"ann\", \"bo\"]\naliases = { mic1 = \"ann\", cam1 = \"ann\" }",
+        );
+        assert!(TopicMap::parse("rig.toml", &two_ids).is_ok());
         let no_capture = MAP.replace("/voice/{participant}/speaking", "/voice/speaking");
         let error = TopicMap::parse("rig.toml", &no_capture)
             .unwrap_err()

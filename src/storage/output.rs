@@ -215,7 +215,7 @@ impl Remote {
         objects.remove(UPLOAD_MARKER);
         let marker = Marker {
             format: "tgm-upload/1".into(),
-            host: staging::host_name(),
+            host: crate::process::host_name(),
             pid: std::process::id(),
             objects: objects.into_iter().collect(),
         };

@@ -289,7 +289,15 @@ pub fn find_sessions(input: &Path) -> Result<Tree> {
         }
         if !sessions.is_empty() {
             let mut left_out = Vec::new();
-            for other in others {
+            // Hidden folders (`.git`, `.ipynb_checkpoints`) and a zip's `__MACOSX` hold no
+            // session.
+            let incidental = |folder: &Path| {
+                folder.file_name().is_some_and(|name| {
+                    let name = name.to_string_lossy();
+                    name.starts_with('.') || name == "__MACOSX"
+                })
+            };
+            for other in others.into_iter().filter(|folder| !incidental(folder)) {
                 let holds_files = fs::read_dir(other)
                     .is_ok_and(|entries| entries.flatten().any(|entry| entry.path().is_file()));
                 if holds_files {
