@@ -84,33 +84,58 @@ pub mod plausible {
     pub const ENERGY_MAX_DBFS: f64 = 1000.0;
     pub const POSITION_MAX_M: f64 = 1e9;
 
-    /// Why a frame's finite energy and positive pitch are no voice's, if they are not.
+    /// Why a frame's finite energy and positive pitch are no voice's, if they are not. In line,
+    /// as it runs for every audio frame: the message is built out of line.
+    #[inline]
     pub fn audio(energy: f64, pitch: Option<f64>) -> Result<(), String> {
-        if energy.abs() > ENERGY_MAX_DBFS {
-            return Err(format!(
-                "energy {} dBFS is beyond ±{ENERGY_MAX_DBFS} dBFS (a unit or scale wrong?)",
-                shown(energy)
-            ));
+        let pitch_fits = match pitch {
+            Some(pitch) => pitch <= PITCH_MAX_HZ,
+            None => true,
+        };
+        if energy.abs() <= ENERGY_MAX_DBFS && pitch_fits {
+            Ok(())
+        } else {
+            Err(audio_problem(energy, pitch))
         }
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn audio_problem(energy: f64, pitch: Option<f64>) -> String {
         match pitch {
-            Some(pitch) if pitch > PITCH_MAX_HZ => Err(format!(
+            Some(pitch) if pitch > PITCH_MAX_HZ => format!(
                 "pitch {} Hz is above {PITCH_MAX_HZ} Hz, no voice's (a unit or scale wrong?)",
                 shown(pitch)
-            )),
-            _ => Ok(()),
+            ),
+            _ => format!(
+                "energy {} dBFS is beyond ±{ENERGY_MAX_DBFS} dBFS (a unit or scale wrong?)",
+                shown(energy)
+            ),
         }
     }
 
     /// Why a head's finite position is nowhere a head can be, if it is not.
+    #[inline]
     pub fn position(position: [f64; 3]) -> Result<(), String> {
-        match position.iter().find(|c| c.abs() > POSITION_MAX_M) {
-            Some(&c) => Err(format!(
-                "position coordinate {} m is beyond ±{} m (a unit wrong?)",
-                shown(c),
-                shown(POSITION_MAX_M)
-            )),
-            None => Ok(()),
+        if position.iter().all(|c| c.abs() <= POSITION_MAX_M) {
+            Ok(())
+        } else {
+            Err(position_problem(position))
         }
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn position_problem(position: [f64; 3]) -> String {
+        let c = position
+            .into_iter()
+            .find(|c| c.abs() > POSITION_MAX_M)
+            .unwrap_or(f64::NAN);
+        format!(
+            "position coordinate {} m is beyond ±{} m (a unit wrong?)",
+            shown(c),
+            shown(POSITION_MAX_M)
+        )
     }
 
     /// A number as a person reads it: 1e200 rather than its two hundred digits.
