@@ -636,17 +636,7 @@ fn convert_session(
     options: &ConvertOptions,
     progress: &ProgressHooks,
 ) -> SessionPart {
-    let mut entry = InputEntry {
-        path: input.name.clone(),
-        size: 0,
-        blake3: String::new(),
-        session_id: None,
-        group_size: None,
-        decisions: 0,
-        status: InputStatus::Skipped,
-        skip_reason: None,
-        diagnostics: Vec::new(),
-    };
+    let mut entry = InputEntry::skipped(input.name.clone(), None);
     let mut log = SessionLog {
         shown: input.location.to_string(),
         ..SessionLog::default()

@@ -298,15 +298,7 @@ fn null_counts(dataset: &Path) -> BTreeMap<String, usize> {
 #[test]
 fn nulls_survive_an_export_import_round_trip() {
     let work = tempfile::tempdir().expect("tempdir");
-    let converted = work.path().join("converted");
-    let fixtures: Vec<String> = ["dyad.mcap", "triad.mcap", "group4.mcap"]
-        .iter()
-        .map(|name| common::fixture(name).display().to_string())
-        .collect();
-    let mut args = vec!["convert"];
-    args.extend(fixtures.iter().map(String::as_str));
-    args.extend(["--out", path_str(&converted)]);
-    tgm_ok(&args);
+    let converted = converted_fixtures(work.path());
     let original_nulls = null_counts(&converted);
     let total_nulls: usize = original_nulls.values().sum();
     assert!(original_nulls["pitch_mean"] > 0, "{original_nulls:?}");
@@ -904,8 +896,8 @@ fn session_ids_become_safe_folder_names_and_come_back() {
     assert!(!work.path().join("clash-tree").exists());
 }
 
-/// An exported tree of the three bundled fixtures.
-fn exported_fixtures(work: &Path) -> PathBuf {
+/// The dataset of the three bundled fixtures, in `work/converted`.
+fn converted_fixtures(work: &Path) -> PathBuf {
     let converted = work.join("converted");
     let fixtures: Vec<String> = ["dyad.mcap", "triad.mcap", "group4.mcap"]
         .iter()
@@ -915,6 +907,12 @@ fn exported_fixtures(work: &Path) -> PathBuf {
     args.extend(fixtures.iter().map(String::as_str));
     args.extend(["--out", path_str(&converted)]);
     tgm_ok(&args);
+    converted
+}
+
+/// An exported tree of the three bundled fixtures.
+fn exported_fixtures(work: &Path) -> PathBuf {
+    let converted = converted_fixtures(work);
     let tree = work.join("tree");
     legacy("export", &converted, "who", &tree);
     tree

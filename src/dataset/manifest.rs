@@ -71,7 +71,8 @@ pub enum InputStatus {
 pub struct InputEntry {
     /// A recording's path relative to the input root, `/`-separated (convert's `--input-root`,
     /// by default the deepest folder holding every input), so the same inputs mounted elsewhere
-    /// give the same manifest; its diagnostics name it so too. An imported CSV's path as given.
+    /// give the same manifest; its diagnostics name it so too. An imported CSV's path under the
+    /// tree given.
     pub path: String,
     pub size: u64,
     pub blake3: String,
@@ -83,6 +84,23 @@ pub struct InputEntry {
     pub skip_reason: Option<String>,
     /// Per diagnostic kind: severity, count and first occurrence.
     pub diagnostics: Vec<DiagnosticSummary>,
+}
+
+impl InputEntry {
+    /// The entry of an input left out, as far as it was read: nothing yet.
+    pub fn skipped(path: String, reason: Option<String>) -> InputEntry {
+        InputEntry {
+            path,
+            size: 0,
+            blake3: String::new(),
+            session_id: None,
+            group_size: None,
+            decisions: 0,
+            status: InputStatus::Skipped,
+            skip_reason: reason,
+            diagnostics: Vec::new(),
+        }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -140,19 +140,12 @@ pub fn import_legacy(
         });
     }
     for folder in &left_out {
-        manifest.inputs.push(InputEntry {
-            path: relative(folder),
-            size: 0,
-            blake3: String::new(),
-            session_id: None,
-            group_size: None,
-            decisions: 0,
-            status: InputStatus::Skipped,
-            skip_reason: Some(format!(
+        manifest.inputs.push(InputEntry::skipped(
+            relative(folder),
+            Some(format!(
                 "a folder beside the sessions that holds no {CSV_NAME_MARK} file"
             )),
-            diagnostics: Vec::new(),
-        });
+        ));
     }
     manifest.inputs.sort_by(|a, b| a.path.cmp(&b.path));
     let rows = writer.finish()?;
