@@ -41,32 +41,18 @@ pub fn write_atomically<T>(
     renamed.with_context(|| format!("writing {}", path.display()))
 }
 
-/// Removes `.NAME.tmp-HOST-PID` beside `path` for every writer of this host whose process is
-/// gone and whose lock is free (one of another host, on shared storage, may be writing still;
-/// its lock says so even where its name does not).
+/// Removes the `.NAME.tmp-HOST-PID` beside `path` that killed runs left.
 fn remove_temporaries_of_dead_runs(path: &Path, name: &str) {
     let parent = match path.parent() {
         Some(parent) if !parent.as_os_str().is_empty() => parent,
         _ => Path::new("."),
     };
-    let Ok(entries) = fs::read_dir(parent) else {
-        return;
-    };
     let prefix = format!(".{name}.tmp-");
-    for entry in entries.flatten() {
-        let file_name = entry.file_name().to_string_lossy().into_owned();
-        let Some(tag) = file_name.strip_prefix(&prefix) else {
-            continue;
-        };
-        let path = entry.path();
-        if crate::process::writer_is_gone(tag)
-            && entry.file_type().is_ok_and(|kind| kind.is_file())
-            && !crate::process::is_held(&path)
-        {
-            tracing::info!("removing {}, left by a run that was killed", path.display());
-            let _ = fs::remove_file(&path);
-        }
-    }
+    crate::process::remove_files_killed_writers_left(
+        parent,
+        |file_name| file_name.strip_prefix(&prefix),
+        "left by a run",
+    );
 }
 
 /// [`write_atomically`] for a text.

@@ -13,21 +13,47 @@ pub fn host_name() -> String {
     String::from_utf8_lossy(&buffer[..end]).into_owned()
 }
 
+/// This machine's name as it may stand in a file name.
+fn host_in_file_name() -> String {
+    host_name().replace(['/', '\\'], "_")
+}
+
 /// `HOST-PID` of this process, for the name of a file it writes.
 pub fn writer_tag() -> String {
-    format!(
-        "{}-{}",
-        host_name().replace(['/', '\\'], "_"),
-        std::process::id()
-    )
+    format!("{}-{}", host_in_file_name(), std::process::id())
 }
 
 /// Whether the writer a [`writer_tag`] names was a process of this machine that is gone.
-pub fn writer_is_gone(tag: &str) -> bool {
+fn writer_is_gone(tag: &str) -> bool {
     let Some((host, pid)) = tag.rsplit_once('-') else {
         return false;
     };
-    host == host_name().replace(['/', '\\'], "_") && pid.parse().is_ok_and(is_gone)
+    host == host_in_file_name() && pid.parse().is_ok_and(is_gone)
+}
+
+/// Removes the files of `folder` that killed writers left: those whose name `tag_of` reads a
+/// [`writer_tag`] from, of this host, whose process is gone and whose lock is free (one of
+/// another host, on shared storage, may be writing still; its lock says so even where its name
+/// does not). `what` names such a file in the notice.
+pub fn remove_files_killed_writers_left(
+    folder: &std::path::Path,
+    tag_of: impl Fn(&str) -> Option<&str>,
+    what: &str,
+) {
+    let Ok(entries) = std::fs::read_dir(folder) else {
+        return;
+    };
+    for entry in entries.flatten() {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        let path = entry.path();
+        if tag_of(&name).is_some_and(writer_is_gone)
+            && entry.file_type().is_ok_and(|kind| kind.is_file())
+            && !is_held(&path)
+        {
+            tracing::info!("removing {}, {what} that was killed", path.display());
+            let _ = std::fs::remove_file(&path);
+        }
+    }
 }
 
 /// Takes the advisory lock (`flock`) of a file this process writes, held until the file is

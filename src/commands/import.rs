@@ -4,6 +4,7 @@ use anyhow::Result;
 use std::path::PathBuf;
 use tgm::dataset::legacy::import::import_legacy;
 use tgm::dataset::legacy::{Variant, NULLS_FILE};
+use tgm::dataset::manifest::InputStatus;
 use tgm::status::Outcome;
 
 const AFTER_HELP: &str = concat!(
@@ -46,13 +47,16 @@ pub fn run(command: Command) -> Result<Outcome> {
         Command::Legacy(args) => {
             let report = import_legacy(&args.input, args.variant, &args.out, args.force)?;
             let manifest = &report.manifest;
+            let imported = (manifest.inputs.iter())
+                .filter(|input| input.status == InputStatus::Converted)
+                .count();
             if args.json {
                 println!("{}", serde_json::to_string_pretty(manifest)?);
             } else {
                 let decisions: u64 = manifest.inputs.iter().map(|input| input.decisions).sum();
                 println!(
                     "imported {} session(s), {decisions} decision(s) ({} variant{}) into {}",
-                    manifest.inputs.len() as u64 - report.left_out,
+                    imported,
                     args.variant.name(),
                     if report.null_values > 0 {
                         format!(
@@ -65,7 +69,7 @@ pub fn run(command: Command) -> Result<Outcome> {
                     super::shown(&args.out)
                 );
             }
-            Ok(if report.left_out > 0 {
+            Ok(if imported < manifest.inputs.len() {
                 Outcome::DataLoss
             } else {
                 Outcome::Clean

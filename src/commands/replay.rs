@@ -120,12 +120,12 @@ pub fn run(args: Args) -> Result<Outcome> {
             stream_idle_ns: (args.stream_timeout * 1e9).round() as u64,
             closed: spool.as_ref().map(StdinSpool::closed),
         };
-        let mut recording =
-            Recording::open_live(&path, follow).with_context(|| format!("opening {shown}"))?;
-        if stdin {
-            recording.name_as("stdin");
-        }
-        recording
+        let name = if stdin {
+            "stdin".to_owned()
+        } else {
+            path.display().to_string()
+        };
+        Recording::open_live(&path, &name, follow).with_context(|| format!("opening {shown}"))?
     } else {
         open_recording(&path, map.as_ref())?.1
     };

@@ -308,13 +308,6 @@ impl Diagnostics {
         self.by_kind.is_empty()
     }
 
-    /// Every first occurrence names the file `file`.
-    pub fn name_file(&mut self, file: &str) {
-        for summary in self.by_kind.values_mut() {
-            summary.first.file = file.to_string();
-        }
-    }
-
     pub fn count(&self, kind: DiagnosticKind) -> u64 {
         self.by_kind.get(&kind).map_or(0, |s| s.count)
     }

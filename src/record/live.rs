@@ -244,30 +244,14 @@ fn remove_on_signals(path: &Path) {
 /// spool's name holds its host and process id; one whose process lives, or of another host (a
 /// temporary folder on shared storage), is another replay's.
 fn remove_spools_of_dead_processes() {
-    let Ok(entries) = std::fs::read_dir(std::env::temp_dir()) else {
-        return;
-    };
-    for entry in entries.flatten() {
-        let name = entry.file_name().to_string_lossy().into_owned();
-        let Some(tag) = name
-            .strip_prefix(SPOOL_PREFIX)
-            .and_then(|rest| rest.strip_suffix(".mcap"))
-            .and_then(|rest| rest.rsplit_once('-'))
-            .map(|(tag, _nanos)| tag)
-        else {
-            continue;
-        };
-        if crate::process::writer_is_gone(tag)
-            && entry.file_type().is_ok_and(|kind| kind.is_file())
-            && !crate::process::is_held(&entry.path())
-        {
-            tracing::info!(
-                "removing {}, the stdin spool of a replay that was killed",
-                entry.path().display()
-            );
-            let _ = std::fs::remove_file(entry.path());
-        }
-    }
+    crate::process::remove_files_killed_writers_left(
+        &std::env::temp_dir(),
+        |name| {
+            let rest = name.strip_prefix(SPOOL_PREFIX)?.strip_suffix(".mcap")?;
+            rest.rsplit_once('-').map(|(tag, _nanos)| tag)
+        },
+        "the stdin spool of a replay",
+    );
 }
 
 #[cfg(test)]

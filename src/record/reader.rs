@@ -291,11 +291,16 @@ impl Recording {
     /// its start (a file being written has no summary yet), each read at its end waiting for it
     /// to grow (`live`), and the session facts are those of the first `tgm.session` record.
     /// Events are ordered by the stream watermark with `follow`'s stream idle timeout.
-    pub fn open_live(path: &Path, follow: Follow) -> std::io::Result<Recording> {
+    /// Diagnostics call it `name` (a stream on stdin is read from a spool file that is gone once
+    /// the replay ends).
+    pub fn open_live(path: &Path, name: &str, follow: Follow) -> std::io::Result<Recording> {
         live::wait_for_file(path, &follow)?;
         require_regular_file(path)?;
         let mut file = LiveFile::open(path, &follow)?;
-        let mut recording = Recording::unread(path, Some(follow));
+        let mut recording = Recording {
+            name: name.to_string(),
+            ..Recording::unread(path, Some(follow))
+        };
         let mut magic = Vec::with_capacity(MAGIC_LEN as usize);
         (&mut file).take(MAGIC_LEN).read_to_end(&mut magic)?;
         if magic.len() < MAGIC_LEN as usize {
@@ -404,14 +409,6 @@ impl Recording {
 
     pub fn path(&self) -> &Path {
         &self.path
-    }
-
-    /// Diagnostics call the recording `name` rather than its path (a stream on stdin, read
-    /// from a spool file that is gone once the replay ends).
-    pub fn name_as(&mut self, name: &str) {
-        self.name = name.to_string();
-        self.open_diagnostics.name_file(name);
-        self.diagnostics.name_file(name);
     }
 
     fn report(&mut self, kind: DiagnosticKind, detail: String) {

@@ -404,11 +404,7 @@ impl TopicMap {
         let line_of = |span: std::ops::Range<usize>| line_at(text, span.start);
         let at = |line: usize, problem: String| MapError(format!("{name} line {line}: {problem}"));
         let mut session_table = file.session;
-        let aliases = session_table
-            .aliases
-            .take()
-            .map(Spanned::into_inner)
-            .unwrap_or_default();
+        let aliases = std::mem::take(&mut session_table.aliases);
         let session = SessionInfo {
             session_id: match session_table.id.take() {
                 None => String::new(),
@@ -524,25 +520,10 @@ impl TopicMap {
                 None,
             )?;
         }
-        // Audio frames are the energy topic's messages; a speaking flag joins the next of them
-        // and a pitch is read from them, so either without [energy] would make nothing at all.
-        if file.energy.is_none() && file.audio.is_none() {
-            let alone = [
-                (
-                    "speaking",
-                    file.speaking.as_ref().map(|table| table.topic.span()),
-                ),
-                ("pitch", file.pitch.as_ref().map(|table| table.topic.span())),
-            ];
-            if let Some((table, Some(span))) = alone.into_iter().find(|(_, span)| span.is_some()) {
-                return Err(at(
-                    line_of(span),
-                    format!(
-                        "[{table}] needs [energy]: an audio frame is a message of the energy \
-                         topic, which takes the latest speaking flag and its own pitch"
-                    ),
-                ));
-            }
+        // A speaking flag joins the next audio frame, a message of the energy topic, so alone it
+        // would make nothing at all (with [audio], the frames' conflict below says more).
+        if let (None, None, Some(speaking)) = (&file.energy, &file.audio, &file.speaking) {
+            return Err(at(line_of(speaking.topic.span()), needs_energy("speaking")));
         }
         if let Some(table) = file.speaking {
             push_with(
@@ -585,10 +566,7 @@ impl TopicMap {
                 None,
             )?;
         } else if let Some(pitch) = file.pitch {
-            return Err(at(
-                line_of(pitch.topic.span()),
-                "[pitch] without [energy]: audio frames come from the energy topic".into(),
-            ));
+            return Err(at(line_of(pitch.topic.span()), needs_energy("pitch")));
         }
         if let Some(table) = file.head_pose {
             let line = line_of(table.topic.span());
@@ -1256,6 +1234,14 @@ fn conditions(
     Ok(conditions)
 }
 
+/// Why `[table]` is refused without `[energy]`.
+fn needs_energy(table: &str) -> String {
+    format!(
+        "[{table}] needs [energy]: an audio frame is a message of the energy topic, which takes \
+         the latest speaking flag and its own pitch"
+    )
+}
+
 /// Every alias must name someone on the roster.
 fn check_aliases(aliases: &BTreeMap<String, String>, session: &SessionInfo) -> Result<(), String> {
     for (alias, id) in aliases {
@@ -1745,7 +1731,8 @@ struct SessionTable {
     participants: Option<Vec<String>>,
     task: Option<String>,
     site: Option<String>,
-    aliases: Option<Spanned<BTreeMap<String, String>>>,
+    #[serde(default)]
+    aliases: BTreeMap<String, String>,
 }
 
 #[derive(Deserialize)]

@@ -82,8 +82,6 @@ pub struct Tree {
 #[derive(Debug, Clone)]
 pub struct ImportReport {
     pub manifest: Manifest,
-    /// Folders beside the sessions that hold files but no session CSV, left out.
-    pub left_out: u64,
     /// Cells read back as null from the sessions' `tgm_nulls.csv`.
     pub null_values: u64,
     /// Sessions that had a `tgm_nulls.csv`.
@@ -162,7 +160,6 @@ pub fn import_legacy(
     staging.commit()?;
     Ok(ImportReport {
         manifest,
-        left_out: left_out.len() as u64,
         null_values,
         sessions_with_nulls,
     })

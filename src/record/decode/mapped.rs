@@ -1222,30 +1222,27 @@ fn events(
                 let reference = state.tf.frame_hinted(relative_to, state.tf_reference);
                 state.tf_reference = Some(reference);
                 for (node, child, time) in heads {
-                    match state.tf.pose(child, reference) {
-                        Ok(pose) => match plausible::position(pose.translation) {
-                            Ok(()) => mapped.events.push((
-                                time,
-                                EventKind::HeadPoses(vec![HeadPose {
-                                    participant: node,
-                                    position: pose.translation,
-                                    orientation: pose.rotation,
-                                }]),
-                            )),
-                            Err(problem) => mapped.dropped.push((
-                                DiagnosticKind::BadPayload,
-                                format!(
-                                    "frame {:?} in {relative_to:?}: {problem}; that head is \
-                                     skipped",
-                                    state.tf.name(child)
-                                ),
-                            )),
-                        },
-                        Err(unposed) => mapped.dropped.push((
+                    let placed = (state.tf.pose(child, reference))
+                        .map_err(|unposed| {
+                            format!("{unposed} {relative_to:?} by the transforms received so far")
+                        })
+                        .and_then(|pose| match plausible::position(pose.translation) {
+                            Ok(()) => Ok(pose),
+                            Err(problem) => Err(format!("in {relative_to:?}: {problem}")),
+                        });
+                    match placed {
+                        Ok(pose) => mapped.events.push((
+                            time,
+                            EventKind::HeadPoses(vec![HeadPose {
+                                participant: node,
+                                position: pose.translation,
+                                orientation: pose.rotation,
+                            }]),
+                        )),
+                        Err(problem) => mapped.dropped.push((
                             DiagnosticKind::BadPayload,
                             format!(
-                                "frame {:?} {unposed} {relative_to:?} by the transforms \
-                                 received so far; that head is skipped",
+                                "frame {:?} {problem}; that head is skipped",
                                 state.tf.name(child)
                             ),
                         )),
